@@ -1,0 +1,95 @@
+"""The quadtune exception hierarchy.
+
+Every error a user can cause derives from :class:`QuadtuneError` and from the builtin that
+describes it best, so callers may catch either::
+
+    QuadtuneError
+    ├── ConfigError(ValueError)          a config file, key or value is wrong
+    │   └── TrajectoryError              the curve breaks a constraint (gradient, crossing)
+    ├── LogError(ValueError)             a ULog is unreadable or lacks what is needed
+    │   ├── NotAULogError                not a ULog at all
+    │   ├── CorruptLogError              truncated or corrupted beyond use
+    │   ├── MissingTopicError(KeyError)  a required topic is absent
+    │   └── NoFlightError                never armed, never airborne, no hover found
+    ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
+    └── LinkError(OSError)               MAVLink transport or protocol failure
+        ├── LinkTimeout(TimeoutError)    no answer within the timeout
+        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+
+Each subclass carries an ``exit_code`` that the CLI returns.
+"""
+
+from __future__ import annotations
+
+
+class QuadtuneError(Exception):
+    """Base class of every quadtune error; ``exit_code`` is what the CLI exits with."""
+
+    exit_code = 1
+
+
+class ConfigError(QuadtuneError, ValueError):
+    """A config file, key or value is invalid."""
+
+    exit_code = 2
+
+
+class TrajectoryError(ConfigError):
+    """The trajectory violates a thesis constraint (vanishing gradient, self-crossing)."""
+
+
+class LogError(QuadtuneError, ValueError):
+    """A ULog cannot be used."""
+
+    exit_code = 3
+
+
+class NotAULogError(LogError):
+    """The file is not a ULog."""
+
+    exit_code = 4
+
+
+class CorruptLogError(LogError):
+    """The file is a ULog but truncated or corrupted beyond use."""
+
+    exit_code = 5
+
+
+class MissingTopicError(LogError, KeyError):
+    """A topic the analysis needs is absent."""
+
+    exit_code = 6
+
+    def __str__(self) -> str:  # KeyError quotes its message; keep it plain
+        return str(self.args[0]) if self.args else ""
+
+
+class NoFlightError(LogError):
+    """The log has no armed, airborne or hover segment to work on."""
+
+    exit_code = 7
+
+
+class SimulationDiverged(QuadtuneError, RuntimeError):
+    """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box)."""
+
+    exit_code = 8
+
+
+class LinkError(QuadtuneError, OSError):
+    """A MAVLink transport or protocol failure."""
+
+    exit_code = 9
+
+
+class LinkTimeout(LinkError, TimeoutError):
+    """No answer from the vehicle within the timeout."""
+
+    exit_code = 10
+
+
+class VehicleStateError(LinkError):
+    """The vehicle state forbids the operation (armed, missing parameters, type mismatch)."""
+
+    exit_code = 11
