@@ -107,7 +107,7 @@ def scenario_to_yaml(scenario: P.Scenario) -> str:
     return yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
 
 
-# --- the generic validator -------------------------------------------------------------------------
+# --- the generic validator ---------------------------------------------------------------
 
 
 def _hints(cls: type) -> dict[str, Any]:
@@ -224,7 +224,8 @@ def _convert_tuple(args: tuple[Any, ...], value: Any, keypath: str, source: str)
             f"got {len(value)} items {_show(value)}"
         )
     return tuple(
-        _convert(a, v, _join(keypath, i), source) for i, (a, v) in enumerate(zip(args, value))
+        _convert(a, v, _join(keypath, i), source)
+        for i, (a, v) in enumerate(zip(args, value, strict=True))
     )
 
 
