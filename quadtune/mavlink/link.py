@@ -1,0 +1,285 @@
+"""Swappable MAVLink links: the few messages the parameter protocol needs, and two transports.
+
+:class:`Link` is the interface, in the spirit of httpx's ``MockTransport``. :class:`MavutilLink`
+speaks real MAVLink 2 through pymavlink; :class:`FakeLink` talks to an in-memory
+:class:`FakeVehicle` for fast unit tests.
+
+Parameter values travel as their raw 4 wire bytes (``raw``), never as a Python float: INT32
+values are encoded bytewise, and some of those bit patterns are signalling NaNs that a
+float32 → float64 → float32 trip would silently change.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import struct
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from quadtune.core.errors import LinkError
+
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+GCS_SYSTEM = 255  # our own identity, that of a ground station
+GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """A HEARTBEAT from ``system``/``component``; ``armed`` is base_mode's safety-armed flag."""
+
+    system: int
+    component: int
+    mav_type: int
+    autopilot: int
+    base_mode: int
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def is_vehicle(self) -> bool:
+        """True unless it comes from a ground station or a non-autopilot component."""
+        return self.mav_type != MAV_TYPE_GCS and self.autopilot != MAV_AUTOPILOT_INVALID
+
+
+@dataclass(frozen=True)
+class ParamValue:
+    """A PARAM_VALUE: ``raw`` is the 4-byte little-endian param_value field as sent."""
+
+    name: str
+    raw: bytes
+    param_type: int
+    count: int
+    index: int
+    system: int
+    component: int
+
+
+Message = Heartbeat | ParamValue
+
+
+class Link(Protocol):
+    """What the parameter protocol needs from a transport. ``recv`` returns None on timeout."""
+
+    def send_heartbeat(self) -> None: ...
+
+    def request_list(self, system: int, component: int) -> None: ...
+
+    def request_read(
+        self, system: int, component: int, name: str = "", index: int = -1
+    ) -> None: ...
+
+    def send_set(
+        self, system: int, component: int, name: str, raw: bytes, param_type: int
+    ) -> None: ...
+
+    def recv(self, timeout_s: float) -> Message | None: ...
+
+    def close(self) -> None: ...
+
+
+class MavutilLink:
+    """A pymavlink connection to ``url``: ``udpin:``, ``udpout:``, ``tcp:``, ``/dev/ttyX,57600``."""
+
+    def __init__(self, url: str) -> None:
+        os.environ.setdefault("MAVLINK20", "1")  # common dialect, MAVLink 2 framing
+        from pymavlink import mavutil
+
+        self.url = url
+        device, baud = url, 57600
+        if "," in url and not url.startswith(("udp", "tcp")):
+            device, _, baud_s = url.partition(",")
+            try:
+                baud = int(baud_s)
+            except ValueError:
+                raise LinkError(
+                    f"{url}: expected a baud rate after ',', found {baud_s!r}"
+                ) from None
+        try:
+            self._conn = mavutil.mavlink_connection(
+                device,
+                baud=baud,
+                source_system=GCS_SYSTEM,
+                source_component=GCS_COMPONENT,
+                autoreconnect=False,
+            )
+        except Exception as exc:  # pymavlink raises bare OSError/serial errors/ValueError
+            raise LinkError(f"{url}: cannot open the connection ({exc})") from None
+        self._mav = self._conn.mav
+
+    def send_heartbeat(self) -> None:
+        self._mav.heartbeat_send(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4)
+
+    def request_list(self, system: int, component: int) -> None:
+        self._mav.param_request_list_send(system, component)
+
+    def request_read(self, system: int, component: int, name: str = "", index: int = -1) -> None:
+        self._mav.param_request_read_send(system, component, name.encode(), index)
+
+    def send_set(self, system: int, component: int, name: str, raw: bytes, param_type: int) -> None:
+        from pymavlink.dialects.v20 import common
+
+        msg = common.MAVLink_param_set_message(system, component, name.encode(), 0.0, param_type)
+        payload = raw + struct.pack("<BB16sB", system, component, name.encode(), param_type)
+        # Pack the raw bytes ourselves: pymavlink's pack() goes through a Python float.
+        msg.pack = lambda mav, force_mavlink1=False: msg._pack(  # type: ignore[method-assign]
+            mav, msg.crc_extra, payload, force_mavlink1=force_mavlink1
+        )
+        self._mav.send(msg)
+
+    def recv(self, timeout_s: float) -> Message | None:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            msg = self._conn.recv_match(
+                type=["HEARTBEAT", "PARAM_VALUE"], blocking=True, timeout=max(left, 0.0)
+            )
+            if msg is None:
+                return None
+            if msg.get_type() == "HEARTBEAT":
+                return Heartbeat(
+                    msg.get_srcSystem(),
+                    msg.get_srcComponent(),
+                    msg.type,
+                    msg.autopilot,
+                    msg.base_mode,
+                )
+            payload = bytes(msg.get_payload() or b"")
+            raw = (payload[:4] + b"\0\0\0\0")[:4]  # MAVLink 2 strips trailing zero bytes
+            return ParamValue(
+                msg.param_id,
+                raw,
+                msg.param_type,
+                msg.param_count,
+                msg.param_index,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+            )
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+@dataclass
+class FakeParam:
+    """One parameter of a :class:`FakeVehicle`: raw wire bytes and MAV_PARAM_TYPE."""
+
+    raw: bytes
+    param_type: int
+
+
+@dataclass
+class FakeVehicle:
+    """An in-memory autopilot with the quirks of MAVSDK's ParamServer and PX4.
+
+    It answers only requests aimed at exactly (``system``, ``component``), ignores PARAM_SET for
+    unknown names or the wrong type, and can drop replies (``drop``, a probability, seeded),
+    duplicate them, or stop answering after ``cut_after_sets`` accepted writes.
+    """
+
+    params: dict[str, FakeParam]
+    system: int = 1
+    component: int = 1
+    base_mode: int = 0
+    hash_check: bool = True
+    drop: float = 0.0
+    duplicate: float = 0.0
+    seed: int = 0
+    cut_after_sets: int | None = None
+    sets_received: list[str] = field(default_factory=list)
+    _rng: random.Random = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._rng = random.Random(self.seed)
+
+    @property
+    def cut(self) -> bool:
+        return self.cut_after_sets is not None and len(self.sets_received) >= self.cut_after_sets
+
+    def value_msg(self, name: str) -> ParamValue:
+        names = list(self.params)
+        p = self.params[name]
+        return ParamValue(
+            name, p.raw, p.param_type, len(names), names.index(name), self.system, self.component
+        )
+
+    def heartbeat(self) -> Heartbeat:
+        return Heartbeat(self.system, self.component, 2, 12, self.base_mode)  # quadrotor, PX4
+
+    def handle(self, kind: str, system: int, component: int, **kw: object) -> list[Message]:
+        """Process one request; return the replies (before loss and duplication)."""
+        if self.cut or (system, component) != (self.system, self.component):
+            return []
+        if kind == "list":
+            out: list[Message] = [self.value_msg(n) for n in self.params]
+            if self.hash_check:
+                out.insert(0, ParamValue("_HASH_CHECK", b"\x12\x34\x56\x78", 6, len(out), -1, 1, 1))
+            return out
+        if kind == "read":
+            name, index = str(kw["name"]), int(kw["index"])  # type: ignore[call-overload]
+            if index >= 0:
+                names = list(self.params)
+                return [self.value_msg(names[index])] if index < len(names) else []
+            return [self.value_msg(name)] if name in self.params else []
+        if kind == "set":
+            name, raw, ptype = str(kw["name"]), kw["raw"], kw["param_type"]
+            if name not in self.params or self.params[name].param_type != ptype:
+                return []
+            self.sets_received.append(name)
+            self.params[name] = FakeParam(bytes(raw), int(ptype))  # type: ignore[arg-type]
+            return [] if self.cut else [self.value_msg(name)]
+        return []
+
+    def lossy(self, replies: list[Message]) -> list[Message]:
+        out: list[Message] = []
+        for m in replies:
+            if self._rng.random() < self.drop:
+                continue
+            out.append(m)
+            if self._rng.random() < self.duplicate:
+                out.append(m)
+        return out
+
+
+class FakeLink:
+    """A :class:`Link` wired to a :class:`FakeVehicle`; replies are queued, never delayed."""
+
+    def __init__(self, vehicle: FakeVehicle, heartbeat_every: int = 5) -> None:
+        self.vehicle = vehicle
+        self.sent: list[tuple[str, dict[str, object]]] = []
+        self._queue: deque[Message] = deque([vehicle.heartbeat()])
+        self._heartbeat_every = heartbeat_every
+        self._recvs = 0
+
+    def _do(self, kind: str, system: int, component: int, **kw: object) -> None:
+        self.sent.append((kind, dict(system=system, component=component, **kw)))
+        self._queue.extend(self.vehicle.lossy(self.vehicle.handle(kind, system, component, **kw)))
+
+    def send_heartbeat(self) -> None:
+        self.sent.append(("heartbeat", {}))
+
+    def request_list(self, system: int, component: int) -> None:
+        self._do("list", system, component)
+
+    def request_read(self, system: int, component: int, name: str = "", index: int = -1) -> None:
+        self._do("read", system, component, name=name, index=index)
+
+    def send_set(self, system: int, component: int, name: str, raw: bytes, param_type: int) -> None:
+        self._do("set", system, component, name=name, raw=raw, param_type=param_type)
+
+    def recv(self, timeout_s: float) -> Message | None:
+        self._recvs += 1
+        if self._recvs % self._heartbeat_every == 0 and not self.vehicle.cut:
+            return self.vehicle.heartbeat()
+        if self._queue:
+            return self._queue.popleft()
+        return None  # nothing in flight: a real link would wait timeout_s, the fake does not
+
+    def close(self) -> None:
+        pass

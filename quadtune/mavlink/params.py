@@ -1,0 +1,258 @@
+"""The MAVLink parameter protocol over a :class:`~quadtune.mavlink.link.Link`.
+
+- :func:`wait_heartbeat` picks the autopilot's system and component IDs.
+- :func:`fetch_all` reads the full list, skips PX4's ``_HASH_CHECK``, tolerates duplicates and
+  out-of-order replies, and re-requests missing indices by index.
+- :func:`set_param` sends PARAM_SET and accepts only a PARAM_VALUE with the same name *and* the
+  same wire bytes as confirmation, retrying until a deadline.
+
+Values are encoded as PX4 expects: REAL32 as an IEEE float32, every integer type bytewise in the
+4-byte field (:func:`encode`, :func:`decode`).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from quadtune.core.errors import ConfigError, LinkError, LinkTimeout
+from quadtune.mavlink.link import Heartbeat, Link, ParamValue
+
+UINT8, INT8, UINT16, INT16, UINT32, INT32, REAL32 = 1, 2, 3, 4, 5, 6, 9
+TYPE_NAMES = {
+    UINT8: "UINT8",
+    INT8: "INT8",
+    UINT16: "UINT16",
+    INT16: "INT16",
+    UINT32: "UINT32",
+    INT32: "INT32",
+    REAL32: "REAL32",
+}
+TYPE_BY_NAME = {v: k for k, v in TYPE_NAMES.items()}
+_INT_FORMATS = {UINT8: "<B", INT8: "<b", UINT16: "<H", INT16: "<h", UINT32: "<I", INT32: "<i"}
+HASH_CHECK = "_HASH_CHECK"
+NAME_MAX = 16  # param_id is char[16], not NUL-terminated when full
+
+Value = int | float
+
+
+def encode(value: Value, param_type: int) -> bytes:
+    """4 wire bytes for ``value``: float32 for REAL32, little-endian bytewise for integer types."""
+    if param_type == REAL32:
+        try:
+            return struct.pack("<f", float(value))
+        except OverflowError:
+            raise ConfigError(f"{value!r} does not fit in a float32") from None
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None:
+        raise ConfigError(f"unsupported MAV_PARAM_TYPE {param_type}")
+    if isinstance(value, float) and not value.is_integer():
+        raise ConfigError(f"expected an integer for {TYPE_NAMES[param_type]}, found {value!r}")
+    try:
+        return (struct.pack(fmt, int(value)) + b"\0\0\0\0")[:4]
+    except struct.error:
+        raise ConfigError(f"{value!r} does not fit in {TYPE_NAMES[param_type]}") from None
+
+
+def decode(raw: bytes, param_type: int) -> Value:
+    """The value in 4 wire bytes: a float for REAL32, an int for integer types."""
+    if param_type == REAL32:
+        return struct.unpack("<f", raw)[0]
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None:
+        raise LinkError(f"unsupported MAV_PARAM_TYPE {param_type} on the wire")
+    return struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0]
+
+
+def same_value(a: Value, b: Value, param_type: int) -> bool:
+    """Equal after rounding both to the parameter's wire type (float32-aware; NaN != NaN)."""
+    if param_type == REAL32:
+        fa, fb = decode(encode(a, REAL32), REAL32), decode(encode(b, REAL32), REAL32)
+        return fa == fb  # 0.0 == -0.0 is fine for a gain; NaN is never "unchanged"
+    return int(a) == int(b)
+
+
+def float32_repr(value: Value, param_type: int) -> Value:
+    """The value as the vehicle stores it (float32-rounded, shortest decimal that round-trips)."""
+    if param_type != REAL32:
+        return int(value)
+    f = decode(encode(value, REAL32), REAL32)
+    if not math.isfinite(f):
+        return f
+    for digits in range(6, 10):
+        s = float(f"{f:.{digits}g}")
+        if decode(encode(s, REAL32), REAL32) == f:
+            return s
+    return f
+
+
+@dataclass(frozen=True)
+class Target:
+    """The autopilot's MAVLink address."""
+
+    system: int
+    component: int
+
+
+@dataclass
+class Session:
+    """A link with its target, the latest vehicle heartbeat and the timing the retries use.
+
+    ``timeout_s`` bounds each operation (one write, one read, the list); ``retry_s`` is the
+    interval between re-sends, adapted to the measured round trip unless ``retry_fixed``.
+    """
+
+    link: Link
+    target: Target
+    heartbeat: Heartbeat
+    timeout_s: float = 5.0
+    retry_s: float = 0.1
+    retry_fixed: bool = False
+    rtt_s: list[float] = field(default_factory=list)
+    stats: dict[str, int] = field(default_factory=lambda: {"sent": 0, "resent": 0, "ignored": 0})
+
+    def note_rtt(self, rtt: float) -> None:
+        """Record a round trip; retry at 4× the slowest recent one, within [20 ms, 1 s]."""
+        self.rtt_s.append(rtt)
+        if not self.retry_fixed:
+            self.retry_s = min(1.0, max(0.02, 4.0 * max(self.rtt_s[-8:])))
+
+    def recv(self, timeout_s: float) -> ParamValue | None:
+        """Next PARAM_VALUE from the target; heartbeats update :attr:`heartbeat` on the way."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            msg = self.link.recv(max(0.0, deadline - time.monotonic()))
+            if msg is None:
+                return None
+            if isinstance(msg, Heartbeat):
+                if (msg.system, msg.component) == (self.target.system, self.target.component):
+                    self.heartbeat = msg
+                continue
+            if (msg.system, msg.component) == (self.target.system, self.target.component):
+                return msg
+            self.stats["ignored"] += 1
+
+
+def wait_heartbeat(link: Link, timeout_s: float, where: str = "the link") -> Heartbeat:
+    """The first autopilot HEARTBEAT (GCS heartbeats are skipped); raise LinkTimeout without one."""
+    deadline = time.monotonic() + timeout_s
+    next_ping = 0.0
+    while (left := deadline - time.monotonic()) > 0:
+        now = time.monotonic()
+        if now >= next_ping:  # udpout peers only learn our address from what we send
+            link.send_heartbeat()
+            next_ping = now + 0.5
+        msg = link.recv(min(left, 0.1))
+        if isinstance(msg, Heartbeat) and msg.is_vehicle:
+            return msg
+    raise LinkTimeout(f"{where}: no vehicle HEARTBEAT within {timeout_s:g} s")
+
+
+def connect(link: Link, timeout_s: float = 5.0, where: str = "the link") -> Session:
+    """Wait for the autopilot's heartbeat and return a session aimed at it."""
+    hb = wait_heartbeat(link, timeout_s, where)
+    return Session(link, Target(hb.system, hb.component), hb, timeout_s=timeout_s)
+
+
+def fetch_all(s: Session) -> dict[str, ParamValue]:
+    """Every parameter of the target, by name (``_HASH_CHECK`` excluded).
+
+    Sends PARAM_REQUEST_LIST, then PARAM_REQUEST_READ by index for whatever is still missing
+    once replies pause for one retry interval. Raises LinkTimeout after ``s.timeout_s`` without
+    progress.
+    """
+    t0 = time.monotonic()
+    s.link.request_list(s.target.system, s.target.component)
+    s.stats["sent"] += 1
+    by_index: dict[int, ParamValue] = {}
+    count: int | None = None
+    last_progress = t0
+    stalls_left = max_stalls = max(3, math.ceil(s.timeout_s / s.retry_s))
+    first = True
+    while count is None or len(by_index) < count:
+        msg = s.recv(s.retry_s if not first else max(s.retry_s, 0.25))
+        now = time.monotonic()
+        if msg is not None:
+            if first:
+                s.note_rtt(now - t0)
+                first = False
+            if msg.name == HASH_CHECK or msg.index < 0 or msg.index >= 65535:
+                continue
+            count = msg.count if count is None else count
+            if msg.count != count:  # the list changed under us: start over
+                by_index.clear()
+                count = msg.count
+            if msg.index not in by_index:
+                last_progress, stalls_left = now, max_stalls
+            by_index[msg.index] = msg
+            continue
+        stalls_left -= 1
+        if now - last_progress > s.timeout_s or stalls_left <= 0:
+            got = f"{len(by_index)} of {count}" if count is not None else "none"
+            raise LinkTimeout(
+                f"parameter list from system {s.target.system}: got {got} within {s.timeout_s:g} s"
+            )
+        if count is None:
+            s.link.request_list(s.target.system, s.target.component)
+        else:
+            missing = [i for i in range(count) if i not in by_index]
+            for i in missing[:64]:  # a bounded burst per round; PX4 has ~1000 parameters
+                s.link.request_read(s.target.system, s.target.component, index=i)
+        s.stats["resent"] += 1
+    return {m.name: m for m in by_index.values()}
+
+
+def _await(
+    s: Session, send: Callable[[], None], accept: Callable[[ParamValue], bool], what: str
+) -> ParamValue:
+    """Send, then re-send every retry interval until ``accept`` takes a reply.
+
+    Gives up with LinkTimeout after ``s.timeout_s`` of wall time or as many attempts as fit in
+    it, whichever comes first (a link that answers "nothing" instantly still ends).
+    """
+    t0 = time.monotonic()
+    deadline = t0 + s.timeout_s
+    attempts_left = max(3, math.ceil(s.timeout_s / s.retry_s))
+    sent_at = t0
+    send()
+    s.stats["sent"] += 1
+    while True:
+        msg = s.recv(max(0.0, min(sent_at + s.retry_s, deadline) - time.monotonic()))
+        now = time.monotonic()
+        if msg is not None:
+            if accept(msg):
+                s.note_rtt(now - sent_at)
+                return msg
+            s.stats["ignored"] += 1
+            if now < min(sent_at + s.retry_s, deadline):
+                continue
+        attempts_left -= 1
+        if now >= deadline or attempts_left <= 0:
+            raise LinkTimeout(f"{what}: no matching PARAM_VALUE within {s.timeout_s:g} s")
+        sent_at = time.monotonic()
+        send()
+        s.stats["resent"] += 1
+
+
+def read_param(s: Session, name: str) -> ParamValue:
+    """PARAM_REQUEST_READ by name, with retries."""
+    return _await(
+        s,
+        lambda: s.link.request_read(s.target.system, s.target.component, name=name),
+        lambda m: m.name == name,
+        f"read {name}",
+    )
+
+
+def set_param(s: Session, name: str, value: Value, param_type: int) -> ParamValue:
+    """PARAM_SET ``name`` and wait for a PARAM_VALUE echoing the same name and wire bytes."""
+    raw = encode(value, param_type)
+    return _await(
+        s,
+        lambda: s.link.send_set(s.target.system, s.target.component, name, raw, param_type),
+        lambda m: m.name == name and m.raw == raw,
+        f"write {name}={value!r}",
+    )
