@@ -1,0 +1,318 @@
+"""Safe formulas in ``x`` and ``y``: parse, differentiate symbolically, evaluate.
+
+The text is parsed with :func:`ast.parse` and only a whitelist of node types is accepted:
+numbers, the names ``x``, ``y``, ``pi``, ``e``, the operators ``+ - * / **`` (and unary minus),
+and calls of the functions in :data:`FUNCTIONS` by bare name. Anything else (attribute access,
+subscripts, lambdas, comprehensions, keyword arguments, other names such as ``__import__``) is a
+:class:`~quadtune.core.errors.ConfigError`. The text is never passed to ``eval`` or ``exec``:
+the tree is converted to a small symbolic form, differentiated exactly, and evaluated by
+closures built from it, with ``math`` (scalars) or ``numpy`` (arrays).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from quadtune.core.errors import ConfigError
+
+# A node is a tuple: ("c", value) | ("x",) | ("y",) | (op, a, b) for op in + - * / ^
+# | ("neg", a) | ("fn", name, a) | ("fn2", name, a, b).
+Node = tuple[Any, ...]
+
+FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "abs", "atan", "sinh", "cosh", "tanh")
+FUNCTIONS2 = ("atan2", "hypot")
+CONSTANTS = {"pi": math.pi, "e": math.e}
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "^"}
+MAX_LENGTH = 2000
+MAX_DEPTH = 60
+
+ZERO: Node = ("c", 0.0)
+ONE: Node = ("c", 1.0)
+
+
+def parse(text: str, where: str = "trajectory.expression") -> Node:
+    """Parse a formula into a node, refusing anything outside the whitelist."""
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError(f"{where}: expected a formula in x and y, got {text!r}")
+    if len(text) > MAX_LENGTH:
+        raise ConfigError(f"{where}: formula longer than {MAX_LENGTH} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, ValueError) as exc:
+        msg = getattr(exc, "msg", str(exc))
+        raise ConfigError(f"{where}: cannot parse {text!r}: {msg}") from None
+    return _convert(tree.body, where, 0)
+
+
+def _refuse(node: ast.AST, where: str, what: str) -> ConfigError:
+    col = getattr(node, "col_offset", None)
+    at = f" at column {col + 1}" if col is not None else ""
+    return ConfigError(f"{where}: {what}{at} is not allowed; use x, y, numbers, + - * / ** and "
+                       f"{', '.join(FUNCTIONS + FUNCTIONS2)}")  # fmt: skip
+
+
+def _convert(node: ast.AST, where: str, depth: int) -> Node:
+    if depth > MAX_DEPTH:
+        raise ConfigError(f"{where}: formula nested deeper than {MAX_DEPTH} levels")
+    d = depth + 1
+    if isinstance(node, ast.Constant):
+        if isinstance(node.value, bool) or not isinstance(node.value, int | float):
+            raise _refuse(node, where, f"constant {node.value!r}")
+        return ("c", float(node.value))
+    if isinstance(node, ast.Name):
+        if node.id in ("x", "y"):
+            return (node.id,)
+        if node.id in CONSTANTS:
+            return ("c", CONSTANTS[node.id])
+        raise _refuse(node, where, f"name {node.id!r}")
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+        return simplify((_BINOPS[type(node.op)], _convert(node.left, where, d),
+                         _convert(node.right, where, d)))  # fmt: skip
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+        inner = _convert(node.operand, where, d)
+        return simplify(("neg", inner)) if isinstance(node.op, ast.USub) else inner
+    if isinstance(node, ast.Call):
+        return _convert_call(node, where, d)
+    raise _refuse(node, where, type(node).__name__)
+
+
+def _convert_call(node: ast.Call, where: str, depth: int) -> Node:
+    if not isinstance(node.func, ast.Name):
+        raise _refuse(node, where, "a call of a non-name (e.g. attribute access)")
+    name = node.func.id
+    if node.keywords:
+        raise _refuse(node, where, "keyword arguments")
+    if name not in FUNCTIONS + FUNCTIONS2:
+        raise _refuse(node, where, f"function {name!r}")
+    args = [_convert(a, where, depth) for a in node.args]
+    if name in FUNCTIONS and len(args) == 1:
+        return simplify(("fn", name, args[0]))
+    if name in FUNCTIONS2 and len(args) == 2:
+        return simplify(("fn2", name, args[0], args[1]))
+    raise _refuse(node, where, f"function {name!r} with {len(args)} argument(s)")
+
+
+# --- simplification and differentiation ----------------------------------------------------------
+
+
+def _is_c(n: Node, v: float | None = None) -> bool:
+    return n[0] == "c" and (v is None or n[1] == v)
+
+
+def simplify(n: Node) -> Node:
+    """Fold constants and drop 0/1 identities (one level; children are already simple)."""
+    op = n[0]
+    if op in ("+", "-", "*", "/", "^"):
+        a, b = n[1], n[2]
+        if _is_c(a) and _is_c(b):
+            return ("c", _apply2(op, a[1], b[1]))
+        if op == "+":
+            return b if _is_c(a, 0.0) else a if _is_c(b, 0.0) else n
+        if op == "-":
+            return simplify(("neg", b)) if _is_c(a, 0.0) else a if _is_c(b, 0.0) else n
+        if op == "*":
+            if _is_c(a, 0.0) or _is_c(b, 0.0):
+                return ZERO
+            return b if _is_c(a, 1.0) else a if _is_c(b, 1.0) else n
+        if op == "/":
+            return ZERO if _is_c(a, 0.0) else a if _is_c(b, 1.0) else n
+        if op == "^":
+            return ONE if _is_c(b, 0.0) else a if _is_c(b, 1.0) else n
+    if op == "neg":
+        a = n[1]
+        if _is_c(a):
+            return ("c", -a[1])
+        return a[1] if a[0] == "neg" else n
+    if op == "fn" and _is_c(n[2]):
+        return ("c", float(_MATH1[n[1]](n[2][1])))
+    return n
+
+
+def _apply2(op: str, a: float, b: float) -> float:
+    if op == "+":
+        return a + b
+    if op == "-":
+        return a - b
+    if op == "*":
+        return a * b
+    if op == "/":
+        return a / b if b != 0.0 else math.copysign(math.inf, a) if a else math.nan
+    return float(a**b) if not (a < 0 and b != int(b)) else math.nan
+
+
+def _add(a: Node, b: Node) -> Node:
+    return simplify(("+", a, b))
+
+
+def _sub(a: Node, b: Node) -> Node:
+    return simplify(("-", a, b))
+
+
+def _mul(a: Node, b: Node) -> Node:
+    return simplify(("*", a, b))
+
+
+def _div(a: Node, b: Node) -> Node:
+    return simplify(("/", a, b))
+
+
+def _pow(a: Node, b: Node) -> Node:
+    return simplify(("^", a, b))
+
+
+def _fn(name: str, a: Node) -> Node:
+    return simplify(("fn", name, a))
+
+
+def _neg(a: Node) -> Node:
+    return simplify(("neg", a))
+
+
+def diff(n: Node, var: str) -> Node:
+    """Exact symbolic derivative of ``n`` with respect to ``var`` ('x' or 'y')."""
+    op = n[0]
+    if op == "c":
+        return ZERO
+    if op in ("x", "y"):
+        return ONE if op == var else ZERO
+    if op == "neg":
+        return _neg(diff(n[1], var))
+    if op in ("+", "-"):
+        return simplify((op, diff(n[1], var), diff(n[2], var)))
+    if op == "*":
+        a, b = n[1], n[2]
+        return _add(_mul(diff(a, var), b), _mul(a, diff(b, var)))
+    if op == "/":
+        a, b = n[1], n[2]
+        num = _sub(_mul(diff(a, var), b), _mul(a, diff(b, var)))
+        return _div(num, _pow(b, ("c", 2.0)))
+    if op == "^":
+        return _diff_pow(n[1], n[2], var)
+    if op == "fn":
+        return _mul(_dfn(n[1], n[2]), diff(n[2], var))
+    return _diff_fn2(n[1], n[2], n[3], var)
+
+
+def _diff_pow(a: Node, b: Node, var: str) -> Node:
+    da = diff(a, var)
+    if _is_c(b):
+        return _mul(_mul(b, _pow(a, ("c", b[1] - 1.0))), da)
+    db = diff(b, var)
+    # d(a^b) = a^b * (db * ln a + b * da / a)
+    return _mul(_pow(a, b), _add(_mul(db, _fn("log", a)), _div(_mul(b, da), a)))
+
+
+def _dfn(name: str, a: Node) -> Node:
+    """Outer derivative f'(a)."""
+    two = ("c", 2.0)
+    table: dict[str, Callable[[], Node]] = {
+        "sin": lambda: _fn("cos", a),
+        "cos": lambda: _neg(_fn("sin", a)),
+        "tan": lambda: _add(ONE, _pow(_fn("tan", a), two)),
+        "exp": lambda: _fn("exp", a),
+        "log": lambda: _div(ONE, a),
+        "sqrt": lambda: _div(("c", 0.5), _fn("sqrt", a)),
+        "abs": lambda: _fn("sign", a),
+        "sign": lambda: ZERO,
+        "atan": lambda: _div(ONE, _add(ONE, _pow(a, two))),
+        "sinh": lambda: _fn("cosh", a),
+        "cosh": lambda: _fn("sinh", a),
+        "tanh": lambda: _sub(ONE, _pow(_fn("tanh", a), two)),
+    }
+    return table[name]()
+
+
+def _diff_fn2(name: str, a: Node, b: Node, var: str) -> Node:
+    da, db = diff(a, var), diff(b, var)
+    r2 = _add(_pow(a, ("c", 2.0)), _pow(b, ("c", 2.0)))
+    if name == "atan2":  # atan2(a, b): (b da - a db) / (a^2 + b^2)
+        return _div(_sub(_mul(b, da), _mul(a, db)), r2)
+    return _div(_add(_mul(a, da), _mul(b, db)), ("fn2", "hypot", a, b))  # hypot
+
+
+# --- evaluation by closures ------------------------------------------------------------------------
+
+
+def _sign(v: float) -> float:
+    return (v > 0) - (v < 0)
+
+
+_MATH1: dict[str, Callable[[float], float]] = {
+    "sin": math.sin, "cos": math.cos, "tan": math.tan, "exp": math.exp, "log": math.log,
+    "sqrt": math.sqrt, "abs": abs, "atan": math.atan, "sinh": math.sinh, "cosh": math.cosh,
+    "tanh": math.tanh, "sign": _sign,
+}  # fmt: skip
+_NP1: dict[str, Callable[[Any], Any]] = {
+    "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log, "sqrt": np.sqrt,
+    "abs": np.abs, "atan": np.arctan, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh,
+    "sign": np.sign,
+}  # fmt: skip
+_MATH2 = {"atan2": math.atan2, "hypot": math.hypot}
+_NP2 = {"atan2": np.arctan2, "hypot": np.hypot}
+
+Fn = Callable[[Any, Any], Any]
+
+
+def compile_node(n: Node, vectorised: bool = False) -> Fn:
+    """A function (x, y) -> value built from closures; numpy-based if ``vectorised``."""
+    return _compile(n, _NP1 if vectorised else _MATH1, _NP2 if vectorised else _MATH2)
+
+
+def _compile(n: Node, f1: dict[str, Any], f2: dict[str, Any]) -> Fn:  # noqa: C901
+    op = n[0]
+    if op == "c":
+        v = n[1]
+        return lambda x, y: v
+    if op == "x":
+        return lambda x, y: x
+    if op == "y":
+        return lambda x, y: y
+    if op == "neg":
+        a = _compile(n[1], f1, f2)
+        return lambda x, y: -a(x, y)
+    if op == "fn":
+        g, a = f1[n[1]], _compile(n[2], f1, f2)
+        return lambda x, y: g(a(x, y))
+    if op == "fn2":
+        g2, a, b = f2[n[1]], _compile(n[2], f1, f2), _compile(n[3], f1, f2)
+        return lambda x, y: g2(a(x, y), b(x, y))
+    a, b = _compile(n[1], f1, f2), _compile(n[2], f1, f2)
+    if op == "^" and n[2][0] == "c":
+        p = n[2][1]
+        if p == 2.0:
+
+            def square(x: Any, y: Any) -> Any:
+                v = a(x, y)
+                return v * v
+
+            return square
+        return lambda x, y: a(x, y) ** p
+    return {
+        "+": lambda x, y: a(x, y) + b(x, y),
+        "-": lambda x, y: a(x, y) - b(x, y),
+        "*": lambda x, y: a(x, y) * b(x, y),
+        "/": lambda x, y: a(x, y) / b(x, y),
+        "^": lambda x, y: a(x, y) ** b(x, y),
+    }[op]
+
+
+def to_text(n: Node) -> str:
+    """Readable infix text of a node (for messages and logs)."""
+    op = n[0]
+    if op == "c":
+        return f"{n[1]:.12g}"
+    if op in ("x", "y"):
+        return op
+    if op == "neg":
+        return f"-({to_text(n[1])})"
+    if op == "fn":
+        return f"{n[1]}({to_text(n[2])})"
+    if op == "fn2":
+        return f"{n[1]}({to_text(n[2])}, {to_text(n[3])})"
+    sym = "**" if op == "^" else op
+    return f"({to_text(n[1])} {sym} {to_text(n[2])})"
