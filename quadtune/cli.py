@@ -64,11 +64,105 @@ def analyze(
 
 @app.command()
 def upload(
-    config: Annotated[Path, typer.Argument(help="Scenario YAML whose gains and trims to push.")],
+    config: Annotated[
+        Path | None,
+        typer.Argument(help="Scenario YAML whose gains and trims to push (omit with --restore)."),
+    ] = None,
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            "--connect",
+            help="pymavlink URL: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
+        ),
+    ] = None,
+    map_file: Annotated[
+        Path | None,
+        typer.Option("--map", help="Parameter map YAML (default: configs/px4_params.yaml)."),
+    ] = None,
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="Fetch and show the diff; write nothing.")
+    ] = False,
+    yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
+    backup: Annotated[
+        Path | None,
+        typer.Option(
+            "--backup", help="Backup .params path (default: next to CONFIG, timestamped)."
+        ),
+    ] = None,
+    allow_armed: Annotated[
+        bool, typer.Option("--allow-armed", help="Write even if the vehicle is armed.")
+    ] = False,
+    no_rollback: Annotated[
+        bool,
+        typer.Option("--no-rollback", help="On a failure partway, leave what was written."),
+    ] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    export: Annotated[
+        Path | None,
+        typer.Option("--export", help="Write the values to upload as a QGC .params file."),
+    ] = None,
+    restore: Annotated[
+        Path | None,
+        typer.Option("--restore", help="Put a QGC .params backup back on the vehicle."),
+    ] = None,
+    timeout: Annotated[
+        float, typer.Option("--timeout", min=0.05, help="Seconds to wait for each answer.")
+    ] = 5.0,
+    set_: SetOpt = None,
 ) -> None:
-    """Push gains and trims to the vehicle as MAVLink parameters."""
-    typer.echo("upload: not yet available", err=True)
-    raise typer.Exit(1)
+    """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
+    import json
+
+    from quadtune.core.errors import ConfigError
+    from quadtune.mavlink import upload as up
+
+    def say(msg: str) -> None:
+        typer.echo(msg, err=True)
+
+    def show_changes(changes: list[up.Change]) -> None:
+        for line in up.format_changes(changes):
+            typer.echo(line, err=json_out)
+
+    def confirm(changes: list[up.Change]) -> bool:
+        if not json_out:
+            show_changes(changes)
+        return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+
+    opts = up.UploadOptions(
+        dry_run=dry_run,
+        allow_armed=allow_armed,
+        no_rollback=no_rollback,
+        backup_path=backup,
+        export_path=export,
+        timeout_s=timeout,
+    )
+    if restore is not None:
+        if config is not None:
+            raise ConfigError(f"give either CONFIG ({config}) or --restore ({restore}), not both")
+        if connect is None:
+            raise ConfigError(f"--restore {restore} needs --connect URL")
+        res = up.restore(restore, connect, options=opts, confirm=confirm, on_event=say)
+    elif config is None:
+        raise ConfigError("upload needs CONFIG (a scenario YAML) or --restore BACKUP")
+    else:
+        res = up.upload_config(
+            config,
+            connect,
+            map_path=map_file,
+            overrides=tuple(set_ or ()),
+            options=opts,
+            confirm=confirm,
+            on_event=say,
+        )
+    if json_out:
+        typer.echo(json.dumps(res.to_json(), indent=2))
+    else:
+        if dry_run or not res.written:
+            show_changes(res.changes)
+        for line in up.format_summary(res):
+            typer.echo(line)
+    if res.error is not None:
+        raise res.error
 
 
 def main() -> None:

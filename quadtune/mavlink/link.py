@@ -150,8 +150,7 @@ class MavutilLink:
                     msg.autopilot,
                     msg.base_mode,
                 )
-            payload = bytes(msg.get_payload() or b"")
-            raw = (payload[:4] + b"\0\0\0\0")[:4]  # MAVLink 2 strips trailing zero bytes
+            raw = _raw_param_value(bytes(msg.get_msgbuf()))
             return ParamValue(
                 msg.param_id,
                 raw,
@@ -164,6 +163,17 @@ class MavutilLink:
 
     def close(self) -> None:
         self._conn.close()
+
+
+def _raw_param_value(frame: bytes) -> bytes:
+    """The 4 param_value bytes of a PARAM_VALUE frame (the first payload field).
+
+    pymavlink 2.4.50's ``get_payload()`` assumes a 6-byte header, so for MAVLink 2 (10 bytes)
+    it is off by four; read the frame instead. MAVLink 2 strips trailing zero bytes.
+    """
+    start = 10 if frame[:1] == b"\xfd" else 6
+    plen = frame[1]
+    return (frame[start : start + min(plen, 4)] + b"\0\0\0\0")[:4]
 
 
 @dataclass
