@@ -235,7 +235,7 @@ def _diff_fn2(name: str, a: Node, b: Node, var: str) -> Node:
     return _div(_add(_mul(a, da), _mul(b, db)), ("fn2", "hypot", a, b))  # hypot
 
 
-# --- evaluation by closures ------------------------------------------------------------------------
+# --- evaluation by closures ---------------------------------------------------------------
 
 
 def _sign(v: float) -> float:

@@ -193,7 +193,7 @@ def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = Non
     return Curve(shape_formula(spec), spec.bounds_m, start_hint_m)
 
 
-# --- tracing -----------------------------------------------------------------------------------------
+# --- tracing ---------------------------------------------------------------------------
 
 
 def _newton_onto(curve: Curve, q: F64, iterations: int) -> F64:

@@ -1,0 +1,108 @@
+"""The structural-synthesis attitude controller (thesis 3.2.2, design section 4).
+
+For each Euler angle with error ``E = eta - eta_ref`` (yaw wrapped), ``S = E' + k E`` and
+``S' = -alpha S`` give
+
+    eta''_cmd = eta''_ref - (k + alpha)(eta' - eta'_ref) - k alpha E
+    u_x = I_xx phi''   + (I_zz - I_yy) theta' psi'
+    u_y = I_yy theta'' + (I_xx - I_zz) phi' psi'
+    u_z = I_zz psi''
+
+(the same form holds in FRD/NED as in the thesis's FLU/NWU). Euler rates come from body rates
+through W. The reference derivatives are zero (``"zero"``, the PD form) or first-order filtered
+numerical derivatives (``"filtered"``, time constant ``ref_filter_tau_s``). Trim offsets
+(N m, FRD) are added to the torques. The law has no integral term, so a constant disturbance
+torque d leaves a static error ``E = d / (I k alpha)`` (thesis 4.2.2).
+"""
+
+from __future__ import annotations
+
+import math
+
+from quadtune.core.frames import wrap_pi_s
+from quadtune.core.params import Controller, Gains, Trim, Vehicle
+
+Vec3 = tuple[float, float, float]
+
+
+class AttitudeController:
+    """AttitudeController of the thesis: update(angles, rates) -> get_u_values()."""
+
+    def __init__(self, vehicle: Vehicle, gains: Gains, controller: Controller, trim: Trim) -> None:
+        self.inertia = vehicle.inertia_kg_m2
+        self.trim_frd_nm = trim.torque_frd_nm
+        self.set_algorithm_params(gains, controller)
+        self._euler: Vec3 = (0.0, 0.0, 0.0)
+        self._omega: Vec3 = (0.0, 0.0, 0.0)
+        self._ref: Vec3 = (0.0, 0.0, 0.0)
+        self._ref_prev: Vec3 | None = None
+        self._ref_d: list[float] = [0.0, 0.0, 0.0]
+        self._ref_dd: list[float] = [0.0, 0.0, 0.0]
+        self._u: Vec3 | None = None
+        self.last_error_rad: Vec3 = (0.0, 0.0, 0.0)
+
+    def set_algorithm_params(self, gains: Gains, controller: Controller) -> None:
+        """Change the gains and the reference-derivative option."""
+        self.k = (gains.k_roll, gains.k_pitch, gains.k_yaw)
+        self.alpha = (gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw)
+        self.filtered = controller.ref_derivatives == "filtered"
+        self.tau_s = controller.ref_filter_tau_s
+        self._u = None
+
+    def set_reference(self, euler_ref_rad: Vec3, dt_s: float = 0.0) -> None:
+        """New reference angles; with the filtered option, dt_s drives the derivative filter."""
+        if self.filtered and dt_s > 0.0:
+            self._filter_derivatives(euler_ref_rad, dt_s)
+        self._ref = euler_ref_rad
+        self._u = None
+
+    def update(self, euler_rad: Vec3, omega_frd_rad_s: Vec3) -> None:
+        """New attitude (Z-Y-X Euler, rad) and body rates (FRD, rad/s)."""
+        self._euler = euler_rad
+        self._omega = omega_frd_rad_s
+        self._u = None
+
+    def get_u_values(self) -> Vec3:
+        """Body torques (N m, FRD), trim included."""
+        if self._u is None:
+            self._u = self._compute()
+        return self._u
+
+    def _filter_derivatives(self, ref: Vec3, dt: float) -> None:
+        prev = self._ref_prev
+        self._ref_prev = ref
+        if prev is None:
+            return
+        a = dt / (self.tau_s + dt)
+        for i in range(3):
+            diff = wrap_pi_s(ref[i] - prev[i]) if i == 2 else ref[i] - prev[i]
+            d_new = self._ref_d[i] + a * (diff / dt - self._ref_d[i])
+            self._ref_dd[i] += a * ((d_new - self._ref_d[i]) / dt - self._ref_dd[i])
+            self._ref_d[i] = d_new
+
+    def _compute(self) -> Vec3:
+        roll, pitch, _ = self._euler
+        p, q, r = self._omega
+        sr, cr = math.sin(roll), math.cos(roll)
+        cp = math.cos(pitch)
+        tp = math.tan(pitch)
+        rates = (p + sr * tp * q + cr * tp * r, cr * q - sr * r, (sr * q + cr * r) / cp)
+        acc = [0.0, 0.0, 0.0]
+        err = [0.0, 0.0, 0.0]
+        for i in range(3):
+            e = self._euler[i] - self._ref[i]
+            if i == 2:
+                e = wrap_pi_s(e)
+            err[i] = e
+            k, a = self.k[i], self.alpha[i]
+            acc[i] = self._ref_dd[i] - (k + a) * (rates[i] - self._ref_d[i]) - k * a * e
+        self.last_error_rad = (err[0], err[1], err[2])
+        ixx, iyy, izz = self.inertia
+        _, pitch_rate, yaw_rate = rates
+        roll_rate = rates[0]
+        trim = self.trim_frd_nm
+        return (
+            ixx * acc[0] + (izz - iyy) * pitch_rate * yaw_rate + trim[0],
+            iyy * acc[1] + (ixx - izz) * roll_rate * yaw_rate + trim[1],
+            izz * acc[2] + trim[2],
+        )
