@@ -1,0 +1,416 @@
+"""Load the signals quadtune needs from a PX4 ULog of any version in the shared samples.
+
+:func:`load_flight` reads only the topics analysis and trim use, picks the field variant each
+PX4 version logs, converts uint64 timestamps to seconds since the header's start timestamp
+without wrap-around, drops absurd and non-monotonic samples with a counted warning, and maps
+pyulog's failures to :class:`~quadtune.core.errors.LogError` subclasses with one-line messages.
+
+Signal conventions (all float64, cast exactly from the logged float32):
+
+- ``pos_ned_m``, ``vel_ned_m_s``: ``vehicle_local_position`` x, y, z / vx, vy, vz (NED).
+- ``q_att``, ``q_sp``: ``vehicle_attitude.q`` and ``vehicle_attitude_setpoint.q_d``, scalar
+  first, FRD in NED (``q_d`` is NaN where old logs flag ``q_d_valid == 0``).
+- ``omega_frd_rad_s``: ``vehicle_angular_velocity.xyz`` or, in old logs,
+  ``vehicle_attitude.rollspeed/pitchspeed/yawspeed``.
+- ``torque_sp_norm``: ``vehicle_torque_setpoint.xyz`` (>= v1.14) or
+  ``actuator_controls_0.control[0..2]`` (<= v1.13); normalised, FRD.
+- ``thrust_sp_norm``: normalised body-z thrust, **negative up** as PX4 logs it:
+  ``vehicle_thrust_setpoint.xyz[2]``, else ``-actuator_controls_0.control[3]``, else
+  ``vehicle_attitude_setpoint.thrust_body[2]``, else ``-vehicle_attitude_setpoint.thrust``.
+- ``setpoint_pos_ned_m``: ``trajectory_setpoint`` position[0..2] (new) or x, y, z (old); if that
+  topic is absent or never finite, ``vehicle_local_position_setpoint`` x, y, z.
+- ``arming_state``, ``nav_state`` (``vehicle_status``) and ``landed``
+  (``vehicle_land_detected``) are states held until their next message.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import struct
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadtune.core.errors import CorruptLogError, LogError, MissingTopicError, NotAULogError
+
+__all__ = ["Series", "FlightLog", "load_flight", "ANALYSIS_TOPICS", "POSITION_TOPIC"]
+
+POSITION_TOPIC = "vehicle_local_position"
+
+#: Every topic :func:`load_flight` may use.
+ANALYSIS_TOPICS: tuple[str, ...] = (
+    "vehicle_local_position",
+    "vehicle_attitude",
+    "vehicle_attitude_setpoint",
+    "vehicle_angular_velocity",
+    "vehicle_torque_setpoint",
+    "vehicle_thrust_setpoint",
+    "actuator_controls_0",
+    "trajectory_setpoint",
+    "vehicle_local_position_setpoint",
+    "vehicle_status",
+    "vehicle_land_detected",
+)
+
+#: Samples further than this outside the bulk of the log are absurd [s] (at least).
+_ABSURD_MARGIN_S = 60.0
+
+
+@dataclass(frozen=True)
+class Series:
+    """A sampled signal: ``t_s`` (N,) [s] since the log start timestamp, ``values`` (N, ...)."""
+
+    t_s: np.ndarray
+    values: np.ndarray
+    source: str
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """The signals of one ULog, with frame/unit names, and what was chosen to get them."""
+
+    path: Path
+    px4_version: str | None
+    start_timestamp_us: int
+    duration_s: float
+    pos_ned_m: Series
+    vel_ned_m_s: Series
+    pos_xy_valid: Series | None
+    q_att: Series | None
+    q_sp: Series | None
+    omega_frd_rad_s: Series | None
+    torque_sp_norm: Series | None
+    thrust_sp_norm: Series | None
+    setpoint_pos_ned_m: Series | None
+    arming_state: Series | None
+    nav_state: Series | None
+    landed: Series | None
+    instances: Mapping[str, tuple[int, tuple[int, ...]]]
+    parameters: Mapping[str, float]
+    truncated: bool
+    corrupt: bool
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def sources(self) -> dict[str, str]:
+        """Signal name -> the topic and fields it was read from."""
+        out = {}
+        for name in _SIGNALS:
+            s = getattr(self, name)
+            if s is not None:
+                out[name] = s.source
+        return out
+
+
+_SIGNALS = (
+    "pos_ned_m",
+    "vel_ned_m_s",
+    "pos_xy_valid",
+    "q_att",
+    "q_sp",
+    "omega_frd_rad_s",
+    "torque_sp_norm",
+    "thrust_sp_norm",
+    "setpoint_pos_ned_m",
+    "arming_state",
+    "nav_state",
+    "landed",
+)
+
+
+class _ShortReadWatch(io.BufferedReader):
+    """A file reader that notices a read cut short by the end of the file (a truncated log)."""
+
+    def __init__(self, raw: io.RawIOBase) -> None:
+        super().__init__(raw, buffer_size=1 << 16)
+        self.short_reads: list[tuple[int, int]] = []
+
+    def read(self, size: int | None = -1) -> bytes:  # type: ignore[override]
+        data = super().read(size)
+        if size is not None and size > 0 and len(data) < size:
+            self.short_reads.append((size, len(data)))
+        return data
+
+
+def _is_truncated(short_reads: Sequence[tuple[int, int]]) -> bool:
+    """A clean end is one 3-byte header read returning nothing; anything else is a cut."""
+    return any(not (want == 3 and got == 0) for want, got in short_reads)
+
+
+def _parse(path: Path, topics: Sequence[str]):
+    """Run pyulog on ``path``; returns (ULog, truncated, pyulog's printed lines)."""
+    from pyulog import ULog
+    from pyulog.core import ULogException
+
+    printed = io.StringIO()
+    for strict in (True, False):
+        watch = _ShortReadWatch(io.FileIO(path, "rb"))
+        try:
+            with contextlib.redirect_stdout(printed):
+                ulog = ULog(watch, list(topics), disable_str_exceptions=not strict)
+            break
+        except UnicodeDecodeError:
+            if not strict:
+                raise CorruptLogError(f"{path}: undecodable strings in the log") from None
+            printed.write("undecodable strings; read again with lenient string parsing\n")
+        except ULogException as exc:
+            raise NotAULogError(
+                f"{path}: not a ULog file ({exc}; expected the 'ULog' magic header)"
+            ) from None
+        except (struct.error, IndexError, KeyError, ValueError, OverflowError, MemoryError) as e:
+            raise CorruptLogError(
+                f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
+            ) from None
+        finally:
+            watch.close()
+    lines = [ln.strip() for ln in printed.getvalue().splitlines() if ln.strip()]
+    return ulog, _is_truncated(watch.short_reads), lines
+
+
+def _pick(datasets, name: str, want: int, instances: dict) -> object | None:
+    """The dataset of topic ``name`` with multi_id ``want`` (or the lowest one present)."""
+    found = sorted((d for d in datasets if d.name == name), key=lambda d: d.multi_id)
+    if not found:
+        return None
+    ids = tuple(d.multi_id for d in found)
+    chosen = next((d for d in found if d.multi_id == want), None)
+    if chosen is None:
+        raise MissingTopicError(f"topic {name!r} has no instance {want}; instances present: {ids}")
+    instances[name] = (chosen.multi_id, ids)
+    return chosen
+
+
+def _bulk_range(datasets, start_us: int) -> tuple[float, float]:
+    """Robust [begin, end] of the log [s]: medians over topics of their 1st/99th percentile."""
+    lo, hi = [], []
+    for d in datasets:
+        t = (d.data["timestamp"].astype(np.int64) - start_us) / 1e6
+        if t.size:
+            lo.append(np.percentile(t, 1))
+            hi.append(np.percentile(t, 99))
+    return (float(np.median(lo)), float(np.median(hi))) if lo else (0.0, 0.0)
+
+
+def _clean_mask(t_s: np.ndarray, begin: float, end: float) -> tuple[np.ndarray, int, int]:
+    """Keep-mask of one topic's samples: drop absurd times, then spikes and backward steps."""
+    margin = max(_ABSURD_MARGIN_S, 0.5 * (end - begin))
+    keep = (t_s >= begin - margin) & (t_s <= end + margin)
+    n_absurd = int(np.count_nonzero(~keep))
+    idx = np.flatnonzero(keep)
+    t = t_s[idx]
+    if t.size > 2:
+        # an isolated forward spike: later than its successor while its neighbours are ordered
+        spike = np.zeros(t.size, bool)
+        spike[1:-1] = (t[1:-1] > t[2:]) & (t[:-2] <= t[2:])
+        spike[0] = t[0] > t[1] and t.size > 1 and t[1] <= t[2]
+        t_ok = t[~spike]
+        back = np.zeros(t.size, bool)
+        back[np.flatnonzero(~spike)] = t_ok < np.maximum.accumulate(t_ok)
+        bad = spike | back
+        keep[idx[bad]] = False
+        return keep, n_absurd, int(np.count_nonzero(bad))
+    return keep, n_absurd, 0
+
+
+def _columns(d, names: Sequence[str]) -> np.ndarray | None:
+    """Columns of dataset ``d`` as float64 (N, k), or None if one is missing."""
+    if not all(n in d.data for n in names):
+        return None
+    return np.column_stack([d.data[n].astype(np.float64) for n in names])
+
+
+@dataclass(frozen=True)
+class _Variant:
+    topic: str
+    fields: tuple[str, ...]
+    transform: Callable[[np.ndarray, object], np.ndarray] | None = None
+    label: str | None = None
+
+
+def _xyz(prefix: str) -> tuple[str, str, str]:
+    return tuple(f"{prefix}[{i}]" for i in range(3))  # type: ignore[return-value]
+
+
+def _q(prefix: str) -> tuple[str, ...]:
+    return tuple(f"{prefix}[{i}]" for i in range(4))
+
+
+def _q_d_valid(values: np.ndarray, d) -> np.ndarray:
+    if "q_d_valid" in d.data:
+        values = values.copy()
+        values[d.data["q_d_valid"] == 0] = np.nan
+    return values
+
+
+def _neg(values: np.ndarray, d) -> np.ndarray:
+    return -values
+
+
+_VARIANTS: dict[str, tuple[_Variant, ...]] = {
+    "pos_ned_m": (_Variant(POSITION_TOPIC, ("x", "y", "z")),),
+    "vel_ned_m_s": (_Variant(POSITION_TOPIC, ("vx", "vy", "vz")),),
+    "pos_xy_valid": (_Variant(POSITION_TOPIC, ("xy_valid",)),),
+    "q_att": (_Variant("vehicle_attitude", _q("q")),),
+    "q_sp": (_Variant("vehicle_attitude_setpoint", _q("q_d"), _q_d_valid),),
+    "omega_frd_rad_s": (
+        _Variant("vehicle_angular_velocity", _xyz("xyz")),
+        _Variant("vehicle_attitude", ("rollspeed", "pitchspeed", "yawspeed")),
+    ),
+    "torque_sp_norm": (
+        _Variant("vehicle_torque_setpoint", _xyz("xyz")),
+        _Variant("actuator_controls_0", ("control[0]", "control[1]", "control[2]")),
+    ),
+    "thrust_sp_norm": (
+        _Variant("vehicle_thrust_setpoint", ("xyz[2]",)),
+        _Variant("actuator_controls_0", ("control[3]",), _neg, "-control[3]"),
+        _Variant("vehicle_attitude_setpoint", ("thrust_body[2]",)),
+        _Variant("vehicle_attitude_setpoint", ("thrust",), _neg, "-thrust"),
+    ),
+    "setpoint_pos_ned_m": (
+        _Variant("trajectory_setpoint", _xyz("position")),
+        _Variant("trajectory_setpoint", ("x", "y", "z")),
+        _Variant("vehicle_local_position_setpoint", ("x", "y", "z")),
+    ),
+    "arming_state": (_Variant("vehicle_status", ("arming_state",)),),
+    "nav_state": (_Variant("vehicle_status", ("nav_state",)),),
+    "landed": (_Variant("vehicle_land_detected", ("landed",)),),
+}
+
+#: Signals kept as integer states rather than floats.
+_STATE_SIGNALS = frozenset({"arming_state", "nav_state", "landed", "pos_xy_valid"})
+#: Signals whose variant must hold a finite value somewhere to be chosen.
+_NEEDS_FINITE = frozenset({"setpoint_pos_ned_m"})
+
+
+def _fmt_fields(v: _Variant) -> str:
+    if v.label:
+        return v.label
+    f = v.fields
+    if len(f) > 1 and all(x.endswith("]") for x in f):
+        base = f[0].split("[")[0]
+        idx = [x.split("[")[1].rstrip("]") for x in f]
+        return f"{base}[{idx[0]}..{idx[-1]}]"
+    return ",".join(f)
+
+
+def _signal(name: str, datasets: Mapping[str, tuple], topics: Sequence[str]) -> Series | None:
+    """The first variant of signal ``name`` the log holds, as a :class:`Series`."""
+    for v in _VARIANTS[name]:
+        if v.topic not in topics or v.topic not in datasets:
+            continue
+        d, t_s, keep, multi = datasets[v.topic]
+        cols = _columns(d, v.fields)
+        if cols is None:
+            continue
+        if v.transform is not None:
+            cols = v.transform(cols, d)
+        cols = cols[keep]
+        if name in _NEEDS_FINITE and not np.isfinite(cols).all(axis=1).any():
+            continue
+        values = cols[:, 0] if cols.shape[1] == 1 else cols
+        if name in _STATE_SIGNALS:
+            values = values.astype(np.int64)
+        return Series(t_s[keep], values, f"{v.topic}[{multi}].{_fmt_fields(v)}")
+    return None
+
+
+def _version(ulog) -> str | None:
+    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded."""
+    with contextlib.suppress(Exception):
+        v = ulog.get_version_info_str()
+        if v:
+            return str(v)
+    sw = ulog.msg_info_dict.get("ver_sw")
+    return f"git {str(sw)[:8]}" if sw else None
+
+
+def load_flight(
+    path: Path | str,
+    *,
+    topics: Sequence[str] | None = None,
+    instances: Mapping[str, int] | None = None,
+    required: Sequence[str] = (POSITION_TOPIC,),
+) -> FlightLog:
+    """Read the flight signals of the ULog at ``path``.
+
+    ``topics`` limits what is loaded (default :data:`ANALYSIS_TOPICS`); ``instances`` picks a
+    multi_id per topic (default 0, or the lowest present). Raises :class:`NotAULogError`,
+    :class:`CorruptLogError` (no data at all) or :class:`MissingTopicError` (a ``required``
+    topic is absent); damage that leaves data is reported in ``warnings``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"{path}: no such file")
+    if os.path.getsize(path) < 16:
+        raise NotAULogError(f"{path}: not a ULog file (only {os.path.getsize(path)} bytes)")
+    topics = tuple(ANALYSIS_TOPICS if topics is None else topics)
+    ulog, truncated, printed = _parse(path, topics)
+    if not ulog.data_list:
+        what = "cut after the header and definitions" if truncated else "no data messages"
+        raise CorruptLogError(f"{path}: no data ({what}; {os.path.getsize(path)} bytes)")
+    start = int(ulog.start_timestamp)
+    warnings: list[str] = []
+    if truncated:
+        warnings.append(f"{path}: the file ends in the middle of a message (truncated)")
+    if ulog.file_corruption:
+        warnings.append(f"{path}: corrupted data; pyulog skipped the invalid messages")
+    warnings.extend(f"{path}: pyulog: {ln}" for ln in printed if "corruption" not in ln.lower())
+    if ulog.has_data_appended:
+        warnings.append(f"{path}: has appended data (crash dump); it was read as well")
+    if ulog.dropouts:
+        lost = sum(d.duration for d in ulog.dropouts)
+        warnings.append(f"{path}: {len(ulog.dropouts)} logging dropouts, {lost} ms lost in all")
+
+    chosen: dict[str, tuple[int, tuple[int, ...]]] = {}
+    want = dict(instances or {})
+    begin, end = _bulk_range(ulog.data_list, start)
+    datasets: dict[str, tuple] = {}
+    for name in topics:
+        d = _pick(ulog.data_list, name, want.get(name, 0), chosen)
+        if d is None:
+            continue
+        t_s = (d.data["timestamp"].astype(np.int64) - start) / 1e6
+        keep, n_absurd, n_order = _clean_mask(t_s, begin, end)
+        if n_absurd:
+            warnings.append(
+                f"{path}: {name}: dropped {n_absurd} sample(s) with absurd timestamps"
+                f" (outside {begin:.1f}..{end:.1f} s by more than a margin)"
+            )
+        if n_order:
+            warnings.append(f"{path}: {name}: dropped {n_order} non-monotonic sample(s)")
+        datasets[name] = (d, t_s, keep, d.multi_id)
+    for name in required:
+        if name not in datasets or not datasets[name][2].any():
+            raise MissingTopicError(
+                f"{path}: topic {name!r} is missing; it is needed for the position"
+                " (x, y, z, vx, vy, vz)"
+                if name == POSITION_TOPIC
+                else f"{path}: topic {name!r} is missing"
+            )
+    for name, (multi, ids) in chosen.items():
+        if len(ids) > 1:
+            warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
+
+    signals = {name: _signal(name, datasets, topics) for name in _SIGNALS}
+    if signals["pos_ned_m"] is None:
+        raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no x, y, z fields")
+    ends = [s.t_s[-1] for s in signals.values() if s is not None and len(s)]
+    return FlightLog(
+        path=path,
+        px4_version=_version(ulog),
+        start_timestamp_us=start,
+        duration_s=float(max(ends)) if ends else 0.0,
+        instances=chosen,
+        parameters=dict(ulog.initial_parameters),
+        truncated=truncated,
+        corrupt=bool(ulog.file_corruption),
+        warnings=tuple(warnings),
+        **signals,
+    )

@@ -1,0 +1,382 @@
+"""Segment a flight: armed, airborne, flight-mode and steady-hover intervals.
+
+States (``arming_state``, ``nav_state``, ``landed``) hold from their message until the next one;
+before a state's first message it is unknown and counts as false. Times are seconds since the
+log's start timestamp. Hover detection works on the ``vehicle_local_position`` samples and
+reports every candidate, kept or rejected, with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadtune.core.errors import ConfigError, LogError, NoFlightError
+from quadtune.ulog.px4_msgs import ARMING_STATE_ARMED, NAV_STATE_NAMES
+from quadtune.ulog.reader import FlightLog, Series
+
+__all__ = [
+    "Interval",
+    "HoverThresholds",
+    "HoverCandidate",
+    "state_at",
+    "runs",
+    "armed_intervals",
+    "airborne_intervals",
+    "mode_intervals",
+    "in_intervals",
+    "intersect",
+    "flight_mask",
+    "require_flight",
+    "hover_candidates",
+    "window_candidate",
+    "parse_window",
+    "nav_state_name",
+]
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A half-open time interval ``[t0_s, t1_s)`` with an optional label (a mode name)."""
+
+    t0_s: float
+    t1_s: float
+    label: str = ""
+
+    @property
+    def duration_s(self) -> float:
+        return self.t1_s - self.t0_s
+
+
+@dataclass(frozen=True)
+class HoverThresholds:
+    """Steady-hover criteria, checked at each local-position sample.
+
+    Rate and thrust steadiness are averaged over the time since the previous position sample.
+    """
+
+    max_speed_m_s: float = 0.3
+    max_rate_deg_s: float = 20.0
+    max_thrust_std: float = 0.03
+    thrust_window_s: float = 1.0
+    min_duration_s: float = 5.0
+    trim_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"hover threshold {name}: expected a number >= 0, got {value}")
+
+
+@dataclass(frozen=True)
+class HoverCandidate:
+    """A candidate hover segment ``[t0_s, t1_s]`` (after trimming), kept or not, and why."""
+
+    t0_s: float
+    t1_s: float
+    kept: bool
+    reason: str
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+def nav_state_name(value: int) -> str:
+    """PX4's name of a ``nav_state`` value (``NAV_<n>`` for unknown ones)."""
+    return NAV_STATE_NAMES.get(int(value), f"NAV_{int(value)}")
+
+
+def state_at(state: Series | None, t_s: np.ndarray, fill: int = -1) -> np.ndarray:
+    """The held state at each time in ``t_s``; ``fill`` before the first message."""
+    t_s = np.asarray(t_s, dtype=float)
+    if state is None or len(state) == 0:
+        return np.full(t_s.shape, fill, dtype=np.int64)
+    i = np.searchsorted(state.t_s, t_s, side="right") - 1
+    out = np.asarray(state.values, dtype=np.int64)[np.maximum(i, 0)]
+    return np.where(i >= 0, out, fill)
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges ``[i0, i1)`` of the consecutive True runs of a boolean array."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def _held(state: Series | None, t_end_s: float, pred) -> list[Interval]:
+    """Intervals where ``pred(value)`` holds for a held state, the last one until ``t_end_s``."""
+    if state is None or len(state) == 0:
+        return []
+    ok = pred(np.asarray(state.values))
+    t = state.t_s
+    out = []
+    for i0, i1 in runs(ok):
+        t1 = t[i1] if i1 < t.size else max(t_end_s, t[-1])
+        out.append(Interval(float(t[i0]), float(t1)))
+    return out
+
+
+def armed_intervals(log: FlightLog) -> list[Interval]:
+    """Intervals with ``vehicle_status.arming_state == 2`` (armed)."""
+    return _held(log.arming_state, log.duration_s, lambda v: v == ARMING_STATE_ARMED)
+
+
+def airborne_intervals(log: FlightLog) -> list[Interval]:
+    """Intervals with ``vehicle_land_detected.landed == 0``."""
+    return _held(log.landed, log.duration_s, lambda v: v == 0)
+
+
+def mode_intervals(log: FlightLog) -> list[Interval]:
+    """Consecutive ``nav_state`` intervals, labelled with PX4's mode names."""
+    s = log.nav_state
+    if s is None or len(s) == 0:
+        return []
+    v = np.asarray(s.values)
+    change = np.flatnonzero(np.concatenate([[True], v[1:] != v[:-1]]))
+    out = []
+    for k, i in enumerate(change):
+        t1 = s.t_s[change[k + 1]] if k + 1 < change.size else max(log.duration_s, s.t_s[-1])
+        out.append(Interval(float(s.t_s[i]), float(t1), nav_state_name(v[i])))
+    return out
+
+
+def intersect(a: Sequence[Interval], b: Sequence[Interval]) -> list[Interval]:
+    """Pairwise intersections of two interval lists (labels from ``a``)."""
+    out = []
+    for x in a:
+        for y in b:
+            t0, t1 = max(x.t0_s, y.t0_s), min(x.t1_s, y.t1_s)
+            if t1 > t0:
+                out.append(Interval(t0, t1, x.label or y.label))
+    return sorted(out, key=lambda i: i.t0_s)
+
+
+def in_intervals(t_s: np.ndarray, intervals: Sequence[Interval]) -> np.ndarray:
+    """Boolean mask of the times inside any ``[t0, t1)`` interval."""
+    t_s = np.asarray(t_s, dtype=float)
+    mask = np.zeros(t_s.shape, bool)
+    for iv in intervals:
+        mask |= (t_s >= iv.t0_s) & (t_s < iv.t1_s)
+    return mask
+
+
+def flight_mask(log: FlightLog, t_s: np.ndarray) -> np.ndarray:
+    """True where the vehicle is armed and airborne (``landed == 0``) at ``t_s``.
+
+    Without ``vehicle_land_detected`` every armed time counts as airborne.
+    """
+    armed = state_at(log.arming_state, t_s) == ARMING_STATE_ARMED
+    if log.landed is None:
+        return armed
+    return armed & (state_at(log.landed, t_s, fill=1) == 0)
+
+
+def require_flight(log: FlightLog) -> list[Interval]:
+    """Armed-and-airborne intervals; :class:`NoFlightError` when there are none."""
+    if log.arming_state is None:
+        raise NoFlightError(f"{log.path}: topic 'vehicle_status' is missing; cannot tell armed")
+    armed = armed_intervals(log)
+    if not armed:
+        raise NoFlightError(
+            f"{log.path}: never armed (vehicle_status.arming_state never 2) - a bench log?"
+        )
+    if log.landed is None:
+        return armed
+    flying = intersect(armed, airborne_intervals(log))
+    if not flying:
+        raise NoFlightError(
+            f"{log.path}: no airborne segment while armed (vehicle_land_detected.landed never 0)"
+        )
+    return flying
+
+
+def _interval_mean(series: Series | None, t_s: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Mean of ``values`` (sampled at ``series.t_s``) over each ``(t_s[k-1], t_s[k]]``.
+
+    Where no sample falls in an interval the nearest earlier sample is used; NaN without data.
+    """
+    if series is None or len(series) == 0:
+        return np.full(t_s.shape, np.nan)
+    c = np.concatenate([[0.0], np.cumsum(values)])
+    hi = np.searchsorted(series.t_s, t_s, side="right")
+    lo = np.concatenate([[np.searchsorted(series.t_s, t_s[0] - 0.1)], hi[:-1]]) if t_s.size else hi
+    n = hi - lo
+    mean = np.where(n > 0, (c[hi] - c[lo]) / np.maximum(n, 1), np.nan)
+    last = values[np.clip(hi - 1, 0, values.size - 1)]
+    return np.where((n == 0) & (hi > 0), last, mean)
+
+
+def _rolling_std(series: Series, window_s: float) -> np.ndarray:
+    """Centred rolling standard deviation over ``window_s`` on an irregular time base."""
+    t, v = series.t_s, np.asarray(series.values, dtype=float)
+    v = np.where(np.isfinite(v), v, 0.0)
+    c1 = np.concatenate([[0.0], np.cumsum(v)])
+    c2 = np.concatenate([[0.0], np.cumsum(v * v)])
+    lo = np.searchsorted(t, t - window_s / 2, side="left")
+    hi = np.searchsorted(t, t + window_s / 2, side="right")
+    n = np.maximum(hi - lo, 1)
+    mean = (c1[hi] - c1[lo]) / n
+    var = np.maximum((c2[hi] - c2[lo]) / n - mean * mean, 0.0)
+    return np.sqrt(var)
+
+
+@dataclass(frozen=True)
+class _HoverSignals:
+    t_s: np.ndarray
+    flying: np.ndarray
+    speed_m_s: np.ndarray
+    rate_deg_s: np.ndarray
+    thrust_std: np.ndarray
+    thrust: np.ndarray
+
+
+def _hover_signals(log: FlightLog, th: HoverThresholds) -> _HoverSignals:
+    """Per local-position sample: flying, speed, mean rate, thrust steadiness."""
+    t = log.pos_ned_m.t_s
+    vel = log.vel_ned_m_s.values
+    speed = np.linalg.norm(vel, axis=1) if log.vel_ned_m_s.t_s.size == t.size else np.nan
+    om = log.omega_frd_rad_s
+    rate = np.degrees(np.linalg.norm(om.values, axis=1)) if om is not None else None
+    ts = log.thrust_sp_norm
+    std = _rolling_std(ts, th.thrust_window_s) if ts is not None else None
+    return _HoverSignals(
+        t_s=t,
+        flying=flight_mask(log, t),
+        speed_m_s=np.asarray(speed, dtype=float),
+        rate_deg_s=_interval_mean(om, t, rate) if rate is not None else np.full(t.shape, np.nan),
+        thrust_std=_interval_mean(ts, t, std) if std is not None else np.full(t.shape, np.nan),
+        thrust=_interval_mean(ts, t, ts.values) if ts is not None else np.full(t.shape, np.nan),
+    )
+
+
+def _ok(values: np.ndarray, limit: float) -> np.ndarray:
+    """Below the limit; a missing signal (NaN) does not reject."""
+    return ~(values >= limit)
+
+
+def _stats(sig: _HoverSignals, sel: np.ndarray) -> dict[str, float]:
+    def agg(fn, x):
+        x = x[sel]
+        x = x[np.isfinite(x)]
+        return float(fn(x)) if x.size else float("nan")
+
+    return {
+        "n_samples": float(np.count_nonzero(sel)),
+        "mean_speed_m_s": agg(np.mean, sig.speed_m_s),
+        "max_speed_m_s": agg(np.max, sig.speed_m_s),
+        "max_rate_deg_s": agg(np.max, sig.rate_deg_s),
+        "max_thrust_std": agg(np.max, sig.thrust_std),
+        "mean_thrust_norm": agg(np.mean, sig.thrust),
+    }
+
+
+def _failures(sig: _HoverSignals, sel: np.ndarray, th: HoverThresholds) -> str:
+    """Which criteria fail in a selection, and how often."""
+    n = max(int(np.count_nonzero(sel)), 1)
+    parts = []
+    for name, x, lim, unit in (
+        ("speed", sig.speed_m_s, th.max_speed_m_s, "m/s"),
+        ("angular rate", sig.rate_deg_s, th.max_rate_deg_s, "deg/s"),
+        ("thrust std", sig.thrust_std, th.max_thrust_std, ""),
+    ):
+        bad = sel & ~_ok(x, lim)
+        if bad.any():
+            worst = float(np.nanmax(x[bad]))
+            parts.append(
+                f"{name} above {lim:g}{(' ' + unit) if unit else ''} in"
+                f" {100 * np.count_nonzero(bad) / n:.0f}% of it (max {worst:.3g})"
+            )
+    if not sig.flying[sel].all():
+        parts.append("not armed and airborne throughout")
+    return "; ".join(parts) or "steady only in pieces shorter than the minimum"
+
+
+def hover_candidates(
+    log: FlightLog, thresholds: HoverThresholds | None = None
+) -> list[HoverCandidate]:
+    """Every candidate steady-hover segment, kept or rejected with the reason, in time order.
+
+    A sample is steady when the vehicle is armed and airborne, ``|v| < max_speed_m_s``, the
+    mean body rate ``|omega|`` since the previous sample is below ``max_rate_deg_s`` and the
+    rolling std of the thrust setpoint is below ``max_thrust_std``. A run of steady samples,
+    trimmed by ``trim_s`` at both ends, is kept when it lasts ``min_duration_s`` or more.
+    Near misses (runs at up to twice every threshold lasting the minimum, holding no kept
+    segment) are listed as rejected with the criteria that failed.
+    """
+    th = thresholds or HoverThresholds()
+    sig = _hover_signals(log, th)
+    t = sig.t_s
+    steady = (
+        sig.flying
+        & _ok(sig.speed_m_s, th.max_speed_m_s)
+        & _ok(sig.rate_deg_s, th.max_rate_deg_s)
+        & _ok(sig.thrust_std, th.max_thrust_std)
+    )
+    out: list[HoverCandidate] = []
+    for i0, i1 in runs(steady):
+        raw = t[i1 - 1] - t[i0]
+        t0, t1 = t[i0] + th.trim_s, t[i1 - 1] - th.trim_s
+        sel = (t >= t0) & (t <= t1)
+        if t1 - t0 >= th.min_duration_s:
+            reason = f"steady for {t1 - t0:.1f} s after trimming {th.trim_s:g} s at each end"
+            out.append(HoverCandidate(float(t0), float(t1), True, reason, _stats(sig, sel)))
+        elif raw >= 1.0:
+            reason = (
+                f"steady for only {raw:.1f} s ({max(t1 - t0, 0):.1f} s after trimming"
+                f" {th.trim_s:g} s at each end); needs {th.min_duration_s:g} s"
+            )
+            sel = np.zeros(t.shape, bool)
+            sel[i0:i1] = True
+            out.append(
+                HoverCandidate(float(t[i0]), float(t[i1 - 1]), False, reason, _stats(sig, sel))
+            )
+    loose = (
+        sig.flying
+        & _ok(sig.speed_m_s, 2 * th.max_speed_m_s)
+        & _ok(sig.rate_deg_s, 2 * th.max_rate_deg_s)
+        & _ok(sig.thrust_std, 2 * th.max_thrust_std)
+    )
+    kept = [c for c in out if c.kept]
+    for i0, i1 in runs(loose):
+        t0, t1 = float(t[i0]), float(t[i1 - 1])
+        if t1 - t0 < th.min_duration_s or any(c.t0_s < t1 and c.t1_s > t0 for c in kept):
+            continue
+        sel = np.zeros(t.shape, bool)
+        sel[i0:i1] = True
+        out.append(HoverCandidate(t0, t1, False, _failures(sig, sel, th), _stats(sig, sel)))
+    return sorted(out, key=lambda c: (c.t0_s, not c.kept))
+
+
+def parse_window(text: str) -> tuple[float, float]:
+    """Parse ``"T0:T1"`` (seconds since the log start) into ``(t0_s, t1_s)``."""
+    m = re.fullmatch(r"\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*:\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*", text)
+    if not m:
+        raise ConfigError(
+            f"--window {text!r}: expected T0:T1 in seconds since the log start, e.g. 20:50"
+        )
+    t0, t1 = float(m.group(1)), float(m.group(2))
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ConfigError(f"--window {text!r}: expected T0 < T1, got {t0:g} and {t1:g}")
+    return t0, t1
+
+
+def window_candidate(
+    log: FlightLog, t0_s: float, t1_s: float, thresholds: HoverThresholds | None = None
+) -> HoverCandidate:
+    """A user-given window ``[t0_s, t1_s]`` (inclusive) as a kept candidate, bypassing detection."""
+    t = log.pos_ned_m.t_s
+    sel = (t >= t0_s) & (t <= t1_s)
+    if not sel.any():
+        raise LogError(
+            f"{log.path}: --window {t0_s:g}:{t1_s:g} holds no local-position sample"
+            f" (the log has them from {t[0]:.1f} to {t[-1]:.1f} s)"
+        )
+    sig = _hover_signals(log, thresholds or HoverThresholds())
+    stats = _stats(sig, sel)
+    reason = "given by --window"
+    if not sig.flying[sel].all():
+        reason += " (not armed and airborne throughout)"
+    return HoverCandidate(float(t0_s), float(t1_s), True, reason, stats)
