@@ -1,0 +1,202 @@
+"""Preflight trim estimators on arrays (design section 7): torque offsets and hover thrust.
+
+An imperfect centre of mass adds a constant body torque ``d`` (FRD, N*m). The thesis cancels it
+with a constant offset ``delta = -d`` added to the torque commands. From a steady hover:
+
+- **A, under the structural law** (design section 4, no integral term): the hover settles where
+  ``0 = u + d`` with ``u = -I k alpha E``, ``E = eta - eta_ref`` (actual minus reference, yaw
+  wrapped). So ``delta_hat = -I_i k_i alpha_i * mean(E_i)`` per axis. That is the correction on
+  top of the trim the flight already had: the trim to apply is ``trim_flown + delta_hat``.
+- **B, under an integrating controller** (stock PX4): the commanded torque settles at ``-d``, so
+  ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`max_torque_frd_nm` (the
+  mixer's maximum torques) gives the N*m that a setpoint of 1 stands for.
+- **Hover thrust**, as PX4's ``MPC_THR_HOVER``: the normalised thrust whose *vertical* part holds
+  the weight, ``mean(-T_z * R33)``, where ``T_z`` is the body-z thrust setpoint (negative up) and
+  ``R33 = cos(roll) cos(pitch)`` the tilt factor. PX4's position controller commands
+  ``thrust_z_ned = -MPC_THR_HOVER`` at zero acceleration and divides by the same tilt factor to get
+  the collective (body) thrust, so this inverts exactly what PX4 does.
+
+Every mean comes with a 95 % confidence interval from :func:`quadtune.core.stats.mean_ci`, which
+accounts for the autocorrelation of the samples. Pure numpy; raises, never prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quadtune.core import stats
+from quadtune.core.errors import LogError
+from quadtune.core.frames import dcm_from_quat, euler_from_quat, wrap_pi
+from quadtune.core.mixer import Mixer
+from quadtune.core.params import Gains, Vehicle
+
+F64 = NDArray[np.float64]
+
+__all__ = [
+    "MeanCI",
+    "TorqueEstimate",
+    "attitude_error_rad",
+    "estimate_structural",
+    "estimate_setpoint",
+    "estimate_hover_thrust",
+    "hold",
+    "max_torque_frd_nm",
+    "mean_ci_columns",
+    "structural_gain",
+    "tilt_factor",
+]
+
+#: Minimum number of samples behind any estimate.
+MIN_SAMPLES = 10
+
+
+@dataclass(frozen=True)
+class MeanCI:
+    """Per-axis mean of a sampled signal with its 95 % confidence interval.
+
+    ``mean``, ``ci_low``, ``ci_high``, ``n_eff`` have shape ``(k,)`` (``k`` = 1 for a scalar
+    signal); ``n`` is the number of samples used.
+    """
+
+    mean: F64
+    ci_low: F64
+    ci_high: F64
+    n: int
+    n_eff: F64
+
+    def scaled(self, factor: ArrayLike) -> MeanCI:
+        """The same estimate times ``factor`` per axis; a negative factor swaps the bounds."""
+        f = np.asarray(factor, dtype=float)
+        lo, hi = self.ci_low * f, self.ci_high * f
+        return MeanCI(self.mean * f, np.minimum(lo, hi), np.maximum(lo, hi), self.n, self.n_eff)
+
+    def shifted(self, offset: ArrayLike) -> MeanCI:
+        """The same estimate plus a known constant per axis."""
+        o = np.asarray(offset, dtype=float)
+        return MeanCI(self.mean + o, self.ci_low + o, self.ci_high + o, self.n, self.n_eff)
+
+
+@dataclass(frozen=True)
+class TorqueEstimate:
+    """The torque offset to apply, FRD, N*m, with the pieces it was built from.
+
+    ``offset_frd_nm`` is the total trim to set (method A: ``trim_flown_frd_nm`` + correction);
+    ``correction_frd_nm`` is what the log shows on top of the trim flown; ``offset_norm`` is the
+    normalised mean torque setpoint (method B only, as logged).
+    """
+
+    method: str
+    offset_frd_nm: MeanCI
+    correction_frd_nm: MeanCI
+    trim_flown_frd_nm: F64
+    offset_norm: MeanCI | None
+    max_torque_frd_nm: F64 | None
+
+
+def mean_ci_columns(x: ArrayLike) -> MeanCI:
+    """Mean and autocorrelation-aware 95 % CI of each column of ``x`` (N,) or (N, k)."""
+    a = np.asarray(x, dtype=float)
+    cols = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
+    n = cols.shape[0]
+    if n < MIN_SAMPLES:
+        raise LogError(f"expected at least {MIN_SAMPLES} samples for a mean, got {n}")
+    if not np.isfinite(cols).all():
+        raise LogError(f"expected finite samples, got {int((~np.isfinite(cols)).sum())} NaN/inf")
+    means, lows, highs, neffs = [], [], [], []
+    for j in range(cols.shape[1]):
+        r = stats.mean_ci(cols[:, j])
+        means.append(r.mean)
+        lows.append(r.ci_low)
+        highs.append(r.ci_high)
+        neffs.append(r.n_eff)
+    return MeanCI(np.array(means), np.array(lows), np.array(highs), n, np.array(neffs))
+
+
+# --- signal preparation ---------------------------------------------------------------------------
+
+
+def hold(t_src_s: ArrayLike, values: ArrayLike, t_dst_s: ArrayLike) -> F64:
+    """Zero-order hold of ``values`` (sampled at ``t_src_s``, increasing) at times ``t_dst_s``.
+
+    A setpoint holds until the next one is published, so this is how PX4 itself sees it. Times
+    before the first source sample give NaN.
+    """
+    t_src = np.asarray(t_src_s, dtype=float)
+    v = np.asarray(values, dtype=float)
+    t_dst = np.asarray(t_dst_s, dtype=float)
+    idx = np.searchsorted(t_src, t_dst, side="right") - 1
+    out = v[np.clip(idx, 0, None)].copy()
+    out[idx < 0] = np.nan
+    return out
+
+
+def attitude_error_rad(q_att: ArrayLike, q_sp: ArrayLike) -> F64:
+    """``E = eta - eta_ref`` (N, 3): Z-Y-X Euler angles of actual minus reference, wrapped."""
+    return wrap_pi(euler_from_quat(q_att) - euler_from_quat(q_sp))
+
+
+def tilt_factor(q_att: ArrayLike) -> F64:
+    """``R33 = cos(roll) cos(pitch)``: the vertical part of a unit body-z thrust."""
+    return dcm_from_quat(q_att)[..., 2, 2]
+
+
+# --- the mixer's torque scale --------------------------------------------------------------------
+
+
+def max_torque_frd_nm(vehicle: Vehicle) -> F64:
+    """N*m per unit normalised torque setpoint, per FRD axis: the mixer's maximum torques.
+
+    This is :attr:`quadtune.core.mixer.Mixer.max_torque_frd_nm` (every rotor that helps the axis
+    at full thrust, the others off: ``sqrt(2) l T_max`` in roll and pitch, ``2 lambda T_max`` in
+    yaw for the quad X), the same scale the simulator logs its torque setpoints with.
+    """
+    return np.asarray(Mixer(vehicle).max_torque_frd_nm, dtype=float).copy()
+
+
+# --- estimators -----------------------------------------------------------------------------------
+
+
+def structural_gain(vehicle: Vehicle, gains: Gains) -> F64:
+    """``I_i k_i alpha_i`` per axis (N*m per rad): the static stiffness of the law (section 4)."""
+    inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
+    k = np.array([gains.k_roll, gains.k_pitch, gains.k_yaw])
+    alpha = np.array([gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw])
+    return inertia * k * alpha
+
+
+def estimate_structural(
+    error_rad: ArrayLike,
+    vehicle: Vehicle,
+    gains: Gains,
+    trim_flown_frd_nm: ArrayLike = (0.0, 0.0, 0.0),
+) -> TorqueEstimate:
+    """Method A: ``delta_hat = trim_flown - I k alpha mean(E)`` from the errors ``E`` (N, 3)."""
+    e = np.asarray(error_rad, dtype=float)
+    if e.ndim != 2 or e.shape[1] != 3:
+        raise LogError(f"expected attitude errors of shape (N, 3), got {e.shape}")
+    flown = np.asarray(trim_flown_frd_nm, dtype=float)
+    correction = mean_ci_columns(e).scaled(-structural_gain(vehicle, gains))
+    return TorqueEstimate("A", correction.shifted(flown), correction, flown, None, None)
+
+
+def estimate_setpoint(torque_sp_norm: ArrayLike, max_torque_nm: ArrayLike) -> TorqueEstimate:
+    """Method B: ``delta_hat = mean(torque setpoint)``, normalised and times the mixer's scale."""
+    sp = np.asarray(torque_sp_norm, dtype=float)
+    if sp.ndim != 2 or sp.shape[1] != 3:
+        raise LogError(f"expected torque setpoints of shape (N, 3), got {sp.shape}")
+    scale = np.asarray(max_torque_nm, dtype=float)
+    norm = mean_ci_columns(sp)
+    nm = norm.scaled(scale)
+    return TorqueEstimate("B", nm, nm, np.zeros(3), norm, scale)
+
+
+def estimate_hover_thrust(thrust_z_norm: ArrayLike, tilt: ArrayLike | None = None) -> MeanCI:
+    """``MPC_THR_HOVER`` estimate: mean of ``-T_z * R33`` (tilt factor 1 when ``tilt`` is None)."""
+    tz = np.asarray(thrust_z_norm, dtype=float).reshape(-1)
+    r33 = np.ones_like(tz) if tilt is None else np.asarray(tilt, dtype=float).reshape(-1)
+    if r33.shape != tz.shape:
+        raise LogError(f"expected one tilt factor per thrust sample, got {r33.shape} {tz.shape}")
+    return mean_ci_columns(-tz * r33)

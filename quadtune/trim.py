@@ -1,0 +1,343 @@
+"""``quadtune trim``: load a hover log, pick the window, estimate the trim, return a result.
+
+The log is read by :func:`quadtune.ulog.reader.load_flight` and the hover found by
+:func:`quadtune.ulog.segments.hover_candidates` (the same code ``analyze`` uses); the estimators
+are in :mod:`quadtune.core.trim`. See ``docs/trim.md`` for every number reported.
+
+Method choice (``method=None``): **A** when a config is given and the log was flown by the
+structural law (its parameters hold ``TRJ_K_ROLL``, which ``upload`` and ``simulate`` set), or when
+the log has no torque setpoint; otherwise **B**.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from quadtune.core import trim as core_trim
+from quadtune.core.errors import ConfigError, MissingTopicError, NoFlightError
+from quadtune.core.frames import deg_from_rad, euler_from_quat
+from quadtune.core.params import Scenario
+from quadtune.ulog.reader import FlightLog, load_flight
+from quadtune.ulog.segments import (
+    HoverCandidate,
+    HoverThresholds,
+    hover_candidates,
+    require_flight,
+    window_candidate,
+)
+
+__all__ = ["TrimOptions", "TrimResult", "run_trim", "choose_method", "STRUCTURAL_MARKER"]
+
+#: A log parameter that only a vehicle (or simulation) flying the structural law carries.
+STRUCTURAL_MARKER = "TRJ_K_ROLL"
+#: Log parameters holding the trim the flight had (FRD, N*m), as ``upload`` pushes them.
+TRIM_PARAMS = ("TRJ_TRIM_X", "TRJ_TRIM_Y", "TRJ_TRIM_Z")
+
+
+@dataclass(frozen=True)
+class TrimOptions:
+    """What to estimate and where: method, window, hover criteria."""
+
+    method: Literal["A", "B"] | None = None
+    window_s: tuple[float, float] | None = None
+    thresholds: HoverThresholds = field(default_factory=HoverThresholds)
+
+
+@dataclass(frozen=True)
+class TrimResult:
+    """Everything ``trim`` reports. Arrays are per FRD axis (x, y, z)."""
+
+    log_path: Path
+    method: str
+    method_reason: str
+    window_s: tuple[float, float]
+    window_source: str
+    estimate: core_trim.TorqueEstimate | None  # None: method B without a vehicle config
+    offset_norm: core_trim.MeanCI | None
+    max_torque_frd_nm: np.ndarray | None
+    trim_flown_source: str | None
+    error_rad: core_trim.MeanCI | None  # method A: mean attitude error E
+    hover_thrust: core_trim.MeanCI | None
+    candidates: tuple[HoverCandidate, ...]
+    chosen: HoverCandidate
+    sources: dict[str, str]
+    warnings: tuple[str, ...]
+    config_path: Path | None
+    # for the plot: attitude over the window
+    att_t_s: np.ndarray
+    euler_rad: np.ndarray
+    euler_ref_rad: np.ndarray | None
+
+    @property
+    def offset_frd_nm(self) -> np.ndarray | None:
+        return None if self.estimate is None else self.estimate.offset_frd_nm.mean
+
+    @property
+    def n_samples(self) -> int:
+        if self.estimate is not None:
+            return self.estimate.offset_frd_nm.n
+        return 0 if self.offset_norm is None else self.offset_norm.n
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON document of ``quadtune trim --json`` (schema in docs/trim.md)."""
+        est = self.estimate
+        off = None if est is None else est.offset_frd_nm
+        ht = self.hover_thrust
+        return {
+            "log": str(self.log_path),
+            "config": None if self.config_path is None else str(self.config_path),
+            "method": self.method,
+            "method_reason": self.method_reason,
+            "window_s": [_f(self.window_s[0]), _f(self.window_s[1])],
+            "window_source": self.window_source,
+            "duration_s": _f(self.window_s[1] - self.window_s[0]),
+            "offset_nm": _vec(None if off is None else off.mean),
+            "offset_ci_nm": _ci(off),
+            "offset_norm": _vec(None if self.offset_norm is None else self.offset_norm.mean),
+            "offset_norm_ci": _ci(self.offset_norm),
+            "max_torque_nm": _vec(self.max_torque_frd_nm),
+            "correction_nm": _vec(None if est is None else est.correction_frd_nm.mean),
+            "correction_ci_nm": _ci(None if est is None else est.correction_frd_nm),
+            "trim_flown_nm": _vec(None if est is None else est.trim_flown_frd_nm),
+            "trim_flown_source": self.trim_flown_source,
+            "attitude_error_deg": _vec(
+                None if self.error_rad is None else deg_from_rad(self.error_rad.mean)
+            ),
+            "attitude_error_ci_deg": _ci(
+                None if self.error_rad is None else self.error_rad.scaled(180.0 / math.pi)
+            ),
+            "hover_thrust": None if ht is None else _f(ht.mean[0]),
+            "hover_thrust_ci": None if ht is None else [_f(ht.ci_low[0]), _f(ht.ci_high[0])],
+            "hover_thrust_n_samples": None if ht is None else ht.n,
+            "n_samples": self.n_samples,
+            "n_eff": _vec(self._offset_ci_source().n_eff if self._offset_ci_source() else None),
+            "candidates": [_candidate(c, c is self.chosen) for c in self.candidates],
+            "sources": dict(self.sources),
+            "warnings": list(self.warnings),
+        }
+
+    def _offset_ci_source(self) -> core_trim.MeanCI | None:
+        if self.estimate is not None:
+            return self.estimate.offset_frd_nm
+        return self.offset_norm
+
+
+def _f(x: float) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _vec(v: np.ndarray | None) -> list[float | None] | None:
+    return None if v is None else [_f(x) for x in np.asarray(v, dtype=float)]
+
+
+def _ci(m: core_trim.MeanCI | None) -> list[list[float | None]] | None:
+    if m is None:
+        return None
+    return [[_f(lo), _f(hi)] for lo, hi in zip(m.ci_low, m.ci_high, strict=True)]
+
+
+def _candidate(c: HoverCandidate, used: bool) -> dict[str, Any]:
+    return {
+        "t0_s": _f(c.t0_s),
+        "t1_s": _f(c.t1_s),
+        "kept": c.kept,
+        "used": used,
+        "reason": c.reason,
+        "stats": {k: _f(v) for k, v in c.stats.items()},
+    }
+
+
+# --- the pieces --------------------------------------------------------------------------------
+
+
+def choose_method(
+    log: FlightLog, requested: str | None, scenario: Scenario | None
+) -> tuple[str, str]:
+    """The method to use and why (see the module docstring)."""
+    has_sp = log.torque_sp_norm is not None and len(log.torque_sp_norm) > 0
+    structural = STRUCTURAL_MARKER in log.parameters
+    if requested is not None:
+        method = requested.upper()
+        if method not in ("A", "B"):
+            raise ConfigError(f"--method {requested!r}: expected A or B")
+        return method, "given by --method"
+    if scenario is not None and structural:
+        return "A", f"the log was flown by the structural law (parameter {STRUCTURAL_MARKER})"
+    if has_sp:
+        return "B", f"the log holds the torque setpoint ({log.torque_sp_norm.source})"
+    return "A", "the log holds no torque setpoint (vehicle_torque_setpoint, actuator_controls_0)"
+
+
+def _nearest(cands: Sequence[HoverCandidate], k: int = 3) -> str:
+    """The ``k`` longest rejected candidates with their reasons, for an error message."""
+    rej = sorted((c for c in cands if not c.kept), key=lambda c: c.t0_s - c.t1_s)[:k]
+    return "; ".join(f"{c.t0_s:.1f}-{c.t1_s:.1f} s: {c.reason}" for c in rej)
+
+
+def pick_window(
+    log: FlightLog, options: TrimOptions
+) -> tuple[HoverCandidate, list[HoverCandidate], str]:
+    """The window to estimate over, every candidate, and where the window came from."""
+    if options.window_s is not None:
+        t0, t1 = options.window_s
+        cand = window_candidate(log, t0, t1, options.thresholds)
+        try:
+            detected = hover_candidates(log, options.thresholds) if require_flight(log) else []
+        except NoFlightError:
+            detected = []
+        return cand, [cand, *detected], "--window"
+    flying = require_flight(log)
+    cands = hover_candidates(log, options.thresholds)
+    kept = [c for c in cands if c.kept]
+    if not kept:
+        th = options.thresholds
+        where = ", ".join(f"{iv.t0_s:.1f}-{iv.t1_s:.1f} s" for iv in flying[:3])
+        near = _nearest(cands)
+        raise NoFlightError(
+            f"{log.path}: no steady hover of {th.min_duration_s:g} s or more (|v| <"
+            f" {th.max_speed_m_s:g} m/s, |omega| < {th.max_rate_deg_s:g} deg/s, thrust std <"
+            f" {th.max_thrust_std:g}) while flying ({where}); "
+            + (f"nearest candidates: {near}" if near else "no candidate came close")
+            + "; loosen the thresholds or give --window T0:T1"
+        )
+    best = max(kept, key=lambda c: c.t1_s - c.t0_s)
+    return best, cands, "detected"
+
+
+def _in_window(t_s: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (t_s >= window[0]) & (t_s <= window[1])
+
+
+def _need(n: int, path: Path, what: str, window: tuple[float, float]) -> None:
+    """At least :data:`quadtune.core.trim.MIN_SAMPLES` samples of ``what`` in the window."""
+    if n < core_trim.MIN_SAMPLES:
+        raise NoFlightError(
+            f"{path}: {what}: expected at least {core_trim.MIN_SAMPLES} samples in the window"
+            f" {window[0]:.2f}-{window[1]:.2f} s, got {n}"
+        )
+
+
+def _trim_flown(log: FlightLog, scenario: Scenario) -> tuple[np.ndarray, str]:
+    """The trim the flight had: the log's TRJ_TRIM_* parameters, else the config's."""
+    if all(p in log.parameters for p in TRIM_PARAMS):
+        return np.array([float(log.parameters[p]) for p in TRIM_PARAMS]), "log parameters"
+    return np.asarray(scenario.trim.torque_frd_nm, dtype=float), "config trim.torque_frd_nm"
+
+
+def run_trim(
+    log_path: Path | str,
+    config_path: Path | str | None = None,
+    overrides: Sequence[str] = (),
+    options: TrimOptions | None = None,
+) -> TrimResult:
+    """Estimate the torque offsets and the hover thrust from the hover log at ``log_path``."""
+    from quadtune.config import load_config
+
+    options = options or TrimOptions()
+    log_path = Path(log_path)
+    if overrides and config_path is None:
+        raise ConfigError("--set needs --config CONFIG (the scenario whose values it overrides)")
+    scenario = None if config_path is None else load_config(config_path, overrides)
+    log = load_flight(log_path)
+    warnings = list(log.warnings)
+    method, reason = choose_method(log, options.method, scenario)
+    chosen, cands, window_source = pick_window(log, options)
+    window = (chosen.t0_s, chosen.t1_s)
+
+    if log.q_att is None or len(log.q_att) == 0:
+        raise MissingTopicError(f"{log_path}: topic 'vehicle_attitude' (q) is missing")
+    att_sel = _in_window(log.q_att.t_s, window)
+    att_t = log.q_att.t_s[att_sel]
+    q_att = log.q_att.values[att_sel]
+    q_ref = None
+    if log.q_sp is not None and len(log.q_sp):
+        q_ref = core_trim.hold(log.q_sp.t_s, log.q_sp.values, att_t)
+
+    estimate = None
+    error = None
+    offset_norm = None
+    max_torque = None
+    flown_source = None
+    if method == "A":
+        if scenario is None:
+            raise ConfigError(
+                f"{log_path}: method A needs --config CONFIG for the inertia and the attitude"
+                " gains (I k alpha); give one, or use --method B"
+            )
+        if q_ref is None:
+            raise MissingTopicError(
+                f"{log_path}: topic 'vehicle_attitude_setpoint' (q_d) is missing; method A"
+                " needs the attitude reference"
+            )
+        ok = np.isfinite(q_ref).all(axis=1)
+        if not ok.all():
+            warnings.append(
+                f"{log_path}: {int((~ok).sum())} attitude sample(s) in the window have no valid"
+                " reference (q_d) and were left out"
+            )
+        _need(int(ok.sum()), log_path, f"{log.q_att.source} with {log.q_sp.source}", window)
+        err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
+        flown, flown_source = _trim_flown(log, scenario)
+        estimate = core_trim.estimate_structural(err, scenario.vehicle, scenario.gains, flown)
+        error = core_trim.mean_ci_columns(err)
+    else:
+        sp = log.torque_sp_norm
+        if sp is None or len(sp) == 0:
+            raise MissingTopicError(
+                f"{log_path}: method B needs the torque setpoint: topic 'vehicle_torque_setpoint'"
+                " (xyz) or, on logs before v1.14, 'actuator_controls_0' (control[0..2])"
+            )
+        sel = _in_window(sp.t_s, window)
+        vals = sp.values[sel]
+        _need(len(vals), log_path, sp.source, window)
+        if scenario is not None:
+            max_torque = core_trim.max_torque_frd_nm(scenario.vehicle)
+            estimate = core_trim.estimate_setpoint(vals, max_torque)
+            offset_norm = estimate.offset_norm
+            flown_source = "the torque setpoint holds the whole command"
+        else:
+            offset_norm = core_trim.mean_ci_columns(vals)
+            warnings.append(
+                f"{log_path}: no --config: offset_nm needs the vehicle's mixer maximum torques;"
+                " only the normalised offset is reported"
+            )
+
+    hover = None
+    th = log.thrust_sp_norm
+    if th is not None and len(th):
+        sel = _in_window(th.t_s, window)
+        tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
+        ok = np.isfinite(tilt)
+        _need(int(ok.sum()), log_path, th.source, window)
+        hover = core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
+    else:
+        warnings.append(f"{log_path}: no thrust setpoint in the log; hover_thrust not estimated")
+
+    return TrimResult(
+        log_path=log_path,
+        method=method,
+        method_reason=reason,
+        window_s=window,
+        window_source=window_source,
+        estimate=estimate,
+        offset_norm=offset_norm,
+        max_torque_frd_nm=max_torque,
+        trim_flown_source=flown_source,
+        error_rad=error,
+        hover_thrust=hover,
+        candidates=tuple(cands),
+        chosen=chosen,
+        sources=log.sources,
+        warnings=tuple(warnings),
+        config_path=None if config_path is None else Path(config_path),
+        att_t_s=att_t,
+        euler_rad=euler_from_quat(q_att),
+        euler_ref_rad=None if q_ref is None else euler_from_quat(q_ref),
+    )
