@@ -1,0 +1,71 @@
+"""Plots of a trim window: attitude reference against actual, as in the thesis's Fig. 4.
+
+Functions return a :class:`matplotlib.figure.Figure` built on the Agg canvas (no pyplot, no
+display); the caller saves it. Angles are shown in degrees.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from quadtune.core.frames import deg_from_rad, wrap_pi
+from quadtune.trim import TrimResult
+
+__all__ = ["trim_figure", "trim_comparison_figure"]
+
+_AXES = ("roll", "pitch", "yaw")
+
+
+def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
+    t = result.att_t_s
+    eta = result.euler_rad
+    ref = result.euler_ref_rad
+    for i, ax in enumerate(axes):
+        actual = eta[:, i]
+        if ref is not None:
+            # yaw: plot the reference unwrapped next to the actual angle
+            reference = actual - wrap_pi(actual - ref[:, i])
+            ax.plot(t, deg_from_rad(reference), "--", color="tab:orange", lw=1.2, label="reference")
+            err = deg_from_rad(np.nanmean(wrap_pi(actual - ref[:, i])))
+            ax.text(
+                0.01,
+                0.95,
+                f"mean E = {err:+.3f} deg",
+                transform=ax.transAxes,
+                va="top",
+                fontsize=8,
+            )
+        ax.plot(t, deg_from_rad(actual), color="tab:blue", lw=1.0, label="actual")
+        ax.set_ylabel(f"{_AXES[i]} [deg]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_title(title, fontsize=10)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time since log start [s]")
+
+
+def _title(result: TrimResult) -> str:
+    t0, t1 = result.window_s
+    return f"{result.log_path.name}: window {t0:.1f}-{t1:.1f} s, method {result.method}"
+
+
+def trim_figure(result: TrimResult) -> Figure:
+    """Roll, pitch and yaw over the trim window: reference (dashed) against actual."""
+    fig = Figure(figsize=(8.0, 6.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 1, sharex=True)
+    _draw(axes, result, _title(result))
+    return fig
+
+
+def trim_comparison_figure(before: TrimResult, after: TrimResult) -> Figure:
+    """Two windows side by side (e.g. without and with the trim), shared angle scales."""
+    fig = Figure(figsize=(13.0, 6.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 2, sharey="row")
+    _draw(axes[:, 0], before, "before: " + _title(before))
+    _draw(axes[:, 1], after, "after: " + _title(after))
+    return fig

@@ -1,0 +1,223 @@
+"""Store trim values in a scenario YAML without disturbing the rest of it.
+
+:func:`write_trim` sets ``trim.torque_frd_nm`` and ``trim.hover_thrust`` with a ruamel.yaml
+round trip, so comments, key order, quoting and every other value stay as they were. The write
+is safe against crashes and bad values:
+
+1. the new text is written to a temporary file beside the config and loaded back with
+   :func:`quadtune.config.load_config` (a value the loader would reject is never stored);
+2. a backup of the previous file is written next to it (``<name>.<UTC time>.bak``);
+3. the temporary file replaces the config with ``os.replace`` (atomic on POSIX and Windows),
+   so the config is always either the old or the new file, never half of one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from quadtune.core.errors import ConfigError
+
+__all__ = ["TrimChange", "WriteSummary", "write_trim", "format_summary", "backup_path_for"]
+
+#: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
+TORQUE_DECIMALS = 6
+THRUST_DECIMALS = 4
+
+
+@dataclass(frozen=True)
+class TrimChange:
+    """One key of the trim section, before and after."""
+
+    key: str
+    old: Any
+    new: Any
+
+
+@dataclass(frozen=True)
+class WriteSummary:
+    """What :func:`write_trim` did."""
+
+    path: Path
+    backup_path: Path
+    changes: tuple[TrimChange, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "path": str(self.path),
+            "backup": str(self.backup_path),
+            "changes": [{"key": c.key, "old": c.old, "new": c.new} for c in self.changes],
+        }
+
+
+def backup_path_for(path: Path, now: datetime | None = None) -> Path:
+    """A free backup name beside ``path``: ``<name>.<YYYYmmddTHHMMSSZ>.bak`` (``-1``.. if taken)."""
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%dT%H%M%SZ")
+    cand = path.with_name(f"{path.name}.{stamp}.bak")
+    i = 1
+    while cand.exists():
+        cand = path.with_name(f"{path.name}.{stamp}-{i}.bak")
+        i += 1
+    return cand
+
+
+def _plain(value: Any) -> Any:
+    """ruamel's round-trip nodes as plain Python values (for the summary)."""
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, int | float):
+        return float(value) if isinstance(value, float) else int(value)
+    return value
+
+
+def _yaml():
+    from ruamel.yaml import YAML
+
+    y = YAML(typ="rt")
+    y.preserve_quotes = True
+    y.width = 4096
+    return y
+
+
+def _load(path: Path, text: str):
+    from ruamel.yaml.error import YAMLError
+
+    try:
+        data = _yaml().load(text)
+    except YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}: YAML syntax error{where}; the trim was not written") from None
+    return data
+
+
+def write_trim(
+    path: Path | str,
+    torque_frd_nm: tuple[float, float, float] | None,
+    hover_thrust: float | None,
+    *,
+    backup_path: Path | None = None,
+) -> WriteSummary:
+    """Set the config's trim section to ``torque_frd_nm`` and ``hover_thrust`` (None: keep).
+
+    Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a readable
+    YAML mapping or the new values would not load.
+    """
+    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+
+    path = Path(path)
+    try:
+        original = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(
+            f"{path}: config file not found; --write needs an existing config"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
+    data = _load(path, original.decode("utf-8"))
+    if data is None:
+        data = CommentedMap()
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
+    section = data.get("trim")
+    if section is None:
+        section = CommentedMap()
+        data["trim"] = section
+    elif not isinstance(section, dict):
+        raise ConfigError(f"{path}: trim: expected a mapping, got {type(section).__name__}")
+
+    changes = []
+    if torque_frd_nm is not None:
+        new = [round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
+        if len(new) != 3:
+            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(new)}")
+        old = section.get("torque_frd_nm")
+        changes.append(TrimChange("torque_frd_nm", _plain(old), new))
+        if isinstance(old, CommentedSeq) and len(old) == 3:
+            for i, v in enumerate(new):  # in place: keeps the sequence's style and comments
+                old[i] = v
+        else:
+            seq = CommentedSeq(new)
+            seq.fa.set_flow_style()
+            section["torque_frd_nm"] = seq
+    if hover_thrust is not None:
+        new_h = round(float(hover_thrust), THRUST_DECIMALS)
+        changes.append(TrimChange("hover_thrust", _plain(section.get("hover_thrust")), new_h))
+        section["hover_thrust"] = new_h
+
+    buf = io.StringIO()
+    _yaml().dump(data, buf)
+    text = buf.getvalue()
+
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        with contextlib.suppress(OSError):
+            shutil.copymode(path, tmp)
+        _validate(tmp, path)
+        backup = backup_path or backup_path_for(path)
+        _write_backup(backup, original)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    return WriteSummary(path, backup, tuple(changes))
+
+
+def _validate(tmp: Path, target: Path) -> None:
+    """Load the new file as ``simulate`` would; a ConfigError names the target, not the temp."""
+    from quadtune.config import load_config
+
+    try:
+        load_config(tmp)
+    except ConfigError as exc:
+        msg = str(exc).replace(str(tmp), str(target))
+        raise ConfigError(f"{msg} (new trim values rejected; {target} left unchanged)") from None
+
+
+def _write_backup(backup: Path, content: bytes) -> None:
+    """Write the backup completely (temp + replace) before the config is touched."""
+    fd, name = tempfile.mkstemp(dir=backup.parent, prefix=f".{backup.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(content)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(name, backup)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(name)
+        raise
+
+
+def _show(v: Any) -> str:
+    if v is None:
+        return "(unset)"
+    if isinstance(v, list):
+        return "[" + ", ".join(_show(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def format_summary(summary: WriteSummary) -> list[str]:
+    """Human lines: one ``trim.key: old -> new`` per change, then the backup."""
+    lines = [f"{summary.path}: trim written"]
+    for c in summary.changes:
+        lines.append(f"  trim.{c.key}: {_show(c.old)} -> {_show(c.new)}")
+    lines.append(f"  backup of the previous file: {summary.backup_path}")
+    return lines
