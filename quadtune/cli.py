@@ -47,10 +47,122 @@ def simulate(
 @app.command()
 def trim(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog with a steady hover.")],
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config", "-c", help="Scenario YAML: inertia and gains (method A), mixer (B)."
+        ),
+    ] = None,
+    set_: SetOpt = None,
+    method: Annotated[
+        str | None,
+        typer.Option(
+            "--method", help="A (structural law, from the attitude error) or B (torque setpoint)."
+        ),
+    ] = None,
+    window: Annotated[
+        str | None,
+        typer.Option("--window", help="T0:T1 in seconds since the log start (skip detection)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="Save attitude reference vs actual over the window (PNG)."),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
+    ] = None,
+    max_speed: Annotated[
+        float, typer.Option("--max-speed", help="Hover: max speed |v| [m/s].")
+    ] = 0.3,
+    max_rate: Annotated[
+        float, typer.Option("--max-rate", help="Hover: max body rate |omega| [deg/s].")
+    ] = 20.0,
+    max_thrust_std: Annotated[
+        float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
+    ] = 0.03,
+    min_duration: Annotated[
+        float, typer.Option("--min-duration", help="Hover: min duration after trimming [s].")
+    ] = 5.0,
+    trim_ends: Annotated[
+        float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
+    ] = 1.0,
 ) -> None:
     """Estimate preflight torque offsets and hover thrust from a hover log."""
-    typer.echo("trim: not yet available", err=True)
-    raise typer.Exit(1)
+    import json
+
+    from quadtune.trim import TrimOptions, trim_log
+    from quadtune.ulog.segments import HoverThresholds, parse_window
+
+    opts = TrimOptions(
+        method=None if method is None else method.upper(),  # type: ignore[arg-type]
+        window_s=None if window is None else parse_window(window),
+        thresholds=HoverThresholds(
+            max_speed_m_s=max_speed,
+            max_rate_deg_s=max_rate,
+            max_thrust_std=max_thrust_std,
+            min_duration_s=min_duration,
+            trim_s=trim_ends,
+        ),
+    )
+    run = trim_log(log, config, tuple(set_ or ()), opts, write_path=write, plot_path=plot)
+    res = run.result
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    if json_out:
+        typer.echo(json.dumps(run.to_json(), indent=2))
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        doc = run.to_json()
+
+        def num(v, fmt="+.5f"):
+            return "-" if v is None else format(v, fmt)
+
+        def ci(pair, fmt="+.5f"):
+            return "-" if pair is None else f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
+
+        t0, t1 = doc["window_s"]
+        typer.echo(f"method {doc['method']}: {doc['method_reason']}")
+        table = Table(
+            title=f"window {t0:.2f}-{t1:.2f} s ({doc['window_source']}), {doc['n_samples']} samples"
+        )
+        for col in ("axis", "offset [N m]", "95% CI [N m]", "normalised", "95% CI", "E [deg]"):
+            table.add_column(col, justify="right", no_wrap=True)
+        for i, axis in enumerate(("x (roll)", "y (pitch)", "z (yaw)")):
+
+            def pick(key, i=i):
+                v = doc[key]
+                return None if v is None else v[i]
+
+            table.add_row(
+                axis,
+                num(pick("offset_nm")),
+                ci(pick("offset_ci_nm")),
+                num(pick("offset_norm")),
+                ci(pick("offset_norm_ci")),
+                num(pick("attitude_error_deg"), "+.4f"),
+            )
+        console = Console()
+        if not console.is_terminal:
+            console.width = max(console.width, 110)
+        console.print(table)
+        typer.echo(
+            f"hover thrust (MPC_THR_HOVER): {num(doc['hover_thrust'], '.4f')}"
+            f" 95% CI {ci(doc['hover_thrust_ci'], '.4f')}"
+        )
+        for c in doc["candidates"]:
+            mark = "used" if c["used"] else ("kept" if c["kept"] else "rejected")
+            typer.echo(f"  candidate {c['t0_s']:.2f}-{c['t1_s']:.2f} s {mark}: {c['reason']}")
+        if run.plot_path is not None:
+            typer.echo(f"plot: {run.plot_path}")
+    if run.written is not None:
+        from quadtune.trimwrite import format_summary
+
+        for line in format_summary(run.written):
+            typer.echo(line, err=json_out)
 
 
 @app.command()
