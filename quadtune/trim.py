@@ -32,7 +32,15 @@ from quadtune.ulog.segments import (
     window_candidate,
 )
 
-__all__ = ["TrimOptions", "TrimResult", "run_trim", "choose_method", "STRUCTURAL_MARKER"]
+__all__ = [
+    "TrimOptions",
+    "TrimResult",
+    "TrimRun",
+    "run_trim",
+    "trim_log",
+    "choose_method",
+    "STRUCTURAL_MARKER",
+]
 
 #: A log parameter that only a vehicle (or simulation) flying the structural law carries.
 STRUCTURAL_MARKER = "TRJ_K_ROLL"
@@ -175,10 +183,45 @@ def choose_method(
     return "A", "the log holds no torque setpoint (vehicle_torque_setpoint, actuator_controls_0)"
 
 
-def _nearest(cands: Sequence[HoverCandidate], k: int = 3) -> str:
-    """The ``k`` longest rejected candidates with their reasons, for an error message."""
-    rej = sorted((c for c in cands if not c.kept), key=lambda c: c.t0_s - c.t1_s)[:k]
-    return "; ".join(f"{c.t0_s:.1f}-{c.t1_s:.1f} s: {c.reason}" for c in rej)
+def _explain(c: HoverCandidate, th: HoverThresholds) -> str:
+    """Why a segment found under looser thresholds fails the real ones."""
+    st = c.stats
+    parts = []
+    if c.t1_s - c.t0_s < th.min_duration_s + 2 * th.trim_s:
+        parts.append(
+            f"lasts {c.t1_s - c.t0_s:.1f} s (needs {th.min_duration_s:g} s after trimming"
+            f" {th.trim_s:g} s at each end)"
+        )
+    for key, lim, label in (
+        ("max_speed_m_s", th.max_speed_m_s, "max speed {:.3g} m/s (limit {:g})"),
+        ("max_rate_deg_s", th.max_rate_deg_s, "max rate {:.3g} deg/s (limit {:g})"),
+        ("max_thrust_std", th.max_thrust_std, "thrust std {:.3g} (limit {:g})"),
+    ):
+        v = st.get(key, math.nan)
+        if math.isfinite(v) and v >= lim:
+            parts.append(label.format(v, lim))
+    return ", ".join(parts) or "steady only in pieces shorter than the minimum"
+
+
+def _nearest(log: FlightLog, cands: Sequence[HoverCandidate], th: HoverThresholds) -> str:
+    """The three longest near misses with the reasons they failed, for an error message.
+
+    The detector's own rejected candidates come first; when it has none, it is run again with
+    every threshold doubled and a 1 s minimum, and those segments are checked against ``th``.
+    """
+    rej = [(c, c.reason) for c in cands if not c.kept]
+    if not rej:
+        loose = HoverThresholds(
+            max_speed_m_s=2 * th.max_speed_m_s,
+            max_rate_deg_s=2 * th.max_rate_deg_s,
+            max_thrust_std=2 * th.max_thrust_std,
+            thrust_window_s=th.thrust_window_s,
+            min_duration_s=min(1.0, th.min_duration_s),
+            trim_s=0.0,
+        )
+        rej = [(c, _explain(c, th)) for c in hover_candidates(log, loose)]
+    rej.sort(key=lambda cr: cr[0].t0_s - cr[0].t1_s)
+    return "; ".join(f"{c.t0_s:.1f}-{c.t1_s:.1f} s: {r}" for c, r in rej[:3])
 
 
 def pick_window(
@@ -199,12 +242,16 @@ def pick_window(
     if not kept:
         th = options.thresholds
         where = ", ".join(f"{iv.t0_s:.1f}-{iv.t1_s:.1f} s" for iv in flying[:3])
-        near = _nearest(cands)
+        near = _nearest(log, cands, th)
         raise NoFlightError(
             f"{log.path}: no steady hover of {th.min_duration_s:g} s or more (|v| <"
             f" {th.max_speed_m_s:g} m/s, |omega| < {th.max_rate_deg_s:g} deg/s, thrust std <"
             f" {th.max_thrust_std:g}) while flying ({where}); "
-            + (f"nearest candidates: {near}" if near else "no candidate came close")
+            + (
+                f"nearest candidates: {near}"
+                if near
+                else "nothing came close, even at twice the thresholds"
+            )
             + "; loosen the thresholds or give --window T0:T1"
         )
     best = max(kept, key=lambda c: c.t1_s - c.t0_s)
@@ -341,3 +388,55 @@ def run_trim(
         euler_rad=euler_from_quat(q_att),
         euler_ref_rad=None if q_ref is None else euler_from_quat(q_ref),
     )
+
+
+@dataclass(frozen=True)
+class TrimRun:
+    """A trim estimate and what was done with it (plot written, config updated)."""
+
+    result: TrimResult
+    written: Any = None  # quadtune.trimwrite.WriteSummary
+    plot_path: Path | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        doc = self.result.to_json()
+        doc["plot"] = None if self.plot_path is None else str(self.plot_path)
+        doc["written"] = None if self.written is None else self.written.to_json()
+        return doc
+
+
+def trim_log(
+    log_path: Path | str,
+    config_path: Path | str | None = None,
+    overrides: Sequence[str] = (),
+    options: TrimOptions | None = None,
+    *,
+    write_path: Path | str | None = None,
+    plot_path: Path | str | None = None,
+) -> TrimRun:
+    """:func:`run_trim`, then optionally save the plot and store the trim in ``write_path``.
+
+    Without ``config_path`` the config to write doubles as the vehicle config (its mixer gives
+    method B's N*m). The plot is saved before the config is touched.
+    """
+    vehicle_config = config_path if config_path is not None else write_path
+    result = run_trim(log_path, vehicle_config, overrides, options)
+    saved = None
+    if plot_path is not None:
+        from quadtune.plots.trim import trim_figure
+
+        saved = Path(plot_path)
+        try:
+            trim_figure(result).savefig(saved, dpi=120)
+        except OSError as exc:
+            raise ConfigError(f"--plot {saved}: cannot write the plot ({exc.strerror})") from None
+    written = None
+    if write_path is not None:
+        from quadtune.trimwrite import write_trim
+
+        offset = result.offset_frd_nm
+        hover = None if result.hover_thrust is None else float(result.hover_thrust.mean[0])
+        written = write_trim(
+            write_path, None if offset is None else tuple(float(v) for v in offset), hover
+        )
+    return TrimRun(result, written, saved)
