@@ -40,8 +40,76 @@ def simulate(
     set_: SetOpt = None,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
-    typer.echo("simulate: not yet available", err=True)
-    raise typer.Exit(1)
+    import json
+
+    from quadtune.simulate import run_simulation
+
+    with _progress(enabled=not json_out) as progress:
+        result = run_simulation(config, out, set_ or (), plots=not no_plots, progress=progress)
+    m = result.metrics
+    if json_out:
+        typer.echo(json.dumps(m, indent=2))
+    else:
+        _print_sim_table(m, result.out_dir)
+    if m["diverged"]:
+        typer.echo(f"error: {config}: simulation stopped {m['diverged']}; partial log kept", err=True)
+        raise typer.Exit(8)
+
+
+def _progress(enabled: bool):  # type: ignore[no-untyped-def]
+    """A rich progress bar for runs over about a second (none for --json or non-TTY)."""
+    import contextlib
+    import time
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.progress import Progress
+
+    @contextlib.contextmanager
+    def bar():  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        with Progress(transient=True, disable=False) as prog:
+            task = prog.add_task("simulating", total=1.0, visible=False)
+
+            def update(frac: float) -> None:
+                if time.perf_counter() - start > 1.0:
+                    prog.update(task, completed=frac, visible=True)
+
+            yield update
+
+    return bar()
+
+
+def _print_sim_table(m: dict, out_dir: Path) -> None:  # type: ignore[type-arg]
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"simulate: {m['model']} / {m['controller']}, {m['duration_s']:g} s")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    t0, t1 = m["steady_window_s"]
+
+    def fmt(v: object, unit: str = "") -> str:
+        return "n/a" if v is None else f"{v:.4g}{unit}" if isinstance(v, float) else str(v)
+
+    rows = [
+        ("steady window", f"{t0:g}-{t1:g} s"),
+        ("RMS cross-track", fmt(m["rms_xy_m"], " m")),
+        ("max cross-track", fmt(m["max_xy_m"], " m")),
+        ("RMS altitude error", fmt(m["rms_z_m"], " m")),
+        ("RMS speed error", fmt(m["rms_speed_m_s"], " m/s")),
+        ("settle time (measured)", fmt(m["settle_time_s"], " s")),
+        ("settle time (guaranteed)", fmt(m["settle_time_guaranteed_s"], " s")),
+        ("tilt / thrust limit steps",
+         f"{m['saturation']['tilt']['steps']} / {m['saturation']['thrust']['steps']}"),
+        ("motor saturation steps", str(m["saturation"]["motors"]["steps"])),
+        ("simulation wall time", fmt(m["sim_wall_s"], " s")),
+    ]
+    for k, v in rows:
+        table.add_row(k, v)
+    console = Console()
+    console.print(table)
+    console.print(f"outputs in {out_dir}/")
 
 
 @app.command()
@@ -218,7 +286,10 @@ def upload(
         typer.Option("--restore", help="Put a QGC .params backup back on the vehicle."),
     ] = None,
     timeout: Annotated[
-        float, typer.Option("--timeout", min=0.05, help="Seconds to wait for each answer.")
+        float,
+        typer.Option(
+            "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
+        ),
     ] = 5.0,
     set_: SetOpt = None,
 ) -> None:
@@ -275,6 +346,9 @@ def upload(
             typer.echo(line)
     if res.error is not None:
         raise res.error
+    if res.cancelled:
+        typer.echo("cancelled: nothing written", err=True)
+        raise typer.Exit(1)
 
 
 def main() -> None:

@@ -1,0 +1,133 @@
+"""``metrics.json`` of a simulation, computed from the samples the ULog holds.
+
+Every tracking metric is computed from the logged ``vehicle_local_position`` samples as stored
+(float32, read back as float64), so ``quadtune analyze --config`` on the written ULog over the
+same window reproduces them exactly. Definitions are in the README ("Metrics").
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from quadtune.core import transient
+from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
+from quadtune.core.params import G_M_S2
+from quadtune.sim.run import SimResult
+
+SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
+SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
+
+
+def logged_float32(a: np.ndarray) -> np.ndarray:
+    """Values as the ULog stores them (float32), back in float64."""
+    return np.asarray(a).astype(np.float32).astype(np.float64)
+
+
+def tracking(result: SimResult) -> TrackingErrors:
+    """Tracking errors at every logged sample, from the float32-rounded log values."""
+    log = result.log
+    return tracking_errors(log["t_s"], logged_float32(log["pos"]), logged_float32(log["vel"]),
+                           result.curve, result.scenario.movement)  # fmt: skip
+
+
+def deviations(result: SimResult) -> dict[str, np.ndarray]:
+    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
+    log = result.log
+    err = tracking(result)
+    pos = logged_float32(log["pos"])
+    return {"t_s": log["t_s"], "F": result.curve.value(pos[:, 0], pos[:, 1]),
+            "Z": err.alt_err_m, "V": err.speed_err_m_s}  # fmt: skip
+
+
+def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
+    """The closed-form F, Z, V (design section 5) from the initial state."""
+    s = result.scenario
+    g = s.gains
+    p0 = result.initial.pos_ned_m
+    v0 = result.initial.vel_ned_m_s
+    f, fx, fy = result.curve.eval_s(p0[0], p0[1])[:3]
+    z_ref, v_ref = s.movement.z_ref_m, s.movement.v_ref_m_s
+    tangent = result.curve.tangent(np.array([p0[:2]]), result.curve.sigma(s.movement.direction))[0]
+    return {
+        "t_s": t_s,
+        "F": transient.second_order(t_s, f, fx * v0[0] + fy * v0[1], g.k_f, g.alpha_f),
+        "Z": transient.second_order(t_s, -p0[2] - z_ref, -v0[2], g.k_z, g.alpha_z),
+        "V": transient.first_order(t_s, float(tangent @ np.array(v0[:2])) - v_ref, g.alpha_v),
+    }
+
+
+def _band(x0: float) -> float:
+    return max(SETTLE_FRACTION * abs(x0), SETTLE_FLOOR)
+
+
+def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
+    """Settle time (s) of F, Z and V with the bands above, and their maximum."""
+    t = series["t_s"]
+    out = {
+        k: transient.settle_time(t, series[k], _band(float(series[k][0]))) for k in ("F", "Z", "V")
+    }
+    out["max"] = max(out.values())
+    return out
+
+
+def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
+    """The metrics.json mapping."""
+    s = result.scenario
+    log = result.log
+    t = log["t_s"]
+    duration = float(t[-1]) if len(t) else 0.0
+    fine_t = np.linspace(0.0, s.simulation.duration_s, int(s.simulation.duration_s * 1000) + 1)
+    g_settle = settle_times(guaranteed(result, fine_t))
+    actual = deviations(result)
+    m_settle = settle_times(actual) if len(t) else {"max": float("nan")}
+    t0, t1 = steady_window(result, g_settle["max"])
+    err = tracking(result)
+    sel = (t >= t0) & (t <= t1)
+    com = s.disturbances.com_offset_frd_m
+    weight = s.vehicle.mass_kg * G_M_S2
+    lim = result.limits
+    return {
+        "model": s.simulation.model,
+        "controller": controller_name,
+        "control_rate_hz": s.simulation.control_rate_hz,
+        "duration_s": duration,
+        "diverged": result.diverged,
+        "steady_window_s": [t0, t1],
+        "n_samples": int(sel.sum()),
+        "rms_xy_m": rms(err.cross_track_m[sel]),
+        "max_xy_m": float(np.max(err.cross_track_m[sel])) if sel.any() else math.nan,
+        "rms_z_m": rms(err.alt_err_m[sel]),
+        "rms_speed_m_s": rms(err.speed_err_m_s[sel]),
+        "settle_time_s": _finite(m_settle["max"]),
+        "settle_time_guaranteed_s": _finite(g_settle["max"]),
+        "settle_times_s": {k: _finite(v) for k, v in m_settle.items() if k != "max"},
+        "settle_times_guaranteed_s": {k: _finite(v) for k, v in g_settle.items() if k != "max"},
+        "saturation": {
+            "tilt": lim["tilt"],
+            "thrust": lim["thrust"],
+            "vertical": lim["vertical"],
+            "motors": result.motor_saturation,
+        },  # fmt: skip
+        "disturbance_torque_nm": [com[1] * weight + 0.0, -com[0] * weight + 0.0, 0.0],
+        "sim_wall_s": result.sim_wall_s,
+    }
+
+
+def steady_window(result: SimResult, guaranteed_settle_s: float) -> tuple[float, float]:
+    """[t0, t1] (s): from simulation.steady_start_s, else the guaranteed settle time capped at
+    half the run, to the last logged sample."""
+    t = result.log["t_s"]
+    t1 = float(t[-1]) if len(t) else 0.0
+    start = result.scenario.simulation.steady_start_s
+    if start is None:
+        cap = result.scenario.simulation.duration_s / 2.0
+        start = min(guaranteed_settle_s, cap) if math.isfinite(guaranteed_settle_s) else cap
+        start = math.ceil(start * 10.0) / 10.0  # a round number the user can retype
+    return float(start), t1
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None

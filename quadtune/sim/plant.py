@@ -1,0 +1,234 @@
+"""Plant models (design section 1) with a fixed-step RK4 integrator.
+
+- :class:`RigidBody`: NED/FRD, quaternion attitude, Euler's equations ``I w' = tau - w x I w``,
+  per-motor first-order lag with saturation, centre-of-mass offset torque, wind drag.
+- :class:`ThesisModel`: the thesis's equations exactly as printed, in its z-up frame (NWU/FLU,
+  see :mod:`quadtune.core.frames`), with Euler angles whose rates stand in for body rates.
+- :class:`IdealInnerLoop`: a point mass flying the position law's commanded acceleration
+  exactly, evaluated inside the integrator: the setting in which the closed-form transients
+  must hold to integrator accuracy.
+
+Each model exposes ``rhs(t, x, u)`` (checked public wrapper) around a private fast path on plain
+lists, and converts its state to the common :class:`VehicleState` only at the boundary.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from quadtune.core import frames
+from quadtune.core.mixer import ROTOR_CCW, rotor_positions_frd_m
+from quadtune.core.params import G_M_S2, Scenario
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """The common, model-independent state (NED/FRD, SI)."""
+
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    q_ned_frd: tuple[float, float, float, float]
+    omega_frd_rad_s: Vec3
+    motor_thrust_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class RigidBodyLayout:
+    """Slices of the rigid body's flat state vector; the size derives from the fields."""
+
+    pos: tuple[int, int] = (0, 3)
+    vel: tuple[int, int] = (3, 6)
+    q: tuple[int, int] = (6, 10)
+    omega: tuple[int, int] = (10, 13)
+    motors: tuple[int, int] = (13, 17)
+
+    @property
+    def size(self) -> int:
+        return max(getattr(self, f.name)[1] for f in fields(self))
+
+
+def rk4_step(rhs: Callable[[float, list[float]], list[float]], t: float, x: list[float],
+             h: float) -> list[float]:  # fmt: skip
+    """One classical Runge-Kutta step of size h."""
+    k1 = rhs(t, x)
+    x2 = [a + 0.5 * h * b for a, b in zip(x, k1, strict=True)]
+    k2 = rhs(t + 0.5 * h, x2)
+    x3 = [a + 0.5 * h * b for a, b in zip(x, k2, strict=True)]
+    k3 = rhs(t + 0.5 * h, x3)
+    x4 = [a + h * b for a, b in zip(x, k3, strict=True)]
+    k4 = rhs(t + h, x4)
+    return [
+        a + h / 6.0 * (b + 2 * c + 2 * d + e)
+        for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+    ]
+
+
+class RigidBody:
+    """Quaternion rigid body with four lagged, saturating motors (NED/FRD)."""
+
+    layout = RigidBodyLayout()
+
+    def __init__(self, scenario: Scenario) -> None:
+        v = scenario.vehicle
+        self.m = v.mass_kg
+        self.ixx, self.iyy, self.izz = v.inertia_kg_m2
+        self.tau_m = v.motor_time_constant_s
+        self.f_max = v.motor_max_thrust_n
+        pos = rotor_positions_frd_m(v)
+        self.rx = [float(p) for p in pos[:, 0]]
+        self.ry = [float(p) for p in pos[:, 1]]
+        self.km = [v.moment_coeff_m if ccw else -v.moment_coeff_m for ccw in ROTOR_CCW]
+        self.com = scenario.disturbances.com_offset_frd_m
+        self.drag = scenario.disturbances.wind.drag_coeff_n_s_m
+        self.cmd = [0.0, 0.0, 0.0, 0.0]  # motor thrust commands (N), zero-order hold
+        self.wind_ned_m_s = list(scenario.disturbances.wind.mean_ned_m_s)
+
+    def initial(self, s: VehicleState) -> list[float]:
+        """Flat state from a VehicleState."""
+        return [*s.pos_ned_m, *s.vel_ned_m_s, *s.q_ned_frd, *s.omega_frd_rad_s, *s.motor_thrust_n]
+
+    def state(self, x: Sequence[float]) -> VehicleState:
+        """VehicleState from the flat state."""
+        return VehicleState(tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]), tuple(x[10:13]),  # type: ignore[arg-type]
+                            tuple(x[13:17]))  # type: ignore[arg-type]  # fmt: skip
+
+    def disturbance_torque_frd_nm(self, thrust_n: float) -> Vec3:
+        """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
+        return (self.com[1] * thrust_n, -self.com[0] * thrust_n, 0.0)
+
+    def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> list[float]:
+        """State derivative for motor thrust commands (N), checked."""
+        if len(x) != self.layout.size or len(motor_cmd_n) != 4:
+            raise ValueError(f"expected {self.layout.size} states and 4 commands")
+        self.cmd = [min(self.f_max, max(0.0, float(c))) for c in motor_cmd_n]
+        return self._rhs(t, list(x))
+
+    def _rhs(self, t: float, x: list[float]) -> list[float]:
+        vx, vy, vz = x[3], x[4], x[5]
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        f1, f2, f3, f4 = x[13], x[14], x[15], x[16]
+        thrust = f1 + f2 + f3 + f4
+        rx, ry, km = self.rx, self.ry, self.km
+        tx = -(ry[0] * f1 + ry[1] * f2 + ry[2] * f3 + ry[3] * f4) + self.com[1] * thrust
+        ty = rx[0] * f1 + rx[1] * f2 + rx[2] * f3 + rx[3] * f4 - self.com[0] * thrust
+        tz = km[0] * f1 + km[1] * f2 + km[2] * f3 + km[3] * f4
+        # R e3 (third column of R_ned_frd): thrust acts along -z_b
+        b3x = 2.0 * (qx * qz + qw * qy)
+        b3y = 2.0 * (qy * qz - qw * qx)
+        b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
+        a = -thrust / self.m
+        ax, ay, az = a * b3x, a * b3y, a * b3z + G_M_S2
+        if self.drag:
+            w = self.wind_ned_m_s
+            k = self.drag / self.m
+            ax -= k * (vx - w[0])
+            ay -= k * (vy - w[1])
+            az -= k * (vz - w[2])
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        dp = (tx - (izz - iyy) * q * r) / ixx
+        dq = (ty - (ixx - izz) * p * r) / iyy
+        dr = (tz - (iyy - ixx) * p * q) / izz
+        dqw = 0.5 * (-qx * p - qy * q - qz * r)
+        dqx = 0.5 * (qw * p + qy * r - qz * q)
+        dqy = 0.5 * (qw * q - qx * r + qz * p)
+        dqz = 0.5 * (qw * r + qx * q - qy * p)
+        c = self.cmd
+        if self.tau_m > 0.0:
+            inv = 1.0 / self.tau_m
+            dm = [(c[0] - f1) * inv, (c[1] - f2) * inv, (c[2] - f3) * inv, (c[3] - f4) * inv]
+        else:
+            dm = [0.0, 0.0, 0.0, 0.0]
+        return [vx, vy, vz, ax, ay, az, dqw, dqx, dqy, dqz, dp, dq, dr, *dm]
+
+    def step(self, t: float, x: list[float], motor_cmd_n: Sequence[float], h: float) -> list[float]:
+        """Advance by h with the commands held; renormalise the quaternion."""
+        self.cmd = [min(self.f_max, max(0.0, float(c))) for c in motor_cmd_n]
+        if self.tau_m <= 0.0:
+            x[13:17] = self.cmd
+        x = rk4_step(self._rhs, t, x, h)
+        n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+        x[6], x[7], x[8], x[9] = x[6] / n, x[7] / n, x[8] / n, x[9] / n
+        return x
+
+
+class ThesisModel:
+    """The thesis's model (thesis 1.1.1), printed in a z-up NWU world with a FLU body.
+
+    State: position, velocity (NWU), Euler angles and their rates (FLU-in-NWU). Inputs: total
+    thrust u (N) and torques (u_x, u_y, u_z) in FLU, applied directly (no motor dynamics).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        v = scenario.vehicle
+        self.m = v.mass_kg
+        self.ixx, self.iyy, self.izz = v.inertia_kg_m2
+        com = scenario.disturbances.com_offset_frd_m
+        self.com_frd = com
+        self.u = [0.0, 0.0, 0.0, 0.0]  # u_x, u_y, u_z (FLU) and thrust, zero-order hold
+
+    def initial(self, s: VehicleState) -> list[float]:
+        e_ned = frames.euler_from_quat(np.array(s.q_ned_frd))
+        rates_ned = frames.euler_rates_from_body_rates(e_ned, np.array(s.omega_frd_rad_s))
+        return [*frames.nwu_from_ned(s.pos_ned_m), *frames.nwu_from_ned(s.vel_ned_m_s),
+                *frames.euler_nwu_from_ned(e_ned), *frames.euler_nwu_from_ned(rates_ned)]  # fmt: skip
+
+    def state(self, x: Sequence[float]) -> VehicleState:
+        e_ned = frames.euler_ned_from_nwu(np.array(x[6:9]))
+        q = frames.quat_from_euler(e_ned)
+        omega_frd = frames.frd_from_flu(np.array(x[9:12]))  # angle rates stand in for body rates
+        t = lambda a: tuple(float(v) for v in a)  # noqa: E731
+        return VehicleState(t(frames.ned_from_nwu(x[0:3])), t(frames.ned_from_nwu(x[3:6])),
+                            t(q), t(omega_frd))  # type: ignore[arg-type]  # fmt: skip
+
+    def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
+        """Hold torques (given in FRD, converted to FLU) and thrust until the next call."""
+        tx, ty, tz = frames.flu_from_frd(torque_frd_nm)
+        d = frames.flu_from_frd((self.com_frd[1] * thrust_n, -self.com_frd[0] * thrust_n, 0.0))
+        self.u = [float(tx + d[0]), float(ty + d[1]), float(tz + d[2]), float(thrust_n)]
+
+    def _rhs(self, t: float, x: list[float]) -> list[float]:
+        phi, theta, psi = x[6], x[7], x[8]
+        dphi, dtheta, dpsi = x[9], x[10], x[11]
+        ux, uy, uz, u = self.u
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        sp, cp = math.sin(psi), math.cos(psi)
+        m = self.m
+        ddx = (sp * sf + cp * cf * st) * u / m
+        ddy = (-cp * sf + sp * cf * st) * u / m
+        ddz = cf * ct * u / m - G_M_S2
+        ddphi = (ux - (self.izz - self.iyy) * dtheta * dpsi) / self.ixx
+        ddtheta = (uy - (self.ixx - self.izz) * dphi * dpsi) / self.iyy
+        ddpsi = uz / self.izz
+        return [x[3], x[4], x[5], ddx, ddy, ddz, dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi]
+
+    def step(self, t: float, x: list[float], h: float) -> list[float]:
+        return rk4_step(self._rhs, t, x, h)
+
+
+class IdealInnerLoop:
+    """Point mass whose acceleration is the position law's command, evaluated at every stage."""
+
+    def __init__(self, scenario: Scenario, accel_law: Callable[[Vec3, Vec3], Vec3]) -> None:
+        self.law = accel_law
+
+    def initial(self, s: VehicleState) -> list[float]:
+        return [*s.pos_ned_m, *s.vel_ned_m_s]
+
+    def state(self, x: Sequence[float]) -> VehicleState:
+        return VehicleState((x[0], x[1], x[2]), (x[3], x[4], x[5]), (1.0, 0.0, 0.0, 0.0),
+                            (0.0, 0.0, 0.0))  # fmt: skip
+
+    def _rhs(self, t: float, x: list[float]) -> list[float]:
+        a = self.law((x[0], x[1], x[2]), (x[3], x[4], x[5]))
+        return [x[3], x[4], x[5], a[0], a[1], a[2]]
+
+    def step(self, t: float, x: list[float], h: float) -> list[float]:
+        return rk4_step(self._rhs, t, x, h)

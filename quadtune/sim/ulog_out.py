@@ -1,0 +1,154 @@
+"""A simulation as a PX4-format ULog (NED/FRD, PX4 field names and units).
+
+Timestamps are ``START_US + round(t_s * 1e6)``, so ``(timestamp - start) / 1e6`` is the
+simulation time. The vehicle is armed (``arming_state`` 2), airborne (``landed`` 0) and in
+OFFBOARD (``nav_state`` 14) for the whole run. ``trajectory_setpoint`` is the nearest point of
+the curve at the reference height, with velocity v_ref along the tangent. The gains are logged as
+the PX4 parameters ``upload`` would set, and the resolved config as the info string
+``quadtune_config``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from quadtune import __version__
+from quadtune.config import scenario_to_yaml
+from quadtune.core import frames
+from quadtune.core.movement import MovementField
+from quadtune.sim.run import SimResult
+from quadtune.ulog.px4_msgs import topic
+from quadtune.ulog.writer import TopicData, write_ulog
+
+START_US = 1_000_000
+NAV_OFFBOARD = 14
+ARMED = 2
+_PARAMS = {"TRJ_K_F": "k_f", "TRJ_K_Z": "k_z", "TRJ_A_F": "alpha_f", "TRJ_A_Z": "alpha_z",
+           "TRJ_A_V": "alpha_v", "TRJ_K_ROLL": "k_roll", "TRJ_K_PITCH": "k_pitch",
+           "TRJ_K_YAW": "k_yaw", "TRJ_A_ROLL": "alpha_roll", "TRJ_A_PITCH": "alpha_pitch",
+           "TRJ_A_YAW": "alpha_yaw"}  # fmt: skip
+
+
+def timestamps_us(t_s: np.ndarray) -> np.ndarray:
+    """Simulation times (s) to ULog timestamps (uint64 us)."""
+    return (START_US + np.round(np.asarray(t_s) * 1e6)).astype(np.uint64)
+
+
+def build_topics(result: SimResult) -> list[TopicData]:
+    """The PX4 topics of a run."""
+    log = result.log
+    ts = timestamps_us(log["t_s"])
+    n = len(ts)
+    pos, vel, q = log["pos"], log["vel"], log["q"]
+    acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
+    euler = frames.euler_from_quat(q) if n else np.zeros((0, 3))
+    ones = np.ones(n, dtype=np.uint8)
+    mixer = result.mixer
+    thrust_norm = log["thrust_n"] / mixer.max_thrust_n
+    thrust_body = np.stack([np.zeros(n), np.zeros(n), -thrust_norm], axis=1)
+    topics = [
+        topic(
+            "vehicle_local_position",
+            {
+                "timestamp": ts,
+                "xy_valid": ones,
+                "z_valid": ones,
+                "v_xy_valid": ones,
+                "v_z_valid": ones,
+                "x": pos[:, 0],
+                "y": pos[:, 1],
+                "z": pos[:, 2],
+                "vx": vel[:, 0],
+                "vy": vel[:, 1],
+                "vz": vel[:, 2],
+                "z_deriv": vel[:, 2],
+                "ax": acc[:, 0],
+                "ay": acc[:, 1],
+                "az": acc[:, 2],
+                "heading": euler[:, 2],
+                "heading_good_for_control": ones,
+            },
+        ),  # fmt: skip
+        topic("vehicle_attitude", {"timestamp": ts, "q": q}),
+        topic(
+            "vehicle_attitude_setpoint",
+            {
+                "timestamp": ts,
+                "q_d": frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4)),
+                "thrust_body": thrust_body,
+            },
+        ),  # fmt: skip
+        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
+        topic(
+            "vehicle_torque_setpoint",
+            {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
+        ),  # fmt: skip
+        topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
+        topic(
+            "actuator_motors",
+            {
+                "timestamp": ts,
+                "control": np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]),
+            },
+        ),  # fmt: skip
+        _trajectory_setpoint(result, ts),
+    ]
+    slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
+    m = len(slow)
+    topics.append(topic("vehicle_status", {
+        "timestamp": slow, "arming_state": np.full(m, ARMED, np.uint8),
+        "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
+        "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
+        "armed_time": np.full(m, START_US, np.uint64),
+        "takeoff_time": np.full(m, START_US, np.uint64),
+        "vehicle_type": np.ones(m, np.uint8),
+    }))  # fmt: skip
+    topics.append(topic("vehicle_land_detected", {"timestamp": slow}))
+    return topics
+
+
+def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:
+    log = result.log
+    s = result.scenario
+    n = len(ts)
+    if n == 0:
+        return topic("trajectory_setpoint", {"timestamp": ts})
+    foot = result.curve.project(log["pos"][:, :2])
+    z_ref, v_ref = MovementField(s.movement).refs(foot[:, 0], foot[:, 1])
+    tangent = result.curve.tangent(foot, result.curve.sigma(s.movement.direction))
+    yaw = (np.arctan2(tangent[:, 1], tangent[:, 0]) if s.movement.yaw_mode == "tangent"
+           else np.full(n, math.radians(s.movement.yaw_deg)))  # fmt: skip
+    return topic("trajectory_setpoint", {
+        "timestamp": ts,
+        "position": np.column_stack([foot, frames.down_from_height(z_ref)]),
+        "velocity": np.column_stack([tangent * v_ref[:, None], np.zeros(n)]),
+        "yaw": yaw,
+    })  # fmt: skip
+
+
+def write_sim_ulog(result: SimResult, path: Path) -> None:
+    """Write the run's ULog at ``path`` (atomically)."""
+    s = result.scenario
+    info: dict[str, str | int | float] = {
+        "sys_name": "quadtune", "ver_sw": __version__, "sys_mcu": "simulation",
+        "sys_toolchain": f"model {s.simulation.model}", "ver_hw": "SITL",
+        "quadtune_config": scenario_to_yaml(s),
+    }  # fmt: skip
+    params: dict[str, int | float] = {k: float(getattr(s.gains, v)) for k, v in _PARAMS.items()}
+    for i, axis in enumerate("XYZ"):
+        params[f"TRJ_TRIM_{axis}"] = float(s.trim.torque_frd_nm[i])
+    params["TRJ_Z_REF"] = s.movement.z_ref_m
+    params["TRJ_V_REF"] = s.movement.v_ref_m_s
+    if s.trim.hover_thrust is not None:
+        params["MPC_THR_HOVER"] = s.trim.hover_thrust
+    messages = [(START_US, 6, f"quadtune {__version__}: simulate, model {s.simulation.model}")]
+    if result.diverged:
+        t_end = (
+            int(timestamps_us(result.log["t_s"][-1:])[0]) if len(result.log["t_s"]) else START_US
+        )
+        messages.append((t_end, 3, f"simulation stopped {result.diverged}"))
+    write_ulog(path, build_topics(result), start_timestamp_us=START_US, info=info,
+               parameters=params, logged_messages=messages)  # fmt: skip

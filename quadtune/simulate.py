@@ -1,0 +1,66 @@
+"""``quadtune simulate``: load a scenario, fly it, write the ULog, metrics.json and plots."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from quadtune.config import load_config
+
+
+@dataclass
+class SimulationOutput:
+    """Where the outputs went and what they say."""
+
+    out_dir: Path
+    metrics: dict[str, Any]
+    files: list[Path] = field(default_factory=list)
+
+
+def default_out_dir(config: Path) -> Path:
+    """logs/<config name>/"""
+    return Path("logs") / config.stem
+
+
+def run_simulation(config: Path, out_dir: Path | None = None, overrides: Sequence[str] = (),
+                   plots: bool = True,
+                   progress: Callable[[float], None] | None = None) -> SimulationOutput:  # fmt: skip
+    """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
+    from quadtune.sim.metrics import compute_metrics, deviations, guaranteed
+    from quadtune.sim.run import simulate
+    from quadtune.sim.ulog_out import write_sim_ulog
+
+    scenario = load_config(config, overrides)
+    out = out_dir if out_dir is not None else default_out_dir(config)
+    out.mkdir(parents=True, exist_ok=True)
+    result = simulate(scenario, progress)
+    metrics = compute_metrics(result, scenario.controller.type)
+    files = [out / f"{config.stem}.ulg", out / "metrics.json"]
+    write_sim_ulog(result, files[0])
+    write_json_atomic(files[1], metrics)
+    if plots and len(result.log["t_s"]) > 1:
+        from quadtune.plots.simulate import save_all
+
+        actual = deviations(result)
+        files += save_all(
+            result, {"actual": actual, "guaranteed": guaranteed(result, actual["t_s"])}, out
+        )
+    return SimulationOutput(out, metrics, files)
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON via a temp file and rename, so a crash never leaves half a file."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
