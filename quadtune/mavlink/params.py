@@ -165,6 +165,7 @@ def fetch_all(s: Session) -> dict[str, ParamValue]:
     progress.
     """
     t0 = time.monotonic()
+    resent0 = s.stats["resent"]
     s.link.request_list(s.target.system, s.target.component)
     s.stats["sent"] += 1
     by_index: dict[int, ParamValue] = {}
@@ -176,9 +177,9 @@ def fetch_all(s: Session) -> dict[str, ParamValue]:
         msg = s.recv(s.retry_s if not first else max(s.retry_s, 0.25))
         now = time.monotonic()
         if msg is not None:
-            if first:
+            if first and s.stats["resent"] == resent0:  # Karn: never time a re-sent request
                 s.note_rtt(now - t0)
-                first = False
+            first = False
             if msg.name == HASH_CHECK or msg.index < 0 or msg.index >= 65535:
                 continue
             count = msg.count if count is None else count
@@ -224,7 +225,8 @@ def _await(
         now = time.monotonic()
         if msg is not None:
             if accept(msg):
-                s.note_rtt(now - sent_at)
+                if sent_at == t0:  # Karn: a reply after a re-send may answer either one
+                    s.note_rtt(now - sent_at)
                 return msg
             s.stats["ignored"] += 1
             if now < min(sent_at + s.retry_s, deadline):

@@ -19,6 +19,7 @@ Plans come from a config and a parameter map (:func:`upload_config`) or from a b
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import time
@@ -46,6 +47,7 @@ from quadtune.mavlink.params import (
     set_param,
 )
 
+HEARTBEAT_WAIT_MIN_S = 1.5  # autopilots send HEARTBEAT at 1 Hz: wait at least 1.5 periods
 DEFAULT_MAP = Path(__file__).resolve().parents[2] / "configs" / "px4_params.yaml"
 _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
@@ -298,6 +300,7 @@ class UploadResult:
     verified: bool = False
     rolled_back: bool = False
     dry_run: bool = False
+    cancelled: bool = False
     armed: bool | None = None
     errors: list[str] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
@@ -325,6 +328,7 @@ class UploadResult:
             "unconfirmed": self.unconfirmed,
             "verified": self.verified,
             "rolled_back": self.rolled_back,
+            "cancelled": self.cancelled,
             "errors": self.errors,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
             "exit_code": self.error.exit_code if self.error else 0,
@@ -397,6 +401,7 @@ def apply_plan(
             "disarm it or pass --allow-armed (nothing written)"
         )
     if confirm is not None and not confirm(res.to_write):
+        res.cancelled = True
         res.errors.append("cancelled at the confirmation prompt; nothing written")
         return res
     _drain(s)  # time may have passed at the prompt: look at the newest heartbeat again
@@ -461,7 +466,11 @@ def apply_plan(
         stats=s.stats,
     )
     try:
-        _write_all(patient, undo, None, say)
+        _write_all(patient, [u for u in undo if u.name in res.written], None, say)
+        for u in undo:  # sent but never confirmed: maybe applied, maybe not; the re-read decides
+            if u.name not in res.written:
+                with contextlib.suppress(LinkError):
+                    _write_all(patient, [u], None, say)
         bad = _verify(patient, [Planned(b.name, b.value, b.param_type) for b in backup])
         if bad:
             raise VehicleStateError(f"after rollback, still differs from backup: {', '.join(bad)}")
@@ -481,7 +490,8 @@ def _open(url: str, opts: UploadOptions, link_factory: Callable[[str], Link] | N
 
     link = (link_factory or MavutilLink)(url)
     try:
-        s = connect(link, opts.timeout_s, where=url)
+        s = connect(link, max(opts.timeout_s, HEARTBEAT_WAIT_MIN_S), where=url)
+        s.timeout_s = opts.timeout_s
     except BaseException:
         link.close()
         raise

@@ -1,0 +1,224 @@
+"""The upload procedure on the in-memory fake vehicle: map, checks, safety, rollback."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from quadtune.core.errors import ConfigError, LinkTimeout, VehicleStateError
+from quadtune.mavlink import paramfile
+from quadtune.mavlink.link import FakeLink, FakeParam, FakeVehicle
+from quadtune.mavlink.params import INT32, REAL32, decode, encode, same_value
+from quadtune.mavlink.upload import (
+    DEFAULT_MAP,
+    UploadOptions,
+    load_param_map,
+    plan_from_config,
+    resolve_field,
+    restore,
+    upload_config,
+)
+
+PMAP = load_param_map()
+CONFIG = """\
+gains: {k_f: 2.5, k_z: 1.3}
+trim: {torque_frd_nm: [0.001, -0.002, 0.0], hover_thrust: 0.42}
+movement: {z_ref_m: 0.85, v_ref_m_s: 0.3, direction: cw}
+"""
+
+
+def fake_vehicle(**kw) -> FakeVehicle:
+    params = {
+        e.name: FakeParam(encode(0 if e.param_type == INT32 else 1.0, e.param_type), e.param_type)
+        for e in PMAP
+    }
+    params["SYS_AUTOSTART"] = FakeParam(encode(4001, INT32), INT32)
+    return FakeVehicle(params, **kw)
+
+
+def values(v: FakeVehicle) -> dict[str, float | int]:
+    return {n: decode(p.raw, p.param_type) for n, p in v.params.items()}
+
+
+@pytest.fixture
+def cfg(tmp_path):
+    p = tmp_path / "scenario.yaml"
+    p.write_text(CONFIG)
+    return p
+
+
+def run(cfg, v, **opts):
+    link = FakeLink(v)
+    o = UploadOptions(timeout_s=0.3, retry_s=0.01, **opts)  # the fake answers at once
+    return upload_config(cfg, "fake:", options=o, link_factory=lambda _url: link)
+
+
+def test_default_map_has_the_issue_names_and_one_int32():
+    names = [e.name for e in PMAP]
+    assert names[:11] == [
+        "TRJ_K_F", "TRJ_K_Z", "TRJ_A_F", "TRJ_A_Z", "TRJ_A_V", "TRJ_K_ROLL", "TRJ_K_PITCH",
+        "TRJ_K_YAW", "TRJ_A_ROLL", "TRJ_A_PITCH", "TRJ_A_YAW",
+    ]  # fmt: skip
+    assert {"TRJ_TRIM_X", "TRJ_TRIM_Y", "TRJ_TRIM_Z", "TRJ_Z_REF", "TRJ_V_REF"} <= set(names)
+    assert "MPC_THR_HOVER" in names
+    assert [e.name for e in PMAP if e.param_type == INT32] == ["TRJ_DIR"]
+    assert DEFAULT_MAP.name == "px4_params.yaml"
+
+
+def test_map_rejects_long_names_and_bad_types(tmp_path):
+    p = tmp_path / "m.yaml"
+    p.write_text("params:\n  - {name: TRJ_NAME_TOO_LONG_X, field: gains.k_f, type: REAL32}\n")
+    with pytest.raises(ConfigError, match=r"m\.yaml: params\[0\].*19 characters, expected 1..16"):
+        load_param_map(p)
+    p.write_text("params:\n  - {name: TRJ_K_F, field: gains.k_f, type: DOUBLE}\n")
+    with pytest.raises(ConfigError, match="expected type in"):
+        load_param_map(p)
+
+
+def test_resolve_field_walks_attributes_mappings_and_indices():
+    @dataclasses.dataclass(frozen=True)
+    class Trim:
+        torque_frd_nm: tuple = (0.1, 0.2, 0.3)
+
+    assert resolve_field({"trim": Trim()}, "trim.torque_frd_nm[2]") == 0.3
+    with pytest.raises(ConfigError, match="no element \\[5\\]"):
+        resolve_field({"trim": Trim()}, "trim.torque_frd_nm[5]")
+    with pytest.raises(ConfigError, match="no field 'nope'"):
+        resolve_field(Trim(), "nope")
+
+
+def test_plan_maps_enum_skips_null_and_reports_every_bad_value():
+    cfg = {
+        "gains": dict.fromkeys(
+            ["k_f", "k_z", "alpha_f", "alpha_z", "alpha_v", "k_roll", "k_pitch", "k_yaw",
+             "alpha_roll", "alpha_pitch", "alpha_yaw"], 2.0),
+        "trim": {"torque_frd_nm": (0.0, 0.0, 0.0), "hover_thrust": None},
+        "movement": {"z_ref_m": 1.0, "v_ref_m_s": 0.3, "direction": "cw"},
+    }  # fmt: skip
+    planned, skipped = plan_from_config(cfg, PMAP)
+    assert skipped == ["MPC_THR_HOVER: trim.hover_thrust is not set"]
+    by = {p.name: p for p in planned}
+    assert by["TRJ_DIR"].value == -1 and by["TRJ_DIR"].param_type == INT32
+    bad = dict(cfg, gains=dict(cfg["gains"], k_f=float("nan"), k_z=1e9))
+    with pytest.raises(ConfigError) as err:
+        plan_from_config(bad, PMAP, where="x.yaml")
+    msg = str(err.value)
+    assert msg.startswith("x.yaml: ") and "\n" not in msg
+    assert "gains.k_f (TRJ_K_F): expected a finite value, found nan" in msg
+    assert "gains.k_z (TRJ_K_Z) = 1000000000.0: out of range, expected 0.01..50" in msg
+
+
+def test_upload_writes_backs_up_and_verifies(cfg):
+    v = fake_vehicle()
+    v.params["TRJ_K_Z"] = FakeParam(encode(1.3, REAL32), REAL32)  # already what the config says
+    before = values(v)
+    res = run(cfg, v)
+    assert res.error is None and res.verified and not res.rolled_back
+    now = values(v)
+    assert now["TRJ_K_F"] == 2.5 and now["TRJ_DIR"] == -1 and now["SYS_AUTOSTART"] == 4001
+    assert decode(encode(0.42, REAL32), REAL32) == now["MPC_THR_HOVER"]
+    backup = {e.name: e.value for e in paramfile.read(res.backup_path)}
+    assert set(backup) == {e.name for e in PMAP}
+    assert all(same_value(backup[n], before[n], v.params[n].param_type) for n in backup)
+    assert res.backup_path.parent == cfg.parent
+    assert set(res.written) == {c.name for c in res.changes if c.changed}
+    assert "TRJ_K_Z" not in res.written and "TRJ_K_Z" in backup  # unchanged, still recorded
+    assert v.sets_received == res.written  # nothing else was touched
+
+
+def test_armed_vehicle_is_refused_before_anything_is_written(cfg):
+    v = fake_vehicle(base_mode=128 | 1)
+    with pytest.raises(VehicleStateError, match="armed.*--allow-armed"):
+        run(cfg, v)
+    assert v.sets_received == []
+    assert list(cfg.parent.glob("*.params")) == []  # no backup either: nothing to record
+    res = run(cfg, v, allow_armed=True)
+    assert res.verified and res.armed
+
+
+def test_missing_and_mistyped_names_are_listed_together(cfg):
+    v = fake_vehicle()
+    del v.params["TRJ_K_Z"], v.params["TRJ_A_YAW"]
+    v.params["TRJ_V_REF"] = FakeParam(encode(1, INT32), INT32)
+    with pytest.raises(VehicleStateError) as err:
+        run(cfg, v)
+    msg = str(err.value)
+    assert "2 parameter(s) missing on the vehicle: TRJ_K_Z, TRJ_A_YAW" in msg
+    assert "TRJ_V_REF is INT32 on the vehicle, the map says REAL32" in msg
+    assert v.sets_received == []
+
+
+class RefusesOne(FakeVehicle):
+    """Never acknowledges (nor applies) writes of ``refuse``."""
+
+    refuse = "TRJ_Z_REF"
+
+    def handle(self, kind, system, component, **kw):
+        if kind == "set" and kw["name"] == self.refuse:
+            self.sets_received.append(kw["name"])
+            return []
+        return super().handle(kind, system, component, **kw)
+
+
+def refusing_vehicle() -> RefusesOne:
+    v = fake_vehicle()
+    return RefusesOne(v.params)
+
+
+def test_failure_partway_rolls_back_to_the_backup(cfg):
+    v = refusing_vehicle()
+    before = values(v)
+    res = run(cfg, v)
+    assert isinstance(res.error, LinkTimeout)
+    assert res.rolled_back and not res.verified
+    assert res.written == [n for n in res.written if n != "TRJ_Z_REF"] and res.written
+    assert res.unconfirmed == ["TRJ_Z_REF"]
+    msg = str(res.error)
+    assert f"wrote {len(res.written)} of" in msg and "rolled back from the backup" in msg
+    assert values(v) == before  # nothing lost
+
+
+def test_no_rollback_leaves_the_writes_and_says_how_to_restore(cfg):
+    v = refusing_vehicle()
+    before = values(v)
+    res = run(cfg, v, no_rollback=True)
+    assert not res.rolled_back and res.written
+    assert f"--restore {res.backup_path}" in str(res.error)
+    assert values(v)["TRJ_K_F"] == 2.5
+    link = FakeLink(v)
+    back = restore(
+        res.backup_path,
+        "fake:",
+        options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        link_factory=lambda _u: link,
+    )
+    assert back.verified and values(v) == before
+    assert back.backup_path.name.startswith(res.backup_path.stem + ".pre-restore-")
+
+
+def test_dry_run_and_unchanged_values_write_nothing(cfg):
+    v = fake_vehicle()
+    res = run(cfg, v, dry_run=True)
+    assert res.dry_run and res.to_write and v.sets_received == [] and res.backup_path is None
+    run(cfg, v)
+    v.sets_received.clear()
+    again = run(cfg, v)
+    assert again.to_write == [] and again.verified and v.sets_received == []
+
+
+def test_declined_confirmation_writes_nothing(cfg):
+    v = fake_vehicle()
+    link = FakeLink(v)
+    shown = []
+    res = upload_config(
+        cfg,
+        "fake:",
+        options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        confirm=lambda changes: shown.append(changes) or False,
+        link_factory=lambda _u: link,
+    )
+    assert shown and all(c.changed for c in shown[0])
+    assert v.sets_received == [] and res.errors == [
+        "cancelled at the confirmation prompt; nothing written"
+    ]
