@@ -236,10 +236,83 @@ def trim(
 @app.command()
 def analyze(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog.")],
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config", "-c", help="Scenario YAML: compare against its curve, z_ref and v_ref."
+        ),
+    ] = None,
+    set_: SetOpt = None,
+    window: Annotated[
+        str | None,
+        typer.Option("--window", help="T0:T1 in seconds since the log start (inclusive)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Write the PNG plots into this directory.")
+    ] = None,
+    html: Annotated[
+        Path | None, typer.Option("--html", help="Write one self-contained HTML report.")
+    ] = None,
+    max_speed: Annotated[
+        float, typer.Option("--max-speed", help="Hover: max speed |v| [m/s].")
+    ] = 0.3,
+    max_rate: Annotated[
+        float, typer.Option("--max-rate", help="Hover: max body rate |omega| [deg/s].")
+    ] = 20.0,
+    max_thrust_std: Annotated[
+        float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
+    ] = 0.03,
+    min_duration: Annotated[
+        float, typer.Option("--min-duration", help="Hover: min duration after trimming [s].")
+    ] = 5.0,
+    trim_ends: Annotated[
+        float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
+    ] = 1.0,
 ) -> None:
-    """Compare a PX4 ULog's commanded and flown trajectory."""
-    typer.echo("analyze: not yet available", err=True)
-    raise typer.Exit(1)
+    """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
+
+    Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
+    corrupt (results of the valid part are still printed when there are any); 6 a needed topic
+    is missing; 7 never armed or never airborne.
+    """
+    import json
+
+    from quadtune.analyze import AnalyzeOptions, analyze_log
+    from quadtune.core.errors import CorruptLogError
+    from quadtune.report import text_renderables, write_outputs
+    from quadtune.ulog.segments import HoverThresholds, parse_window
+
+    opts = AnalyzeOptions(
+        config=config,
+        overrides=tuple(set_ or ()),
+        window_s=None if window is None else parse_window(window),
+        hover=HoverThresholds(
+            max_speed_m_s=max_speed,
+            max_rate_deg_s=max_rate,
+            max_thrust_std=max_thrust_std,
+            min_duration_s=min_duration,
+            trim_s=trim_ends,
+        ),
+    )
+    result = analyze_log(log, opts)
+    written = write_outputs(result, out, html)
+    if json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2, allow_nan=False))
+    else:
+        from rich.console import Console
+
+        console = Console()
+        if not console.is_terminal:
+            console.width = max(console.width, 100)
+        for item in text_renderables(result):
+            console.print(item)
+    for path in written:
+        typer.echo(f"wrote {path}", err=True)
+    for w in result.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    if result.damaged:
+        raise typer.Exit(CorruptLogError.exit_code)
 
 
 @app.command()

@@ -1,0 +1,385 @@
+"""``quadtune analyze``: commanded against flown, from a PX4 ULog.
+
+Two references:
+
+- **PX4's own setpoints** (no config): ``trajectory_setpoint`` position (new ``position[0..2]``,
+  old ``x, y, z``), or ``vehicle_local_position_setpoint`` x, y, z when the former is absent or
+  never finite, linearly interpolated (``numpy.interp``) at each ``vehicle_local_position``
+  timestamp, NaN outside the setpoint's time range (no extrapolation). A sample is kept when
+  the vehicle is armed (``arming_state == 2``) and airborne (``landed == 0``) at its timestamp,
+  its interpolated setpoint and position are finite, and it is inside ``--window`` if given.
+  ``rms_xy_m = sqrt(mean(dx^2 + dy^2))``, ``rms_z_m = sqrt(mean(dz^2))``, d = position - setpoint.
+- **A scenario config** (``--config``): cross-track error = exact distance from the horizontal
+  position to the curve f = 0, altitude error = height - z_ref, speed error = tangential speed -
+  v_ref (:mod:`quadtune.core.metrics`); ``rms_xy_m``/``rms_z_m`` are the RMS of the first two
+  over the kept samples (armed, airborne, finite, in the window).
+
+Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.euler_from_quat`);
+at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
+is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
+with a 95 % confidence interval from the integrated autocorrelation time
+(:func:`quadtune.core.stats.mean_ci`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadtune.core import frames
+from quadtune.core.errors import ConfigError
+from quadtune.core.stats import MeanCI, mean_ci
+from quadtune.ulog import segments as seg
+from quadtune.ulog.reader import FlightLog, load_flight
+
+__all__ = [
+    "AnalyzeOptions",
+    "TrackingStats",
+    "ModeSegment",
+    "AttitudeStats",
+    "HoverResult",
+    "AnalysisResult",
+    "analyze_log",
+    "analyze_flight",
+    "interpolate_setpoint",
+    "SCHEMA",
+]
+
+SCHEMA = "quadtune.analyze/1"
+#: A held attitude setpoint older than this is not compared [s].
+MAX_SETPOINT_AGE_S = 1.0
+_AXES = ("roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class AnalyzeOptions:
+    """What to compare against, over which time, with which hover criteria."""
+
+    config: Path | None = None
+    overrides: tuple[str, ...] = ()
+    window_s: tuple[float, float] | None = None
+    hover: seg.HoverThresholds = field(default_factory=seg.HoverThresholds)
+    instances: Mapping[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TrackingStats:
+    """RMS and max of the position errors over kept samples [m, m/s]; NaN without samples.
+
+    PX4 reference: axes x, y, z (north, east, down). Config reference: x is the cross-track
+    distance, y unused (NaN), z the altitude error, plus the speed error.
+    """
+
+    n_samples: int
+    rms_xy_m: float
+    rms_z_m: float
+    max_xy_m: float
+    max_z_m: float
+    rms_axis_m: tuple[float, float, float]
+    max_axis_m: tuple[float, float, float]
+    rms_speed_m_s: float = math.nan
+    max_speed_m_s: float = math.nan
+
+
+@dataclass(frozen=True)
+class AttitudeStats:
+    """Setpoint - actual attitude per axis (roll, pitch, yaw) over kept samples [deg]."""
+
+    n_samples: int
+    mean_deg: tuple[float, float, float]
+    rms_deg: tuple[float, float, float]
+    max_deg: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ModeSegment:
+    """One flight-mode interval and the errors over its kept samples."""
+
+    mode: str
+    t0_s: float
+    t1_s: float
+    tracking: TrackingStats
+    attitude: AttitudeStats | None
+
+
+@dataclass(frozen=True)
+class HoverResult:
+    """A hover segment and its static attitude error (setpoint - actual) per axis [deg]."""
+
+    t0_s: float
+    t1_s: float
+    source: str  # "detected" or "window"
+    reason: str
+    n_samples: int
+    static_error_deg: tuple[MeanCI, MeanCI, MeanCI] | None
+
+
+@dataclass(frozen=True)
+class TrackSeries:
+    """Per local-position sample: position, reference position and errors (NaN if unkept)."""
+
+    t_s: np.ndarray
+    pos_ned_m: np.ndarray
+    ref_pos_ned_m: np.ndarray
+    err_xy_m: np.ndarray
+    err_z_m: np.ndarray
+    kept: np.ndarray
+
+
+@dataclass(frozen=True)
+class AttitudeSeries:
+    """Per attitude sample: Euler setpoint and actual (N, 3) [rad], error, kept mask."""
+
+    t_s: np.ndarray
+    euler_sp_rad: np.ndarray
+    euler_rad: np.ndarray
+    err_rad: np.ndarray
+    kept: np.ndarray
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything ``analyze`` reports, plus the series its plots draw."""
+
+    log: FlightLog
+    reference: str  # "px4_setpoint" or "config"
+    reference_source: str | None
+    window_s: tuple[float, float] | None
+    flight: tuple[seg.Interval, ...]
+    tracking: TrackingStats
+    attitude: AttitudeStats | None
+    segments: tuple[ModeSegment, ...]
+    hover: tuple[HoverResult, ...]
+    candidates: tuple[seg.HoverCandidate, ...]
+    track: TrackSeries
+    att: AttitudeSeries | None
+    commanded_path_ned_m: np.ndarray | None
+    warnings: tuple[str, ...]
+
+    @property
+    def damaged(self) -> bool:
+        """The file was truncated or corrupt; results cover only its valid part."""
+        return self.log.truncated or self.log.corrupt
+
+    def to_json(self) -> dict:
+        """The documented JSON document (NaN as null)."""
+        from quadtune.report import result_to_json
+
+        return result_to_json(self)
+
+
+def interpolate_setpoint(t_sp_s: np.ndarray, sp: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """Linear interpolation of an (M, k) setpoint at times ``t_s``; NaN outside its range."""
+    out = np.full((np.size(t_s), sp.shape[1]), np.nan)
+    if t_sp_s.size == 0:
+        return out
+    for k in range(sp.shape[1]):
+        out[:, k] = np.interp(t_s, t_sp_s, sp[:, k], left=np.nan, right=np.nan)
+    return out
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+
+
+def _max_abs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def _tracking_stats(err: np.ndarray, speed: np.ndarray | None, sel: np.ndarray) -> TrackingStats:
+    """Stats of (N, 3) axis errors over ``sel``; with ``speed`` (config) column 0 is the
+    cross-track distance and column 1 unused."""
+    e = err[sel]
+    xy = e[:, 0] if speed is not None else np.hypot(e[:, 0], e[:, 1])
+    sp = speed[sel] if speed is not None else np.zeros(0)
+    return TrackingStats(
+        n_samples=int(e.shape[0]),
+        rms_xy_m=_rms(xy),
+        rms_z_m=_rms(e[:, 2]),
+        max_xy_m=_max_abs(xy),
+        max_z_m=_max_abs(e[:, 2]),
+        rms_axis_m=tuple(_rms(e[:, k]) for k in range(3)),  # type: ignore[arg-type]
+        max_axis_m=tuple(_max_abs(e[:, k]) for k in range(3)),  # type: ignore[arg-type]
+        rms_speed_m_s=_rms(sp) if speed is not None else math.nan,
+        max_speed_m_s=_max_abs(sp) if speed is not None else math.nan,
+    )
+
+
+def _in_window(t_s: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
+    if window is None:
+        return np.ones(t_s.shape, bool)
+    return (t_s >= window[0]) & (t_s <= window[1])
+
+
+def _px4_errors(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str | None, list[str]]:
+    """(N, 3) position - PX4 setpoint, the interpolated setpoint, its source, warnings."""
+    t = log.pos_ned_m.t_s
+    sp = log.setpoint_pos_ned_m
+    if sp is None:
+        ref = np.full((t.size, 3), np.nan)
+        msg = (
+            f"{log.path}: no finite position setpoint (trajectory_setpoint and"
+            " vehicle_local_position_setpoint are absent or NaN, e.g. in MANUAL/STAB flight);"
+            " no position tracking error"
+        )
+        return ref, ref, None, [msg]
+    ref = interpolate_setpoint(sp.t_s, sp.values, t)
+    return log.pos_ned_m.values - ref, ref, sp.source, []
+
+
+def _config_errors(log: FlightLog, options: AnalyzeOptions):
+    """Cross-track / altitude / speed errors against the config's curve, and the drawn path."""
+    from quadtune.config import load_config
+    from quadtune.core.metrics import tracking_errors
+    from quadtune.core.movement import MovementField
+    from quadtune.core.trajectory import build_curve
+
+    cfg = load_config(options.config, options.overrides)
+    p0 = cfg.initial.pos_ned_m
+    curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
+    pos, vel = log.pos_ned_m.values, log.vel_ned_m_s.values
+    te = tracking_errors(log.pos_ned_m.t_s, pos, vel, curve, cfg.movement)
+    err = np.column_stack([te.cross_track_m, np.full(pos.shape[0], np.nan), te.alt_err_m])
+    pts = curve.points_m
+    z_ref, _ = MovementField(cfg.movement).refs(pts[:, 0], pts[:, 1])
+    path = np.column_stack([pts, frames.down_from_height(z_ref)])
+    return err, np.asarray(te.speed_err_m_s, dtype=float), path
+
+
+def _attitude_series(log: FlightLog, window) -> AttitudeSeries | None:
+    """Euler setpoint (held, <= 1 s old) and actual at each attitude sample, and their error."""
+    if log.q_att is None or log.q_sp is None or len(log.q_sp) == 0:
+        return None
+    t = log.q_att.t_s
+    eul = frames.euler_from_quat(log.q_att.values)
+    i = np.searchsorted(log.q_sp.t_s, t, side="right") - 1
+    ok = i >= 0
+    ii = np.maximum(i, 0)
+    fresh = ok & (t - log.q_sp.t_s[ii] <= MAX_SETPOINT_AGE_S)
+    eul_sp = frames.euler_from_quat(log.q_sp.values[ii])
+    eul_sp[~fresh] = np.nan
+    err = eul_sp - eul
+    err[:, 2] = frames.wrap_pi(err[:, 2])
+    kept = seg.flight_mask(log, t) & _in_window(t, window) & np.isfinite(err).all(axis=1)
+    return AttitudeSeries(t, eul_sp, eul, err, kept)
+
+
+def _attitude_stats(att: AttitudeSeries, sel: np.ndarray) -> AttitudeStats:
+    e = np.degrees(att.err_rad[sel])
+    n = int(e.shape[0])
+
+    def per(fn):
+        return tuple(float(fn(e[:, k])) if n else math.nan for k in range(3))
+
+    return AttitudeStats(n, per(np.mean), per(_rms), per(_max_abs))
+
+
+def _hover_results(
+    log: FlightLog, att: AttitudeSeries | None, cands, source: str
+) -> tuple[HoverResult, ...]:
+    out = []
+    for c in cands:
+        if not c.kept:
+            continue
+        static = None
+        n = 0
+        if att is not None:
+            sel = (att.t_s >= c.t0_s) & (att.t_s <= c.t1_s) & np.isfinite(att.err_rad).all(axis=1)
+            n = int(np.count_nonzero(sel))
+            static = tuple(mean_ci(att.err_rad[sel, k]).scaled(180 / math.pi) for k in range(3))
+        out.append(HoverResult(c.t0_s, c.t1_s, source, c.reason, n, static))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
+    """Analyse a loaded flight; raises NoFlightError when it was never armed and airborne."""
+    options = options or AnalyzeOptions()
+    flight = seg.require_flight(log)
+    warnings = list(log.warnings)
+    t = log.pos_ned_m.t_s
+    window = options.window_s
+    if window is not None and not ((t >= window[0]) & (t <= window[1])).any():
+        raise ConfigError(
+            f"{log.path}: --window {window[0]:g}:{window[1]:g} holds no local-position sample"
+            f" (they run from {t[0]:.2f} to {t[-1]:.2f} s)"
+        )
+    speed = None
+    path = None
+    if options.config is not None:
+        err, speed, path = _config_errors(log, options)
+        reference, source, ref = "config", str(options.config), np.full((t.size, 3), np.nan)
+    else:
+        err, ref, source, w = _px4_errors(log)
+        warnings += w
+        reference = "px4_setpoint"
+    finite = np.isfinite(log.pos_ned_m.values).all(axis=1) & np.isfinite(err[:, [0, 2]]).all(axis=1)
+    kept = seg.flight_mask(log, t) & _in_window(t, window) & finite
+    if reference == "px4_setpoint" and log.setpoint_pos_ned_m is not None and not kept.any():
+        warnings.append(
+            f"{log.path}: no armed, airborne sample has a finite position setpoint"
+            f" from {log.setpoint_pos_ned_m.source}; no position tracking error"
+        )
+    if log.pos_xy_valid is not None and kept.any():
+        invalid = kept & (seg.state_at(log.pos_xy_valid, t, fill=1) == 0)
+        if invalid.any():
+            warnings.append(
+                f"{log.path}: vehicle_local_position.xy_valid is 0 in"
+                f" {np.count_nonzero(invalid)} of {np.count_nonzero(kept)} kept samples"
+            )
+    tracking = _tracking_stats(err, speed, kept)
+    att = _attitude_series(log, window)
+    attitude = _attitude_stats(att, att.kept) if att is not None else None
+    if att is None:
+        warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
+    segments = []
+    for iv in seg.mode_intervals(log):
+        in_iv = (t >= iv.t0_s) & (t < iv.t1_s)
+        a = None
+        if att is not None:
+            a = _attitude_stats(att, att.kept & (att.t_s >= iv.t0_s) & (att.t_s < iv.t1_s))
+        segments.append(
+            ModeSegment(iv.label, iv.t0_s, iv.t1_s, _tracking_stats(err, speed, kept & in_iv), a)
+        )
+    if window is not None:
+        cands = [seg.window_candidate(log, window[0], window[1], options.hover)]
+        hover = _hover_results(log, att, cands, "window")
+    else:
+        cands = seg.hover_candidates(log, options.hover)
+        hover = _hover_results(log, att, cands, "detected")
+    xy = np.full(t.size, np.nan)
+    z = np.full(t.size, np.nan)
+    if reference == "config":
+        xy[kept] = err[kept, 0]
+    else:
+        xy[kept] = np.hypot(err[kept, 0], err[kept, 1])
+    z[kept] = err[kept, 2]
+    span = (float(t[kept][0]), float(t[kept][-1])) if window is None and kept.any() else window
+    return AnalysisResult(
+        log=log,
+        reference=reference,
+        reference_source=source,
+        window_s=span,
+        flight=tuple(flight),
+        tracking=tracking,
+        attitude=attitude,
+        segments=tuple(segments),
+        hover=hover,
+        candidates=tuple(cands),
+        track=TrackSeries(t, log.pos_ned_m.values, ref, xy, z, kept),
+        att=att,
+        commanded_path_ned_m=path,
+        warnings=tuple(warnings),
+    )
+
+
+def analyze_log(
+    path: Path | str, options: AnalyzeOptions | None = None, topics: Sequence[str] | None = None
+) -> AnalysisResult:
+    """Load the ULog at ``path`` and analyse it (see the module docstring for definitions)."""
+    options = options or AnalyzeOptions()
+    log = load_flight(path, topics=topics, instances=options.instances)
+    return analyze_flight(log, options)

@@ -1,0 +1,1 @@
+"""Matplotlib figures (Agg canvas, no pyplot state): functions that return Figures."""

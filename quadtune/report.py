@@ -1,0 +1,323 @@
+"""Formatting of ``analyze`` results: the JSON document, the terminal tables and the HTML report.
+
+JSON floats are written unrounded (NaN and infinities as ``null``); the text tables round for
+reading and are deterministic (no timings, no absolute paths beyond what the user typed).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from rich.console import RenderableType
+
+    from quadtune.analyze import AnalysisResult, TrackingStats
+
+__all__ = ["result_to_json", "render_text", "text_renderables", "write_html", "write_pngs"]
+
+_AXES = ("roll", "pitch", "yaw")
+
+
+def _num(x: float | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _nums(xs) -> list[float | None]:
+    return [_num(x) for x in xs]
+
+
+def _tracking_json(t: TrackingStats, config: bool) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "n_samples": t.n_samples,
+        "rms_xy_m": _num(t.rms_xy_m),
+        "rms_z_m": _num(t.rms_z_m),
+        "max_xy_m": _num(t.max_xy_m),
+        "max_z_m": _num(t.max_z_m),
+    }
+    if config:
+        out["rms_speed_m_s"] = _num(t.rms_speed_m_s)
+        out["max_speed_m_s"] = _num(t.max_speed_m_s)
+    return out
+
+
+def _axes_json(t: TrackingStats, config: bool) -> dict[str, Any]:
+    if config:
+        return {
+            "cross_track": {"rms_m": _num(t.rms_axis_m[0]), "max_m": _num(t.max_axis_m[0])},
+            "altitude": {"rms_m": _num(t.rms_axis_m[2]), "max_m": _num(t.max_axis_m[2])},
+            "speed": {"rms_m_s": _num(t.rms_speed_m_s), "max_m_s": _num(t.max_speed_m_s)},
+        }
+    return {
+        a: {"rms_m": _num(t.rms_axis_m[k]), "max_m": _num(t.max_axis_m[k])}
+        for k, a in enumerate("xyz")
+    }
+
+
+def result_to_json(r: AnalysisResult) -> dict[str, Any]:
+    """The ``analyze --json`` document (schema ``quadtune.analyze/1``, see docs/analyze.md)."""
+    from quadtune.analyze import SCHEMA
+
+    config = r.reference == "config"
+    log = r.log
+    doc: dict[str, Any] = {
+        "schema": SCHEMA,
+        "log": {
+            "file": str(log.path),
+            "px4_version": log.px4_version,
+            "start_timestamp_us": log.start_timestamp_us,
+            "duration_s": _num(log.duration_s),
+            "truncated": log.truncated,
+            "corrupt": log.corrupt,
+            "sources": log.sources,
+            "instances": {
+                k: {"used": used, "available": list(ids)}
+                for k, (used, ids) in log.instances.items()
+            },
+        },
+        "reference": r.reference,
+        "reference_source": r.reference_source,
+        "window_s": _nums(r.window_s) if r.window_s is not None else None,
+        **_tracking_json(r.tracking, config),
+        "axes": _axes_json(r.tracking, config),
+        "flight_s": [[_num(i.t0_s), _num(i.t1_s)] for i in r.flight],
+        "attitude_axes": list(_AXES),
+        "attitude": None,
+        "segments": [],
+        "hover_segments": [],
+        "hover_candidates": [],
+        "warnings": list(r.warnings),
+    }
+    if r.attitude is not None:
+        doc["attitude"] = {
+            "n_samples": r.attitude.n_samples,
+            "mean_deg": _nums(r.attitude.mean_deg),
+            "rms_deg": _nums(r.attitude.rms_deg),
+            "max_deg": _nums(r.attitude.max_deg),
+        }
+    for s in r.segments:
+        doc["segments"].append(
+            {
+                "mode": s.mode,
+                "t0_s": _num(s.t0_s),
+                "t1_s": _num(s.t1_s),
+                **_tracking_json(s.tracking, config),
+                "attitude_rms_deg": _nums(s.attitude.rms_deg) if s.attitude else None,
+            }
+        )
+    for h in r.hover:
+        e = h.static_error_deg
+        doc["hover_segments"].append(
+            {
+                "t0_s": _num(h.t0_s),
+                "t1_s": _num(h.t1_s),
+                "source": h.source,
+                "reason": h.reason,
+                "n_samples": h.n_samples,
+                "attitude_static_error_deg": _nums(c.mean for c in e) if e else None,
+                "attitude_static_error_ci_deg": [_nums((c.ci_low, c.ci_high)) for c in e]
+                if e
+                else None,
+                "n_eff": _nums(c.n_eff for c in e) if e else None,
+                "ci_method": e[0].method if e else None,
+                "ci_level": e[0].level if e else None,
+            }
+        )
+    for c in r.candidates:
+        doc["hover_candidates"].append(
+            {
+                "t0_s": _num(c.t0_s),
+                "t1_s": _num(c.t1_s),
+                "kept": c.kept,
+                "reason": c.reason,
+                "stats": {k: _num(v) for k, v in c.stats.items()},
+            }
+        )
+    return doc
+
+
+# --- terminal ------------------------------------------------------------------------------------
+
+
+def _f(x: float | None, digits: int = 3) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def text_renderables(r: AnalysisResult) -> list[RenderableType]:
+    """Rich renderables: a header, tracking, per-axis, attitude, hover and candidate tables."""
+    from rich.markup import escape
+    from rich.table import Table
+    from rich.text import Text
+
+    config = r.reference == "config"
+    log = r.log
+    win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f} s" if r.window_s else "-"
+    head = Text()
+    head.append(f"{log.path}", style="bold")
+    head.append(
+        f"  PX4 {log.px4_version or '?'}, {log.duration_s:.1f} s\n"
+        f"reference: {r.reference} ({r.reference_source or 'none'}), window {win},"
+        f" {r.tracking.n_samples} samples kept\n"
+        f"flight (armed & airborne): "
+        + ", ".join(f"{i.t0_s:.1f}..{i.t1_s:.1f} s" for i in r.flight)
+    )
+    out: list[RenderableType] = [head]
+
+    xy, z = ("cross-track", "altitude") if config else ("xy", "z")
+    t = Table(title=escape("Tracking error [m]"), title_justify="left")
+    for col in ("segment", "t [s]", "n", f"RMS {xy}", f"max {xy}", f"RMS {z}", f"max {z}"):
+        t.add_column(escape(col), justify="left" if col in ("segment", "t [s]") else "right")
+    if config:
+        t.add_column(escape("RMS speed [m/s]"), justify="right")
+
+    def row(name: str, span: str, s) -> list[str]:
+        cells = [name, span, str(s.n_samples), _f(s.rms_xy_m, 4), _f(s.max_xy_m, 4)]
+        cells += [_f(s.rms_z_m, 4), _f(s.max_z_m, 4)]
+        return cells + ([_f(s.rms_speed_m_s, 4)] if config else [])
+
+    t.add_row(*row("all", win, r.tracking), style="bold")
+    for s in r.segments:
+        t.add_row(*row(s.mode, f"{s.t0_s:.1f}..{s.t1_s:.1f}", s.tracking))
+    out.append(t)
+
+    if not config:
+        a = Table(title=escape("Per axis [m] (position - setpoint, NED)"), title_justify="left")
+        for col in ("axis", "RMS", "max |e|"):
+            a.add_column(col, justify="right")
+        for k, name in enumerate(("x north", "y east", "z down")):
+            a.add_row(name, _f(r.tracking.rms_axis_m[k], 4), _f(r.tracking.max_axis_m[k], 4))
+        out.append(a)
+
+    if r.attitude is not None:
+        at = Table(title=escape("Attitude setpoint - actual [deg]"), title_justify="left")
+        for col in ("axis", "mean", "RMS", "max |e|"):
+            at.add_column(col, justify="right")
+        for k, name in enumerate(_AXES):
+            at.add_row(
+                name,
+                _f(r.attitude.mean_deg[k]),
+                _f(r.attitude.rms_deg[k]),
+                _f(r.attitude.max_deg[k]),
+            )
+        out.append(at)
+
+    if r.hover:
+        h = Table(
+            title="Static attitude error per hover segment [deg], 95 % CI", title_justify="left"
+        )
+        for col in ("t [s]", "source", "n", *_AXES):
+            h.add_column(escape(col), justify="right")
+        for seg in r.hover:
+            e = seg.static_error_deg
+            cells = [f"{_f(c.mean)} ± {_f(c.half_width)}" for c in e] if e else ["-"] * 3
+            h.add_row(f"{seg.t0_s:.1f}..{seg.t1_s:.1f}", seg.source, str(seg.n_samples), *cells)
+        out.append(h)
+
+    rejected = [c for c in r.candidates if not c.kept]
+    if rejected:
+        c = Table(title="Rejected hover candidates", title_justify="left")
+        c.add_column(escape("t [s]"))
+        c.add_column("why")
+        for cand in rejected:
+            c.add_row(f"{cand.t0_s:.1f}..{cand.t1_s:.1f}", escape(cand.reason))
+        out.append(c)
+    elif not r.hover:
+        out.append(Text("no hover candidate (armed, airborne and slow)"))
+    return out
+
+
+def render_text(r: AnalysisResult, width: int = 100) -> str:
+    """The terminal summary as plain text (no colour), for golden files and logs."""
+    from rich.console import Console
+
+    buf = io.StringIO()
+    console = Console(file=buf, width=width, color_system=None, force_terminal=False)
+    for item in text_renderables(r):
+        console.print(item)
+    for w in r.warnings:
+        console.print(f"warning: {w}", markup=False, highlight=False)
+    return buf.getvalue()
+
+
+# --- files ---------------------------------------------------------------------------------------
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _png(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()
+
+
+def write_pngs(figures: Mapping[str, Figure], out_dir: Path) -> list[Path]:
+    """Save each figure as ``<out_dir>/<name>.png``; returns the paths."""
+    paths = []
+    for name, fig in figures.items():
+        p = Path(out_dir) / f"{name}.png"
+        _atomic_write(p, _png(fig))
+        paths.append(p)
+    return paths
+
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+pre { background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 12px; }
+img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+.warn { color: #a15c00; }
+"""
+
+
+def write_html(r: AnalysisResult, figures: Mapping[str, Figure], path: Path) -> Path:
+    """One self-contained HTML file: the summary tables and every plot embedded as base64 PNG."""
+    title = f"quadtune analyze: {r.log.path.name}"
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        f"<pre>{html.escape(render_text(r, width=110))}</pre>",
+    ]
+    for w in r.warnings:
+        parts.append(f"<p class='warn'>warning: {html.escape(w)}</p>")
+    for name, fig in figures.items():
+        b64 = base64.b64encode(_png(fig)).decode("ascii")
+        parts.append(f"<h2>{html.escape(name.replace('_', ' '))}</h2>")
+        parts.append(f"<img alt='{html.escape(name)}' src='data:image/png;base64,{b64}'>")
+    parts.append("</body></html>\n")
+    path = Path(path)
+    _atomic_write(path, "\n".join(parts).encode("utf-8"))
+    return path
+
+
+def write_outputs(r: AnalysisResult, out_dir: Path | None, html_path: Path | None) -> list[Path]:
+    """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
+    if out_dir is None and html_path is None:
+        return []
+    from quadtune.plots.analyze import figures
+
+    figs = figures(r)
+    written = write_pngs(figs, Path(out_dir)) if out_dir is not None else []
+    if html_path is not None:
+        written.append(write_html(r, figs, Path(html_path)))
+    return written
