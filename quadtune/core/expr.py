@@ -239,7 +239,7 @@ def _diff_fn2(name: str, a: Node, b: Node, var: str) -> Node:
 
 
 def _sign(v: float) -> float:
-    return (v > 0) - (v < 0)
+    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
 _MATH1: dict[str, Callable[[float], float]] = {

@@ -105,8 +105,11 @@ class PositionController:
         x, y, d = self._pos
         vx, vy, vd = self._vel
         g = self.gains
-        f, fx, fy, fxx, fxy, fyy = self.curve.eval_s(x, y)
-        gn = math.hypot(fx, fy)
+        try:
+            f, fx, fy, fxx, fxy, fyy = self.curve.eval_s(x, y)
+            gn = math.hypot(fx, fy)
+        except (ZeroDivisionError, ValueError, OverflowError):
+            gn = 0.0
         if not gn > 1e-9:
             raise TrajectoryError(
                 f"trajectory: the vehicle reached x={x:.3f}, y={y:.3f} m where grad f = 0 "

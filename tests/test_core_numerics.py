@@ -1,0 +1,267 @@
+"""Core numerics: closed-form transients, mixer, frames, trajectory derivatives, model agreement."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from quadtune.config import build_scenario
+from quadtune.core import frames, transient
+from quadtune.core.mixer import Mixer, effectiveness
+from quadtune.core.params import Trajectory, Vehicle
+from quadtune.core.trajectory import build_curve
+from quadtune.sim.metrics import deviations, guaranteed
+from quadtune.sim.run import simulate
+
+angles = st.floats(-math.pi + 1e-3, math.pi - 1e-3)
+pitches = st.floats(-1.5, 1.5)
+
+
+# --- closed-form transients ----------------------------------------------------------------------
+
+
+def _exact_transient(t: float, x0: float, xd0: float, k: float, a: float) -> float:
+    """Reference value with exact rational arithmetic for the difference quotient."""
+    s0 = xd0 + k * x0
+    if a == k:
+        return (x0 + s0 * t) * math.exp(-k * t)
+    # (e^{-kt} - e^{-at}) / (a - k) = e^{-kt} * sum_{n>=1} (-(a-k) t)^n / n! * (-1) / (a - k)
+    eps = Fraction(a) - Fraction(k)
+    term, total = Fraction(t), Fraction(0)
+    for n in range(1, 40):
+        total += term
+        term *= -eps * Fraction(t) / (n + 1)
+    return math.exp(-k * t) * (x0 + s0 * float(total))
+
+
+@pytest.mark.parametrize("k, alpha", [(2.06, 2.07), (1.3, 1.31), (2.0, 2.0), (2.0, 2.0 + 1e-13)])
+def test_closed_form_is_accurate_near_alpha_equal_k(k: float, alpha: float) -> None:
+    t = np.linspace(0.0, 10.0, 51)
+    got = transient.second_order(t, 0.3, -0.1, k, alpha)
+    want = np.array([_exact_transient(float(v), 0.3, -0.1, k, alpha) for v in t])
+    # relative 1e-12: the naive quotient loses ~|log10(alpha - k)| digits and fails this
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
+def test_closed_form_rate_is_the_derivative() -> None:
+    t = np.linspace(0.0, 5.0, 2001)
+    x = transient.second_order(t, 0.2, 0.05, 2.06, 2.07)
+    rate = transient.second_order_rate(t, 0.2, 0.05, 2.06, 2.07)
+    np.testing.assert_allclose(np.gradient(x, t)[1:-1], rate[1:-1], atol=1e-5)
+
+
+@pytest.mark.parametrize("gains", [{}, {"k_f": 2.0, "alpha_f": 2.0, "k_z": 1.5, "alpha_z": 1.5}])
+def test_ideal_inner_loop_reproduces_the_closed_forms(gains: dict) -> None:
+    """With the commanded acceleration applied exactly, F, Z, V follow design section 5."""
+    s = build_scenario({
+        "gains": gains,
+        "simulation": {"model": "ideal", "duration_s": 6.0, "dt_s": 0.002, "log_rate_hz": 50.0,
+                       "control_rate_hz": 50.0},
+        "initial": {"pos_ned_m": [-0.65, 0.0, -0.5], "vel_ned_m_s": [0.05, 0.1, 0.0]},
+    })  # fmt: skip
+    r = simulate(s)
+    actual = deviations(r)
+    want = guaranteed(r, actual["t_s"])
+    # RK4 at 2 ms: global error ~1e-9 on these scales; float32 logging adds ~6e-8 m
+    for key in ("F", "Z", "V"):
+        np.testing.assert_allclose(actual[key], want[key], atol=2e-6, err_msg=key)
+
+
+# --- mixer ------------------------------------------------------------------------------------------
+
+
+def test_mixer_px4_signs() -> None:
+    """PX4 quad-X: rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW."""
+    b = effectiveness(Vehicle())
+    # positive roll torque (right side down) needs the left rotors (2, 3) up
+    assert b[0, 1] > 0 and b[0, 2] > 0 and b[0, 0] < 0 and b[0, 3] < 0
+    # positive pitch torque (nose up) needs the front rotors (1, 3) up
+    assert b[1, 0] > 0 and b[1, 2] > 0 and b[1, 1] < 0 and b[1, 3] < 0
+    # CCW rotors (1, 2) yaw the body positively (clockwise from above, FRD z down)
+    assert b[2, 0] > 0 and b[2, 1] > 0 and b[2, 2] < 0 and b[2, 3] < 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-0.05, 0.05), st.floats(6.0, 18.0))
+def test_mixer_round_trip_when_unsaturated(tx: float, ty: float, tz: float, thrust: float) -> None:
+    mixer = Mixer(Vehicle())
+    motors, saturated = mixer.mix(tx, ty, tz, thrust)
+    if not saturated:
+        np.testing.assert_allclose(mixer.wrench(motors), [tx, ty, tz, thrust], atol=1e-9)
+    assert all(0.0 <= m <= mixer.f_max_n for m in motors)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(-1, 1), st.floats(0.0, 30.0))
+def test_mixer_saturation_drops_yaw_before_roll_pitch(tx: float, ty: float, tz: float, thrust: float) -> None:
+    mixer = Mixer(Vehicle())
+    motors, _ = mixer.mix(tx, ty, tz, thrust)
+    w = mixer.wrench(motors)
+    assert all(-1e-12 <= m <= mixer.f_max_n + 1e-12 for m in motors)
+    # roll/pitch keep their direction (scaled, never rotated) and yaw never flips sign
+    if abs(tx) + abs(ty) > 1e-9:
+        cross = w[0] * ty - w[1] * tx
+        assert abs(cross) <= 1e-9 * max(1.0, abs(tx) + abs(ty))
+    assert w[2] * tz >= -1e-12
+
+
+# --- frames ------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=300, deadline=None)
+@given(angles, pitches, angles)
+def test_euler_quaternion_round_trip(roll: float, pitch: float, yaw: float) -> None:
+    e = np.array([roll, pitch, yaw])
+    q = frames.quat_from_euler(e)
+    np.testing.assert_allclose(frames.euler_from_quat(q), e, atol=1e-9)
+    np.testing.assert_allclose(frames.euler_from_quat_s(*q), e, atol=1e-9)
+    np.testing.assert_allclose(frames.quat_from_dcm(frames.dcm_from_quat(q)), frames.quat_normalize(q), atol=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-100, 100), min_size=3, max_size=3), angles, pitches)
+def test_vector_frame_round_trips(v: list, roll: float, pitch: float) -> None:
+    a = np.array(v)
+    np.testing.assert_allclose(frames.ned_from_nwu(frames.nwu_from_ned(a)), a)
+    np.testing.assert_allclose(frames.ned_from_enu(frames.enu_from_ned(a)), a)
+    np.testing.assert_allclose(frames.height_from_down(frames.down_from_height(a)), a)
+    e = np.array([roll, pitch, 0.3])
+    rates = frames.euler_rates_from_body_rates(e, a)
+    np.testing.assert_allclose(frames.body_rates_from_euler_rates(e, rates), a, atol=1e-7 * (1 + abs(a).max()) / math.cos(pitch) ** 2)
+
+
+def test_thesis_frame_matches_ned_dynamics() -> None:
+    """The thesis's z-up thrust direction, mapped through the NWU conversion, is PX4's -R e3."""
+    e_ned = np.array([0.2, -0.3, 1.1])
+    r, p, y = frames.euler_nwu_from_ned(e_ned)
+    thesis_acc = np.array([math.sin(y) * math.sin(r) + math.cos(y) * math.cos(r) * math.sin(p),
+                           -math.cos(y) * math.sin(r) + math.sin(y) * math.cos(r) * math.sin(p),
+                           math.cos(r) * math.cos(p)])  # fmt: skip
+    ned_acc = -frames.dcm_from_quat(frames.quat_from_euler(e_ned))[:, 2]
+    np.testing.assert_allclose(frames.ned_from_nwu(thesis_acc), ned_acc, atol=1e-12)
+
+
+def test_euler_from_real_px4_quaternions(ulog_samples) -> None:
+    """PX4 v1.8 logs roll/pitch/yaw_body next to q_d: our conversion must agree, both ways."""
+    from pyulog import ULog
+
+    u = ULog(str(ulog_samples / "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"),
+             ["vehicle_attitude_setpoint"])  # fmt: skip
+    d = u.get_dataset("vehicle_attitude_setpoint").data
+    q = np.column_stack([d[f"q_d[{i}]"] for i in range(4)]).astype(float)
+    ok = np.linalg.norm(q, axis=1) > 0.5
+    euler = np.column_stack([d["roll_body"], d["pitch_body"], d["yaw_body"]]).astype(float)[ok]
+    got = frames.euler_from_quat(q[ok])
+    err = frames.wrap_pi(got - euler)
+    assert np.abs(err).max() < 1e-5  # float32 storage of both
+    back = frames.quat_from_euler(euler)
+    dots = np.abs((back * q[ok] / np.linalg.norm(q[ok], axis=1, keepdims=True)).sum(axis=1))
+    assert dots.min() > 1 - 1e-6
+
+
+def test_local_position_is_ned_in_real_logs(ulog_samples) -> None:
+    """In PX4's NED, z decreases while climbing: vz integrates to z, and heights = -z."""
+    from pyulog import ULog
+
+    u = ULog(str(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"), ["vehicle_local_position"])
+    d = u.get_dataset("vehicle_local_position").data
+    t = d["timestamp"].astype(np.int64) / 1e6
+    z = d["z"].astype(float)
+    dz_dt = np.diff(z) / np.diff(t)
+    vz_mid = 0.5 * (d["vz"][1:] + d["vz"][:-1])
+    # vz is the rate of z (same axis, same sign): strongly positively correlated
+    assert np.corrcoef(dz_dt, vz_mid)[0, 1] > 0.9
+    assert frames.height_from_down(z).max() > 2.0  # climbs to about 2.2 m
+
+
+# --- trajectory --------------------------------------------------------------------------------------
+
+SHAPES = [
+    Trajectory(),
+    Trajectory(form="squared"),
+    Trajectory(shape="ellipse", rotation_deg=25.0),
+    Trajectory(shape="superellipse", semi_axes_m=(1.0, 0.7), exponent=4.0),
+    Trajectory(shape="line", heading_deg=30.0),
+    Trajectory(shape="expression", expression="sin(x) + y**2 - 1 + 0.1*exp(x/3)"),
+]
+
+
+@pytest.mark.parametrize("spec", SHAPES, ids=lambda s: f"{s.shape}-{s.form}")
+def test_trajectory_derivatives_match_finite_differences(spec: Trajectory) -> None:
+    c = build_curve(spec)
+    rng = np.random.default_rng(3)
+    pts = c.points_m[rng.integers(0, len(c.points_m), 20)] + rng.normal(0, 0.05, (20, 2))
+    h = 1e-5
+    for x, y in pts:
+        f, fx, fy, fxx, fxy, fyy = c.eval_s(x, y)
+        fd = lambda i, dx, dy: c.eval_s(x + dx, y + dy)[i]  # noqa: E731
+        # central differences: O(h^2) truncation, O(eps/h) rounding -> 1e-6 relative
+        assert fx == pytest.approx((fd(0, h, 0) - fd(0, -h, 0)) / (2 * h), rel=1e-6, abs=1e-6)
+        assert fy == pytest.approx((fd(0, 0, h) - fd(0, 0, -h)) / (2 * h), rel=1e-6, abs=1e-6)
+        assert fxx == pytest.approx((fd(1, h, 0) - fd(1, -h, 0)) / (2 * h), rel=1e-5, abs=1e-5)
+        assert fxy == pytest.approx((fd(1, 0, h) - fd(1, 0, -h)) / (2 * h), rel=1e-5, abs=1e-5)
+        assert fyy == pytest.approx((fd(2, 0, h) - fd(2, 0, -h)) / (2 * h), rel=1e-5, abs=1e-5)
+        assert c.eval(np.array([x]), np.array([y]))[:, 0] == pytest.approx([f, fx, fy, fxx, fxy, fyy])
+
+
+def test_circle_distance_is_exact() -> None:
+    c = build_curve(Trajectory(form="squared"))
+    p = np.random.default_rng(0).uniform(-2, 2, (500, 2))
+    r = np.hypot(p[:, 0] + 0.65, p[:, 1] - 0.6)
+    keep = r > 0.05
+    np.testing.assert_allclose(c.distance_m(p[keep]), np.abs(r - 0.4)[keep], atol=1e-12)
+
+
+def test_direction_of_travel_is_as_seen_from_above() -> None:
+    for spec in (Trajectory(), Trajectory(shape="expression", expression="0.16 - (x+0.65)**2 - (y-0.6)**2")):
+        c = build_curve(spec)
+        north_point = np.array([[-0.25, 0.6]])  # the circle's northmost point
+        t = c.tangent(north_point, c.sigma("ccw"))[0]
+        # counter-clockwise seen from above (north up, east right): at the top, move west
+        assert t[1] == pytest.approx(-1.0)
+
+
+# --- model agreement --------------------------------------------------------------------------------
+
+
+def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
+    """A gentle 5 cm, 10 cm/s manoeuvre near hover: the two plants stay within 5 mm.
+
+    The difference comes from the rigid body's motor lag (30 ms) and Euler-rate vs body-rate
+    kinematics, both second order near hover; 5 mm is ~10 % of the manoeuvre.
+    """
+    base = {
+        "trajectory": {"shape": "line", "heading_deg": 0.0, "point_m": [0.0, 0.05]},
+        "movement": {"z_ref_m": 1.0, "v_ref_m_s": 0.1},
+        "initial": {"pos_ned_m": [0.0, 0.0, -1.0]},
+        "simulation": {"duration_s": 8.0, "log_rate_hz": 50.0},
+    }
+    runs = {}
+    for model in ("thesis", "rigid_body"):
+        base["simulation"]["model"] = model
+        runs[model] = simulate(build_scenario(base)).log
+    diff = np.abs(runs["thesis"]["pos"] - runs["rigid_body"]["pos"])
+    assert diff.max() < 5e-3
+    att = np.abs(frames.euler_from_quat(runs["thesis"]["q"]) - frames.euler_from_quat(runs["rigid_body"]["q"]))
+    assert math.degrees(att[:, :2].max()) < 0.5
+
+
+# --- architecture -----------------------------------------------------------------------------------
+
+
+def test_core_imports_only_numpy() -> None:
+    code = (
+        "import sys, quadtune.core, quadtune.core.controller, quadtune.core.trajectory, "
+        "quadtune.core.mixer, quadtune.core.metrics, quadtune.core.transient, quadtune.core.stats\n"
+        "bad = [m for m in ('scipy', 'pandas', 'pymavlink', 'matplotlib', 'pyulog') if m in sys.modules]\n"
+        "print(','.join(bad))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
