@@ -174,7 +174,7 @@ def fetch_all(s: Session) -> dict[str, ParamValue]:
     stalls_left = max_stalls = max(3, math.ceil(s.timeout_s / s.retry_s))
     first = True
     while count is None or len(by_index) < count:
-        msg = s.recv(s.retry_s if not first else max(s.retry_s, 0.25))
+        msg = s.recv(s.retry_s)
         now = time.monotonic()
         if msg is not None:
             if first and s.stats["resent"] == resent0:  # Karn: never time a re-sent request
