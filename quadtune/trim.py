@@ -67,6 +67,7 @@ class TrimResult:
     window_s: tuple[float, float]
     window_source: str
     estimate: core_trim.TorqueEstimate | None  # None: method B without a vehicle config
+    window_terms_frd_nm: np.ndarray | None  # method A: the finite-window terms in the estimate
     offset_norm: core_trim.MeanCI | None
     max_torque_frd_nm: np.ndarray | None
     trim_flown_source: str | None
@@ -114,6 +115,7 @@ class TrimResult:
             "correction_ci_nm": _ci(None if est is None else est.correction_frd_nm),
             "trim_flown_nm": _vec(None if est is None else est.trim_flown_frd_nm),
             "trim_flown_source": self.trim_flown_source,
+            "window_terms_nm": _vec(self.window_terms_frd_nm),
             "attitude_error_deg": _vec(
                 None if self.error_rad is None else deg_from_rad(self.error_rad.mean)
             ),
@@ -308,6 +310,7 @@ def run_trim(
         q_ref = core_trim.hold(log.q_sp.t_s, log.q_sp.values, att_t)
 
     estimate = None
+    window_terms = None
     error = None
     offset_norm = None
     max_torque = None
@@ -332,7 +335,30 @@ def run_trim(
         _need(int(ok.sum()), log_path, f"{log.q_att.source} with {log.q_sp.source}", window)
         err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
         flown, flown_source = _trim_flown(log, scenario)
-        estimate = core_trim.estimate_structural(err, scenario.vehicle, scenario.gains, flown)
+        t_ok, eta_ok = att_t[ok], euler_from_quat(q_att[ok])
+        om = log.omega_frd_rad_s
+        omega_ends = None
+        if om is not None and len(om):
+            omega_ends = core_trim.hold(om.t_s, om.values, t_ok[[0, -1]])
+            if not np.isfinite(omega_ends).all():
+                omega_ends = None
+        if omega_ends is None:
+            warnings.append(
+                f"{log_path}: no body rates at the window ends; the I*d(omega)/T term is left out"
+            )
+        terms = core_trim.window_terms_frd_nm(
+            t_ok,
+            eta_ok,
+            euler_from_quat(q_ref[ok]),
+            omega_ends,
+            scenario.vehicle,
+            scenario.gains,
+            scenario.controller.ref_derivatives,
+        )
+        estimate = core_trim.estimate_structural(
+            err, scenario.vehicle, scenario.gains, flown, terms
+        )
+        window_terms = terms
         error = core_trim.mean_ci_columns(err)
     else:
         sp = log.torque_sp_norm
@@ -374,6 +400,7 @@ def run_trim(
         window_s=window,
         window_source=window_source,
         estimate=estimate,
+        window_terms_frd_nm=window_terms,
         offset_norm=offset_norm,
         max_torque_frd_nm=max_torque,
         trim_flown_source=flown_source,

@@ -5,8 +5,10 @@ with a constant offset ``delta = -d`` added to the torque commands. From a stead
 
 - **A, under the structural law** (design section 4, no integral term): the hover settles where
   ``0 = u + d`` with ``u = -I k alpha E``, ``E = eta - eta_ref`` (actual minus reference, yaw
-  wrapped). So ``delta_hat = -I_i k_i alpha_i * mean(E_i)`` per axis. That is the correction on
-  top of the trim the flight already had: the trim to apply is ``trim_flown + delta_hat``.
+  wrapped). So ``delta_hat = -I_i k_i alpha_i * mean(E_i)`` per axis, plus two finite-window
+  terms that vanish in a perfectly steady hover (:func:`window_terms_frd_nm`). That is the
+  correction on top of the trim the flight already had: the trim to apply is
+  ``trim_flown + delta_hat``.
 - **B, under an integrating controller** (stock PX4): the commanded torque settles at ``-d``, so
   ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`max_torque_frd_nm` (the
   mixer's maximum torques) gives the N*m that a setpoint of 1 stands for.
@@ -47,6 +49,7 @@ __all__ = [
     "mean_ci_columns",
     "structural_gain",
     "tilt_factor",
+    "window_terms_frd_nm",
 ]
 
 #: Minimum number of samples behind any estimate.
@@ -167,18 +170,69 @@ def structural_gain(vehicle: Vehicle, gains: Gains) -> F64:
     return inertia * k * alpha
 
 
+def window_terms_frd_nm(
+    t_s: ArrayLike,
+    euler_rad: ArrayLike,
+    euler_ref_rad: ArrayLike,
+    omega_ends_frd_rad_s: ArrayLike | None,
+    vehicle: Vehicle,
+    gains: Gains,
+    ref_derivatives: str = "zero",
+) -> F64:
+    """The finite-window terms of method A (N*m, FRD), zero in a perfectly steady hover.
+
+    Averaging ``I omega_dot = u + d`` over the window ``[t0, t1]`` (``T = t1 - t0``) with the
+    law's torque ``u = -I [k alpha E + (k + alpha)(eta_dot - eta_dot_ref)]`` (design section 4;
+    the gyroscopic and Euler-rate coupling terms vanish in hover) gives exactly
+
+        -d = -I k alpha mean(E) - I (k + alpha) mean(eta_dot - eta_dot_ref)
+             - I (omega(t1) - omega(t0)) / T
+
+    and the mean of a derivative is the change of its signal over ``T``. This returns the last two
+    terms: ``mean(eta_dot) = wrap(eta(t1) - eta(t0)) / T``, ``mean(eta_dot_ref)`` is 0 when the
+    law takes the reference derivatives as zero (``controller.ref_derivatives: zero``) and
+    ``wrap(eta_ref(t1) - eta_ref(t0)) / T`` otherwise. Without body rates
+    (``omega_ends_frd_rad_s`` None) the last term is left out. A slowly decaying oscillation in
+    the window biases ``mean(E)`` by about 1 %; these terms remove that.
+    """
+    t = np.asarray(t_s, dtype=float)
+    eta = np.asarray(euler_rad, dtype=float)
+    ref = np.asarray(euler_ref_rad, dtype=float)
+    span = float(t[-1] - t[0])
+    if not span > 0.0:
+        raise LogError(f"expected a window longer than 0 s, got {span:g} s")
+    inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
+    k = np.array([gains.k_roll, gains.k_pitch, gains.k_yaw])
+    alpha = np.array([gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw])
+    rate = wrap_pi(eta[-1] - eta[0]) / span
+    if ref_derivatives != "zero":
+        rate = rate - wrap_pi(ref[-1] - ref[0]) / span
+    terms = -inertia * (k + alpha) * rate
+    if omega_ends_frd_rad_s is not None:
+        om = np.asarray(omega_ends_frd_rad_s, dtype=float)
+        terms = terms - inertia * (om[1] - om[0]) / span
+    return terms
+
+
 def estimate_structural(
     error_rad: ArrayLike,
     vehicle: Vehicle,
     gains: Gains,
     trim_flown_frd_nm: ArrayLike = (0.0, 0.0, 0.0),
+    window_terms_nm: ArrayLike = (0.0, 0.0, 0.0),
 ) -> TorqueEstimate:
-    """Method A: ``delta_hat = trim_flown - I k alpha mean(E)`` from the errors ``E`` (N, 3)."""
+    """Method A: ``delta_hat = trim_flown - I k alpha mean(E) + window terms``.
+
+    ``E`` (N, 3) are the attitude errors; ``window_terms_nm`` comes from
+    :func:`window_terms_frd_nm` (zeros: the plain design-section-7 estimator). The CI is that of
+    ``mean(E)``, scaled; the window terms are taken as exact.
+    """
     e = np.asarray(error_rad, dtype=float)
     if e.ndim != 2 or e.shape[1] != 3:
         raise LogError(f"expected attitude errors of shape (N, 3), got {e.shape}")
     flown = np.asarray(trim_flown_frd_nm, dtype=float)
     correction = mean_ci_columns(e).scaled(-structural_gain(vehicle, gains))
+    correction = correction.shifted(np.asarray(window_terms_nm, dtype=float))
     return TorqueEstimate("A", correction.shifted(flown), correction, flown, None, None)
 
 
