@@ -11,11 +11,25 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
+import click
 import typer
+from typer.core import TyperGroup
 
 from quadtune.core.errors import QuadtuneError
 
+class _Commands(TyperGroup):
+    """The command group: the one place where quadtune errors become ``error: ...`` lines."""
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except QuadtuneError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            ctx.exit(exc.exit_code)
+
+
 app = typer.Typer(
+    cls=_Commands,
     name="quadtune",
     help="Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights.",
     no_args_is_help=True,
@@ -137,6 +151,12 @@ def trim(
         Path | None,
         typer.Option("--plot", help="Save attitude reference vs actual over the window (PNG)."),
     ] = None,
+    compare: Annotated[
+        Path | None,
+        typer.Option(
+            "--compare", help="An earlier log (before the trim): plot both windows side by side."
+        ),
+    ] = None,
     write: Annotated[
         Path | None,
         typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
@@ -174,7 +194,15 @@ def trim(
             trim_s=trim_ends,
         ),
     )
-    run = trim_log(log, config, tuple(set_ or ()), opts, write_path=write, plot_path=plot)
+    run = trim_log(
+        log,
+        config,
+        tuple(set_ or ()),
+        opts,
+        write_path=write,
+        plot_path=plot,
+        compare_path=compare,
+    )
     res = run.result
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)
