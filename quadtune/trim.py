@@ -440,21 +440,33 @@ def trim_log(
     *,
     write_path: Path | str | None = None,
     plot_path: Path | str | None = None,
+    compare_path: Path | str | None = None,
 ) -> TrimRun:
     """:func:`run_trim`, then optionally save the plot and store the trim in ``write_path``.
 
     Without ``config_path`` the config to write doubles as the vehicle config (its mixer gives
-    method B's N*m). The plot is saved before the config is touched.
+    method B's N*m). With ``compare_path`` (an earlier log, e.g. the flight before the trim) the
+    plot shows its detected hover window on the left and this log's on the right. The plot is
+    saved before the config is touched.
     """
+    if compare_path is not None and plot_path is None:
+        raise ConfigError(f"--compare {compare_path} needs --plot FILE.png to draw the comparison")
     vehicle_config = config_path if config_path is not None else write_path
     result = run_trim(log_path, vehicle_config, overrides, options)
     saved = None
     if plot_path is not None:
-        from quadtune.plots.trim import trim_figure
+        from quadtune.plots.trim import trim_comparison_figure, trim_figure
 
         saved = Path(plot_path)
+        if compare_path is not None:
+            opts = options or TrimOptions()
+            before_opts = TrimOptions(method=opts.method, thresholds=opts.thresholds)
+            before = run_trim(compare_path, vehicle_config, overrides, before_opts)
+            fig = trim_comparison_figure(before, result)
+        else:
+            fig = trim_figure(result)
         try:
-            trim_figure(result).savefig(saved, dpi=120)
+            fig.savefig(saved, dpi=120)
         except OSError as exc:
             raise ConfigError(f"--plot {saved}: cannot write the plot ({exc.strerror})") from None
     written = None

@@ -38,6 +38,7 @@ def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
                 transform=ax.transAxes,
                 va="top",
                 fontsize=8,
+                bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0},
             )
         ax.plot(t, deg_from_rad(actual), color="tab:blue", lw=1.0, label="actual")
         ax.set_ylabel(f"{_AXES[i]} [deg]")
