@@ -210,9 +210,10 @@ def _tracking_stats(err: np.ndarray, speed: np.ndarray | None, sel: np.ndarray) 
 
 
 def _in_window(t_s: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
+    """Inside ``[T0, T1]``, compared in whole microseconds as the timestamps are logged."""
     if window is None:
         return np.ones(t_s.shape, bool)
-    return (t_s >= window[0]) & (t_s <= window[1])
+    return seg.in_window(t_s, window)
 
 
 def _px4_errors(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str | None, list[str]]:
@@ -288,7 +289,7 @@ def _hover_results(
         static = None
         n = 0
         if att is not None:
-            sel = (att.t_s >= c.t0_s) & (att.t_s <= c.t1_s) & np.isfinite(att.err_rad).all(axis=1)
+            sel = seg.in_window(att.t_s, (c.t0_s, c.t1_s)) & np.isfinite(att.err_rad).all(axis=1)
             n = int(np.count_nonzero(sel))
             static = tuple(mean_ci(att.err_rad[sel, k]).scaled(180 / math.pi) for k in range(3))
         out.append(HoverResult(c.t0_s, c.t1_s, source, c.reason, n, static))  # type: ignore[arg-type]
@@ -302,7 +303,7 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
     warnings = list(log.warnings)
     t = log.pos_ned_m.t_s
     window = options.window_s
-    if window is not None and not ((t >= window[0]) & (t <= window[1])).any():
+    if window is not None and not _in_window(t, window).any():
         raise ConfigError(
             f"{log.path}: --window {window[0]:g}:{window[1]:g} holds no local-position sample"
             f" (they run from {t[0]:.2f} to {t[-1]:.2f} s)"
@@ -336,11 +337,17 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
     if att is None:
         warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
     segments = []
-    for iv in seg.mode_intervals(log):
-        in_iv = (t >= iv.t0_s) & (t < iv.t1_s)
+    modes = seg.mode_intervals(log)
+    for k, iv in enumerate(modes):
+        last = k == len(modes) - 1  # the last mode holds to the end of the log, inclusive
+
+        def inside(x: np.ndarray, iv=iv, last=last) -> np.ndarray:
+            return (x >= iv.t0_s) & ((x <= iv.t1_s) if last else (x < iv.t1_s))
+
+        in_iv = inside(t)
         a = None
         if att is not None:
-            a = _attitude_stats(att, att.kept & (att.t_s >= iv.t0_s) & (att.t_s < iv.t1_s))
+            a = _attitude_stats(att, att.kept & inside(att.t_s))
         segments.append(
             ModeSegment(iv.label, iv.t0_s, iv.t1_s, _tracking_stats(err, speed, kept & in_iv), a)
         )

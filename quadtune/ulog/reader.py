@@ -164,7 +164,11 @@ def _parse(path: Path, topics: Sequence[str]):
             raise NotAULogError(
                 f"{path}: not a ULog file ({exc}; expected the 'ULog' magic header)"
             ) from None
-        except (struct.error, IndexError, KeyError, ValueError, OverflowError, MemoryError) as e:
+        except (struct.error, OSError, ArithmeticError, LookupError, ValueError, MemoryError) as e:
+            raise CorruptLogError(
+                f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
+            ) from None
+        except Exception as e:  # pyulog on garbage: anything else is still a corrupt file
             raise CorruptLogError(
                 f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
             ) from None
@@ -327,8 +331,10 @@ def _version(ulog) -> str | None:
         v = ulog.get_version_info_str()
         if v:
             return str(v)
-    sw = ulog.msg_info_dict.get("ver_sw")
-    return f"git {str(sw)[:8]}" if sw else None
+    sw = str(ulog.msg_info_dict.get("ver_sw") or "")
+    if len(sw) >= 7 and all(c in "0123456789abcdef" for c in sw.lower()):
+        return f"git {sw[:8]}"
+    return sw or None
 
 
 def load_flight(
@@ -357,6 +363,10 @@ def load_flight(
         raise CorruptLogError(f"{path}: no data ({what}; {os.path.getsize(path)} bytes)")
     start = int(ulog.start_timestamp)
     warnings: list[str] = []
+    data_list = [d for d in ulog.data_list if "timestamp" in d.data]
+    for d in ulog.data_list:
+        if "timestamp" not in d.data:
+            warnings.append(f"{path}: topic {d.name!r} has no timestamp field; ignored")
     if truncated:
         warnings.append(f"{path}: the file ends in the middle of a message (truncated)")
     if ulog.file_corruption:
@@ -370,10 +380,10 @@ def load_flight(
 
     chosen: dict[str, tuple[int, tuple[int, ...]]] = {}
     want = dict(instances or {})
-    begin, end = _bulk_range(ulog.data_list, start)
+    begin, end = _bulk_range(data_list, start)
     datasets: dict[str, tuple] = {}
     for name in topics:
-        d = _pick(ulog.data_list, name, want.get(name, 0), chosen)
+        d = _pick(data_list, name, want.get(name, 0), chosen)
         if d is None:
             continue
         t_s = (d.data["timestamp"].astype(np.int64) - start) / 1e6

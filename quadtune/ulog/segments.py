@@ -34,6 +34,7 @@ __all__ = [
     "require_flight",
     "hover_candidates",
     "window_candidate",
+    "in_window",
     "parse_window",
     "nav_state_name",
 ]
@@ -363,12 +364,22 @@ def parse_window(text: str) -> tuple[float, float]:
     return t0, t1
 
 
+def in_window(t_s: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    """Times inside ``[T0, T1]`` (inclusive), compared in whole microseconds since the start.
+
+    Timestamps are whole microseconds, so the bounds are rounded to microseconds too; a window
+    copied from another tool's float seconds then selects the same samples.
+    """
+    t_us = np.round(np.asarray(t_s, dtype=float) * 1e6)
+    return (t_us >= round(window[0] * 1e6)) & (t_us <= round(window[1] * 1e6))
+
+
 def window_candidate(
     log: FlightLog, t0_s: float, t1_s: float, thresholds: HoverThresholds | None = None
 ) -> HoverCandidate:
     """A user-given window ``[t0_s, t1_s]`` (inclusive) as a kept candidate, bypassing detection."""
     t = log.pos_ned_m.t_s
-    sel = (t >= t0_s) & (t <= t1_s)
+    sel = in_window(t, (t0_s, t1_s))
     if not sel.any():
         raise LogError(
             f"{log.path}: --window {t0_s:g}:{t1_s:g} holds no local-position sample"
