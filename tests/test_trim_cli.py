@@ -1,0 +1,221 @@
+"""`quadtune trim` through the CLI: JSON schema, table, plot, write, and every bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from quadtune.cli import app
+from quadtune.config import load_config
+from quadtune.core.frames import quat_from_euler
+from quadtune.ulog.px4_msgs import topic
+from quadtune.ulog.writer import write_ulog
+
+runner = CliRunner()
+
+NEW = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
+OLD = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
+BENCH = "px4v1.6era_real_bench_unarmed_dropouts.ulg"
+TAKEOFF = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"
+
+JSON_KEYS = {
+    "method",
+    "window_s",
+    "offset_nm",
+    "offset_ci_nm",
+    "offset_norm",
+    "offset_norm_ci",
+    "hover_thrust",
+    "hover_thrust_ci",
+    "n_samples",
+    "candidates",
+}
+
+
+def trim(*args: str):
+    return runner.invoke(app, ["trim", *map(str, args)])
+
+
+def hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: float = 20.0) -> Path:
+    """A steady 20 s PX4-v1.16-like hover (armed, airborne, still), minus the ``omit`` topics."""
+    rng = np.random.default_rng(0)
+    start = 1_000_000
+
+    def stamps(rate_hz):
+        t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+        return t, (start + np.round(t * 1e6)).astype(np.uint64)
+
+    t50, ts50 = stamps(50.0)
+    n = t50.size
+    eul = rng.normal(0.0, 1e-3, (n, 3))
+    topics = [
+        topic(
+            "vehicle_local_position",
+            {"timestamp": ts50, "z": np.full(n, -1.0), "xy_valid": np.ones(n, np.uint8)},
+        ),
+        topic("vehicle_attitude", {"timestamp": ts50, "q": quat_from_euler(eul)}),
+        topic(
+            "vehicle_attitude_setpoint",
+            {"timestamp": ts50, "q_d": quat_from_euler(eul + [0.0, 0.01, 0.0])},
+        ),
+        topic("vehicle_angular_velocity", {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3))}),
+        topic("vehicle_thrust_setpoint", {"timestamp": ts50, "xyz": np.tile([0, 0, -0.4], (n, 1))}),
+        topic(
+            "vehicle_torque_setpoint",
+            {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3)) + [0.0, 0.01, 0.0]},
+        ),
+    ]
+    t2, ts2 = stamps(2.0)
+    topics.append(
+        topic(
+            "vehicle_status",
+            {"timestamp": ts2, "arming_state": np.full(t2.size, 2, np.uint8)},
+        )
+    )
+    topics.append(topic("vehicle_land_detected", {"timestamp": ts2}))
+    topics = [t for t in topics if t.name not in omit]
+    write_ulog(path, topics, start_timestamp_us=start, info={"sys_name": "PX4"})
+    return path
+
+
+def test_json_holds_the_issue_keys(ulog_samples):
+    res = trim(ulog_samples / NEW, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc.keys() >= JSON_KEYS
+    assert doc["method"] == "B"
+    assert doc["offset_nm"] is None  # no config: no mixer to convert with
+    assert len(doc["offset_norm"]) == 3 and all(len(ci) == 2 for ci in doc["offset_norm_ci"])
+    assert doc["n_samples"] > 1000
+    used = [c for c in doc["candidates"] if c["used"]]
+    assert len(used) == 1 and used[0]["kept"]
+    assert [used[0]["t0_s"], used[0]["t1_s"]] == doc["window_s"]
+    assert any(not c["kept"] and "speed above" in c["reason"] for c in doc["candidates"])
+    assert "no --config" in res.stderr
+
+
+def test_config_gives_n_m_and_the_table_shows_everything(ulog_samples, tmp_path):
+    cfg = tmp_path / "v.yaml"
+    cfg.write_text("vehicle: {arm_length_m: 0.2}\n")
+    doc = json.loads(trim(ulog_samples / OLD, "--config", cfg, "--json").stdout)
+    assert all(np.isfinite(doc["offset_nm"])) and doc["max_torque_nm"] is not None
+    res = trim(ulog_samples / OLD, "--config", cfg)
+    assert res.exit_code == 0, res.output
+    for text in ("method B", "offset [N m]", "x (roll)", "z (yaw)", "hover thrust", "used"):
+        assert text in res.stdout
+
+
+def test_window_option_bypasses_detection(ulog_samples):
+    doc = json.loads(trim(ulog_samples / NEW, "--window", "20:50", "--json").stdout)
+    assert doc["window_s"] == [20.0, 50.0] and doc["window_source"] == "--window"
+    assert doc["candidates"][0]["reason"] == "given by --window"
+    assert len(doc["candidates"]) > 1  # the detected ones are still reported
+
+
+def test_hover_threshold_options_reach_the_detector(ulog_samples):
+    doc = json.loads(trim(ulog_samples / NEW, "--min-duration", "10", "--json").stdout)
+    assert not any(c["kept"] and c["t1_s"] - c["t0_s"] < 10 for c in doc["candidates"])
+    res = trim(ulog_samples / NEW, "--min-duration", "40")
+    assert res.exit_code == 7 and "no steady hover of 40 s" in res.stderr
+
+
+def test_plot_is_a_png(ulog_samples, tmp_path):
+    png = tmp_path / "w.png"
+    res = trim(ulog_samples / NEW, "--plot", png)
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_write_stores_the_estimate_and_reports_old_to_new(ulog_samples, tmp_path):
+    cfg = tmp_path / "quad.yaml"
+    cfg.write_text("# my quad\nvehicle:\n  mass_kg: 1.1  # with camera\n")
+    res = trim(ulog_samples / NEW, "--write", cfg, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    s = load_config(cfg)
+    np.testing.assert_allclose(s.trim.torque_frd_nm, doc["offset_nm"], atol=5e-7)
+    assert s.trim.hover_thrust == pytest.approx(doc["hover_thrust"], abs=5e-5)
+    assert "# with camera" in cfg.read_text()
+    assert Path(doc["written"]["backup"]).read_text().startswith("# my quad")
+    assert "trim.hover_thrust: (unset) ->" in res.stderr
+
+
+def test_bench_log_is_no_flight(ulog_samples):
+    res = trim(ulog_samples / BENCH)
+    assert res.exit_code == 7
+    assert "never armed" in res.stderr and BENCH in res.stderr
+    assert "Traceback" not in res.output
+
+
+def test_no_hover_names_the_nearest_candidates_and_why(ulog_samples):
+    res = trim(ulog_samples / TAKEOFF)
+    assert res.exit_code == 7
+    err = res.stderr
+    assert "no steady hover" in err and "nearest candidates" in err
+    assert "17.4-19.4 s" in err and "max speed" in err and "needs 5 s" in err
+    assert err.count("\n") == 1  # one line
+
+
+def test_method_a_without_config_says_so(ulog_samples):
+    res = trim(ulog_samples / OLD, "--method", "A")
+    assert res.exit_code == 2
+    assert "method A needs --config" in res.stderr
+
+
+def test_missing_torque_setpoint_names_both_topics(tmp_path):
+    log = hover_log(tmp_path / "no_sp.ulg", omit=("vehicle_torque_setpoint",))
+    res = trim(log, "--method", "B")
+    assert res.exit_code == 6
+    assert "'vehicle_torque_setpoint'" in res.stderr and "'actuator_controls_0'" in res.stderr
+
+
+def test_missing_attitude_setpoint_for_method_a(tmp_path):
+    log = hover_log(tmp_path / "no_att_sp.ulg", omit=("vehicle_attitude_setpoint",))
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("{}\n")
+    res = trim(log, "--config", cfg, "--method", "A")
+    assert res.exit_code == 6
+    assert "'vehicle_attitude_setpoint'" in res.stderr
+
+
+def test_auto_method_without_torque_setpoint_is_a(tmp_path):
+    log = hover_log(tmp_path / "a.ulg", omit=("vehicle_torque_setpoint",))
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("{}\n")
+    doc = json.loads(trim(log, "--config", cfg, "--json").stdout)
+    assert doc["method"] == "A"
+    # the reference is 0.01 rad above the actual pitch: E = -0.01, delta = +I k alpha * 0.01
+    assert doc["offset_nm"][1] == pytest.approx(0.011 * 5 * 5.1 * 0.01, rel=0.02)
+    assert doc["attitude_error_deg"][1] == pytest.approx(-np.degrees(0.01), rel=1e-3)
+
+
+def test_bad_arguments_are_config_errors(ulog_samples, tmp_path):
+    for args, text in (
+        (("--window", "50:20"), "expected T0 < T1"),
+        (("--window", "abc"), "expected T0:T1"),
+        (("--method", "C"), "expected A or B"),
+        (("--set", "gains.k_roll=2"), "--set needs --config"),
+        (("--compare", ulog_samples / OLD), "needs --plot"),
+        (("--max-speed", "-1"), "expected a number >= 0"),
+    ):
+        res = trim(ulog_samples / NEW, *args)
+        assert res.exit_code == 2, (args, res.output)
+        assert text in res.stderr, (args, res.stderr)
+
+
+def test_missing_file_and_not_a_ulog(ulog_samples, tmp_path):
+    res = trim(tmp_path / "none.ulg")
+    assert res.exit_code == 3 and "no such file" in res.stderr
+    res = trim(ulog_samples / "bad_input" / "not_a_ulog.ulg")
+    assert res.exit_code == 4 and "not a ULog" in res.stderr
+
+
+def test_help_names_every_option():
+    res = runner.invoke(app, ["trim", "--help"])
+    assert res.exit_code == 0
+    for opt in ("--config", "--set", "--method", "--window", "--json", "--plot", "--write"):
+        assert opt in res.stdout
