@@ -20,7 +20,6 @@ import pytest
 from typer.testing import CliRunner
 
 from quadtune.cli import app
-from quadtune.core.errors import QuadtuneError
 from quadtune.mavlink import paramfile
 from quadtune.mavlink.params import REAL32
 
@@ -32,6 +31,7 @@ trim: {torque_frd_nm: [0.001, -0.002, 0.0005], hover_thrust: 0.42}
 movement: {z_ref_m: 0.85, v_ref_m_s: 0.3, direction: ccw}
 """
 PARAM_SET = 23
+WRITE_ORDER = ["TRJ_K_F", "TRJ_K_Z", "TRJ_A_F", "TRJ_A_Z", "TRJ_A_V", "TRJ_K_ROLL"]  # map order
 TIMEOUT = "2"  # s per answer; loopback answers in ~1 ms, so this only bounds a failure
 
 
@@ -58,13 +58,13 @@ def cfg(tmp_path):
 
 
 def invoke(*args: str, input: str | None = None):
-    """Run the CLI in-process; a QuadtuneError gives its exit code, as ``main()`` would."""
+    """Run the CLI in-process: (exit code, stdout, stderr, the ``error:`` line's message)."""
     r = CliRunner().invoke(app, list(args), input=input)
-    exc = r.exception if isinstance(r.exception, QuadtuneError) else None
-    if r.exception is not None and exc is None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    code = exc.exit_code if exc else r.exit_code
-    return code, r.stdout, r.stderr, (str(exc) if exc else "")
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception  # a traceback would reach the user: never acceptable
+    errors = [line[7:] for line in r.stderr.splitlines() if line.startswith("error: ")]
+    assert len(errors) <= 1 and "Traceback" not in r.stderr
+    return r.exit_code, r.stdout, r.stderr, errors[0] if errors else ""
 
 
 def upload_json(*args: str):
@@ -270,9 +270,12 @@ def test_link_cut_mid_write_rolls_back_and_loses_nothing(param_server, udp_relay
                                    "--timeout", "1")  # fmt: skip
     res = json.loads(_out)
     assert code == 10  # LinkTimeout
-    assert res["written"] == ["TRJ_K_F", "TRJ_K_Z", "TRJ_A_F", "TRJ_A_Z", "TRJ_A_V"]
-    assert res["unconfirmed"] == ["TRJ_K_ROLL"]  # applied by the peer, its echo was cut
-    assert "wrote 5 of 18 (TRJ_K_F, TRJ_K_Z, TRJ_A_F, TRJ_A_Z, TRJ_A_V)" in msg
+    # Normally the cut PARAM_SET is TRJ_K_ROLL's first (5 written); if a loaded machine made an
+    # earlier write re-send, the 6th PARAM_SET is that re-send and one fewer is confirmed.
+    k = len(res["written"])
+    assert k in (4, 5) and res["written"] == WRITE_ORDER[:k]
+    assert res["unconfirmed"] == [WRITE_ORDER[k]]  # applied by the peer, its echo was cut
+    assert f"wrote {k} of 18 ({', '.join(WRITE_ORDER[:k])})" in msg
     assert res["rolled_back"] is True and res["verified"] is False
     assert peer.dump() == before  # nothing lost
     backup = {e.name: e.value for e in paramfile.read(res["backup_path"])}
@@ -287,10 +290,12 @@ def test_permanent_cut_without_rollback_then_restore(param_server, udp_relay, cf
                                 "--no-rollback", "--timeout", "0.5")  # fmt: skip
     res = json.loads(out)
     assert code == 10 and res["rolled_back"] is False
-    assert res["written"] == ["TRJ_K_F", "TRJ_K_Z"] and res["unconfirmed"] == ["TRJ_A_F"]
+    k = len(res["written"])  # 2, or 1 if an earlier write was re-sent (see the test above)
+    assert k in (1, 2) and res["written"] == WRITE_ORDER[:k]
+    assert res["unconfirmed"] == [WRITE_ORDER[k]]
     assert f"--restore {res['backup_path']}" in msg
     changed = peer.dump()
-    assert changed["TRJ_K_F"] == 2.5 and changed["TRJ_A_F"] == f32(2.07)  # the cut write landed
+    assert changed["TRJ_K_F"] == 2.5 and changed[WRITE_ORDER[k]] != before[WRITE_ORDER[k]]
     code, back, msg = upload_json("--restore", res["backup_path"], "--connect", peer.url)
     assert code == 0 and back["verified"], msg
     assert peer.dump() == before

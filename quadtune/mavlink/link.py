@@ -11,6 +11,8 @@ float32 → float64 → float32 trip would silently change.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import random
 import struct
@@ -102,13 +104,19 @@ class MavutilLink:
                     f"{url}: expected a baud rate after ',', found {baud_s!r}"
                 ) from None
         try:
-            self._conn = mavutil.mavlink_connection(
-                device,
-                baud=baud,
-                source_system=GCS_SYSTEM,
-                source_component=GCS_COMPONENT,
-                autoreconnect=False,
-            )
+            with contextlib.redirect_stdout(io.StringIO()):  # pymavlink prints its retries
+                self._conn = mavutil.mavlink_connection(
+                    device,
+                    baud=baud,
+                    source_system=GCS_SYSTEM,
+                    source_component=GCS_COMPONENT,
+                    autoreconnect=False,
+                )
+        except ModuleNotFoundError as exc:
+            raise LinkError(
+                f"{url}: not a udpin:/udpout:/tcp: URL, so a serial device, which needs the "
+                f"{exc.name} module (pip install pyserial)"
+            ) from None
         except Exception as exc:  # pymavlink raises bare OSError/serial errors/ValueError
             raise LinkError(f"{url}: cannot open the connection ({exc})") from None
         self._mav = self._conn.mav
