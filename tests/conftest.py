@@ -261,3 +261,114 @@ def synthetic_flight(tmp_path):
         return write_synthetic_flight(tmp_path / name, **options)
 
     return make
+
+
+# --- trim: a synthetic hover log and the closed verification loop (tests/test_trim_*.py) ----------
+
+
+def write_trim_hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: float = 20.0) -> Path:
+    """A steady PX4-v1.16-like hover (armed, airborne, still, 50 Hz), minus the ``omit`` topics.
+
+    The attitude reference is 0.01 rad above the actual pitch and the torque setpoint averages
+    (0, 0.01, 0), so method A and method B both have a known answer.
+    """
+    import numpy as np
+
+    from quadtune.core.frames import quat_from_euler
+    from quadtune.ulog.px4_msgs import topic
+    from quadtune.ulog.writer import write_ulog
+
+    rng = np.random.default_rng(0)
+    start = 1_000_000
+
+    def stamps(rate_hz: float) -> tuple:
+        t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+        return t, (start + np.round(t * 1e6)).astype(np.uint64)
+
+    t50, ts50 = stamps(50.0)
+    n = t50.size
+    eul = rng.normal(0.0, 1e-3, (n, 3))
+    topics = [
+        topic(
+            "vehicle_local_position",
+            {"timestamp": ts50, "z": np.full(n, -1.0), "xy_valid": np.ones(n, np.uint8)},
+        ),
+        topic("vehicle_attitude", {"timestamp": ts50, "q": quat_from_euler(eul)}),
+        topic(
+            "vehicle_attitude_setpoint",
+            {"timestamp": ts50, "q_d": quat_from_euler(eul + [0.0, 0.01, 0.0])},
+        ),
+        topic("vehicle_angular_velocity", {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3))}),
+        topic("vehicle_thrust_setpoint", {"timestamp": ts50, "xyz": np.tile([0, 0, -0.4], (n, 1))}),
+        topic(
+            "vehicle_torque_setpoint",
+            {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3)) + [0.0, 0.01, 0.0]},
+        ),
+    ]
+    t2, ts2 = stamps(2.0)
+    topics.append(
+        topic("vehicle_status", {"timestamp": ts2, "arming_state": np.full(t2.size, 2, np.uint8)})
+    )
+    topics.append(topic("vehicle_land_detected", {"timestamp": ts2}))
+    topics = [t for t in topics if t.name not in omit]
+    write_ulog(path, topics, start_timestamp_us=start, info={"sys_name": "PX4"})
+    return path
+
+
+@pytest.fixture
+def trim_hover_log(tmp_path):
+    """Factory: ``trim_hover_log(name, omit=(...))`` writes a synthetic hover, returns its path."""
+
+    def make(name: str = "hover.ulg", omit: tuple[str, ...] = ()) -> Path:
+        return write_trim_hover_log(tmp_path / name, omit)
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def trim_loop(tmp_path_factory):
+    """The closed loop of issue 4 run once through the CLI: simulate the CoM-offset hover, trim
+    it (``--write`` into a copy of the config), simulate the copy, trim again with ``--compare``.
+
+    Returns ``d`` (metrics.json's ``disturbance_torque_nm``), the two trim JSON documents
+    ``first``/``second``, the paths ``trimmed`` (config), ``before_log`` and ``png``.
+    """
+    import json
+    import shutil
+
+    import numpy as np
+    from typer.testing import CliRunner
+
+    from quadtune.cli import app
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "hover_com_offset.yaml"
+    if not config.is_file():
+        pytest.skip(f"{config} not available")
+    runner = CliRunner()
+
+    def run(*args):
+        res = runner.invoke(app, [str(a) for a in args])
+        assert res.exit_code == 0, res.output
+        return json.loads(res.stdout)
+
+    tmp = tmp_path_factory.mktemp("trim_loop")
+    metrics = run("simulate", config, "--out", tmp / "before", "--no-plots", "--json")
+    before_log = tmp / "before" / f"{config.stem}.ulg"
+    trimmed = tmp / "hover_trimmed.yaml"
+    shutil.copy(config, trimmed)
+    first = run("trim", before_log, "--config", config, "--write", trimmed, "--json")
+    run("simulate", trimmed, "--out", tmp / "after", "--no-plots", "--json")
+    after_log = tmp / "after" / f"{trimmed.stem}.ulg"
+    png = tmp / "before_after.png"
+    second = run(
+        "trim", after_log, "--config", trimmed, "--compare", before_log, "--plot", png, "--json"
+    )
+    return {
+        "d": np.array(metrics["disturbance_torque_nm"]),
+        "config": config,
+        "first": first,
+        "second": second,
+        "trimmed": trimmed,
+        "before_log": before_log,
+        "png": png,
+    }

@@ -11,9 +11,6 @@ from typer.testing import CliRunner
 
 from quadtune.cli import app
 from quadtune.config import load_config
-from quadtune.core.frames import quat_from_euler
-from quadtune.ulog.px4_msgs import topic
-from quadtune.ulog.writer import write_ulog
 
 runner = CliRunner()
 
@@ -38,48 +35,6 @@ JSON_KEYS = {
 
 def trim(*args: str):
     return runner.invoke(app, ["trim", *map(str, args)])
-
-
-def hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: float = 20.0) -> Path:
-    """A steady 20 s PX4-v1.16-like hover (armed, airborne, still), minus the ``omit`` topics."""
-    rng = np.random.default_rng(0)
-    start = 1_000_000
-
-    def stamps(rate_hz):
-        t = np.arange(0.0, duration_s, 1.0 / rate_hz)
-        return t, (start + np.round(t * 1e6)).astype(np.uint64)
-
-    t50, ts50 = stamps(50.0)
-    n = t50.size
-    eul = rng.normal(0.0, 1e-3, (n, 3))
-    topics = [
-        topic(
-            "vehicle_local_position",
-            {"timestamp": ts50, "z": np.full(n, -1.0), "xy_valid": np.ones(n, np.uint8)},
-        ),
-        topic("vehicle_attitude", {"timestamp": ts50, "q": quat_from_euler(eul)}),
-        topic(
-            "vehicle_attitude_setpoint",
-            {"timestamp": ts50, "q_d": quat_from_euler(eul + [0.0, 0.01, 0.0])},
-        ),
-        topic("vehicle_angular_velocity", {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3))}),
-        topic("vehicle_thrust_setpoint", {"timestamp": ts50, "xyz": np.tile([0, 0, -0.4], (n, 1))}),
-        topic(
-            "vehicle_torque_setpoint",
-            {"timestamp": ts50, "xyz": rng.normal(0, 1e-3, (n, 3)) + [0.0, 0.01, 0.0]},
-        ),
-    ]
-    t2, ts2 = stamps(2.0)
-    topics.append(
-        topic(
-            "vehicle_status",
-            {"timestamp": ts2, "arming_state": np.full(t2.size, 2, np.uint8)},
-        )
-    )
-    topics.append(topic("vehicle_land_detected", {"timestamp": ts2}))
-    topics = [t for t in topics if t.name not in omit]
-    write_ulog(path, topics, start_timestamp_us=start, info={"sys_name": "PX4"})
-    return path
 
 
 def test_json_holds_the_issue_keys(ulog_samples):
@@ -166,15 +121,15 @@ def test_method_a_without_config_says_so(ulog_samples):
     assert "method A needs --config" in res.stderr
 
 
-def test_missing_torque_setpoint_names_both_topics(tmp_path):
-    log = hover_log(tmp_path / "no_sp.ulg", omit=("vehicle_torque_setpoint",))
+def test_missing_torque_setpoint_names_both_topics(trim_hover_log):
+    log = trim_hover_log("no_sp.ulg", omit=("vehicle_torque_setpoint",))
     res = trim(log, "--method", "B")
     assert res.exit_code == 6
     assert "'vehicle_torque_setpoint'" in res.stderr and "'actuator_controls_0'" in res.stderr
 
 
-def test_missing_attitude_setpoint_for_method_a(tmp_path):
-    log = hover_log(tmp_path / "no_att_sp.ulg", omit=("vehicle_attitude_setpoint",))
+def test_missing_attitude_setpoint_for_method_a(trim_hover_log, tmp_path):
+    log = trim_hover_log("no_att_sp.ulg", omit=("vehicle_attitude_setpoint",))
     cfg = tmp_path / "c.yaml"
     cfg.write_text("{}\n")
     res = trim(log, "--config", cfg, "--method", "A")
@@ -182,8 +137,15 @@ def test_missing_attitude_setpoint_for_method_a(tmp_path):
     assert "'vehicle_attitude_setpoint'" in res.stderr
 
 
-def test_auto_method_without_torque_setpoint_is_a(tmp_path):
-    log = hover_log(tmp_path / "a.ulg", omit=("vehicle_torque_setpoint",))
+def test_auto_method_with_both_is_b_and_equals_the_synthetic_mean(trim_hover_log):
+    doc = json.loads(trim(trim_hover_log(), "--json").stdout)
+    assert doc["method"] == "B"
+    assert doc["offset_norm"][1] == pytest.approx(0.01, abs=5e-4)  # noise sd 1e-3, n = 900
+    assert doc["hover_thrust"] == pytest.approx(0.4, rel=1e-6)
+
+
+def test_auto_method_without_torque_setpoint_is_a(trim_hover_log, tmp_path):
+    log = trim_hover_log("a.ulg", omit=("vehicle_torque_setpoint",))
     cfg = tmp_path / "c.yaml"
     cfg.write_text("{}\n")
     doc = json.loads(trim(log, "--config", cfg, "--json").stdout)

@@ -6,13 +6,13 @@
    measured: about 0.2 %) with a 95 % CI that covers ``-d`` on every axis.
 3. The config written by ``trim --write`` is flown again; the mean attitude error over the hover
    must be below 0.05 deg on every axis (the static error before the trim is about 10 deg).
+
+The loop itself runs once, in the ``trim_loop`` fixture (tests/conftest.py).
 """
 
 from __future__ import annotations
 
 import json
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,61 +20,19 @@ from typer.testing import CliRunner
 
 from quadtune.cli import app
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIG = ROOT / "configs" / "hover_com_offset.yaml"
 runner = CliRunner()
 
-pytestmark = pytest.mark.skipif(not CONFIG.is_file(), reason=f"{CONFIG} not available")
 
-
-def _run(*args) -> object:
-    res = runner.invoke(app, [str(a) for a in args])
-    assert res.exit_code == 0, res.output
-    return res
-
-
-@pytest.fixture(scope="module")
-def loop(tmp_path_factory):
-    """Both flights and both trim results (JSON documents), computed once."""
-    tmp = tmp_path_factory.mktemp("trim_loop")
-    before_dir, after_dir = tmp / "before", tmp / "after"
-    metrics = json.loads(
-        _run("simulate", CONFIG, "--out", before_dir, "--no-plots", "--json").stdout
-    )
-    before_log = before_dir / f"{CONFIG.stem}.ulg"
-    trimmed = tmp / "hover_trimmed.yaml"
-    shutil.copy(CONFIG, trimmed)
-    first = json.loads(
-        _run("trim", before_log, "--config", CONFIG, "--write", trimmed, "--json").stdout
-    )
-    _run("simulate", trimmed, "--out", after_dir, "--no-plots", "--json")
-    after_log = after_dir / f"{trimmed.stem}.ulg"
-    png = tmp / "before_after.png"
-    second = json.loads(
-        _run(
-            "trim", after_log, "--config", trimmed, "--compare", before_log, "--plot", png, "--json"
-        ).stdout
-    )
-    return {
-        "d": np.array(metrics["disturbance_torque_nm"]),
-        "first": first,
-        "second": second,
-        "trimmed": trimmed,
-        "before_log": before_log,
-        "png": png,
-    }
-
-
-def test_trim_recovers_the_true_torque_within_2_percent(loop):
-    d, first = loop["d"], loop["first"]
+def test_trim_recovers_the_true_torque_within_2_percent(trim_loop):
+    d, first = trim_loop["d"], trim_loop["first"]
     assert np.linalg.norm(d) > 0.04  # 5 mm x 1 kg x g = 0.049 N m about pitch
     assert first["method"] == "A"  # the log carries the structural law's parameters
     offset = np.array(first["offset_nm"])
     assert np.linalg.norm(offset + d) <= 0.02 * np.linalg.norm(d), (offset, -d)
 
 
-def test_its_confidence_interval_covers_the_true_value(loop):
-    d, first = loop["d"], loop["first"]
+def test_its_confidence_interval_covers_the_true_value(trim_loop):
+    d, first = trim_loop["d"], trim_loop["first"]
     for axis, (lo, hi) in enumerate(first["offset_ci_nm"]):
         assert lo <= -d[axis] <= hi, (axis, lo, -d[axis], hi)
     # the untrimmed hover leans by the static error E = d / (I k alpha): about 10 deg in pitch
@@ -83,31 +41,32 @@ def test_its_confidence_interval_covers_the_true_value(loop):
     )
 
 
-def test_flying_with_the_trim_drives_the_static_error_below_0_05_deg(loop):
-    second = loop["second"]
+def test_flying_with_the_trim_drives_the_static_error_below_0_05_deg(trim_loop):
+    second = trim_loop["second"]
     assert second["trim_flown_source"] == "log parameters"
-    np.testing.assert_allclose(second["trim_flown_nm"], loop["first"]["offset_nm"], atol=1e-6)
+    np.testing.assert_allclose(second["trim_flown_nm"], trim_loop["first"]["offset_nm"], atol=1e-6)
     assert np.all(np.abs(second["attitude_error_deg"]) < 0.05), second["attitude_error_deg"]
     # a second round changes the trim by far less than the first estimate's 2 % bound
-    d = loop["d"]
+    d = trim_loop["d"]
     assert np.linalg.norm(np.array(second["correction_nm"])) < 0.01 * np.linalg.norm(d)
-    assert loop["png"].read_bytes()[:4] == b"\x89PNG"
+    assert trim_loop["png"].read_bytes()[:4] == b"\x89PNG"
 
 
-def test_method_b_on_the_simulated_log_agrees_with_a(loop):
+def test_method_b_on_the_simulated_log_agrees_with_a(trim_loop):
     # the simulator logs its torque command normalised by the mixer's maximum torques, so B
     # (mean torque setpoint x those maxima) must find the same offset; 2 % as above
-    doc = json.loads(
-        _run("trim", loop["before_log"], "--config", CONFIG, "--method", "B", "--json").stdout
-    )
-    d = loop["d"]
+    args = ["trim", trim_loop["before_log"], "--config", trim_loop["config"], "--method", "B"]
+    res = runner.invoke(app, [*map(str, args), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    d = trim_loop["d"]
     assert np.linalg.norm(np.array(doc["offset_nm"]) + d) <= 0.02 * np.linalg.norm(d)
 
 
-def test_hover_thrust_is_weight_over_full_thrust(loop):
+def test_hover_thrust_is_weight_over_full_thrust(trim_loop):
     # 1 kg, 4 x 6 N: hover thrust m g / (4 T_max) = 0.4086; the CI must cover it (the hover
     # holds its height, so the mean vertical acceleration is zero)
-    first = loop["first"]
+    first = trim_loop["first"]
     expected = 1.0 * 9.80665 / 24.0
     lo, hi = first["hover_thrust_ci"]
     assert lo <= expected <= hi
