@@ -227,6 +227,28 @@ def test_property_damaged_files_never_crash(tmp_path, cut, flips):
     assert len(log.pos_ned_m) > 0
 
 
+def _boundaries(data: bytes) -> set[int]:
+    """Message boundaries of a complete ULog, walked from the 16-byte file header."""
+    pos, out = 16, {16}
+    while pos < len(data):
+        pos += 3 + int.from_bytes(data[pos : pos + 2], "little")
+        out.add(pos)
+    assert pos == len(data)
+    return out
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(frac=st.floats(0.5, 1.0))
+def test_property_truncated_iff_cut_inside_a_message(tmp_path, frac):
+    data = _synthetic_bytes(tmp_path)
+    cut = int(frac * len(data))
+    path = tmp_path / "cut.ulg"
+    path.write_bytes(data[:cut])
+    assert load_flight(path).truncated == (cut not in _boundaries(data))
+
+
 def test_cut_inside_a_message_is_detected(tmp_path):
     data = _synthetic_bytes(tmp_path)
     whole = tmp_path / "whole.ulg"

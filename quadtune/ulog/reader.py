@@ -125,23 +125,56 @@ _SIGNALS = (
 )
 
 
-class _ShortReadWatch(io.BufferedReader):
-    """A file reader that notices a read cut short by the end of the file (a truncated log)."""
-
-    def __init__(self, raw: io.RawIOBase) -> None:
-        super().__init__(raw, buffer_size=1 << 16)
-        self.short_reads: list[tuple[int, int]] = []
-
-    def read(self, size: int | None = -1) -> bytes:  # type: ignore[override]
-        data = super().read(size)
-        if size is not None and size > 0 and len(data) < size:
-            self.short_reads.append((size, len(data)))
-        return data
+#: How much of the file's end :func:`_tail_truncated` reads to find the last parsed message.
+_TAIL_BYTES = 4 << 20
 
 
-def _is_truncated(short_reads: Sequence[tuple[int, int]]) -> bool:
-    """A clean end is one 3-byte header read returning nothing; anything else is a cut."""
-    return any(not (want == 3 and got == 0) for want, got in short_reads)
+def _last_record_offset(tail: bytes, d, unpack_types: dict) -> int:
+    """Offset in ``tail`` of dataset ``d``'s last 'D' message, or -1 if not found."""
+    ts = d.data["timestamp"]
+    if ts.size == 0:
+        return -1
+    t_off = 0
+    for f in d.field_data:
+        if f.field_name == "timestamp":
+            break
+        t_off += unpack_types[f.type_str][1]
+    key = struct.pack("<Q", int(ts[-1]))
+    ident = struct.pack("<BH", ord("D"), d.msg_id)
+    end = len(tail)
+    while True:
+        pos = tail.rfind(key, 0, end)
+        if pos < 0:
+            return -1
+        hdr = pos - t_off - 5
+        if hdr >= 0 and tail[hdr + 2 : hdr + 5] == ident:
+            return hdr
+        end = pos + len(key) - 1
+
+
+def _tail_truncated(path: Path, ulog) -> bool:
+    """True when the file ends inside a message.
+
+    pyulog stops silently at a cut. From the last parsed data message (found by its header and
+    timestamp near the end of the file) the message headers are walked to the end: a complete
+    file ends exactly on a message boundary.
+    """
+    from pyulog import ULog
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        fh.seek(max(0, size - _TAIL_BYTES))
+        tail = fh.read()
+    start = max(
+        (_last_record_offset(tail, d, ULog._UNPACK_TYPES) for d in ulog.data_list), default=-1
+    )
+    if start < 0:
+        return False
+    pos = start
+    n = len(tail)
+    while pos + 3 <= n:
+        pos += 3 + int.from_bytes(tail[pos : pos + 2], "little")
+    return pos != n
 
 
 def _parse(path: Path, topics: Sequence[str]):
@@ -151,10 +184,9 @@ def _parse(path: Path, topics: Sequence[str]):
 
     printed = io.StringIO()
     for strict in (True, False):
-        watch = _ShortReadWatch(io.FileIO(path, "rb"))
         try:
             with contextlib.redirect_stdout(printed):
-                ulog = ULog(watch, list(topics), disable_str_exceptions=not strict)
+                ulog = ULog(str(path), list(topics), disable_str_exceptions=not strict)
             break
         except UnicodeDecodeError:
             if not strict:
@@ -164,18 +196,12 @@ def _parse(path: Path, topics: Sequence[str]):
             raise NotAULogError(
                 f"{path}: not a ULog file ({exc}; expected the 'ULog' magic header)"
             ) from None
-        except (struct.error, OSError, ArithmeticError, LookupError, ValueError, MemoryError) as e:
+        except Exception as e:  # pyulog on garbage (struct, OS, index, ... errors): corrupt
             raise CorruptLogError(
                 f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
             ) from None
-        except Exception as e:  # pyulog on garbage: anything else is still a corrupt file
-            raise CorruptLogError(
-                f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
-            ) from None
-        finally:
-            watch.close()
     lines = [ln.strip() for ln in printed.getvalue().splitlines() if ln.strip()]
-    return ulog, _is_truncated(watch.short_reads), lines
+    return ulog, _tail_truncated(path, ulog), lines
 
 
 def _pick(datasets, name: str, want: int, instances: dict) -> object | None:
@@ -359,8 +385,10 @@ def load_flight(
     topics = tuple(ANALYSIS_TOPICS if topics is None else topics)
     ulog, truncated, printed = _parse(path, topics)
     if not ulog.data_list:
-        what = "cut after the header and definitions" if truncated else "no data messages"
-        raise CorruptLogError(f"{path}: no data ({what}; {os.path.getsize(path)} bytes)")
+        raise CorruptLogError(
+            f"{path}: no data (no data messages; {os.path.getsize(path)} bytes, header and"
+            " definitions only?)"
+        )
     start = int(ulog.start_timestamp)
     warnings: list[str] = []
     data_list = [d for d in ulog.data_list if "timestamp" in d.data]
