@@ -107,7 +107,7 @@ def scenario_to_yaml(scenario: P.Scenario) -> str:
     return yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
 
 
-# --- the generic validator ---------------------------------------------------------------
+# --- the generic validator ----------------------------------------------------------------
 
 
 def _hints(cls: type) -> dict[str, Any]:
@@ -229,8 +229,12 @@ def _convert_tuple(args: tuple[Any, ...], value: Any, keypath: str, source: str)
     )
 
 
-_OPS = {"gt": (">", lambda a, b: a > b), "ge": (">=", lambda a, b: a >= b),
-        "lt": ("<", lambda a, b: a < b), "le": ("<=", lambda a, b: a <= b)}  # fmt: skip
+_OPS = {
+    "gt": (">", lambda a, b: a > b),
+    "ge": (">=", lambda a, b: a >= b),
+    "lt": ("<", lambda a, b: a < b),
+    "le": ("<=", lambda a, b: a <= b),
+}
 
 
 def _check_range(meta: Mapping[str, Any], value: Any, keypath: str, source: str) -> None:

@@ -27,9 +27,13 @@ def default_out_dir(config: Path) -> Path:
     return Path("logs") / config.stem
 
 
-def run_simulation(config: Path, out_dir: Path | None = None, overrides: Sequence[str] = (),
-                   plots: bool = True,
-                   progress: Callable[[float], None] | None = None) -> SimulationOutput:  # fmt: skip
+def run_simulation(
+    config: Path,
+    out_dir: Path | None = None,
+    overrides: Sequence[str] = (),
+    plots: bool = True,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
     from quadtune.sim.metrics import compute_metrics, deviations, guaranteed
     from quadtune.sim.run import simulate

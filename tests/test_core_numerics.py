@@ -60,12 +60,19 @@ def test_closed_form_rate_is_the_derivative() -> None:
 @pytest.mark.parametrize("gains", [{}, {"k_f": 2.0, "alpha_f": 2.0, "k_z": 1.5, "alpha_z": 1.5}])
 def test_ideal_inner_loop_reproduces_the_closed_forms(gains: dict) -> None:
     """With the commanded acceleration applied exactly, F, Z, V follow design section 5."""
-    s = build_scenario({
-        "gains": gains,
-        "simulation": {"model": "ideal", "duration_s": 6.0, "dt_s": 0.002, "log_rate_hz": 50.0,
-                       "control_rate_hz": 50.0},
-        "initial": {"pos_ned_m": [-0.65, 0.0, -0.5], "vel_ned_m_s": [0.05, 0.1, 0.0]},
-    })  # fmt: skip
+    s = build_scenario(
+        {
+            "gains": gains,
+            "simulation": {
+                "model": "ideal",
+                "duration_s": 6.0,
+                "dt_s": 0.002,
+                "log_rate_hz": 50.0,
+                "control_rate_hz": 50.0,
+            },
+            "initial": {"pos_ned_m": [-0.65, 0.0, -0.5], "vel_ned_m_s": [0.05, 0.1, 0.0]},
+        }
+    )
     r = simulate(s)
     actual = deviations(r)
     want = guaranteed(r, actual["t_s"])
@@ -74,7 +81,7 @@ def test_ideal_inner_loop_reproduces_the_closed_forms(gains: dict) -> None:
         np.testing.assert_allclose(actual[key], want[key], atol=2e-6, err_msg=key)
 
 
-# --- mixer ------------------------------------------------------------------------------------------
+# --- mixer ----------------------------------------------------------------
 
 
 def test_mixer_px4_signs() -> None:
@@ -100,7 +107,9 @@ def test_mixer_round_trip_when_unsaturated(tx: float, ty: float, tz: float, thru
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-3, 3), st.floats(-3, 3), st.floats(-1, 1), st.floats(0.0, 30.0))
-def test_mixer_saturation_drops_yaw_before_roll_pitch(tx: float, ty: float, tz: float, thrust: float) -> None:
+def test_mixer_saturation_drops_yaw_before_roll_pitch(
+    tx: float, ty: float, tz: float, thrust: float
+) -> None:
     mixer = Mixer(Vehicle())
     motors, _ = mixer.mix(tx, ty, tz, thrust)
     w = mixer.wrench(motors)
@@ -112,7 +121,7 @@ def test_mixer_saturation_drops_yaw_before_roll_pitch(tx: float, ty: float, tz: 
     assert w[2] * tz >= -1e-12
 
 
-# --- frames ------------------------------------------------------------------------------------------
+# --- frames ----------------------------------------------------------------
 
 
 @settings(max_examples=300, deadline=None)
@@ -122,7 +131,9 @@ def test_euler_quaternion_round_trip(roll: float, pitch: float, yaw: float) -> N
     q = frames.quat_from_euler(e)
     np.testing.assert_allclose(frames.euler_from_quat(q), e, atol=1e-9)
     np.testing.assert_allclose(frames.euler_from_quat_s(*q), e, atol=1e-9)
-    np.testing.assert_allclose(frames.quat_from_dcm(frames.dcm_from_quat(q)), frames.quat_normalize(q), atol=1e-9)
+    np.testing.assert_allclose(
+        frames.quat_from_dcm(frames.dcm_from_quat(q)), frames.quat_normalize(q), atol=1e-9
+    )
 
 
 @settings(max_examples=200, deadline=None)
@@ -134,16 +145,24 @@ def test_vector_frame_round_trips(v: list, roll: float, pitch: float) -> None:
     np.testing.assert_allclose(frames.height_from_down(frames.down_from_height(a)), a)
     e = np.array([roll, pitch, 0.3])
     rates = frames.euler_rates_from_body_rates(e, a)
-    np.testing.assert_allclose(frames.body_rates_from_euler_rates(e, rates), a, atol=1e-7 * (1 + abs(a).max()) / math.cos(pitch) ** 2)
+    np.testing.assert_allclose(
+        frames.body_rates_from_euler_rates(e, rates),
+        a,
+        atol=1e-7 * (1 + abs(a).max()) / math.cos(pitch) ** 2,
+    )
 
 
 def test_thesis_frame_matches_ned_dynamics() -> None:
     """The thesis's z-up thrust direction, mapped through the NWU conversion, is PX4's -R e3."""
     e_ned = np.array([0.2, -0.3, 1.1])
     r, p, y = frames.euler_nwu_from_ned(e_ned)
-    thesis_acc = np.array([math.sin(y) * math.sin(r) + math.cos(y) * math.cos(r) * math.sin(p),
-                           -math.cos(y) * math.sin(r) + math.sin(y) * math.cos(r) * math.sin(p),
-                           math.cos(r) * math.cos(p)])  # fmt: skip
+    thesis_acc = np.array(
+        [
+            math.sin(y) * math.sin(r) + math.cos(y) * math.cos(r) * math.sin(p),
+            -math.cos(y) * math.sin(r) + math.sin(y) * math.cos(r) * math.sin(p),
+            math.cos(r) * math.cos(p),
+        ]
+    )
     ned_acc = -frames.dcm_from_quat(frames.quat_from_euler(e_ned))[:, 2]
     np.testing.assert_allclose(frames.ned_from_nwu(thesis_acc), ned_acc, atol=1e-12)
 
@@ -152,8 +171,10 @@ def test_euler_from_real_px4_quaternions(ulog_samples) -> None:
     """PX4 v1.8 logs roll/pitch/yaw_body next to q_d: our conversion must agree, both ways."""
     from pyulog import ULog
 
-    u = ULog(str(ulog_samples / "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"),
-             ["vehicle_attitude_setpoint"])  # fmt: skip
+    u = ULog(
+        str(ulog_samples / "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"),
+        ["vehicle_attitude_setpoint"],
+    )
     d = u.get_dataset("vehicle_attitude_setpoint").data
     q = np.column_stack([d[f"q_d[{i}]"] for i in range(4)]).astype(float)
     ok = np.linalg.norm(q, axis=1) > 0.5
@@ -170,7 +191,10 @@ def test_local_position_is_ned_in_real_logs(ulog_samples) -> None:
     """In PX4's NED, z decreases while climbing: vz integrates to z, and heights = -z."""
     from pyulog import ULog
 
-    u = ULog(str(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"), ["vehicle_local_position"])
+    u = ULog(
+        str(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"),
+        ["vehicle_local_position"],
+    )
     d = u.get_dataset("vehicle_local_position").data
     t = d["timestamp"].astype(np.int64) / 1e6
     z = d["z"].astype(float)
@@ -181,7 +205,7 @@ def test_local_position_is_ned_in_real_logs(ulog_samples) -> None:
     assert frames.height_from_down(z).max() > 2.0  # climbs to about 2.2 m
 
 
-# --- trajectory --------------------------------------------------------------------------------------
+# --- trajectory ----------------------------------------------------------------
 
 SHAPES = [
     Trajectory(),
@@ -201,14 +225,16 @@ def test_trajectory_derivatives_match_finite_differences(spec: Trajectory) -> No
     h = 1e-5
     for x, y in pts:
         f, fx, fy, fxx, fxy, fyy = c.eval_s(x, y)
-        fd = lambda i, dx, dy: c.eval_s(x + dx, y + dy)[i]  # noqa: E731
+        fd = lambda i, dx, dy, x=x, y=y: c.eval_s(x + dx, y + dy)[i]  # noqa: E731
         # central differences: O(h^2) truncation, O(eps/h) rounding -> 1e-6 relative
         assert fx == pytest.approx((fd(0, h, 0) - fd(0, -h, 0)) / (2 * h), rel=1e-6, abs=1e-6)
         assert fy == pytest.approx((fd(0, 0, h) - fd(0, 0, -h)) / (2 * h), rel=1e-6, abs=1e-6)
         assert fxx == pytest.approx((fd(1, h, 0) - fd(1, -h, 0)) / (2 * h), rel=1e-5, abs=1e-5)
         assert fxy == pytest.approx((fd(1, 0, h) - fd(1, 0, -h)) / (2 * h), rel=1e-5, abs=1e-5)
         assert fyy == pytest.approx((fd(2, 0, h) - fd(2, 0, -h)) / (2 * h), rel=1e-5, abs=1e-5)
-        assert c.eval(np.array([x]), np.array([y]))[:, 0] == pytest.approx([f, fx, fy, fxx, fxy, fyy])
+        assert c.eval(np.array([x]), np.array([y]))[:, 0] == pytest.approx(
+            [f, fx, fy, fxx, fxy, fyy]
+        )
 
 
 def test_circle_distance_is_exact() -> None:
@@ -220,7 +246,10 @@ def test_circle_distance_is_exact() -> None:
 
 
 def test_direction_of_travel_is_as_seen_from_above() -> None:
-    for spec in (Trajectory(), Trajectory(shape="expression", expression="0.16 - (x+0.65)**2 - (y-0.6)**2")):
+    for spec in (
+        Trajectory(),
+        Trajectory(shape="expression", expression="0.16 - (x+0.65)**2 - (y-0.6)**2"),
+    ):
         c = build_curve(spec)
         north_point = np.array([[-0.25, 0.6]])  # the circle's northmost point
         t = c.tangent(north_point, c.sigma("ccw"))[0]
@@ -228,7 +257,7 @@ def test_direction_of_travel_is_as_seen_from_above() -> None:
         assert t[1] == pytest.approx(-1.0)
 
 
-# --- model agreement --------------------------------------------------------------------------------
+# --- model agreement ----------------------------------------------------------------
 
 
 def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
@@ -249,18 +278,22 @@ def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
         runs[model] = simulate(build_scenario(base)).log
     diff = np.abs(runs["thesis"]["pos"] - runs["rigid_body"]["pos"])
     assert diff.max() < 5e-3
-    att = np.abs(frames.euler_from_quat(runs["thesis"]["q"]) - frames.euler_from_quat(runs["rigid_body"]["q"]))
+    att = np.abs(
+        frames.euler_from_quat(runs["thesis"]["q"])
+        - frames.euler_from_quat(runs["rigid_body"]["q"])
+    )
     assert math.degrees(att[:, :2].max()) < 0.5
 
 
-# --- architecture -----------------------------------------------------------------------------------
+# --- architecture ----------------------------------------------------------------
 
 
 def test_core_imports_only_numpy() -> None:
     code = (
         "import sys, quadtune.core, quadtune.core.controller, quadtune.core.trajectory, "
         "quadtune.core.mixer, quadtune.core.metrics, quadtune.core.transient, quadtune.core.stats\n"
-        "bad = [m for m in ('scipy', 'pandas', 'pymavlink', 'matplotlib', 'pyulog') if m in sys.modules]\n"
+        "heavy = ('scipy', 'pandas', 'pymavlink', 'matplotlib', 'pyulog', 'numba')\n"
+        "bad = [m for m in heavy if m in sys.modules]\n"
         "print(','.join(bad))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -27,7 +27,17 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def thesis_run(tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("thesis")
-    res = runner.invoke(app, ["simulate", str(CONFIGS / "thesis_circle.yaml"), "--out", str(out), "--json", "--no-plots"])
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(CONFIGS / "thesis_circle.yaml"),
+            "--out",
+            str(out),
+            "--json",
+            "--no-plots",
+        ],
+    )
     assert res.exit_code == 0, res.output
     return out, json.loads(res.stdout)
 
@@ -62,9 +72,18 @@ def test_ulog_has_px4_topics_and_the_config(thesis_run) -> None:
     out, _ = thesis_run
     u = ULog(str(out / "thesis_circle.ulg"))
     names = {d.name for d in u.data_list}
-    for topic in ("vehicle_local_position", "vehicle_attitude", "vehicle_attitude_setpoint",
-                  "vehicle_angular_velocity", "vehicle_torque_setpoint", "vehicle_thrust_setpoint",
-                  "actuator_motors", "vehicle_status", "vehicle_land_detected", "trajectory_setpoint"):  # fmt: skip
+    for topic in (
+        "vehicle_local_position",
+        "vehicle_attitude",
+        "vehicle_attitude_setpoint",
+        "vehicle_angular_velocity",
+        "vehicle_torque_setpoint",
+        "vehicle_thrust_setpoint",
+        "actuator_motors",
+        "vehicle_status",
+        "vehicle_land_detected",
+        "trajectory_setpoint",
+    ):
         assert topic in names
     assert u.initial_parameters["TRJ_K_F"] == pytest.approx(2.06, rel=1e-6)
     assert "k_f: 2.06" in u.msg_info_dict["quadtune_config"]
@@ -79,8 +98,19 @@ def test_ulog_has_px4_topics_and_the_config(thesis_run) -> None:
 
 
 def test_com_offset_gives_the_documented_disturbance(tmp_path) -> None:
-    res = runner.invoke(app, ["simulate", str(CONFIGS / "hover_com_offset.yaml"), "--out", str(tmp_path),
-                              "--json", "--no-plots", "--set", "simulation.duration_s=4"])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(CONFIGS / "hover_com_offset.yaml"),
+            "--out",
+            str(tmp_path),
+            "--json",
+            "--no-plots",
+            "--set",
+            "simulation.duration_s=4",
+        ],
+    )
     assert res.exit_code == 0, res.output
     m = json.loads(res.stdout)
     # r_x = 5 mm forward, T = m g = 9.80665 N: tau_y = -r_x T
@@ -88,9 +118,24 @@ def test_com_offset_gives_the_documented_disturbance(tmp_path) -> None:
 
 
 def test_divergence_stops_with_a_message_and_keeps_the_partial_log(tmp_path) -> None:
-    res = runner.invoke(app, ["simulate", str(CONFIGS / "thesis_circle.yaml"), "--out", str(tmp_path),
-                              "--no-plots", "--set", "gains.k_roll=0.01", "--set", "gains.alpha_roll=0.01",
-                              "--set", "initial.euler_deg=[40,0,0]", "--set", "simulation.bound_m=5"])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(CONFIGS / "thesis_circle.yaml"),
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+            "--set",
+            "gains.k_roll=0.01",
+            "--set",
+            "gains.alpha_roll=0.01",
+            "--set",
+            "initial.euler_deg=[40,0,0]",
+            "--set",
+            "simulation.bound_m=5",
+        ],
+    )
     assert res.exit_code == 8
     assert "simulation stopped at t=" in res.output
     m = json.loads((tmp_path / "metrics.json").read_text())
@@ -113,7 +158,10 @@ def test_all_shipped_scenarios_load() -> None:
         ("gains.kf=1", "gains.kf: unknown key; did you mean 'k_f'?"),
         ("gains.k_f=-2", "gains.k_f: expected > 0, got -2"),
         ("vehicle.mass_kg=0", "vehicle.mass_kg: expected > 0, got 0"),
-        ("simulation.control_rate_hz=300", "simulation.control_rate_hz: expected a rate whose period is a whole number"),
+        (
+            "simulation.control_rate_hz=300",
+            "simulation.control_rate_hz: expected a rate whose period is a whole number",
+        ),
         ("initial.pos_ned_m=[1,2]", "initial.pos_ned_m: expected a list of 3 numbers, got 2 items"),
         ("trajectory.shape=square", "trajectory.shape: expected one of 'circle'"),
         ("movement.v_ref_m_s=fast", "movement.v_ref_m_s: expected a number, got 'fast'"),
@@ -141,13 +189,19 @@ def test_cli_config_error_is_one_line_without_traceback(tmp_path) -> None:
 
 def test_vanishing_gradient_and_self_crossing_are_refused() -> None:
     cfg = load_config(CONFIGS / "thesis_circle.yaml")
-    lemniscate = cfg.trajectory.__class__(shape="expression", expression="(x**2 + y**2)**2 - (x**2 - y**2)")
+    lemniscate = cfg.trajectory.__class__(
+        shape="expression", expression="(x**2 + y**2)**2 - (x**2 - y**2)"
+    )
     with pytest.raises(TrajectoryError, match="gradient of f vanishes on the path near x=0"):
         build_curve(lemniscate)
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.text(alphabet="xy()+-*/.0123456789 _aeiolmnprstcqbdfghjkuvwz[]{}:,'\"=<>!@#$%^&|~`", max_size=40))
+@given(
+    st.text(
+        alphabet="xy()+-*/.0123456789 _aeiolmnprstcqbdfghjkuvwz[]{}:,'\"=<>!@#$%^&|~`", max_size=40
+    )
+)
 def test_expression_parser_never_runs_or_crashes_on_arbitrary_text(text: str) -> None:
     try:
         node = expr.parse(text)
@@ -157,9 +211,21 @@ def test_expression_parser_never_runs_or_crashes_on_arbitrary_text(text: str) ->
     assert ops <= {"c", "x", "y", "+", "-", "*", "/", "^", "neg", "fn", "fn2"}
 
 
-@pytest.mark.parametrize("text", ["__import__('os').system('true')", "x.real", "(lambda: 1)()",
-                                  "[x for x in (1,)]", "open('f')", "x if y else 1", "globals()",
-                                  "sin(x=1)", "y[0]", "eval('1')"])  # fmt: skip
+@pytest.mark.parametrize(
+    "text",
+    [
+        "__import__('os').system('true')",
+        "x.real",
+        "(lambda: 1)()",
+        "[x for x in (1,)]",
+        "open('f')",
+        "x if y else 1",
+        "globals()",
+        "sin(x=1)",
+        "y[0]",
+        "eval('1')",
+    ],
+)
 def test_expression_parser_rejects_unsafe_syntax(text: str) -> None:
     with pytest.raises(ConfigError, match="is not allowed"):
         expr.parse(text)

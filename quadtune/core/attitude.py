@@ -81,28 +81,27 @@ class AttitudeController:
             self._ref_d[i] = d_new
 
     def _compute(self) -> Vec3:
-        roll, pitch, _ = self._euler
+        roll, pitch, yaw = self._euler
         p, q, r = self._omega
         sr, cr = math.sin(roll), math.cos(roll)
-        cp = math.cos(pitch)
         tp = math.tan(pitch)
-        rates = (p + sr * tp * q + cr * tp * r, cr * q - sr * r, (sr * q + cr * r) / cp)
-        acc = [0.0, 0.0, 0.0]
-        err = [0.0, 0.0, 0.0]
-        for i in range(3):
-            e = self._euler[i] - self._ref[i]
-            if i == 2:
-                e = wrap_pi_s(e)
-            err[i] = e
-            k, a = self.k[i], self.alpha[i]
-            acc[i] = self._ref_dd[i] - (k + a) * (rates[i] - self._ref_d[i]) - k * a * e
-        self.last_error_rad = (err[0], err[1], err[2])
+        # Euler rates from body rates: (roll', pitch', yaw') = W (p, q, r)
+        d_roll = p + sr * tp * q + cr * tp * r
+        d_pitch = cr * q - sr * r
+        d_yaw = (sr * q + cr * r) / math.cos(pitch)
+        ref, ref_d, ref_dd = self._ref, self._ref_d, self._ref_dd
+        e_roll = roll - ref[0]
+        e_pitch = pitch - ref[1]
+        e_yaw = wrap_pi_s(yaw - ref[2])
+        self.last_error_rad = (e_roll, e_pitch, e_yaw)
+        (k0, k1, k2), (a0, a1, a2) = self.k, self.alpha
+        acc_roll = ref_dd[0] - (k0 + a0) * (d_roll - ref_d[0]) - k0 * a0 * e_roll
+        acc_pitch = ref_dd[1] - (k1 + a1) * (d_pitch - ref_d[1]) - k1 * a1 * e_pitch
+        acc_yaw = ref_dd[2] - (k2 + a2) * (d_yaw - ref_d[2]) - k2 * a2 * e_yaw
         ixx, iyy, izz = self.inertia
-        _, pitch_rate, yaw_rate = rates
-        roll_rate = rates[0]
         trim = self.trim_frd_nm
         return (
-            ixx * acc[0] + (izz - iyy) * pitch_rate * yaw_rate + trim[0],
-            iyy * acc[1] + (ixx - izz) * roll_rate * yaw_rate + trim[1],
-            izz * acc[2] + trim[2],
+            ixx * acc_roll + (izz - iyy) * d_pitch * d_yaw + trim[0],
+            iyy * acc_pitch + (ixx - izz) * d_roll * d_yaw + trim[1],
+            izz * acc_yaw + trim[2],
         )

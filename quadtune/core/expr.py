@@ -5,8 +5,9 @@ numbers, the names ``x``, ``y``, ``pi``, ``e``, the operators ``+ - * / **`` (an
 and calls of the functions in :data:`FUNCTIONS` by bare name. Anything else (attribute access,
 subscripts, lambdas, comprehensions, keyword arguments, other names such as ``__import__``) is a
 :class:`~quadtune.core.errors.ConfigError`. The text is never passed to ``eval`` or ``exec``:
-the tree is converted to a small symbolic form, differentiated exactly, and evaluated by
-closures built from it, with ``math`` (scalars) or ``numpy`` (arrays).
+the tree is converted to a small symbolic form, differentiated exactly, and evaluated by a
+tape of shared subexpressions (:func:`compile_tape`), with ``math`` (scalars) or ``numpy``
+(arrays).
 """
 
 from __future__ import annotations
@@ -52,8 +53,10 @@ def parse(text: str, where: str = "trajectory.expression") -> Node:
 def _refuse(node: ast.AST, where: str, what: str) -> ConfigError:
     col = getattr(node, "col_offset", None)
     at = f" at column {col + 1}" if col is not None else ""
-    return ConfigError(f"{where}: {what}{at} is not allowed; use x, y, numbers, + - * / ** and "
-                       f"{', '.join(FUNCTIONS + FUNCTIONS2)}")  # fmt: skip
+    return ConfigError(
+        f"{where}: {what}{at} is not allowed; use x, y, numbers, + - * / ** and "
+        f"{', '.join(FUNCTIONS + FUNCTIONS2)}"
+    )
 
 
 def _convert(node: ast.AST, where: str, depth: int) -> Node:
@@ -71,8 +74,9 @@ def _convert(node: ast.AST, where: str, depth: int) -> Node:
             return ("c", CONSTANTS[node.id])
         raise _refuse(node, where, f"name {node.id!r}")
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        return simplify((_BINOPS[type(node.op)], _convert(node.left, where, d),
-                         _convert(node.right, where, d)))  # fmt: skip
+        return simplify(
+            (_BINOPS[type(node.op)], _convert(node.left, where, d), _convert(node.right, where, d))
+        )
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
         inner = _convert(node.operand, where, d)
         return simplify(("neg", inner)) if isinstance(node.op, ast.USub) else inner
@@ -97,7 +101,7 @@ def _convert_call(node: ast.Call, where: str, depth: int) -> Node:
     raise _refuse(node, where, f"function {name!r} with {len(args)} argument(s)")
 
 
-# --- simplification and differentiation ----------------------------------------------------------
+# --- simplification and differentiation ---------------------------------------------
 
 
 def _is_c(n: Node, v: float | None = None) -> bool:
@@ -235,7 +239,7 @@ def _diff_fn2(name: str, a: Node, b: Node, var: str) -> Node:
     return _div(_add(_mul(a, da), _mul(b, db)), ("fn2", "hypot", a, b))  # hypot
 
 
-# --- evaluation by closures ---------------------------------------------------------------
+# --- evaluation ------------------------------------------------------------------------
 
 
 def _sign(v: float) -> float:
@@ -243,62 +247,102 @@ def _sign(v: float) -> float:
 
 
 _MATH1: dict[str, Callable[[float], float]] = {
-    "sin": math.sin, "cos": math.cos, "tan": math.tan, "exp": math.exp, "log": math.log,
-    "sqrt": math.sqrt, "abs": abs, "atan": math.atan, "sinh": math.sinh, "cosh": math.cosh,
-    "tanh": math.tanh, "sign": _sign,
-}  # fmt: skip
+    "sin": math.sin,
+    "cos": math.cos,
+    "tan": math.tan,
+    "exp": math.exp,
+    "log": math.log,
+    "sqrt": math.sqrt,
+    "abs": abs,
+    "atan": math.atan,
+    "sinh": math.sinh,
+    "cosh": math.cosh,
+    "tanh": math.tanh,
+    "sign": _sign,
+}
 _NP1: dict[str, Callable[[Any], Any]] = {
-    "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log, "sqrt": np.sqrt,
-    "abs": np.abs, "atan": np.arctan, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh,
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "exp": np.exp,
+    "log": np.log,
+    "sqrt": np.sqrt,
+    "abs": np.abs,
+    "atan": np.arctan,
+    "sinh": np.sinh,
+    "cosh": np.cosh,
+    "tanh": np.tanh,
     "sign": np.sign,
-}  # fmt: skip
+}
 _MATH2 = {"atan2": math.atan2, "hypot": math.hypot}
 _NP2 = {"atan2": np.arctan2, "hypot": np.hypot}
 
-Fn = Callable[[Any, Any], Any]
+_OPS2: dict[str, Callable[[Any, Any], Any]] = {
+    "+": lambda a, b: a + b,
+    "-": lambda a, b: a - b,
+    "*": lambda a, b: a * b,
+    "/": lambda a, b: a / b,
+    "^": lambda a, b: a**b,
+    "sq": lambda a, b: a * a,
+}
 
 
-def compile_node(n: Node, vectorised: bool = False) -> Fn:
-    """A function (x, y) -> value built from closures; numpy-based if ``vectorised``."""
-    return _compile(n, _NP1 if vectorised else _MATH1, _NP2 if vectorised else _MATH2)
+def compile_tape(
+    nodes: tuple[Node, ...], vectorised: bool = False
+) -> Callable[[Any, Any], tuple[Any, ...]]:
+    """One function (x, y) -> values of all ``nodes``, each shared subexpression computed once.
+
+    Equal subtrees are equal tuples, so the nodes form a DAG; it is flattened into a tape of
+    (slot, function, argument slots) in topological order and run by a short loop.
+    """
+    f1 = _NP1 if vectorised else _MATH1
+    f2 = _NP2 if vectorised else _MATH2
+    slots: dict[Node, int] = {("x",): 0, ("y",): 1}
+    template: list[Any] = [0.0, 0.0]
+    program: list[tuple[int, Callable[[Any, Any], Any], int, int]] = []
+
+    def slot(n: Node) -> int:
+        if n in slots:
+            return slots[n]
+        op = n[0]
+        if op == "c":
+            template.append(n[1])
+            slots[n] = len(template) - 1
+            return slots[n]
+        if op == "neg":
+            a = b = slot(n[1])
+            fn: Callable[[Any, Any], Any] = _neg2
+        elif op == "fn":
+            a = b = slot(n[2])
+            g = f1[n[1]]
+            fn = lambda u, _, g=g: g(u)  # noqa: E731
+        elif op == "fn2":
+            fn, a, b = f2[n[1]], slot(n[2]), slot(n[3])
+        elif op == "^" and n[2] == ("c", 2.0):
+            a = b = slot(n[1])
+            fn = _OPS2["sq"]
+        else:
+            fn, a, b = _OPS2[op], slot(n[1]), slot(n[2])
+        template.append(0.0)
+        slots[n] = len(template) - 1
+        program.append((slots[n], fn, a, b))
+        return slots[n]
+
+    outputs = tuple(slot(n) for n in nodes)
+
+    def run(x: Any, y: Any) -> tuple[Any, ...]:
+        v = template.copy()
+        v[0] = x
+        v[1] = y
+        for i, fn, a, b in program:
+            v[i] = fn(v[a], v[b])
+        return tuple(v[o] for o in outputs)
+
+    return run
 
 
-def _compile(n: Node, f1: dict[str, Any], f2: dict[str, Any]) -> Fn:  # noqa: C901
-    op = n[0]
-    if op == "c":
-        v = n[1]
-        return lambda x, y: v
-    if op == "x":
-        return lambda x, y: x
-    if op == "y":
-        return lambda x, y: y
-    if op == "neg":
-        a = _compile(n[1], f1, f2)
-        return lambda x, y: -a(x, y)
-    if op == "fn":
-        g, a = f1[n[1]], _compile(n[2], f1, f2)
-        return lambda x, y: g(a(x, y))
-    if op == "fn2":
-        g2, a, b = f2[n[1]], _compile(n[2], f1, f2), _compile(n[3], f1, f2)
-        return lambda x, y: g2(a(x, y), b(x, y))
-    a, b = _compile(n[1], f1, f2), _compile(n[2], f1, f2)
-    if op == "^" and n[2][0] == "c":
-        p = n[2][1]
-        if p == 2.0:
-
-            def square(x: Any, y: Any) -> Any:
-                v = a(x, y)
-                return v * v
-
-            return square
-        return lambda x, y: a(x, y) ** p
-    return {
-        "+": lambda x, y: a(x, y) + b(x, y),
-        "-": lambda x, y: a(x, y) - b(x, y),
-        "*": lambda x, y: a(x, y) * b(x, y),
-        "/": lambda x, y: a(x, y) / b(x, y),
-        "^": lambda x, y: a(x, y) ** b(x, y),
-    }[op]
+def _neg2(a: Any, _: Any) -> Any:
+    return -a
 
 
 def to_text(n: Node) -> str:

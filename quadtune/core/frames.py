@@ -28,7 +28,7 @@ F64 = NDArray[np.float64]
 DEG = math.pi / 180.0
 
 
-# --- units at the edges ---------------------------------------------------------------------------
+# --- units at the edges ----------------------------------------------------------------
 
 
 def rad_from_deg(deg: ArrayLike) -> F64:
@@ -108,7 +108,7 @@ def ned_from_enu(v_enu: ArrayLike) -> F64:
     return np.asarray(v_enu, dtype=float) @ _SWAP_XY_NEG_Z.T
 
 
-# --- quaternions (scalar first) -------------------------------------------------------------------
+# --- quaternions (scalar first) ----------------------------------------------------------------
 
 
 def quat_normalize(q: ArrayLike) -> F64:
@@ -206,20 +206,36 @@ def quat_from_dcm(r: ArrayLike) -> F64:
         tr = m[0, 0] + m[1, 1] + m[2, 2]
         if tr > 0:
             s = 2.0 * math.sqrt(tr + 1.0)
-            out[i] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
-                      (m[1, 0] - m[0, 1]) / s]  # fmt: skip
+            out[i] = [
+                0.25 * s,
+                (m[2, 1] - m[1, 2]) / s,
+                (m[0, 2] - m[2, 0]) / s,
+                (m[1, 0] - m[0, 1]) / s,
+            ]
         elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
             s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            out[i] = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s,
-                      (m[0, 2] + m[2, 0]) / s]  # fmt: skip
+            out[i] = [
+                (m[2, 1] - m[1, 2]) / s,
+                0.25 * s,
+                (m[0, 1] + m[1, 0]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+            ]
         elif m[1, 1] > m[2, 2]:
             s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            out[i] = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s,
-                      (m[1, 2] + m[2, 1]) / s]  # fmt: skip
+            out[i] = [
+                (m[0, 2] - m[2, 0]) / s,
+                (m[0, 1] + m[1, 0]) / s,
+                0.25 * s,
+                (m[1, 2] + m[2, 1]) / s,
+            ]
         else:
             s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            out[i] = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s,
-                      (m[1, 2] + m[2, 1]) / s, 0.25 * s]  # fmt: skip
+            out[i] = [
+                (m[1, 0] - m[0, 1]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+                (m[1, 2] + m[2, 1]) / s,
+                0.25 * s,
+            ]
     return quat_normalize(out.reshape(r.shape[:-2] + (4,)))
 
 

@@ -30,5 +30,10 @@ class LimitCounter:
         self._active = active
 
     def as_dict(self) -> dict[str, float | int | None]:
-        return {"steps": self.steps, "time_s": round(self.time_s, 9), "episodes": self.episodes,
-                "first_t_s": self.first_t_s, "last_t_s": self.last_t_s}  # fmt: skip
+        return {
+            "steps": self.steps,
+            "time_s": round(self.time_s, 9),
+            "episodes": self.episodes,
+            "first_t_s": self.first_t_s,
+            "last_t_s": self.last_t_s,
+        }

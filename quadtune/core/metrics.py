@@ -35,8 +35,13 @@ class TrackingErrors:
     speed_err_m_s: F64
 
 
-def tracking_errors(t_s: ArrayLike, pos_ned_m: ArrayLike, vel_ned_m_s: ArrayLike, trajectory: Curve,
-                    movement: Movement) -> TrackingErrors:  # fmt: skip
+def tracking_errors(
+    t_s: ArrayLike,
+    pos_ned_m: ArrayLike,
+    vel_ned_m_s: ArrayLike,
+    trajectory: Curve,
+    movement: Movement,
+) -> TrackingErrors:
     """Cross-track, altitude and along-path speed errors at each sample."""
     pos = np.asarray(pos_ned_m, dtype=float).reshape(-1, 3)
     vel = np.asarray(vel_ned_m_s, dtype=float).reshape(-1, 3)

@@ -61,6 +61,19 @@ class Mixer:
     ) -> tuple[tuple[float, float, float, float], bool]:
         """Motor thrusts (N, PX4 order) within [0, F_max], and whether anything saturated."""
         fmax = self.f_max_n
+        c0, c1, c2, c3 = self._cols
+        m0 = c0[0] * tx + c0[1] * ty + c0[2] * tz + c0[3] * thrust_n
+        m1 = c1[0] * tx + c1[1] * ty + c1[2] * tz + c1[3] * thrust_n
+        m2 = c2[0] * tx + c2[1] * ty + c2[2] * tz + c2[3] * thrust_n
+        m3 = c3[0] * tx + c3[1] * ty + c3[2] * tz + c3[3] * thrust_n
+        if min(m0, m1, m2, m3) >= 0.0 and max(m0, m1, m2, m3) <= fmax:
+            return (m0, m1, m2, m3), False  # the common case: nothing to saturate
+        return self._mix_saturated(tx, ty, tz, thrust_n)
+
+    def _mix_saturated(
+        self, tx: float, ty: float, tz: float, thrust_n: float
+    ) -> tuple[tuple[float, float, float, float], bool]:
+        fmax = self.f_max_n
         c = self._cols
         rp = [c[i][0] * tx + c[i][1] * ty for i in range(4)]
         base = [c[i][3] * thrust_n for i in range(4)]

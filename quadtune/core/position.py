@@ -47,8 +47,14 @@ class PositionOutput:
 class PositionController:
     """PositionController of the thesis: update(pos, vel) -> get_ref_angles(), get_thrust()."""
 
-    def __init__(self, curve: Curve, movement: Movement, gains: Gains, vehicle: Vehicle,
-                 controller: Controller) -> None:  # fmt: skip
+    def __init__(
+        self,
+        curve: Curve,
+        movement: Movement,
+        gains: Gains,
+        vehicle: Vehicle,
+        controller: Controller,
+    ) -> None:
         self.curve = curve
         self.mass_kg = vehicle.mass_kg
         self.max_thrust_n = 4.0 * vehicle.motor_max_thrust_n
@@ -77,8 +83,13 @@ class PositionController:
         self.a_lat_max = self.movement.lateral_accel_fraction * G_M_S2 * self.tan_tilt_max
         self._out = None
 
-    def update(self, pos_ned_m: tuple[float, float, float], vel_ned_m_s: tuple[float, float, float],
-               t_s: float = 0.0, dt_s: float = 0.0) -> None:  # fmt: skip
+    def update(
+        self,
+        pos_ned_m: tuple[float, float, float],
+        vel_ned_m_s: tuple[float, float, float],
+        t_s: float = 0.0,
+        dt_s: float = 0.0,
+    ) -> None:
         """New measurement; dt_s is the control period the limit counters accumulate."""
         self._pos = pos_ned_m
         self._vel = vel_ned_m_s
@@ -140,8 +151,20 @@ class PositionController:
         ad = -a_up
         yaw = self._yaw_fixed if self.movement.yaw_mode == "fixed" else math.atan2(ty, tx)
         thrust, roll, pitch, limited = self._attitude_from_accel(ax, ay, ad, yaw)
-        return PositionOutput(thrust, roll, pitch, yaw, (ax, ay, ad), f, f_dot, z_err,
-                              speed_t - v_ref, v_ref, (tx, ty), limited)  # fmt: skip
+        return PositionOutput(
+            thrust,
+            roll,
+            pitch,
+            yaw,
+            (ax, ay, ad),
+            f,
+            f_dot,
+            z_err,
+            speed_t - v_ref,
+            v_ref,
+            (tx, ty),
+            limited,
+        )
 
     def _attitude_from_accel(
         self, ax: float, ay: float, ad: float, yaw: float

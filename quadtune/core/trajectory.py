@@ -60,17 +60,23 @@ def shape_formula(spec: Trajectory) -> str:
 class Curve:
     """f(x, y) with exact derivatives, a dense ordered sampling and distance queries."""
 
-    def __init__(self, formula: str, bounds_m: tuple[float, float, float, float],
-                 start_hint_m: tuple[float, float] | None = None,
-                 where: str = "trajectory") -> None:  # fmt: skip
+    def __init__(
+        self,
+        formula: str,
+        bounds_m: tuple[float, float, float, float],
+        start_hint_m: tuple[float, float] | None = None,
+        where: str = "trajectory",
+    ) -> None:
         self.formula = formula
         self.bounds_m = bounds_m
         self.where = where
         node = expr.parse(formula, f"{where}.expression")
         fx, fy = expr.diff(node, "x"), expr.diff(node, "y")
         nodes = (node, fx, fy, expr.diff(fx, "x"), expr.diff(fx, "y"), expr.diff(fy, "y"))
-        self._scalar = tuple(expr.compile_node(n) for n in nodes)
-        self._vector = tuple(expr.compile_node(n, vectorised=True) for n in nodes)
+        self._tape = expr.compile_tape(nodes)
+        self._tape1 = expr.compile_tape(nodes[:3])
+        self._vtape = expr.compile_tape(nodes, vectorised=True)
+        self._vtape0 = expr.compile_tape(nodes[:1], vectorised=True)
         self.points_m, self.closed = _trace(self, start_hint_m)
         self._check_gradient()
         if self.closed:
@@ -82,8 +88,7 @@ class Curve:
     # --- evaluation ------------------------------------------------------------------------------
     def eval_s(self, x: float, y: float) -> tuple[float, float, float, float, float, float]:
         """(f, f_x, f_y, f_xx, f_xy, f_yy) at one point (floats)."""
-        f, fx, fy, fxx, fxy, fyy = self._scalar
-        return f(x, y), fx(x, y), fy(x, y), fxx(x, y), fxy(x, y), fyy(x, y)
+        return self._tape(x, y)  # type: ignore[return-value]
 
     def eval(self, x: F64, y: F64) -> F64:
         """Stacked (6, N) array of f and its derivatives at many points."""
@@ -91,12 +96,12 @@ class Curve:
         y = np.asarray(y, dtype=float)
         zeros = np.zeros(np.broadcast(x, y).shape)
         with np.errstate(all="ignore"):
-            return np.stack([np.asarray(g(x, y), dtype=float) + zeros for g in self._vector])
+            return np.stack([np.asarray(v, dtype=float) + zeros for v in self._vtape(x, y)])
 
     def value(self, x: F64, y: F64) -> F64:
         """f at many points."""
         with np.errstate(all="ignore"):
-            return np.asarray(self._vector[0](x, y), dtype=float) + np.zeros(np.shape(x))
+            return np.asarray(self._vtape0(x, y)[0], dtype=float) + np.zeros(np.shape(x))
 
     def curvature(self, x: F64, y: F64) -> F64:
         """Curvature (1/m) of the level curve of f through each point (design section 8)."""
@@ -185,7 +190,8 @@ class Curve:
 
     def gradient_norm(self, x: float, y: float) -> float:
         """|grad f| at a point."""
-        return math.hypot(self._scalar[1](x, y), self._scalar[2](x, y))
+        _, fx, fy = self._tape1(x, y)
+        return math.hypot(fx, fy)
 
 
 def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = None) -> Curve:
@@ -193,7 +199,7 @@ def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = Non
     return Curve(shape_formula(spec), spec.bounds_m, start_hint_m)
 
 
-# --- tracing ---------------------------------------------------------------------------
+# --- tracing ----------------------------------------------------------------
 
 
 def _newton_onto(curve: Curve, q: F64, iterations: int) -> F64:
@@ -208,9 +214,8 @@ def _newton_onto(curve: Curve, q: F64, iterations: int) -> F64:
 
 def _newton_onto_s(curve: Curve, q: F64, iterations: int) -> F64:
     x, y = float(q[0]), float(q[1])
-    f0, fx0, fy0 = curve._scalar[:3]
     for _ in range(iterations):
-        f, fx, fy = f0(x, y), fx0(x, y), fy0(x, y)
+        f, fx, fy = curve._tape1(x, y)
         g2 = fx * fx + fy * fy
         if not g2 > 0:
             break

@@ -29,8 +29,13 @@ def logged_float32(a: np.ndarray) -> np.ndarray:
 def tracking(result: SimResult) -> TrackingErrors:
     """Tracking errors at every logged sample, from the float32-rounded log values."""
     log = result.log
-    return tracking_errors(log["t_s"], logged_float32(log["pos"]), logged_float32(log["vel"]),
-                           result.curve, result.scenario.movement)  # fmt: skip
+    return tracking_errors(
+        log["t_s"],
+        logged_float32(log["pos"]),
+        logged_float32(log["vel"]),
+        result.curve,
+        result.scenario.movement,
+    )
 
 
 def deviations(result: SimResult) -> dict[str, np.ndarray]:
@@ -38,8 +43,12 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
     log = result.log
     err = tracking(result)
     pos = logged_float32(log["pos"])
-    return {"t_s": log["t_s"], "F": result.curve.value(pos[:, 0], pos[:, 1]),
-            "Z": err.alt_err_m, "V": err.speed_err_m_s}  # fmt: skip
+    return {
+        "t_s": log["t_s"],
+        "F": result.curve.value(pos[:, 0], pos[:, 1]),
+        "Z": err.alt_err_m,
+        "V": err.speed_err_m_s,
+    }
 
 
 def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
@@ -110,7 +119,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
             "thrust": lim["thrust"],
             "vertical": lim["vertical"],
             "motors": result.motor_saturation,
-        },  # fmt: skip
+        },
         "disturbance_torque_nm": [com[1] * weight + 0.0, -com[0] * weight + 0.0, 0.0],
         "sim_wall_s": result.sim_wall_s,
     }

@@ -23,6 +23,7 @@ import numpy as np
 from quadtune.core import frames
 from quadtune.core.mixer import ROTOR_CCW, rotor_positions_frd_m
 from quadtune.core.params import G_M_S2, Scenario
+from quadtune.sim import kernels
 
 Vec3 = tuple[float, float, float]
 
@@ -53,8 +54,9 @@ class RigidBodyLayout:
         return max(getattr(self, f.name)[1] for f in fields(self))
 
 
-def rk4_step(rhs: Callable[[float, list[float]], list[float]], t: float, x: list[float],
-             h: float) -> list[float]:  # fmt: skip
+def rk4_step(
+    rhs: Callable[[float, list[float]], list[float]], t: float, x: list[float], h: float
+) -> list[float]:
     """One classical Runge-Kutta step of size h."""
     k1 = rhs(t, x)
     x2 = [a + 0.5 * h * b for a, b in zip(x, k1, strict=True)]
@@ -70,92 +72,73 @@ def rk4_step(rhs: Callable[[float, list[float]], list[float]], t: float, x: list
 
 
 class RigidBody:
-    """Quaternion rigid body with four lagged, saturating motors (NED/FRD)."""
+    """Quaternion rigid body with four lagged, saturating motors (NED/FRD).
+
+    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled when numba is
+    available); this class holds the parameters and converts states at the boundary.
+    """
 
     layout = RigidBodyLayout()
 
     def __init__(self, scenario: Scenario) -> None:
         v = scenario.vehicle
-        self.m = v.mass_kg
-        self.ixx, self.iyy, self.izz = v.inertia_kg_m2
-        self.tau_m = v.motor_time_constant_s
         self.f_max = v.motor_max_thrust_n
         pos = rotor_positions_frd_m(v)
-        self.rx = [float(p) for p in pos[:, 0]]
-        self.ry = [float(p) for p in pos[:, 1]]
-        self.km = [v.moment_coeff_m if ccw else -v.moment_coeff_m for ccw in ROTOR_CCW]
+        km = [v.moment_coeff_m if ccw else -v.moment_coeff_m for ccw in ROTOR_CCW]
         self.com = scenario.disturbances.com_offset_frd_m
-        self.drag = scenario.disturbances.wind.drag_coeff_n_s_m
-        self.cmd = [0.0, 0.0, 0.0, 0.0]  # motor thrust commands (N), zero-order hold
-        self.wind_ned_m_s = list(scenario.disturbances.wind.mean_ned_m_s)
+        wind = scenario.disturbances.wind
+        p = np.zeros(kernels.P_SIZE)
+        p[kernels.P_M] = v.mass_kg
+        p[kernels.P_IXX : kernels.P_IZZ + 1] = v.inertia_kg_m2
+        p[kernels.P_TAU] = v.motor_time_constant_s
+        p[kernels.P_RX : kernels.P_RX + 4] = pos[:, 0]
+        p[kernels.P_RY : kernels.P_RY + 4] = pos[:, 1]
+        p[kernels.P_KM : kernels.P_KM + 4] = km
+        p[kernels.P_COM : kernels.P_COM + 3] = self.com
+        p[kernels.P_DRAG] = wind.drag_coeff_n_s_m
+        p[kernels.P_WIND : kernels.P_WIND + 3] = wind.mean_ned_m_s
+        p[kernels.P_G] = G_M_S2
+        self.params = p
+        self._cmd = np.zeros(4)
+        kernels.warm_up()
 
-    def initial(self, s: VehicleState) -> list[float]:
+    def initial(self, s: VehicleState) -> np.ndarray:
         """Flat state from a VehicleState."""
-        return [*s.pos_ned_m, *s.vel_ned_m_s, *s.q_ned_frd, *s.omega_frd_rad_s, *s.motor_thrust_n]
+        return np.array(
+            [*s.pos_ned_m, *s.vel_ned_m_s, *s.q_ned_frd, *s.omega_frd_rad_s, *s.motor_thrust_n],
+            dtype=float,
+        )
 
     def state(self, x: Sequence[float]) -> VehicleState:
         """VehicleState from the flat state."""
-        return VehicleState(tuple(x[0:3]), tuple(x[3:6]), tuple(x[6:10]), tuple(x[10:13]),  # type: ignore[arg-type]
-                            tuple(x[13:17]))  # type: ignore[arg-type]  # fmt: skip
+        v = [float(a) for a in x]
+        return VehicleState(
+            (v[0], v[1], v[2]),
+            (v[3], v[4], v[5]),
+            (v[6], v[7], v[8], v[9]),
+            (v[10], v[11], v[12]),
+            (v[13], v[14], v[15], v[16]),
+        )
 
     def disturbance_torque_frd_nm(self, thrust_n: float) -> Vec3:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
         return (self.com[1] * thrust_n, -self.com[0] * thrust_n, 0.0)
 
-    def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> list[float]:
+    def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> np.ndarray:
         """State derivative for motor thrust commands (N), checked."""
         if len(x) != self.layout.size or len(motor_cmd_n) != 4:
             raise ValueError(f"expected {self.layout.size} states and 4 commands")
-        self.cmd = [min(self.f_max, max(0.0, float(c))) for c in motor_cmd_n]
-        return self._rhs(t, list(x))
+        cmd = np.clip(np.asarray(motor_cmd_n, dtype=float), 0.0, self.f_max)
+        return kernels.rigid_rhs(np.asarray(x, dtype=float), cmd, self.params)
 
-    def _rhs(self, t: float, x: list[float]) -> list[float]:
-        vx, vy, vz = x[3], x[4], x[5]
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
-        f1, f2, f3, f4 = x[13], x[14], x[15], x[16]
-        thrust = f1 + f2 + f3 + f4
-        rx, ry, km = self.rx, self.ry, self.km
-        tx = -(ry[0] * f1 + ry[1] * f2 + ry[2] * f3 + ry[3] * f4) + self.com[1] * thrust
-        ty = rx[0] * f1 + rx[1] * f2 + rx[2] * f3 + rx[3] * f4 - self.com[0] * thrust
-        tz = km[0] * f1 + km[1] * f2 + km[2] * f3 + km[3] * f4
-        # R e3 (third column of R_ned_frd): thrust acts along -z_b
-        b3x = 2.0 * (qx * qz + qw * qy)
-        b3y = 2.0 * (qy * qz - qw * qx)
-        b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
-        a = -thrust / self.m
-        ax, ay, az = a * b3x, a * b3y, a * b3z + G_M_S2
-        if self.drag:
-            w = self.wind_ned_m_s
-            k = self.drag / self.m
-            ax -= k * (vx - w[0])
-            ay -= k * (vy - w[1])
-            az -= k * (vz - w[2])
-        ixx, iyy, izz = self.ixx, self.iyy, self.izz
-        dp = (tx - (izz - iyy) * q * r) / ixx
-        dq = (ty - (ixx - izz) * p * r) / iyy
-        dr = (tz - (iyy - ixx) * p * q) / izz
-        dqw = 0.5 * (-qx * p - qy * q - qz * r)
-        dqx = 0.5 * (qw * p + qy * r - qz * q)
-        dqy = 0.5 * (qw * q - qx * r + qz * p)
-        dqz = 0.5 * (qw * r + qx * q - qy * p)
-        c = self.cmd
-        if self.tau_m > 0.0:
-            inv = 1.0 / self.tau_m
-            dm = [(c[0] - f1) * inv, (c[1] - f2) * inv, (c[2] - f3) * inv, (c[3] - f4) * inv]
-        else:
-            dm = [0.0, 0.0, 0.0, 0.0]
-        return [vx, vy, vz, ax, ay, az, dqw, dqx, dqy, dqz, dp, dq, dr, *dm]
-
-    def step(self, t: float, x: list[float], motor_cmd_n: Sequence[float], h: float) -> list[float]:
-        """Advance by h with the commands held; renormalise the quaternion."""
-        self.cmd = [min(self.f_max, max(0.0, float(c))) for c in motor_cmd_n]
-        if self.tau_m <= 0.0:
-            x[13:17] = self.cmd
-        x = rk4_step(self._rhs, t, x, h)
-        n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
-        x[6], x[7], x[8], x[9] = x[6] / n, x[7] / n, x[8] / n, x[9] / n
-        return x
+    def step(self, t: float, x: np.ndarray, motor_cmd_n: Sequence[float], h: float) -> np.ndarray:
+        """Advance by h with the commands (N, clipped to [0, F_max]) held."""
+        c = self._cmd
+        f = self.f_max
+        for i in range(4):
+            v = motor_cmd_n[i]
+            c[i] = 0.0 if v < 0.0 else (f if v > f else v)
+        return kernels.rigid_rk4(x, c, self.params, h)
 
 
 class ThesisModel:
@@ -176,16 +159,22 @@ class ThesisModel:
     def initial(self, s: VehicleState) -> list[float]:
         e_ned = frames.euler_from_quat(np.array(s.q_ned_frd))
         rates_ned = frames.euler_rates_from_body_rates(e_ned, np.array(s.omega_frd_rad_s))
-        return [*frames.nwu_from_ned(s.pos_ned_m), *frames.nwu_from_ned(s.vel_ned_m_s),
-                *frames.euler_nwu_from_ned(e_ned), *frames.euler_nwu_from_ned(rates_ned)]  # fmt: skip
+        parts = (
+            frames.nwu_from_ned(s.pos_ned_m),
+            frames.nwu_from_ned(s.vel_ned_m_s),
+            frames.euler_nwu_from_ned(e_ned),
+            frames.euler_nwu_from_ned(rates_ned),
+        )
+        return [float(v) for part in parts for v in part]
 
     def state(self, x: Sequence[float]) -> VehicleState:
         e_ned = frames.euler_ned_from_nwu(np.array(x[6:9]))
         q = frames.quat_from_euler(e_ned)
         omega_frd = frames.frd_from_flu(np.array(x[9:12]))  # angle rates stand in for body rates
         t = lambda a: tuple(float(v) for v in a)  # noqa: E731
-        return VehicleState(t(frames.ned_from_nwu(x[0:3])), t(frames.ned_from_nwu(x[3:6])),
-                            t(q), t(omega_frd))  # type: ignore[arg-type]  # fmt: skip
+        return VehicleState(
+            t(frames.ned_from_nwu(x[0:3])), t(frames.ned_from_nwu(x[3:6])), t(q), t(omega_frd)
+        )  # type: ignore[arg-type]
 
     def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
         """Hold torques (given in FRD, converted to FLU) and thrust until the next call."""
@@ -223,8 +212,9 @@ class IdealInnerLoop:
         return [*s.pos_ned_m, *s.vel_ned_m_s]
 
     def state(self, x: Sequence[float]) -> VehicleState:
-        return VehicleState((x[0], x[1], x[2]), (x[3], x[4], x[5]), (1.0, 0.0, 0.0, 0.0),
-                            (0.0, 0.0, 0.0))  # fmt: skip
+        return VehicleState(
+            (x[0], x[1], x[2]), (x[3], x[4], x[5]), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        )
 
     def _rhs(self, t: float, x: list[float]) -> list[float]:
         a = self.law((x[0], x[1], x[2]), (x[3], x[4], x[5]))

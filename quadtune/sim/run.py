@@ -28,8 +28,18 @@ from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve, build_curve
 from quadtune.sim.plant import IdealInnerLoop, RigidBody, ThesisModel, VehicleState
 
-LOG_FIELDS = ("t_s", "pos", "vel", "q", "omega", "ref", "thrust_n", "torque_nm", "motors_n",
-              "att_err")  # fmt: skip
+LOG_FIELDS = (
+    "t_s",
+    "pos",
+    "vel",
+    "q",
+    "omega",
+    "ref",
+    "thrust_n",
+    "torque_nm",
+    "motors_n",
+    "att_err",
+)
 
 
 @dataclass
@@ -54,8 +64,13 @@ def initial_state(s: Scenario) -> VehicleState:
     i = s.initial
     q = frames.quat_from_euler(frames.rad_from_deg(i.euler_deg))
     hover = s.vehicle.mass_kg * G_M_S2 / 4.0
-    return VehicleState(i.pos_ned_m, i.vel_ned_m_s, tuple(float(v) for v in q),  # type: ignore[arg-type]
-                        i.omega_frd_rad_s, (hover,) * 4)  # fmt: skip
+    return VehicleState(
+        i.pos_ned_m,
+        i.vel_ned_m_s,
+        tuple(float(v) for v in q),  # type: ignore[arg-type]
+        i.omega_frd_rad_s,
+        (hover,) * 4,
+    )
 
 
 class _Sensor:
@@ -140,7 +155,8 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             from quadtune.core.errors import ConfigError
 
             raise ConfigError(
-                "simulation.model: 'ideal' flies the structural law only; set controller.type: structural"
+                "simulation.model: 'ideal' flies the structural law only; "
+                "set controller.type: structural"
             )
         pc = ctrl.position
 
@@ -215,10 +231,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
                 m, sat = mixer.mix(*controls)
                 cmds = list(m)
                 sat_steps += sat
-        if model == "thesis":
-            x = plant.step(t, x, dt)  # type: ignore[call-arg]
-        else:
-            x = plant.step(t, x, cmds, dt)  # type: ignore[call-arg]
+        x = plant.step(t, x, dt) if model == "thesis" else plant.step(t, x, cmds, dt)  # type: ignore[call-arg]
         if progress is not None and i % report_every == 0:
             progress(i / n_steps)
     wall = time.perf_counter() - wall0
@@ -226,12 +239,17 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
         progress(1.0)
     log = _columns(rows)
     return SimResult(
-        scenario=s, curve=curve, log=log,
+        scenario=s,
+        curve=curve,
+        log=log,
         limits={k: v.as_dict() for k, v in ctrl.limits.items()},
         motor_saturation={"steps": sat_steps, "time_s": round(sat_steps * ctrl_every * dt, 9)},
-        diverged=diverged, sim_wall_s=wall, control_steps=n_steps // ctrl_every,
-        mixer=mixer, initial=start,
-    )  # fmt: skip
+        diverged=diverged,
+        sim_wall_s=wall,
+        control_steps=n_steps // ctrl_every,
+        mixer=mixer,
+        initial=start,
+    )
 
 
 def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tuple:
@@ -248,6 +266,11 @@ def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tu
 
 def _diverged(st: tuple, bound: float) -> str | None:
     pos, _, q, _ = st
+    x, y, z = pos
+    b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
+    # one comparison chain: NaN fails every comparison, so it lands in the slow path too
+    if abs(x) <= bound and abs(y) <= bound and abs(z) <= bound and b3z >= 0.0:
+        return None
     if not all(math.isfinite(v) for v in (*pos, *q)):
         return "the state became NaN"
     b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])

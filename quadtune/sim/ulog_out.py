@@ -26,10 +26,19 @@ from quadtune.ulog.writer import TopicData, write_ulog
 START_US = 1_000_000
 NAV_OFFBOARD = 14
 ARMED = 2
-_PARAMS = {"TRJ_K_F": "k_f", "TRJ_K_Z": "k_z", "TRJ_A_F": "alpha_f", "TRJ_A_Z": "alpha_z",
-           "TRJ_A_V": "alpha_v", "TRJ_K_ROLL": "k_roll", "TRJ_K_PITCH": "k_pitch",
-           "TRJ_K_YAW": "k_yaw", "TRJ_A_ROLL": "alpha_roll", "TRJ_A_PITCH": "alpha_pitch",
-           "TRJ_A_YAW": "alpha_yaw"}  # fmt: skip
+_PARAMS = {
+    "TRJ_K_F": "k_f",
+    "TRJ_K_Z": "k_z",
+    "TRJ_A_F": "alpha_f",
+    "TRJ_A_Z": "alpha_z",
+    "TRJ_A_V": "alpha_v",
+    "TRJ_K_ROLL": "k_roll",
+    "TRJ_K_PITCH": "k_pitch",
+    "TRJ_K_YAW": "k_yaw",
+    "TRJ_A_ROLL": "alpha_roll",
+    "TRJ_A_PITCH": "alpha_pitch",
+    "TRJ_A_YAW": "alpha_yaw",
+}
 
 
 def timestamps_us(t_s: np.ndarray) -> np.ndarray:
@@ -71,7 +80,7 @@ def build_topics(result: SimResult) -> list[TopicData]:
                 "heading": euler[:, 2],
                 "heading_good_for_control": ones,
             },
-        ),  # fmt: skip
+        ),
         topic("vehicle_attitude", {"timestamp": ts, "q": q}),
         topic(
             "vehicle_attitude_setpoint",
@@ -80,12 +89,12 @@ def build_topics(result: SimResult) -> list[TopicData]:
                 "q_d": frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4)),
                 "thrust_body": thrust_body,
             },
-        ),  # fmt: skip
+        ),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
         topic(
             "vehicle_torque_setpoint",
             {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
-        ),  # fmt: skip
+        ),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
         topic(
             "actuator_motors",
@@ -93,19 +102,25 @@ def build_topics(result: SimResult) -> list[TopicData]:
                 "timestamp": ts,
                 "control": np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]),
             },
-        ),  # fmt: skip
+        ),
         _trajectory_setpoint(result, ts),
     ]
     slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
     m = len(slow)
-    topics.append(topic("vehicle_status", {
-        "timestamp": slow, "arming_state": np.full(m, ARMED, np.uint8),
-        "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
-        "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
-        "armed_time": np.full(m, START_US, np.uint64),
-        "takeoff_time": np.full(m, START_US, np.uint64),
-        "vehicle_type": np.ones(m, np.uint8),
-    }))  # fmt: skip
+    topics.append(
+        topic(
+            "vehicle_status",
+            {
+                "timestamp": slow,
+                "arming_state": np.full(m, ARMED, np.uint8),
+                "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
+                "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
+                "armed_time": np.full(m, START_US, np.uint64),
+                "takeoff_time": np.full(m, START_US, np.uint64),
+                "vehicle_type": np.ones(m, np.uint8),
+            },
+        )
+    )
     topics.append(topic("vehicle_land_detected", {"timestamp": slow}))
     return topics
 
@@ -119,24 +134,33 @@ def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:
     foot = result.curve.project(log["pos"][:, :2])
     z_ref, v_ref = MovementField(s.movement).refs(foot[:, 0], foot[:, 1])
     tangent = result.curve.tangent(foot, result.curve.sigma(s.movement.direction))
-    yaw = (np.arctan2(tangent[:, 1], tangent[:, 0]) if s.movement.yaw_mode == "tangent"
-           else np.full(n, math.radians(s.movement.yaw_deg)))  # fmt: skip
-    return topic("trajectory_setpoint", {
-        "timestamp": ts,
-        "position": np.column_stack([foot, frames.down_from_height(z_ref)]),
-        "velocity": np.column_stack([tangent * v_ref[:, None], np.zeros(n)]),
-        "yaw": yaw,
-    })  # fmt: skip
+    yaw = (
+        np.arctan2(tangent[:, 1], tangent[:, 0])
+        if s.movement.yaw_mode == "tangent"
+        else np.full(n, math.radians(s.movement.yaw_deg))
+    )
+    return topic(
+        "trajectory_setpoint",
+        {
+            "timestamp": ts,
+            "position": np.column_stack([foot, frames.down_from_height(z_ref)]),
+            "velocity": np.column_stack([tangent * v_ref[:, None], np.zeros(n)]),
+            "yaw": yaw,
+        },
+    )
 
 
 def write_sim_ulog(result: SimResult, path: Path) -> None:
     """Write the run's ULog at ``path`` (atomically)."""
     s = result.scenario
     info: dict[str, str | int | float] = {
-        "sys_name": "quadtune", "ver_sw": __version__, "sys_mcu": "simulation",
-        "sys_toolchain": f"model {s.simulation.model}", "ver_hw": "SITL",
+        "sys_name": "quadtune",
+        "ver_sw": __version__,
+        "sys_mcu": "simulation",
+        "sys_toolchain": f"model {s.simulation.model}",
+        "ver_hw": "SITL",
         "quadtune_config": scenario_to_yaml(s),
-    }  # fmt: skip
+    }
     params: dict[str, int | float] = {k: float(getattr(s.gains, v)) for k, v in _PARAMS.items()}
     for i, axis in enumerate("XYZ"):
         params[f"TRJ_TRIM_{axis}"] = float(s.trim.torque_frd_nm[i])
@@ -150,5 +174,11 @@ def write_sim_ulog(result: SimResult, path: Path) -> None:
             int(timestamps_us(result.log["t_s"][-1:])[0]) if len(result.log["t_s"]) else START_US
         )
         messages.append((t_end, 3, f"simulation stopped {result.diverged}"))
-    write_ulog(path, build_topics(result), start_timestamp_us=START_US, info=info,
-               parameters=params, logged_messages=messages)  # fmt: skip
+    write_ulog(
+        path,
+        build_topics(result),
+        start_timestamp_us=START_US,
+        info=info,
+        parameters=params,
+        logged_messages=messages,
+    )
