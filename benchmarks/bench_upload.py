@@ -86,6 +86,9 @@ def run_case(label: str, url: str, peer: ParamServerPeer, cfgs: list[Path], runs
             "resent": res.link_stats["resent"],
             "n": n,
         })  # fmt: skip
+        last = res.per_param_s
+    print(f"{label}: per-parameter write round trip of the last run, retries included (ms):")
+    print("  " + "  ".join(f"{k}={v * 1e3:.2f}" for k, v in last.items()))
     return rows
 
 

@@ -222,3 +222,23 @@ def test_declined_confirmation_writes_nothing(cfg):
     assert v.sets_received == [] and res.errors == [
         "cancelled at the confirmation prompt; nothing written"
     ]
+
+
+def test_importing_the_upload_library_does_not_load_pymavlink():
+    # pymavlink loads only when a real link opens, so `quadtune --help` stays fast.
+    import subprocess
+    import sys
+
+    code = "import sys, quadtune.cli, quadtune.mavlink.upload; print('pymavlink' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_json_names_every_field_the_issue_asks_for(cfg):
+    res = run(cfg, fake_vehicle())
+    j = res.to_json()
+    assert j["target"] == {"system": 1, "component": 1}
+    assert {"name", "old", "new", "type"} <= set(j["changes"][0])
+    assert j["backup_path"] == str(res.backup_path) and j["written"] == res.written
+    assert j["verified"] is True and j["rolled_back"] is False and j["errors"] == []
+    assert set(j["per_param_s"]) == set(res.written)

@@ -305,6 +305,7 @@ class UploadResult:
     errors: list[str] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
     rtt_s: list[float] = field(default_factory=list)
+    per_param_s: dict[str, float] = field(default_factory=dict)  # write time, retries included
     link_stats: dict[str, int] = field(default_factory=dict)
     error: QuadtuneError | None = None
 
@@ -331,6 +332,7 @@ class UploadResult:
             "cancelled": self.cancelled,
             "errors": self.errors,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
+            "per_param_s": {k: round(v, 5) for k, v in self.per_param_s.items()},
             "exit_code": self.error.exit_code if self.error else 0,
         }
 
@@ -357,9 +359,11 @@ def _write_all(
     for p in items:
         if res is not None:
             res.unconfirmed = [p.name]
+        t0 = time.monotonic()
         set_param(s, p.name, p.value, p.param_type)
         done.append(p.name)
         if res is not None:
+            res.per_param_s[p.name] = time.monotonic() - t0
             res.written.append(p.name)
             res.unconfirmed = []
         say(f"wrote {p.name} = {float32_repr(p.value, p.param_type)}")
