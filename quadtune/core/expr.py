@@ -314,8 +314,7 @@ def compile_tape(
             fn: Callable[[Any, Any], Any] = _neg2
         elif op == "fn":
             a = b = slot(n[2])
-            g = f1[n[1]]
-            fn = lambda u, _, g=g: g(u)  # noqa: E731
+            fn = _unary(f1[n[1]])
         elif op == "fn2":
             fn, a, b = f2[n[1]], slot(n[2]), slot(n[3])
         elif op == "^" and n[2] == ("c", 2.0):
@@ -339,6 +338,13 @@ def compile_tape(
         return tuple(v[o] for o in outputs)
 
     return run
+
+
+def _unary(g: Callable[[Any], Any]) -> Callable[[Any, Any], Any]:
+    def apply(u: Any, _: Any) -> Any:
+        return g(u)
+
+    return apply
 
 
 def _neg2(a: Any, _: Any) -> Any:

@@ -113,9 +113,9 @@ def ned_from_enu(v_enu: ArrayLike) -> F64:
 
 def quat_normalize(q: ArrayLike) -> F64:
     """Unit quaternion with non-negative scalar part."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0.0, -q, q)
+    a = np.asarray(q, dtype=float)
+    u = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    return np.where(u[..., :1] < 0.0, -u, u)
 
 
 def quat_multiply(a: ArrayLike, b: ArrayLike) -> F64:

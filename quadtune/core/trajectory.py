@@ -88,7 +88,8 @@ class Curve:
     # --- evaluation ------------------------------------------------------------------------------
     def eval_s(self, x: float, y: float) -> tuple[float, float, float, float, float, float]:
         """(f, f_x, f_y, f_xx, f_xy, f_yy) at one point (floats)."""
-        return self._tape(x, y)  # type: ignore[return-value]
+        f, fx, fy, fxx, fxy, fyy = self._tape(x, y)
+        return f, fx, fy, fxx, fxy, fyy
 
     def eval(self, x: F64, y: F64) -> F64:
         """Stacked (6, N) array of f and its derivatives at many points."""
