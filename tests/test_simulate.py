@@ -236,3 +236,18 @@ def _walk(node):  # type: ignore[no-untyped-def]
     for child in node[1:]:
         if isinstance(child, tuple):
             yield from _walk(child)
+
+
+def test_runs_are_reproducible_with_the_seed_and_noise_matters() -> None:
+    from quadtune.sim.metrics import compute_metrics
+    from quadtune.sim.run import simulate
+
+    gusty = ["simulation.duration_s=6", "disturbances.wind.drag_coeff_n_s_m=0.3",
+             "disturbances.wind.gust_std_m_s=0.5", "disturbances.wind.mean_ned_m_s=[1,0,0]"]  # fmt: skip
+    runs = [compute_metrics(simulate(load_config(CONFIGS / "thesis_circle.yaml", gusty + [f"simulation.seed={seed}"])), "s")
+            for seed in (1, 1, 2)]  # fmt: skip
+    assert runs[0]["rms_xy_m"] == runs[1]["rms_xy_m"]
+    assert runs[0]["rms_xy_m"] != runs[2]["rms_xy_m"]
+    calm = compute_metrics(simulate(load_config(CONFIGS / "thesis_circle.yaml", gusty[:1])), "s")
+    # a 1 m/s wind with 0.5 m/s gusts on a law without integral term costs tracking accuracy
+    assert runs[0]["rms_xy_m"] > 3 * calm["rms_xy_m"]

@@ -124,6 +124,10 @@ class RigidBody:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
         return (self.com[1] * thrust_n, -self.com[0] * thrust_n, 0.0)
 
+    def set_wind(self, wind_ned_m_s: Sequence[float]) -> None:
+        """The air's velocity (NED, m/s) the drag acts against, until the next call."""
+        self.params[kernels.P_WIND : kernels.P_WIND + 3] = wind_ned_m_s
+
     def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> np.ndarray:
         """State derivative for motor thrust commands (N), checked."""
         if len(x) != self.layout.size or len(motor_cmd_n) != 4:

@@ -117,6 +117,27 @@ def _noisy_quat(q: tuple[float, ...], n: tuple[float, ...]) -> tuple[float, floa
     return qw / s, qx / s, qy / s, qz / s
 
 
+class _Gusts:
+    """First-order Gauss-Markov gusts around the mean wind, stepped at the control rate."""
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator, n: int, dt_s: float) -> None:
+        w = scenario.disturbances.wind
+        self.mean = np.array(w.mean_ned_m_s, dtype=float)
+        self.decay = math.exp(-dt_s / w.gust_tau_s)
+        scale = w.gust_std_m_s * math.sqrt(1.0 - self.decay**2)
+        self.kicks = rng.standard_normal((n + 1, 3)) * scale if w.gust_std_m_s > 0 else None
+        self.gust = np.zeros(3)
+        self.k = 0
+
+    def step(self) -> np.ndarray | None:
+        """The wind (NED, m/s) for the next control period, or None if it never changes."""
+        if self.kicks is None:
+            return None
+        self.gust = self.gust * self.decay + self.kicks[min(self.k, len(self.kicks) - 1)]
+        self.k += 1
+        return self.mean + self.gust
+
+
 def _noise(rng: np.random.Generator, n: int, stds: tuple[float, ...]) -> np.ndarray | None:
     if not any(stds):
         return None
@@ -148,6 +169,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     rate = math.radians(at.rate_noise_std_deg_s)
     att_sensor = _Sensor(at.rate_hz, at.delay_s, _noise(rng, n_att, (0.0,) * 4 + (rate,) * 3))
     att_angle_noise = _noise(rng, n_att, (ang,) * 3)
+    gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
 
     model = sim.model
     if model == "ideal":
@@ -221,6 +243,9 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
             )
             meas_att = (q_m, a[4:7])
         if i % ctrl_every == 0:
+            wind = gusts.step()
+            if wind is not None and isinstance(plant, RigidBody):
+                plant.set_wind(wind)
             ctrl.linear_update(meas_pv[:3], meas_pv[3:6], t)  # type: ignore[index]
             ctrl.angular_update(*meas_att)  # type: ignore[misc]
             controls = ctrl.get_controls()
