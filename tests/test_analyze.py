@@ -327,3 +327,31 @@ def test_console_script_one_line_and_exit_code(ulog_samples, name, code, text):
     assert lines and all(str(path) in ln for ln in lines)
     for ln in proc.stderr.splitlines():
         assert ln.startswith(("error: ", "warning: ", "wrote "))
+
+
+def test_simulated_log_gives_simulate_metrics(tmp_path):
+    """analyze --config --window on a simulate ULog reproduces metrics.json (issue 3 section 6).
+
+    The simulator's engineer owns the full round-trip test; this guards analyze's side of it.
+    """
+    cfg = REPO / "configs" / "thesis_circle.yaml"
+    out = tmp_path / "sim"
+    res = runner.invoke(
+        app,
+        ["simulate", str(cfg), "--out", str(out), "--no-plots", "--set", "simulation.duration_s=8"],
+    )
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    (ulg,) = out.glob("*.ulg")
+    t0, t1 = metrics["steady_window_s"]
+    res = runner.invoke(
+        app,
+        ["analyze", str(ulg), "--config", str(cfg), "--set", "simulation.duration_s=8",
+         "--window", f"{t0!r}:{t1!r}", "--json"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["n_samples"] == metrics["n_samples"]
+    # the issue's bound: 1e-6 relative where the same samples are used
+    for key in ("rms_xy_m", "rms_z_m"):
+        assert doc[key] == pytest.approx(metrics[key], rel=1e-6), key

@@ -110,16 +110,16 @@ def integrated_autocorr_time(x: ArrayLike) -> float:
     Pairs ``Gamma_m = rho_2m + rho_2m+1`` are summed while positive and made monotone
     non-increasing; ``tau = -1 + 2 sum Gamma_m``. Returns 1 for a constant series.
     """
-    x = np.asarray(x, dtype=float)
-    if x.size < 4 or np.ptp(x) == 0:
+    a = np.asarray(x, dtype=float)
+    if a.size < 4 or np.ptp(a) == 0:
         return 1.0
-    rho = _autocorr(x)
+    rho = _autocorr(a)
     m = rho.size // 2
     gamma = rho[: 2 * m : 2] + rho[1 : 2 * m : 2]
     neg = np.flatnonzero(gamma <= 0)
     gamma = gamma[: neg[0]] if neg.size else gamma
     gamma = np.minimum.accumulate(gamma)
-    return float(max(-1.0 + 2.0 * gamma.sum(), 1.0 / x.size))
+    return float(max(-1.0 + 2.0 * gamma.sum(), 1.0 / a.size))
 
 
 def mean_ci(x: ArrayLike, *, level: float = 0.95, method: str = "iat") -> MeanCI:
@@ -130,26 +130,26 @@ def mean_ci(x: ArrayLike, *, level: float = 0.95, method: str = "iat") -> MeanCI
     """
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
-    x = np.asarray(x, dtype=float).ravel()
-    x = x[np.isfinite(x)]
-    n = int(x.size)
+    a = np.asarray(x, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    n = int(a.size)
     if n == 0:
         return MeanCI(math.nan, math.nan, math.nan, 0, 0.0, method, level)
-    mean = float(x.mean())
+    mean = float(a.mean())
     if n < 2:
         return MeanCI(mean, math.nan, math.nan, n, float(n), method, level)
-    var = float(x.var(ddof=1))
+    var = float(a.var(ddof=1))
     if method == "iid":
         n_eff, nu = float(n), n - 1.0
     elif method == "iat":
-        n_eff = min(float(n), n / integrated_autocorr_time(x))
+        n_eff = min(float(n), n / integrated_autocorr_time(a))
         nu = n_eff - 1.0
     elif method == "batch":
         size = max(int(math.isqrt(n)), 1)
         batches = n // size
         if batches < 2:
             return MeanCI(mean, math.nan, math.nan, n, float(n), method, level)
-        bm = x[: batches * size].reshape(batches, size).mean(axis=1)
+        bm = a[: batches * size].reshape(batches, size).mean(axis=1)
         var_mean = float(bm.var(ddof=1)) / batches
         n_eff = min(float(n), var / var_mean) if var_mean > 0 else float(n)
         nu = batches - 1.0
