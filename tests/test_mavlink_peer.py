@@ -250,7 +250,8 @@ def test_retries_through_loss_duplicates_and_reordering(param_server, udp_relay,
 
     peer = param_server()
     bad = Faults(drop=0.2, duplicate=0.2, reorder=0.2, reorder_s=0.01)
-    relay = udp_relay(peer.port, up=bad, down=Faults(**vars(bad)), seed=11)
+    slow = Faults(**{**vars(bad), "delay_s": 0.005})  # 5 ms latency: retries adapt to it
+    relay = udp_relay(peer.port, up=bad, down=slow, seed=11)
     code, res, msg = upload_json(str(cfg), "--connect", relay.url)
     assert code == 0, msg
     assert res["verified"] and peer.dump() == expected_after_upload()

@@ -242,3 +242,34 @@ def test_json_names_every_field_the_issue_asks_for(cfg):
     assert j["backup_path"] == str(res.backup_path) and j["written"] == res.written
     assert j["verified"] is True and j["rolled_back"] is False and j["errors"] == []
     assert set(j["per_param_s"]) == set(res.written)
+
+
+def test_custom_map_and_interrupt_mid_write_rolls_back(cfg, tmp_path):
+    m = tmp_path / "mine.yaml"
+    m.write_text(
+        "params:\n"
+        "  - {name: TRJ_K_F, field: gains.k_f, type: REAL32, min: 0, max: 10}\n"
+        "  - {name: TRJ_K_Z, field: gains.k_z, type: REAL32, min: 0, max: 10}\n"
+        "  - {name: SYS_AUTOSTART, field: gains.k_z, type: INT32, min: 0, max: 9}\n"
+    )
+    v = fake_vehicle()
+    before = values(v)
+
+    class CtrlC(FakeLink):
+        def send_set(self, system, component, name, raw, param_type):
+            super().send_set(system, component, name, raw, param_type)
+            if name == "TRJ_K_Z" and raw != encode(1.0, REAL32):
+                raise KeyboardInterrupt  # the user presses Ctrl-C while TRJ_K_Z is in flight
+
+    link = CtrlC(v)
+    with pytest.raises(ConfigError, match=r"SYS_AUTOSTART\): expected an integer, found 1.3"):
+        upload_config(cfg, "fake:", map_path=m, link_factory=lambda _u: link)
+    m.write_text("\n".join(m.read_text().splitlines()[:3]) + "\n")
+    res = upload_config(
+        cfg, "fake:", map_path=m, options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        link_factory=lambda _u: link,
+    )  # fmt: skip
+    assert [c.name for c in res.changes] == ["TRJ_K_F", "TRJ_K_Z"]
+    assert res.written == ["TRJ_K_F"] and res.unconfirmed == ["TRJ_K_Z"]
+    assert res.rolled_back and "interrupted while writing" in str(res.error)
+    assert values(v) == before

@@ -446,6 +446,9 @@ def apply_plan(
     except LinkError as exc:
         res.errors.append(str(exc))
         first_error: QuadtuneError = exc
+    except KeyboardInterrupt:  # Ctrl-C mid-write: undo like any other failure (again: give up)
+        first_error = LinkError("interrupted while writing")
+        res.errors.append(str(first_error))
     touched = res.written + res.unconfirmed
     summary = f"wrote {len(res.written)} of {len(res.to_write)}" + (
         f" ({', '.join(res.written)})" if res.written else ""
