@@ -369,6 +369,13 @@ def run_trim(
             )
         sel = _in_window(sp.t_s, window)
         vals = sp.values[sel]
+        finite = np.isfinite(vals).all(axis=1)
+        if not finite.all():
+            warnings.append(
+                f"{log_path}: {sp.source}: {int((~finite).sum())} non-finite sample(s) in the"
+                " window were left out"
+            )
+            vals = vals[finite]
         _need(len(vals), log_path, sp.source, window)
         if scenario is not None:
             max_torque = core_trim.max_torque_frd_nm(scenario.vehicle)
@@ -387,7 +394,12 @@ def run_trim(
     if th is not None and len(th):
         sel = _in_window(th.t_s, window)
         tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
-        ok = np.isfinite(tilt)
+        ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
+        if not ok.all():
+            warnings.append(
+                f"{log_path}: {th.source}: {int((~ok).sum())} thrust sample(s) in the window"
+                " without a finite value or attitude were left out"
+            )
         _need(int(ok.sum()), log_path, th.source, window)
         hover = core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
     else:

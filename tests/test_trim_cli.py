@@ -181,3 +181,17 @@ def test_help_names_every_option():
     assert res.exit_code == 0
     for opt in ("--config", "--set", "--method", "--window", "--json", "--plot", "--write"):
         assert opt in res.stdout
+
+
+def test_every_json_key_is_documented(trim_hover_log, tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("{}\n")
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "trim.md").read_text()
+    for method in ("A", "B"):
+        doc = json.loads(
+            trim(trim_hover_log(), "--config", cfg, "--method", method, "--json").stdout
+        )
+        for key in doc:
+            assert f"`{key}`" in docs, key
+        for key in doc["candidates"][0]["stats"]:
+            assert f"`{key}`" in docs, key
