@@ -299,6 +299,8 @@ def _hover_results(
 def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
     """Analyse a loaded flight; raises NoFlightError when it was never armed and airborne."""
     options = options or AnalyzeOptions()
+    if options.overrides and options.config is None:
+        raise ConfigError(f"--set {options.overrides[0]!r}: overrides need --config CONFIG")
     flight = seg.require_flight(log)
     warnings = list(log.warnings)
     t = log.pos_ned_m.t_s

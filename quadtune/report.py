@@ -192,8 +192,8 @@ def text_renderables(r: AnalysisResult) -> list[RenderableType]:
     out.append(t)
 
     if not config:
-        a = Table(title=escape("Per axis [m] (position - setpoint, NED)"), title_justify="left")
-        for col in ("axis", "RMS", "max |e|"):
+        a = Table(title=escape("Per axis [m]"), title_justify="left")
+        for col in ("position - setpoint", "RMS", "max |e|"):
             a.add_column(col, justify="right")
         for k, name in enumerate(("x north", "y east", "z down")):
             a.add_row(name, _f(r.tracking.rms_axis_m[k], 4), _f(r.tracking.max_axis_m[k], 4))

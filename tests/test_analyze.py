@@ -355,3 +355,15 @@ def test_simulated_log_gives_simulate_metrics(tmp_path):
     # the bound: 1e-6 relative where the same samples are used
     for key in ("rms_xy_m", "rms_z_m"):
         assert doc[key] == pytest.approx(metrics[key], rel=1e-6), key
+
+
+def test_cli_config_errors_are_one_line(ulog_samples, tmp_path):
+    log = ulog_samples / V116
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("trajectroy:\n  shape: circle\n")
+    res = runner.invoke(app, ["analyze", str(log), "--config", str(bad)])
+    assert res.exit_code == 2
+    (line,) = [ln for ln in res.stderr.splitlines() if ln.startswith("error: ")]
+    assert str(bad) in line and "trajectroy" in line
+    res = runner.invoke(app, ["analyze", str(log), "--set", "movement.z_ref_m=1"])
+    assert res.exit_code == 2 and "need --config" in res.stderr
