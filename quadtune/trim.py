@@ -280,6 +280,133 @@ def _trim_flown(log: FlightLog, scenario: Scenario) -> tuple[np.ndarray, str]:
     return np.asarray(scenario.trim.torque_frd_nm, dtype=float), "config trim.torque_frd_nm"
 
 
+@dataclass(frozen=True)
+class _Offset:
+    """What one estimator gives (the TrimResult fields of the same names)."""
+
+    estimate: core_trim.TorqueEstimate | None = None
+    window_terms_frd_nm: np.ndarray | None = None
+    error_rad: core_trim.MeanCI | None = None
+    offset_norm: core_trim.MeanCI | None = None
+    max_torque_frd_nm: np.ndarray | None = None
+    trim_flown_source: str | None = None
+
+
+def _method_a(
+    log: FlightLog,
+    scenario: Scenario | None,
+    att_t: np.ndarray,
+    q_att: np.ndarray,
+    q_ref: np.ndarray | None,
+    window: tuple[float, float],
+    warnings: list[str],
+) -> _Offset:
+    """Method A over the window's attitude samples (``q_ref`` held at their times)."""
+    path = log.path
+    if scenario is None:
+        raise ConfigError(
+            f"{path}: method A needs --config CONFIG for the inertia and the attitude"
+            " gains (I k alpha); give one, or use --method B"
+        )
+    if q_ref is None or log.q_sp is None:
+        raise MissingTopicError(
+            f"{path}: topic 'vehicle_attitude_setpoint' (q_d) is missing; method A"
+            " needs the attitude reference"
+        )
+    ok = np.isfinite(q_ref).all(axis=1)
+    if not ok.all():
+        warnings.append(
+            f"{path}: {int((~ok).sum())} attitude sample(s) in the window have no valid"
+            " reference (q_d) and were left out"
+        )
+    _need(int(ok.sum()), path, f"{log.q_att.source} with {log.q_sp.source}", window)
+    err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
+    flown, flown_source = _trim_flown(log, scenario)
+    t_ok = att_t[ok]
+    om = log.omega_frd_rad_s
+    omega_ends = None
+    if om is not None and len(om):
+        omega_ends = core_trim.hold(om.t_s, om.values, t_ok[[0, -1]])
+        if not np.isfinite(omega_ends).all():
+            omega_ends = None
+    if omega_ends is None:
+        warnings.append(
+            f"{path}: no body rates at the window ends; the I*d(omega)/T term is left out"
+        )
+    terms = core_trim.window_terms_frd_nm(
+        t_ok,
+        euler_from_quat(q_att[ok]),
+        euler_from_quat(q_ref[ok]),
+        omega_ends,
+        scenario.vehicle,
+        scenario.gains,
+        scenario.controller.ref_derivatives,
+    )
+    estimate = core_trim.estimate_structural(err, scenario.vehicle, scenario.gains, flown, terms)
+    return _Offset(
+        estimate=estimate,
+        window_terms_frd_nm=terms,
+        error_rad=core_trim.mean_ci_columns(err),
+        trim_flown_source=flown_source,
+    )
+
+
+def _method_b(
+    log: FlightLog, scenario: Scenario | None, window: tuple[float, float], warnings: list[str]
+) -> _Offset:
+    """Method B over the window's torque-setpoint samples."""
+    path = log.path
+    sp = log.torque_sp_norm
+    if sp is None or len(sp) == 0:
+        raise MissingTopicError(
+            f"{path}: method B needs the torque setpoint: topic 'vehicle_torque_setpoint'"
+            " (xyz) or, on logs before v1.14, 'actuator_controls_0' (control[0..2])"
+        )
+    vals = sp.values[_in_window(sp.t_s, window)]
+    finite = np.isfinite(vals).all(axis=1)
+    if not finite.all():
+        warnings.append(
+            f"{path}: {sp.source}: {int((~finite).sum())} non-finite sample(s) in the"
+            " window were left out"
+        )
+        vals = vals[finite]
+    _need(len(vals), path, sp.source, window)
+    if scenario is None:
+        warnings.append(
+            f"{path}: no --config: offset_nm needs the vehicle's mixer maximum torques;"
+            " only the normalised offset is reported"
+        )
+        return _Offset(offset_norm=core_trim.mean_ci_columns(vals))
+    max_torque = core_trim.max_torque_frd_nm(scenario.vehicle)
+    estimate = core_trim.estimate_setpoint(vals, max_torque)
+    return _Offset(
+        estimate=estimate,
+        offset_norm=estimate.offset_norm,
+        max_torque_frd_nm=max_torque,
+        trim_flown_source="the torque setpoint holds the whole command",
+    )
+
+
+def _hover_thrust(
+    log: FlightLog, window: tuple[float, float], warnings: list[str]
+) -> core_trim.MeanCI | None:
+    """``MPC_THR_HOVER`` over the window's thrust-setpoint samples, or None without them."""
+    th = log.thrust_sp_norm
+    if th is None or len(th) == 0:
+        warnings.append(f"{log.path}: no thrust setpoint in the log; hover_thrust not estimated")
+        return None
+    sel = _in_window(th.t_s, window)
+    tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
+    ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
+    if not ok.all():
+        warnings.append(
+            f"{log.path}: {th.source}: {int((~ok).sum())} thrust sample(s) in the window"
+            " without a finite value or attitude were left out"
+        )
+    _need(int(ok.sum()), log.path, th.source, window)
+    return core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
+
+
 def run_trim(
     log_path: Path | str,
     config_path: Path | str | None = None,
@@ -309,101 +436,11 @@ def run_trim(
     if log.q_sp is not None and len(log.q_sp):
         q_ref = core_trim.hold(log.q_sp.t_s, log.q_sp.values, att_t)
 
-    estimate = None
-    window_terms = None
-    error = None
-    offset_norm = None
-    max_torque = None
-    flown_source = None
     if method == "A":
-        if scenario is None:
-            raise ConfigError(
-                f"{log_path}: method A needs --config CONFIG for the inertia and the attitude"
-                " gains (I k alpha); give one, or use --method B"
-            )
-        if q_ref is None:
-            raise MissingTopicError(
-                f"{log_path}: topic 'vehicle_attitude_setpoint' (q_d) is missing; method A"
-                " needs the attitude reference"
-            )
-        ok = np.isfinite(q_ref).all(axis=1)
-        if not ok.all():
-            warnings.append(
-                f"{log_path}: {int((~ok).sum())} attitude sample(s) in the window have no valid"
-                " reference (q_d) and were left out"
-            )
-        _need(int(ok.sum()), log_path, f"{log.q_att.source} with {log.q_sp.source}", window)
-        err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
-        flown, flown_source = _trim_flown(log, scenario)
-        t_ok, eta_ok = att_t[ok], euler_from_quat(q_att[ok])
-        om = log.omega_frd_rad_s
-        omega_ends = None
-        if om is not None and len(om):
-            omega_ends = core_trim.hold(om.t_s, om.values, t_ok[[0, -1]])
-            if not np.isfinite(omega_ends).all():
-                omega_ends = None
-        if omega_ends is None:
-            warnings.append(
-                f"{log_path}: no body rates at the window ends; the I*d(omega)/T term is left out"
-            )
-        terms = core_trim.window_terms_frd_nm(
-            t_ok,
-            eta_ok,
-            euler_from_quat(q_ref[ok]),
-            omega_ends,
-            scenario.vehicle,
-            scenario.gains,
-            scenario.controller.ref_derivatives,
-        )
-        estimate = core_trim.estimate_structural(
-            err, scenario.vehicle, scenario.gains, flown, terms
-        )
-        window_terms = terms
-        error = core_trim.mean_ci_columns(err)
+        off = _method_a(log, scenario, att_t, q_att, q_ref, window, warnings)
     else:
-        sp = log.torque_sp_norm
-        if sp is None or len(sp) == 0:
-            raise MissingTopicError(
-                f"{log_path}: method B needs the torque setpoint: topic 'vehicle_torque_setpoint'"
-                " (xyz) or, on logs before v1.14, 'actuator_controls_0' (control[0..2])"
-            )
-        sel = _in_window(sp.t_s, window)
-        vals = sp.values[sel]
-        finite = np.isfinite(vals).all(axis=1)
-        if not finite.all():
-            warnings.append(
-                f"{log_path}: {sp.source}: {int((~finite).sum())} non-finite sample(s) in the"
-                " window were left out"
-            )
-            vals = vals[finite]
-        _need(len(vals), log_path, sp.source, window)
-        if scenario is not None:
-            max_torque = core_trim.max_torque_frd_nm(scenario.vehicle)
-            estimate = core_trim.estimate_setpoint(vals, max_torque)
-            offset_norm = estimate.offset_norm
-            flown_source = "the torque setpoint holds the whole command"
-        else:
-            offset_norm = core_trim.mean_ci_columns(vals)
-            warnings.append(
-                f"{log_path}: no --config: offset_nm needs the vehicle's mixer maximum torques;"
-                " only the normalised offset is reported"
-            )
-
-    hover = None
-    th = log.thrust_sp_norm
-    if th is not None and len(th):
-        sel = _in_window(th.t_s, window)
-        tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
-        ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
-        if not ok.all():
-            warnings.append(
-                f"{log_path}: {th.source}: {int((~ok).sum())} thrust sample(s) in the window"
-                " without a finite value or attitude were left out"
-            )
-        _need(int(ok.sum()), log_path, th.source, window)
-        hover = core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
-    else:
-        warnings.append(f"{log_path}: no thrust setpoint in the log; hover_thrust not estimated")
+        off = _method_b(log, scenario, window, warnings)
+    hover = _hover_thrust(log, window, warnings)
 
     return TrimResult(
         log_path=log_path,
@@ -411,12 +448,12 @@ def run_trim(
         method_reason=reason,
         window_s=window,
         window_source=window_source,
-        estimate=estimate,
-        window_terms_frd_nm=window_terms,
-        offset_norm=offset_norm,
-        max_torque_frd_nm=max_torque,
-        trim_flown_source=flown_source,
-        error_rad=error,
+        estimate=off.estimate,
+        window_terms_frd_nm=off.window_terms_frd_nm,
+        offset_norm=off.offset_norm,
+        max_torque_frd_nm=off.max_torque_frd_nm,
+        trim_flown_source=off.trim_flown_source,
+        error_rad=off.error_rad,
         hover_thrust=hover,
         candidates=tuple(cands),
         chosen=chosen,
