@@ -358,7 +358,10 @@ def main(argv: list[str] | None = None) -> int:
         note = f"  ({problem})" if problem else ""
         print(f"{name:44s} {wall:9.3f} {rt:11.1f} {rms_m * 1e3:12.3f}{note}")
     if len(runs) > 1:
-        print(f"  quadtune sim_wall_s of {len(runs)} runs: {qt['sim_wall_all_s']}")
+        print(
+            f"  quadtune sim_wall_s of {len(runs)} runs: {qt['sim_wall_all_s']} (median above; "
+            "wall times move with the machine's load, so compare runs on a quiet machine)"
+        )
     if rp is not None:
         print(
             f"  RotorPy: {rp['trajectory']}, integrator {rp['integrator']}, {rp['steps']} steps,"
