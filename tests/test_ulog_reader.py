@@ -208,9 +208,9 @@ def _synthetic_bytes(tmp_path) -> bytes:
 
 
 @settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
-@given(cut=st.floats(0.0, 1.0), flips=st.lists(st.integers(0, 10**9), max_size=4))
+@given(cut=st.floats(0.0, 1.0), flips=st.lists(st.integers(0, 10**9), max_size=12))
 def test_property_damaged_files_never_crash(tmp_path, cut, flips):
     """Any truncation or byte garbage gives a FlightLog or a QuadtuneError, nothing else."""
     data = bytearray(_synthetic_bytes(tmp_path))

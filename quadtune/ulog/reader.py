@@ -131,13 +131,15 @@ _TAIL_BYTES = 4 << 20
 
 def _last_record_offset(tail: bytes, d, unpack_types: dict) -> int:
     """Offset in ``tail`` of dataset ``d``'s last 'D' message, or -1 if not found."""
-    ts = d.data["timestamp"]
-    if ts.size == 0:
+    ts = d.data.get("timestamp")
+    if ts is None or ts.size == 0:
         return -1
     t_off = 0
     for f in d.field_data:
         if f.field_name == "timestamp":
             break
+        if f.type_str not in unpack_types:
+            return -1
         t_off += unpack_types[f.type_str][1]
     key = struct.pack("<Q", int(ts[-1]))
     ident = struct.pack("<BH", ord("D"), d.msg_id)
