@@ -113,6 +113,7 @@ class Session:
     retry_fixed: bool = False
     rtt_s: list[float] = field(default_factory=list)
     stats: dict[str, int] = field(default_factory=lambda: {"sent": 0, "resent": 0, "ignored": 0})
+    _last_ping: float = field(default_factory=time.monotonic, repr=False)
 
     def note_rtt(self, rtt: float) -> None:
         """Record a round trip; retry at 4× the slowest recent one, within [20 ms, 1 s]."""
@@ -121,8 +122,14 @@ class Session:
             self.retry_s = min(1.0, max(0.02, 4.0 * max(self.rtt_s[-8:])))
 
     def recv(self, timeout_s: float) -> ParamValue | None:
-        """Next PARAM_VALUE from the target; heartbeats update :attr:`heartbeat` on the way."""
+        """Next PARAM_VALUE from the target; heartbeats update :attr:`heartbeat` on the way.
+
+        Also sends our own 1 Hz ground-station heartbeat, as a GCS should while it talks.
+        """
         deadline = time.monotonic() + timeout_s
+        if time.monotonic() - self._last_ping >= 1.0:
+            self.link.send_heartbeat()
+            self._last_ping = time.monotonic()
         while True:
             msg = self.link.recv(max(0.0, deadline - time.monotonic()))
             if msg is None:
