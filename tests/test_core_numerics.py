@@ -298,3 +298,58 @@ def test_core_imports_only_numpy() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+# --- movement, limits, yaw, baseline ---------------------------------------------------------------
+
+
+def test_regions_are_piecewise_constant_and_the_first_match_wins() -> None:
+    from quadtune.core.movement import MovementField
+    from quadtune.core.params import Movement, Region
+
+    m = Movement(z_ref_m=1.0, v_ref_m_s=0.5, regions=(
+        Region(kind="polygon", vertices_m=((0, 0), (2, 0), (0, 2)), z_ref_m=2.0),
+        Region(kind="halfplane", normal=(0.0, 1.0), offset_m=0.0, v_ref_m_s=0.1),
+        Region(kind="box", box_m=(-5, -4, -5, -4), z_ref_m=3.0, v_ref_m_s=0.2),
+    ))  # fmt: skip
+    f = MovementField(m)
+    assert f.refs_s(0.5, 0.5) == (2.0, 0.5)  # inside the triangle: its z, default v
+    assert f.refs_s(3.0, 0.5) == (1.0, 0.1)  # east half-plane only
+    assert f.refs_s(-4.5, -4.5) == (3.0, 0.2)
+    assert f.refs_s(1.5, -1.0) == (1.0, 0.5)  # nowhere: defaults
+    z, v = f.refs(np.array([0.5, 3.0]), np.array([0.5, 0.5]))
+    assert z.tolist() == [2.0, 1.0] and v.tolist() == [0.5, 0.1]
+
+
+def test_tilt_limit_is_counted_with_its_times() -> None:
+    s = build_scenario({
+        "controller": {"tilt_max_deg": 5.0},
+        "movement": {"v_ref_m_s": 1.5},
+        "simulation": {"duration_s": 4.0},
+    })  # fmt: skip
+    r = simulate(s)
+    tilt = r.limits["tilt"]
+    assert tilt["steps"] > 0 and tilt["episodes"] >= 1
+    assert 0.0 <= tilt["first_t_s"] <= tilt["last_t_s"] <= 4.0
+    # the cap holds: the reference tilt never exceeds 5 deg (plus float slack)
+    ref = r.log["ref"]
+    tilt_ref = np.degrees(np.arccos(np.cos(ref[:, 0]) * np.cos(ref[:, 1])))
+    assert tilt_ref.max() <= 5.0 + 1e-6
+
+
+def test_tangent_yaw_points_along_the_direction_of_travel() -> None:
+    s = build_scenario({"movement": {"yaw_mode": "tangent"}, "simulation": {"duration_s": 15.0}})
+    r = simulate(s)
+    late = r.log["t_s"] > 10.0
+    yaw = frames.euler_from_quat(r.log["q"][late])[:, 2]
+    vel = r.log["vel"][late]
+    course = np.arctan2(vel[:, 1], vel[:, 0])
+    assert np.degrees(np.abs(frames.wrap_pi(yaw - course))).max() < 5.0
+
+
+def test_se3_baseline_flies_the_same_path() -> None:
+    from quadtune.sim.metrics import compute_metrics
+
+    s = build_scenario({"controller": {"type": "se3"}, "simulation": {"duration_s": 15.0}})
+    m = compute_metrics(simulate(s), "se3")
+    assert m["rms_xy_m"] < 0.01 and m["rms_z_m"] < 0.01
