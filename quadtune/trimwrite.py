@@ -79,10 +79,27 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _float_text(value: float) -> str:
+    """Fixed-point text with a dot (``0.000001``, not ``1e-06``): every YAML 1.1 and 1.2 reader,
+    PyYAML included, reads it as a float. Values are rounded before, so 9 decimals are exact."""
+    text = f"{value:.9f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
+def _represent_float(representer, value: float):
+    return representer.represent_scalar("tag:yaml.org,2002:float", _float_text(value))
+
+
 def _yaml():
     from ruamel.yaml import YAML
+    from ruamel.yaml.representer import RoundTripRepresenter
 
+    class _Representer(RoundTripRepresenter):  # a subclass: ruamel's own class stays untouched
+        pass
+
+    _Representer.add_representer(float, _represent_float)
     y = YAML(typ="rt")
+    y.Representer = _Representer
     y.preserve_quotes = True
     y.width = 4096
     return y
@@ -123,6 +140,7 @@ def write_trim(
         ) from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
+    _check_loads(path)
     data = _load(path, original.decode("utf-8"))
     if data is None:
         data = CommentedMap()
@@ -176,6 +194,16 @@ def write_trim(
             tmp.unlink()
         raise
     return WriteSummary(path, backup, tuple(changes))
+
+
+def _check_loads(path: Path) -> None:
+    """The config as it is must load; otherwise its own error, and nothing is written."""
+    from quadtune.config import load_config
+
+    try:
+        load_config(path)
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (fix the config first; the trim was not written)") from None
 
 
 def _validate(tmp: Path, target: Path) -> None:

@@ -109,3 +109,25 @@ def test_unreadable_configs_are_refused_with_the_file_named(tmp_path):
     seq.write_text("trim: 3\n")
     with pytest.raises(ConfigError, match="trim: expected a mapping"):
         write_trim(seq, (0.0, 0.0, 0.0), None)
+
+
+def test_tiny_values_are_written_so_that_the_loader_reads_numbers(tmp_path):
+    # ruamel would write 1e-06, which YAML 1.1 readers (PyYAML, the config loader) read as a
+    # string; the writer uses fixed-point text instead
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(
+        "trim:\n  torque_frd_nm: [0.0, 0.0, 0.0]\nvehicle: {inertia_kg_m2: [1.1e-2, 1.1e-2, 2.1e-2]}\n"
+    )
+    write_trim(cfg, (1e-6, -3e-6, 2e-5), None)
+    text = cfg.read_text()
+    assert "[0.000001, -0.000003, 0.00002]" in text
+    assert "[1.1e-2, 1.1e-2, 2.1e-2]" in text  # values read from the file keep their own spelling
+    assert load_config(cfg).trim.torque_frd_nm == (1e-6, -3e-6, 2e-5)
+
+
+def test_a_config_that_does_not_load_is_not_touched(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("vehicel: {mass_kg: 1.0}\n")
+    with pytest.raises(ConfigError, match=r"c.yaml: vehicel: unknown key.*fix the config first"):
+        write_trim(cfg, (0.0, 0.0, 0.0), None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
