@@ -20,6 +20,7 @@ Plans come from a config and a parameter map (:func:`upload_config`) or from a b
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import re
 import time
@@ -110,17 +111,10 @@ def load_param_map(path: Path | str | None = None) -> tuple[MapEntry, ...]:
         values = item.get("values")
         if values is not None and not isinstance(values, dict):
             raise ConfigError(f"{at}: {name}: expected 'values' as a mapping, found {values!r}")
-        entries.append(
-            MapEntry(
-                name,
-                str(item["field"]),
-                ptype,
-                str(item.get("unit", "")),
-                _num(item.get("min"), f"{at}: min"),
-                _num(item.get("max"), f"{at}: max"),
-                {str(k): v for k, v in values.items()} if values else None,
-            )
-        )
+        lo, hi = _num(item.get("min"), f"{at}: min"), _num(item.get("max"), f"{at}: max")
+        vals = {str(k): v for k, v in values.items()} if values else None
+        entries.append(MapEntry(name, str(item["field"]), ptype, str(item.get("unit", "")), lo, hi,
+                                vals))  # fmt: skip
     return tuple(entries)
 
 
@@ -220,10 +214,9 @@ def plan_from_config(
             problems.append(f"{e.field} ({e.name}): expected an integer, found {raw!r}")
             continue
         if (e.lo is not None and raw < e.lo) or (e.hi is not None and raw > e.hi):
+            lo, hi = -math.inf if e.lo is None else e.lo, math.inf if e.hi is None else e.hi
             problems.append(
-                f"{e.field} ({e.name}) = {raw!r}: out of range, expected {e.lo:g}..{e.hi:g}"
-                if e.lo is not None and e.hi is not None
-                else f"{e.field} ({e.name}) = {raw!r}: out of range [{e.lo}, {e.hi}]"
+                f"{e.field} ({e.name}) = {raw!r}: out of range, expected {lo:g}..{hi:g}"
             )
             continue
         value: Value = float(raw) if e.param_type == REAL32 else int(raw)
@@ -415,16 +408,12 @@ def apply_plan(
         )
 
     # Backup first: the vehicle's values of every planned name, before anything changes.
+    sysid, compid = s.target.system, s.target.component
     backup = [
-        paramfile.ParamEntry(
-            s.target.system,
-            s.target.component,
-            p.name,
-            decode(current[p.name].raw, p.param_type),
-            p.param_type,
-        )
+        paramfile.ParamEntry(sysid, compid, p.name, decode(current[p.name].raw, p.param_type),
+                             p.param_type)
         for p in planned
-    ]
+    ]  # fmt: skip
     path = opts.backup_path or paramfile.backup_path(backup_next_to, backup_label)
     res.backup_path = paramfile.write(
         path, backup, header=f"quadtune {res.mode} {backup_label}: values before writing\n"
@@ -462,16 +451,7 @@ def apply_plan(
     say(f"rolling back {len(touched)} parameter(s) from {res.backup_path}")
     backup_by_name = {b.name: b for b in backup}
     undo = [Planned(n, backup_by_name[n].value, backup_by_name[n].param_type) for n in touched]
-    patient = Session(
-        s.link,
-        s.target,
-        s.heartbeat,
-        timeout_s=3.0 * s.timeout_s,
-        retry_s=s.retry_s,
-        retry_fixed=s.retry_fixed,
-        rtt_s=s.rtt_s,
-        stats=s.stats,
-    )
+    patient = dataclasses.replace(s, timeout_s=3.0 * s.timeout_s)  # a link may be returning
     try:
         _write_all(patient, [u for u in undo if u.name in res.written], None, say)
         for u in undo:  # sent but never confirmed: maybe applied, maybe not; the re-read decides
