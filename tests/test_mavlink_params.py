@@ -6,7 +6,7 @@ import math
 import struct
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadtune.core.errors import ConfigError, LinkTimeout
@@ -45,6 +45,8 @@ def session(v: FakeVehicle, timeout_s: float = 0.5):
 # --- encoding ------------------------------------------------------------------------------------
 
 
+@settings(deadline=None)  # a loaded CI machine must not turn slowness into failure
+@settings(deadline=None)  # a loaded machine must not turn slowness into a failure
 @given(int32s)
 def test_int32_bytewise_round_trip_every_bit_pattern(i):
     raw = encode(i, INT32)
@@ -67,11 +69,13 @@ def test_int32_cast_is_not_what_px4_expects():
     assert encode(1, INT32) == b"\x01\x00\x00\x00"
 
 
+@settings(deadline=None)
 @given(float32s)
 def test_real32_round_trip(f):
     assert decode(encode(f, REAL32), REAL32) == f
 
 
+@settings(deadline=None)
 @given(st.floats(allow_nan=False, allow_infinity=False, min_value=-1e30, max_value=1e30))
 def test_float32_aware_equality(x):
     stored = decode(encode(x, REAL32), REAL32)
@@ -115,6 +119,7 @@ entries = st.lists(
 )
 
 
+@settings(deadline=None)
 @given(entries)
 def test_params_file_round_trip(es):
     back = paramfile.loads(paramfile.dumps(es, header="header\n"))
