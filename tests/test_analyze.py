@@ -12,12 +12,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pyulog import ULog
 from typer.testing import CliRunner
 
 from quadtune.analyze import AnalyzeOptions, analyze_log
 from quadtune.cli import app
-from quadtune.core.errors import CorruptLogError, MissingTopicError, NoFlightError, NotAULogError
+from quadtune.core.errors import (
+    CorruptLogError,
+    MissingTopicError,
+    NoFlightError,
+    NotAULogError,
+    QuadtuneError,
+)
 from quadtune.report import render_text
 
 REPO = Path(__file__).resolve().parents[1]
@@ -367,3 +375,31 @@ def test_cli_config_errors_are_one_line(ulog_samples, tmp_path):
     assert str(bad) in line and "trajectroy" in line
     res = runner.invoke(app, ["analyze", str(log), "--set", "movement.z_ref_m=1"])
     assert res.exit_code == 2 and "need --config" in res.stderr
+
+
+@pytest.fixture(scope="module")
+def synthetic_path(tmp_path_factory) -> Path:
+    from conftest import write_synthetic_flight
+
+    path = tmp_path_factory.mktemp("syn") / "s.ulg"
+    return write_synthetic_flight(path, duration_s=12.0, airborne_s=(1.0, 11.0))
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(cut=st.floats(0.05, 1.0), flips=st.lists(st.integers(0, 10**9), max_size=12))
+def test_property_analyze_damaged_files_never_crash(tmp_path, synthetic_path, cut, flips):
+    """Analysis of any damaged file ends in a result or one QuadtuneError, never a traceback."""
+    data = bytearray(synthetic_path.read_bytes())
+    for f in flips:
+        data[16 + f % (len(data) - 16)] = f % 256
+    path = tmp_path / "damaged.ulg"
+    path.write_bytes(bytes(data[: max(1, int(cut * len(data)))]))
+    try:
+        r = analyze_log(path)
+    except QuadtuneError as exc:
+        assert "\n" not in str(exc)
+        return
+    json.dumps(r.to_json(), allow_nan=False)
+    render_text(r)

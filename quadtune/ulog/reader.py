@@ -187,8 +187,9 @@ def _parse(path: Path, topics: Sequence[str]):
     printed = io.StringIO()
     for strict in (True, False):
         try:
-            with contextlib.redirect_stdout(printed):
-                ulog = ULog(str(path), list(topics), disable_str_exceptions=not strict)
+            # our own handle: pyulog closes it when done but leaves it open when it raises
+            with open(path, "rb") as fh, contextlib.redirect_stdout(printed):
+                ulog = ULog(fh, list(topics), disable_str_exceptions=not strict)
             break
         except UnicodeDecodeError:
             if not strict:
@@ -439,8 +440,9 @@ def load_flight(
             warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
 
     signals = {name: _signal(name, datasets, topics) for name in _SIGNALS}
-    if signals["pos_ned_m"] is None:
-        raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no x, y, z fields")
+    for name, fields in (("pos_ned_m", "x, y, z"), ("vel_ned_m_s", "vx, vy, vz")):
+        if signals[name] is None:
+            raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no {fields} fields")
     ends = [s.t_s[-1] for s in signals.values() if s is not None and len(s)]
     return FlightLog(
         path=path,
