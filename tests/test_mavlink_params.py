@@ -46,7 +46,6 @@ def session(v: FakeVehicle, timeout_s: float = 0.5):
 
 
 @settings(deadline=None)  # a loaded CI machine must not turn slowness into failure
-@settings(deadline=None)  # a loaded machine must not turn slowness into a failure
 @given(int32s)
 def test_int32_bytewise_round_trip_every_bit_pattern(i):
     raw = encode(i, INT32)
