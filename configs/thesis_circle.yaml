@@ -45,7 +45,7 @@ trim:
   torque_frd_nm: [0.0, 0.0, 0.0]
   hover_thrust: null
 
-initial:                       # take-off point: 0.5 m high, 0.6 m south of the centre line
+initial:                       # 0.5 m high, 0.6 m west of the centre: 0.2 m outside the circle
   pos_ned_m: [-0.65, 0.0, -0.5]
   vel_ned_m_s: [0.0, 0.0, 0.0]
   euler_deg: [0.0, 0.0, 0.0]

@@ -15,19 +15,19 @@ class LimitCounter:
     episodes: int = 0
     first_t_s: float | None = None
     last_t_s: float | None = None
-    _active: bool = field(default=False, repr=False)
+    active: bool = field(default=False, repr=False)  # active at the last recorded step
 
     def record(self, active: bool, t_s: float, dt_s: float) -> None:
         """Record one control step of length dt_s at time t_s."""
         if active:
             self.steps += 1
             self.time_s += dt_s
-            if not self._active:
+            if not self.active:
                 self.episodes += 1
             if self.first_t_s is None:
                 self.first_t_s = t_s
             self.last_t_s = t_s
-        self._active = active
+        self.active = active
 
     def as_dict(self) -> dict[str, float | int | None]:
         return {

@@ -17,7 +17,7 @@ first ``get_*`` after it recomputes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from quadtune.core.errors import TrajectoryError
 from quadtune.core.limits import LimitCounter
@@ -26,8 +26,7 @@ from quadtune.core.params import G_M_S2, Controller, Gains, Movement, Vehicle
 from quadtune.core.trajectory import Curve
 
 
-@dataclass(frozen=True)
-class PositionOutput:
+class PositionOutput(NamedTuple):
     """One evaluation of the position law (NED, SI)."""
 
     thrust_n: float
@@ -183,9 +182,11 @@ class PositionController:
         u = math.sqrt(t_n * t_n + t_e * t_e + t_d * t_d)
         thrust = u > self.max_thrust_n
         t, dt = self._t_s, self._dt_s
-        self.limits["vertical"].record(vertical, t, dt)
-        self.limits["tilt"].record(tilt, t, dt)
-        self.limits["thrust"].record(thrust, t, dt)
+        lim = self.limits
+        for name, active in (("vertical", vertical), ("tilt", tilt), ("thrust", thrust)):
+            counter = lim[name]
+            if active or counter.active:
+                counter.record(active, t, dt)
         wn, we, wd = -t_n / u, -t_e / u, -t_d / u
         sy, cy = math.sin(yaw), math.cos(yaw)
         roll = math.asin(max(-1.0, min(1.0, sy * wn - cy * we)))

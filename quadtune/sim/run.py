@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadtune.core import frames
-from quadtune.core.controller import TrajectoryController, build_controller
+from quadtune.core.controller import Controller, TrajectoryController, build_controller
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve, build_curve
@@ -74,7 +74,7 @@ def initial_state(s: Scenario) -> VehicleState:
 
 
 class _Sensor:
-    """Samples a true signal at a rate with pre-drawn noise and an optional delay."""
+    """Samples a true signal at a rate, with pre-drawn noise and an optional delay; holds it."""
 
     def __init__(self, rate_hz: float, delay_s: float, noise: np.ndarray | None) -> None:
         self.period = 1.0 / rate_hz
@@ -83,12 +83,10 @@ class _Sensor:
         self.noise = noise
         self.k = 0
         self.history: deque[tuple[float, tuple[float, ...]]] = deque()
-        self.value: tuple[float, ...] | None = None
-
-    def due(self, t: float) -> bool:
-        return t + 1e-12 >= self.next_t
+        self.value: tuple[float, ...] = ()
 
     def sample(self, t: float, true_value: tuple[float, ...]) -> tuple[float, ...]:
+        """Take a sample at time t (s) of the true value; returns the measurement."""
         if self.delay > 0.0:
             self.history.append((t, true_value))
             while len(self.history) > 1 and self.history[1][0] <= t - self.delay + 1e-12:
@@ -103,18 +101,49 @@ class _Sensor:
         return true_value
 
 
-def _noisy_quat(q: tuple[float, ...], n: tuple[float, ...]) -> tuple[float, float, float, float]:
-    """q * dq(n) for a small rotation vector n (rad)."""
+class _Sensors:
+    """Position/velocity and attitude/rate sensors of a scenario."""
+
+    def __init__(self, s: Scenario, rng: np.random.Generator) -> None:
+        ps, at = s.sensors.position, s.sensors.attitude
+        n_pos = int(s.simulation.duration_s * ps.rate_hz) + 2
+        n_att = int(s.simulation.duration_s * at.rate_hz) + 2
+        pos_std = (ps.pos_noise_std_m,) * 3 + (ps.vel_noise_std_m_s,) * 3
+        self.pv = _Sensor(ps.rate_hz, ps.delay_s, _noise(rng, n_pos, pos_std))
+        rate = math.radians(at.rate_noise_std_deg_s)
+        self.att = _Sensor(at.rate_hz, at.delay_s, _noise(rng, n_att, (0.0,) * 4 + (rate,) * 3))
+        self.angle_noise = _noise(rng, n_att, (math.radians(at.angle_noise_std_deg),) * 3)
+        self.q: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+        self.omega: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def update(self, t: float, st: tuple) -> None:
+        """Sample whichever sensor is due at time t (s) from the true state st."""
+        if t + 1e-12 >= self.pv.next_t:
+            self.pv.sample(t, (*st[0], *st[1]))
+        att = self.att
+        if t + 1e-12 >= att.next_t:
+            k = att.k
+            a = att.sample(t, (*st[2], *st[3]))
+            noise = self.angle_noise
+            q = a[:4] if noise is None else _noisy_quat(a[:4], noise[k % len(noise)])
+            self.q = (q[0], q[1], q[2], q[3])
+            self.omega = (a[4], a[5], a[6])
+
+    def position(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        v = self.pv.value
+        return (v[0], v[1], v[2]), (v[3], v[4], v[5])
+
+
+def _noisy_quat(q: tuple[float, ...], n: np.ndarray) -> tuple[float, float, float, float]:
+    """q * dq(n) for a small rotation vector n (rad), renormalised."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    a, b, c = n[0] * 0.5, n[1] * 0.5, n[2] * 0.5
-    qw, qx, qy, qz = (
-        w - x * a - y * b - z * c,
-        w * a + x + y * c - z * b,
-        w * b - x * c + y + z * a,
-        w * c + x * b - y * a + z,
-    )
-    s = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    return qw / s, qx / s, qy / s, qz / s
+    a, b, c = float(n[0]) * 0.5, float(n[1]) * 0.5, float(n[2]) * 0.5
+    qw = w - x * a - y * b - z * c
+    qx = w * a + x + y * c - z * b
+    qy = w * b - x * c + y + z * a
+    qz = w * c + x * b - y * a + z
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return qw / norm, qx / norm, qy / norm, qz / norm
 
 
 class _Gusts:
@@ -153,128 +182,208 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     dt = sim.dt_s
     n_steps = int(round(sim.duration_s / dt))
     ctrl_every = int(round(1.0 / (sim.control_rate_hz * dt)))
-    log_every = int(round(1.0 / (sim.log_rate_hz * dt)))
     ctrl = build_controller(s, curve, ctrl_every * dt)
     mixer = Mixer(s.vehicle)
-    rng = np.random.default_rng(sim.seed)
-    ps, at = s.sensors.position, s.sensors.attitude
-    n_pos = int(sim.duration_s * ps.rate_hz) + 2
-    n_att = int(sim.duration_s * at.rate_hz) + 2
-    pos_sensor = _Sensor(
-        ps.rate_hz,
-        ps.delay_s,
-        _noise(rng, n_pos, (ps.pos_noise_std_m,) * 3 + (ps.vel_noise_std_m_s,) * 3),
-    )
-    ang = math.radians(at.angle_noise_std_deg)
-    rate = math.radians(at.rate_noise_std_deg_s)
-    att_sensor = _Sensor(at.rate_hz, at.delay_s, _noise(rng, n_att, (0.0,) * 4 + (rate,) * 3))
-    att_angle_noise = _noise(rng, n_att, (ang,) * 3)
-    gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
-
-    model = sim.model
-    if model == "ideal":
-        if not isinstance(ctrl, TrajectoryController):
-            from quadtune.core.errors import ConfigError
-
-            raise ConfigError(
-                "simulation.model: 'ideal' flies the structural law only; "
-                "set controller.type: structural"
-            )
-        pc = ctrl.position
-
-        def law(
-            p: tuple[float, float, float], v: tuple[float, float, float]
-        ) -> tuple[float, float, float]:
-            pc.update(p, v)
-            return pc.output().accel_cmd_ned_m_s2
-
-        plant: RigidBody | ThesisModel | IdealInnerLoop = IdealInnerLoop(s, law)
-    elif model == "thesis":
-        plant = ThesisModel(s)
+    if sim.model == "ideal":
+        loop = _ideal_loop
     else:
-        plant = RigidBody(s)
-    x = plant.initial(start)
-
-    rows: list[tuple] = []
-    cmds = list(start.motor_thrust_n)
-    controls = (0.0, 0.0, 0.0, s.vehicle.mass_kg * G_M_S2)
-    ref = (0.0, 0.0, 0.0)
-    sat_steps = 0
-    diverged = None
-    bound = sim.bound_m
-    wall0 = time.perf_counter()
-    report_every = max(1, n_steps // 50)
-    meas_pv = None
-    meas_att = None
-    for i in range(n_steps + 1):
-        t = i * dt
-        st = _read(plant, x)
-        if i % log_every == 0:
-            err = (
-                ctrl.attitude.last_error_rad
-                if isinstance(ctrl, TrajectoryController)
-                else (0.0, 0.0, 0.0)
-            )
-            rows.append(
-                (t, st[0], st[1], st[2], st[3], ref, controls[3], controls[:3], tuple(cmds), err)
-            )
-        if i == n_steps:
-            break
-        diverged = _diverged(st, bound)
-        if diverged:
-            diverged = f"at t={t:.3f} s: {diverged}"
-            break
-        if model == "ideal":
-            x = plant.step(t, x, dt)  # type: ignore[call-arg]
-            if i % ctrl_every == 0:
-                pc.update(st[0], st[1])
-                ref = pc.get_ref_angles()
-                controls = (0.0, 0.0, 0.0, pc.get_thrust())
-            continue
-        if pos_sensor.due(t):
-            meas_pv = pos_sensor.sample(t, (*st[0], *st[1]))
-        if att_sensor.due(t):
-            k = att_sensor.k
-            a = att_sensor.sample(t, (*st[2], *st[3]))
-            q_m = (
-                a[:4]
-                if att_angle_noise is None
-                else _noisy_quat(a[:4], att_angle_noise[k % len(att_angle_noise)])
-            )
-            meas_att = (q_m, a[4:7])
-        if i % ctrl_every == 0:
-            wind = gusts.step()
-            if wind is not None and isinstance(plant, RigidBody):
-                plant.set_wind(wind)
-            ctrl.linear_update(meas_pv[:3], meas_pv[3:6], t)  # type: ignore[index]
-            ctrl.angular_update(*meas_att)  # type: ignore[misc]
-            controls = ctrl.get_controls()
-            ref = ctrl.reference()
-            if model == "thesis":
-                plant.set_input(controls[:3], controls[3])  # type: ignore[union-attr]
-            else:
-                m, sat = mixer.mix(*controls)
-                cmds = list(m)
-                sat_steps += sat
-        x = plant.step(t, x, dt) if model == "thesis" else plant.step(t, x, cmds, dt)  # type: ignore[call-arg]
-        if progress is not None and i % report_every == 0:
-            progress(i / n_steps)
-    wall = time.perf_counter() - wall0
+        loop = _thesis_loop if sim.model == "thesis" else _rigid_loop
+    rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
     if progress is not None:
         progress(1.0)
-    log = _columns(rows)
     return SimResult(
         scenario=s,
         curve=curve,
-        log=log,
+        log=_columns(rows),
         limits={k: v.as_dict() for k, v in ctrl.limits.items()},
-        motor_saturation={"steps": sat_steps, "time_s": round(sat_steps * ctrl_every * dt, 9)},
-        diverged=diverged,
-        sim_wall_s=wall,
+        motor_saturation={
+            "steps": run.sat_steps,
+            "time_s": round(run.sat_steps * ctrl_every * dt, 9),
+        },
+        diverged=run.diverged,
+        sim_wall_s=run.wall_s,
         control_steps=n_steps // ctrl_every,
         mixer=mixer,
         initial=start,
     )
+
+
+@dataclass
+class _Run:
+    """What a loop reports besides its log rows."""
+
+    wall_s: float = 0.0
+    sat_steps: int = 0
+    diverged: str | None = None
+
+
+def _every(rate_hz: float, dt: float) -> int:
+    return int(round(1.0 / (rate_hz * dt)))
+
+
+def _error(ctrl: Controller) -> tuple[float, float, float]:
+    if isinstance(ctrl, TrajectoryController):
+        return ctrl.attitude.last_error_rad
+    return (0.0, 0.0, 0.0)
+
+
+def _rigid_loop(
+    s: Scenario,
+    start: VehicleState,
+    ctrl: Controller,
+    mixer: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[list, _Run]:
+    """Rigid body: sensors, controller at its rate, mixer, RK4 kernel, log."""
+    sim = s.simulation
+    dt = sim.dt_s
+    rng = np.random.default_rng(sim.seed)
+    sensors = _Sensors(s, rng)
+    gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
+    plant = RigidBody(s)
+    x = plant.initial(start)
+    log_every = _every(sim.log_rate_hz, dt)
+    report_every = max(1, n_steps // 50)
+    bound = sim.bound_m
+    rows: list[tuple] = []
+    cmds: tuple[float, ...] = start.motor_thrust_n
+    controls = (0.0, 0.0, 0.0, s.vehicle.mass_kg * G_M_S2)
+    ref = (0.0, 0.0, 0.0)
+    run = _Run()
+    wall0 = time.perf_counter()
+    for i in range(n_steps + 1):
+        t = i * dt
+        v = x.tolist()
+        st = (
+            (v[0], v[1], v[2]),
+            (v[3], v[4], v[5]),
+            (v[6], v[7], v[8], v[9]),
+            (v[10], v[11], v[12]),
+        )
+        reason = _diverged(st, bound)
+        if reason:
+            run.diverged = f"at t={t:.3f} s: {reason}"
+            break
+        if i < n_steps:
+            sensors.update(t, st)
+            if i % ctrl_every == 0:
+                wind = gusts.step()
+                if wind is not None:
+                    plant.set_wind(wind)
+                pos, vel = sensors.position()
+                ctrl.linear_update(pos, vel, t)
+                ctrl.angular_update(sensors.q, sensors.omega)
+                controls = ctrl.get_controls()
+                ref = ctrl.reference()
+                cmds, sat = mixer.mix(*controls)
+                run.sat_steps += sat
+        if i % log_every == 0:
+            rows.append((t, *st, ref, controls[3], controls[:3], cmds, _error(ctrl)))
+        if i == n_steps:
+            break
+        x = plant.step(t, x, cmds, dt)
+        if progress is not None and i % report_every == 0:
+            progress(i / n_steps)
+    run.wall_s = time.perf_counter() - wall0
+    return rows, run
+
+
+def _thesis_loop(
+    s: Scenario,
+    start: VehicleState,
+    ctrl: Controller,
+    mixer: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[list, _Run]:
+    """The thesis's model: torques and thrust applied directly (no mixer, no motors)."""
+    sim = s.simulation
+    dt = sim.dt_s
+    sensors = _Sensors(s, np.random.default_rng(sim.seed))
+    plant = ThesisModel(s)
+    x = plant.initial(start)
+    log_every = _every(sim.log_rate_hz, dt)
+    rows: list[tuple] = []
+    controls = (0.0, 0.0, 0.0, s.vehicle.mass_kg * G_M_S2)
+    plant.set_input(controls[:3], controls[3])
+    ref = (0.0, 0.0, 0.0)
+    run = _Run()
+    wall0 = time.perf_counter()
+    for i in range(n_steps + 1):
+        t = i * dt
+        st = _read(plant, x)
+        reason = _diverged(st, sim.bound_m)
+        if reason:
+            run.diverged = f"at t={t:.3f} s: {reason}"
+            break
+        if i < n_steps:
+            sensors.update(t, st)
+            if i % ctrl_every == 0:
+                pos, vel = sensors.position()
+                ctrl.linear_update(pos, vel, t)
+                ctrl.angular_update(sensors.q, sensors.omega)
+                controls = ctrl.get_controls()
+                ref = ctrl.reference()
+                plant.set_input(controls[:3], controls[3])
+        if i % log_every == 0:
+            rows.append((t, *st, ref, controls[3], controls[:3], (0.0,) * 4, _error(ctrl)))
+        if i == n_steps:
+            break
+        x = plant.step(t, x, dt)
+    run.wall_s = time.perf_counter() - wall0
+    return rows, run
+
+
+def _ideal_loop(
+    s: Scenario,
+    start: VehicleState,
+    ctrl: Controller,
+    mixer: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[list, _Run]:
+    """A point mass flying the commanded acceleration exactly, evaluated at every RK4 stage."""
+    if not isinstance(ctrl, TrajectoryController):
+        from quadtune.core.errors import ConfigError
+
+        raise ConfigError(
+            "simulation.model: 'ideal' flies the structural law only; "
+            "set controller.type: structural"
+        )
+    pc = ctrl.position
+
+    def law(
+        p: tuple[float, float, float], v: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        pc.update(p, v)
+        return pc.output().accel_cmd_ned_m_s2
+
+    sim = s.simulation
+    dt = sim.dt_s
+    plant = IdealInnerLoop(s, law)
+    x = plant.initial(start)
+    log_every = _every(sim.log_rate_hz, dt)
+    rows: list[tuple] = []
+    run = _Run()
+    wall0 = time.perf_counter()
+    for i in range(n_steps + 1):
+        t = i * dt
+        st = _read(plant, x)
+        if i % log_every == 0:
+            pc.update(st[0], st[1])
+            controls = (0.0, 0.0, 0.0, pc.get_thrust())
+            rows.append(
+                (t, *st, pc.get_ref_angles(), controls[3], controls[:3], (0.0,) * 4, (0.0,) * 3)
+            )
+        if i == n_steps:
+            break
+        x = plant.step(t, x, dt)
+    run.wall_s = time.perf_counter() - wall0
+    return rows, run
 
 
 def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tuple:
