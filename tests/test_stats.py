@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -90,6 +90,7 @@ def test_scaled_keeps_the_interval_relative():
     assert d.n_eff == ci.n_eff
 
 
+@settings(max_examples=200, deadline=None)
 @given(
     hnp.arrays(
         np.float64, st.integers(2, 300), elements=st.floats(-1e6, 1e6, allow_subnormal=False)

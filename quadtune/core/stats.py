@@ -139,6 +139,10 @@ def mean_ci(x: ArrayLike, *, level: float = 0.95, method: str = "iat") -> MeanCI
     if n < 2:
         return MeanCI(mean, math.nan, math.nan, n, float(n), method, level)
     var = float(a.var(ddof=1))
+    if method not in ("iid", "iat", "batch"):
+        raise ValueError(f"method must be 'iat', 'batch' or 'iid', got {method!r}")
+    if not var > 0:  # a constant series: the mean is exact
+        return MeanCI(mean, mean, mean, n, float(n), method, level)
     if method == "iid":
         n_eff, nu = float(n), n - 1.0
     elif method == "iat":
