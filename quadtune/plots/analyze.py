@@ -33,7 +33,10 @@ def _figure(width: float, height: float) -> Figure:
 
 
 def _title(r: AnalysisResult) -> str:
-    ref = "PX4 setpoint" if r.reference == "px4_setpoint" else f"config {r.reference_source}"
+    if r.reference == "config":
+        ref = f"config {r.reference_source}"
+    else:
+        ref = "PX4 setpoint" if r.reference_source else "no position setpoint in the log"
     return f"{r.log.path.name} - against {ref}"
 
 
