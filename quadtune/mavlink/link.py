@@ -145,8 +145,9 @@ class MavutilLink:
         deadline = time.monotonic() + timeout_s
         while True:
             left = deadline - time.monotonic()
+            # pymavlink gives up before reading when timeout is 0: poll without blocking then
             msg = self._conn.recv_match(
-                type=["HEARTBEAT", "PARAM_VALUE"], blocking=True, timeout=max(left, 0.0)
+                type=["HEARTBEAT", "PARAM_VALUE"], blocking=left > 0, timeout=max(left, 0.0)
             )
             if msg is None:
                 return None
