@@ -181,6 +181,30 @@ def test_multi_instance_default_and_chosen(tmp_path):
         load_flight(path, instances={"vehicle_local_position": 3})
 
 
+def test_only_instance_one_is_used_by_default(tmp_path):
+    from quadtune.ulog.writer import write_ulog
+
+    path = tmp_path / "one.ulg"
+    t = np.arange(20, dtype=np.uint64) * 100_000
+    write_ulog(path, [_position(t, 1, 5.0)], start_timestamp_us=0)
+    log = load_flight(path)
+    assert log.instances["vehicle_local_position"] == (1, (1,))
+    assert log.pos_ned_m.values[0, 0] == 5.0
+
+
+def test_unknown_incompatible_flag_is_corrupt(tmp_path):
+    from quadtune.ulog.writer import write_ulog
+
+    path = tmp_path / "flags.ulg"
+    write_ulog(path, [_position(np.arange(5, dtype=np.uint64))], start_timestamp_us=0)
+    raw = bytearray(path.read_bytes())
+    assert raw[18] == ord("B")  # the flag-bits message follows the 16-byte header
+    raw[19 + 8] = 0x02  # incompat_flags[0]: only bit 0 (appended data) is defined
+    path.write_bytes(bytes(raw))
+    with pytest.raises(CorruptLogError, match="incompatible"):
+        load_flight(path)
+
+
 def test_absurd_and_non_monotonic_timestamps_are_dropped_and_counted(tmp_path):
     from quadtune.ulog.writer import write_ulog
 

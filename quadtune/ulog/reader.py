@@ -183,6 +183,7 @@ def _parse(path: Path, topics: Sequence[str]):
     """Run pyulog on ``path``; returns (ULog, truncated, pyulog's printed lines)."""
     from pyulog import ULog
     from pyulog.core import ULogException
+    from pyulog.exceptions import ULogIncompatibleFlagException
 
     printed = io.StringIO()
     for strict in (True, False):
@@ -195,6 +196,8 @@ def _parse(path: Path, topics: Sequence[str]):
             if not strict:
                 raise CorruptLogError(f"{path}: undecodable strings in the log") from None
             printed.write("undecodable strings; read again with lenient string parsing\n")
+        except ULogIncompatibleFlagException as exc:
+            raise CorruptLogError(f"{path}: {exc} (an unknown incompatible ULog flag)") from None
         except ULogException as exc:
             raise NotAULogError(
                 f"{path}: not a ULog file ({exc}; expected the 'ULog' magic header)"
@@ -207,15 +210,20 @@ def _parse(path: Path, topics: Sequence[str]):
     return ulog, _tail_truncated(path, ulog), lines
 
 
-def _pick(datasets, name: str, want: int, instances: dict) -> object | None:
-    """The dataset of topic ``name`` with multi_id ``want`` (or the lowest one present)."""
+def _pick(path: Path, datasets, name: str, want: int | None, instances: dict) -> object | None:
+    """The dataset of topic ``name`` with multi_id ``want``; by default 0, else the lowest."""
     found = sorted((d for d in datasets if d.name == name), key=lambda d: d.multi_id)
     if not found:
         return None
     ids = tuple(d.multi_id for d in found)
-    chosen = next((d for d in found if d.multi_id == want), None)
+    if want is None:
+        chosen = next((d for d in found if d.multi_id == 0), found[0])
+    else:
+        chosen = next((d for d in found if d.multi_id == want), None)
     if chosen is None:
-        raise MissingTopicError(f"topic {name!r} has no instance {want}; instances present: {ids}")
+        raise MissingTopicError(
+            f"{path}: topic {name!r} has no instance {want}; instances present: {ids}"
+        )
     instances[name] = (chosen.multi_id, ids)
     return chosen
 
@@ -414,7 +422,7 @@ def load_flight(
     begin, end = _bulk_range(data_list, start)
     datasets: dict[str, tuple] = {}
     for name in topics:
-        d = _pick(data_list, name, want.get(name, 0), chosen)
+        d = _pick(path, data_list, name, want.get(name), chosen)
         if d is None:
             continue
         t_s = (d.data["timestamp"].astype(np.int64) - start) / 1e6
