@@ -273,3 +273,20 @@ def test_custom_map_and_interrupt_mid_write_rolls_back(cfg, tmp_path):
     assert res.written == ["TRJ_K_F"] and res.unconfirmed == ["TRJ_K_Z"]
     assert res.rolled_back and "interrupted while writing" in str(res.error)
     assert values(v) == before
+
+
+def test_vehicle_armed_during_the_prompt_is_caught_before_writing(cfg):
+    v = fake_vehicle()
+    link = FakeLink(v)
+
+    def arm_then_say_yes(_changes):
+        v.base_mode = 128  # someone arms while the user reads the diff
+        link._queue.append(v.heartbeat())
+        return True
+
+    with pytest.raises(VehicleStateError, match="armed while waiting for confirmation"):
+        upload_config(
+            cfg, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+            confirm=arm_then_say_yes, link_factory=lambda _u: link,
+        )  # fmt: skip
+    assert v.sets_received == [] and list(cfg.parent.glob("*.params")) == []
