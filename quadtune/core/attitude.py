@@ -74,11 +74,12 @@ class AttitudeController:
         if prev is None:
             return
         a = dt / (self.tau_s + dt)
+        d, dd = self._ref_d, self._ref_dd
+        raw = (ref[0] - prev[0], ref[1] - prev[1], wrap_pi_s(ref[2] - prev[2]))
         for i in range(3):
-            diff = wrap_pi_s(ref[i] - prev[i]) if i == 2 else ref[i] - prev[i]
-            d_new = self._ref_d[i] + a * (diff / dt - self._ref_d[i])
-            self._ref_dd[i] += a * ((d_new - self._ref_d[i]) / dt - self._ref_dd[i])
-            self._ref_d[i] = d_new
+            d_new = d[i] + a * (raw[i] / dt - d[i])
+            dd[i] += a * ((d_new - d[i]) / dt - dd[i])
+            d[i] = d_new
 
     def _compute(self) -> Vec3:
         roll, pitch, yaw = self._euler

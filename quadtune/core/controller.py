@@ -60,9 +60,10 @@ class TrajectoryController:
 
     def get_controls(self) -> tuple[float, float, float, float]:
         """(u_x, u_y, u_z) N m in FRD and total thrust u (N)."""
-        self.attitude.set_reference(self.position.get_ref_angles(), self.dt_s)
+        o = self.position.output()
+        self.attitude.set_reference((o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad), self.dt_s)
         ux, uy, uz = self.attitude.get_u_values()
-        return ux, uy, uz, self.position.get_thrust()
+        return ux, uy, uz, o.thrust_n
 
     def reference(self) -> Vec3:
         """Reference (roll, pitch, yaw) in rad."""
