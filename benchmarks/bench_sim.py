@@ -1,6 +1,6 @@
 """Benchmark quadtune's simulator against RotorPy on the thesis circle, in one process.
 
-Run: ``python benchmarks/bench_sim.py [--runs N] [--rotorpy-env] [--json]``.
+Run: ``python benchmarks/bench_sim.py [--runs N] [--no-rotorpy-env] [--json]``.
 
 quadtune flies ``configs/bench_circle.yaml`` (rigid body, 500 Hz control, 20 s, perfect
 sensing); its time is ``sim_wall_s``, the simulation loop alone. The same scenario is also
@@ -11,8 +11,10 @@ RotorPy (``pip install rotorpy``, in the ``bench`` extra) flies its own stack on
 step), a 0.4 m circle at 0.3 m/s (``freq = v / (2 pi r)``) at 500 Hz for 20 s, starting at rest
 on the circle's first point. It runs through ``rotorpy.simulate.simulate`` with stub IMU and
 mocap models that return nothing, which is a plain run without sensors nobody asked for; the
-controller reads the true state in both simulators. ``--rotorpy-env`` also times
-``Environment(...).run()``, which always computes its default IMU and mocap models. The timed
+controller reads the true state in both simulators. It also times ``Environment(...).run()``,
+RotorPy as its documentation runs it (its default IMU and mocap models included): that is the
+baseline the target names (real-time factor about 1.2 on a 2-core machine); the plain
+``simulate()`` run is printed as a stricter second baseline. The timed
 span is the ``simulate``/``run`` call alone. Without rotorpy installed, the comparison is skipped
 with a message and the rest still runs.
 
@@ -289,9 +291,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3, help="quadtune runs (median reported)")
     ap.add_argument(
-        "--rotorpy-env",
-        action="store_true",
-        help="also time RotorPy's Environment.run() with its default sensors",
+        "--no-rotorpy-env",
+        dest="rotorpy_env",
+        action="store_false",
+        help="skip RotorPy's Environment.run() (the named baseline; its default sensors included)",
     )
     ap.add_argument("--no-rotorpy", action="store_true", help="skip the RotorPy comparison")
     ap.add_argument("--json", action="store_true", help="print the numbers as JSON at the end")
@@ -367,15 +370,24 @@ def main(argv: list[str] | None = None) -> int:
             f"  RotorPy: {rp['trajectory']}, integrator {rp['integrator']}, {rp['steps']} steps,"
             f" exit: {rp['exit']}"
         )
-        ratio = rp["wall_s"] / qt["sim_wall_s"]
-        report["speed_ratio_rotorpy_over_quadtune"] = ratio
-        verdict = "met" if ratio >= TARGET_RATIO else "NOT met"
         rms_ok = qt["rms_xy_m"] <= rp["rms_xy_m"]
         print()
-        print(
-            f"speed ratio RotorPy / quadtune: {ratio:.1f}x (target >= {TARGET_RATIO:g}x: "
-            f"{verdict}); RMS XY {'equal or better' if rms_ok else 'WORSE'} than RotorPy's"
-        )
+        baselines = [("simulate(), no sensors (stricter)", rp["wall_s"])]
+        if "rotorpy_env" in report:
+            # the baseline the target names: RotorPy as its Environment runs it, real-time
+            # factor about 1.2 on a 2-core machine
+            baselines.insert(
+                0, ("Environment.run() (the named baseline)", report["rotorpy_env"]["wall_s"])
+            )
+        for name, wall in baselines:
+            ratio = wall / qt["sim_wall_s"]
+            report.setdefault("speed_ratios", {})[name] = ratio
+            verdict = "met" if ratio >= TARGET_RATIO else "NOT met"
+            print(
+                f"speed ratio RotorPy {name} / quadtune: {ratio:.1f}x "
+                f"(target >= {TARGET_RATIO:g}x: {verdict})"
+            )
+        print(f"RMS XY: quadtune {'equal or better' if rms_ok else 'WORSE'} than RotorPy's")
 
     print()
     print(
