@@ -162,24 +162,26 @@ def text_renderables(r: AnalysisResult) -> list[RenderableType]:
 
     config = r.reference == "config"
     log = r.log
-    win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f} s" if r.window_s else "-"
+    win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f}" if r.window_s else "-"
     head = Text()
     head.append(f"{log.path}", style="bold")
     head.append(
         f"  PX4 {log.px4_version or '?'}, {log.duration_s:.1f} s\n"
-        f"reference: {r.reference} ({r.reference_source or 'none'}), window {win},"
+        f"reference: {r.reference} ({r.reference_source or 'none'}), window {win} s,"
         f" {r.tracking.n_samples} samples kept\n"
         f"flight (armed & airborne): "
         + ", ".join(f"{i.t0_s:.1f}..{i.t1_s:.1f} s" for i in r.flight)
     )
     out: list[RenderableType] = [head]
 
-    xy, z = ("cross-track", "altitude") if config else ("xy", "z")
-    t = Table(title=escape("Tracking error [m]"), title_justify="left")
+    xy, z = ("cross", "alt") if config else ("xy", "z")
+    title = "Tracking error [m]" + (": cross-track, altitude, speed [m/s]" if config else "")
+    t = Table(title=escape(title), title_justify="left")
     for col in ("segment", "t [s]", "n", f"RMS {xy}", f"max {xy}", f"RMS {z}", f"max {z}"):
-        t.add_column(escape(col), justify="left" if col in ("segment", "t [s]") else "right")
+        left = col in ("segment", "t [s]")
+        t.add_column(escape(col), justify="left" if left else "right", no_wrap=left)
     if config:
-        t.add_column(escape("RMS speed [m/s]"), justify="right")
+        t.add_column("RMS speed", justify="right")
 
     def row(name: str, span: str, s) -> list[str]:
         cells = [name, span, str(s.n_samples), _f(s.rms_xy_m, 4), _f(s.max_xy_m, 4)]
@@ -214,7 +216,8 @@ def text_renderables(r: AnalysisResult) -> list[RenderableType]:
 
     if r.hover:
         h = Table(
-            title="Static attitude error per hover segment [deg], 95 % CI", title_justify="left"
+            title=escape("Static attitude error per hover segment [deg], 95 % CI"),
+            title_justify="left",
         )
         for col in ("t [s]", "source", "n", *_AXES):
             h.add_column(escape(col), justify="right")
