@@ -65,6 +65,17 @@ def _axes_json(t: TrackingStats, config: bool) -> dict[str, Any]:
     }
 
 
+def _attitude_json(a) -> dict[str, Any] | None:
+    if a is None:
+        return None
+    return {
+        "n_samples": a.n_samples,
+        "mean_deg": _nums(a.mean_deg),
+        "rms_deg": _nums(a.rms_deg),
+        "max_deg": _nums(a.max_deg),
+    }
+
+
 def result_to_json(r: AnalysisResult) -> dict[str, Any]:
     """The ``analyze --json`` document (schema ``quadtune.analyze/1``, see docs/analyze.md)."""
     from quadtune.analyze import SCHEMA
@@ -99,13 +110,7 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
         "hover_candidates": [],
         "warnings": list(r.warnings),
     }
-    if r.attitude is not None:
-        doc["attitude"] = {
-            "n_samples": r.attitude.n_samples,
-            "mean_deg": _nums(r.attitude.mean_deg),
-            "rms_deg": _nums(r.attitude.rms_deg),
-            "max_deg": _nums(r.attitude.max_deg),
-        }
+    doc["attitude"] = _attitude_json(r.attitude)
     for s in r.segments:
         doc["segments"].append(
             {
@@ -113,7 +118,8 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
                 "t0_s": _num(s.t0_s),
                 "t1_s": _num(s.t1_s),
                 **_tracking_json(s.tracking, config),
-                "attitude_rms_deg": _nums(s.attitude.rms_deg) if s.attitude else None,
+                "axes": _axes_json(s.tracking, config),
+                "attitude": _attitude_json(s.attitude),
             }
         )
     for h in r.hover:

@@ -197,6 +197,11 @@ def test_json_schema(ulog_samples):
         assert key in doc
     assert doc["schema"] == "quadtune.analyze/1"
     assert [s["mode"] for s in doc["segments"]] == ["POSCTL", "OFFBOARD", "POSCTL"]
+    off = doc["segments"][1]
+    assert off["n_samples"] == doc["n_samples"]  # every kept sample is in OFFBOARD
+    assert off["axes"]["z"]["rms_m"] == pytest.approx(doc["axes"]["z"]["rms_m"], rel=1e-12)
+    assert off["attitude"]["n_samples"] > 0 and len(off["attitude"]["max_deg"]) == 3
+    assert doc["segments"][0]["axes"]["x"]["rms_m"] is None  # no kept sample: null, not NaN
     h = doc["hover_segments"][1]
     assert len(h["attitude_static_error_deg"]) == 3
     for mean, (lo, hi) in zip(
