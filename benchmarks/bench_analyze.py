@@ -2,7 +2,8 @@
 
 (a) ``analyze --json`` (in-process through the CLI app) against a bare pyulog parse
     ``ULog(path)`` of the same file, in the same run, on the largest shared log and on the
-    largest shared flight log. Target: ratio <= 1.5.
+    largest shared flight log. Target: ratio <= 1.5. Also both as fresh processes (interpreter
+    start-up and imports included), for information.
 (b) Synthetic PX4-like logs written with quadtune's ULog writer at three sizes up to 100 MB
     (high-rate profile: 500 Hz rates/torque/thrust/motors, 250 Hz attitude, 100 Hz local
     position), each analysed in a fresh subprocess that reports wall time and peak RSS, with the
@@ -76,6 +77,16 @@ def bench_shared(repeat: int) -> None:
         print(
             f"  {name} ({size_mb:.2f} MB): pyulog {t_parse * 1e3:.1f} ms,"
             f" analyze --json {t_analyze * 1e3:.1f} ms, ratio {t_analyze / t_parse:.2f}"
+        )
+        # the same as fresh processes: interpreter start and imports included on both sides
+        cli = [sys.executable, "-m", "quadtune.cli", "analyze", str(path), "--json"]
+        bare = [sys.executable, "-c", "import sys; from pyulog import ULog; ULog(sys.argv[1])",
+                str(path)]  # fmt: skip
+        t_cli = _min_time(lambda cli=cli: subprocess.run(cli, capture_output=True), repeat)
+        t_bare = _min_time(lambda bare=bare: subprocess.run(bare, capture_output=True), repeat)
+        print(
+            f"    as processes: python+pyulog {t_bare * 1e3:.0f} ms,"
+            f" quadtune analyze --json {t_cli * 1e3:.0f} ms, ratio {t_cli / t_bare:.2f}"
         )
 
 
