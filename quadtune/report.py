@@ -262,10 +262,18 @@ def render_text(r: AnalysisResult, width: int = 100) -> str:
 # --- files ---------------------------------------------------------------------------------------
 
 
+def _default_mode() -> int:
+    """File mode a plain ``open(path, "w")`` would give: 0o666 minus the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; use what open() would
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)

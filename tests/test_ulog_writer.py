@@ -240,3 +240,14 @@ def test_property_round_trip(tmp_path, topics):
             if base == "bool":
                 want = want.astype(np.int8)
             np.testing.assert_array_equal(d[col], want, err_msg=f"{t.name}.{col}")
+
+
+def test_written_file_has_the_usual_permissions(flight_log):
+    import os
+    import stat
+
+    path, _ = flight_log
+    mask = os.umask(0)
+    os.umask(mask)
+    # the temporary file of the atomic write is 0600; the result must look like open() made it
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask

@@ -249,6 +249,13 @@ def _merged_data(
     return out, all_ts[order], ends
 
 
+def _default_mode() -> int:
+    """File mode a plain ``open(path, "w")`` would give: 0o666 minus the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_ulog(
     path: Path | str,
     topics: Sequence[TopicData],
@@ -280,6 +287,7 @@ def write_ulog(
         logs.append((int(ends[k - 1]) if k else 0, _msg("L", payload)))
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
+        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; use what open() would
         with os.fdopen(fd, "wb") as fh:
             fh.write(head)
             pos = 0
