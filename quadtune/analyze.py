@@ -17,8 +17,8 @@ Two references:
 Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.euler_from_quat`);
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
-with a 95 % confidence interval from the integrated autocorrelation time
-(:func:`quadtune.core.stats.mean_ci`).
+over the segment's armed, airborne samples, with a 95 % confidence interval from the integrated
+autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
 """
 
 from __future__ import annotations
@@ -289,7 +289,7 @@ def _hover_results(
         static = None
         n = 0
         if att is not None:
-            sel = seg.in_window(att.t_s, (c.t0_s, c.t1_s)) & np.isfinite(att.err_rad).all(axis=1)
+            sel = att.kept & seg.in_window(att.t_s, (c.t0_s, c.t1_s))
             n = int(np.count_nonzero(sel))
             static = tuple(mean_ci(att.err_rad[sel, k]).scaled(180 / math.pi) for k in range(3))
         out.append(HoverResult(c.t0_s, c.t1_s, source, c.reason, n, static))  # type: ignore[arg-type]
