@@ -187,7 +187,7 @@ def write_trim(
             shutil.copymode(path, tmp)
         _validate(tmp, path)
         backup = backup_path or backup_path_for(path)
-        _write_backup(backup, original)
+        _write_backup(backup, original, path)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -217,14 +217,18 @@ def _validate(tmp: Path, target: Path) -> None:
         raise ConfigError(f"{msg} (new trim values rejected; {target} left unchanged)") from None
 
 
-def _write_backup(backup: Path, content: bytes) -> None:
-    """Write the backup completely (temp + replace) before the config is touched."""
+def _write_backup(backup: Path, content: bytes, config: Path) -> None:
+    """Write the backup completely (temp + replace) before the config is touched.
+
+    It gets the config's permissions (mkstemp alone would make it 0600)."""
     fd, name = tempfile.mkstemp(dir=backup.parent, prefix=f".{backup.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(content)
             fh.flush()
             os.fsync(fh.fileno())
+        with contextlib.suppress(OSError):
+            shutil.copymode(config, name)
         os.replace(name, backup)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -116,7 +116,8 @@ def test_tiny_values_are_written_so_that_the_loader_reads_numbers(tmp_path):
     # string; the writer uses fixed-point text instead
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
-        "trim:\n  torque_frd_nm: [0.0, 0.0, 0.0]\nvehicle: {inertia_kg_m2: [1.1e-2, 1.1e-2, 2.1e-2]}\n"
+        "trim:\n  torque_frd_nm: [0.0, 0.0, 0.0]\n"
+        "vehicle: {inertia_kg_m2: [1.1e-2, 1.1e-2, 2.1e-2]}\n"
     )
     write_trim(cfg, (1e-6, -3e-6, 2e-5), None)
     text = cfg.read_text()
@@ -131,3 +132,12 @@ def test_a_config_that_does_not_load_is_not_touched(tmp_path):
     with pytest.raises(ConfigError, match=r"c.yaml: vehicel: unknown key.*fix the config first"):
         write_trim(cfg, (0.0, 0.0, 0.0), None)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+def test_config_and_backup_keep_the_config_permissions(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(CONFIG)
+    cfg.chmod(0o640)
+    summary = write_trim(cfg, (0.0, 0.01, 0.0), None)
+    assert cfg.stat().st_mode & 0o777 == 0o640
+    assert summary.backup_path.stat().st_mode & 0o777 == 0o640
