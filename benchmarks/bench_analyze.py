@@ -7,7 +7,8 @@
 (b) Synthetic PX4-like logs written with quadtune's ULog writer at three sizes up to 100 MB
     (high-rate profile: 500 Hz rates/torque/thrust/motors, 250 Hz attitude, 100 Hz local
     position), each analysed in a fresh subprocess that reports wall time and peak RSS, with the
-    same subprocess's bare pyulog parse as the baseline. Target: 100 MB in <= 10 s, <= 2 GB,
+    same size's bare pyulog parse (its own subprocess) as the baseline. Peak memory is the
+    child's VmHWM. Target: 100 MB in <= 10 s, <= 2 GB,
     cost per MB about constant (linear growth).
 
 Options: ``--sizes 25,50,100`` (MB), ``--repeat 5``, ``--keep DIR`` to keep the synthetic logs.
@@ -152,7 +153,14 @@ if mode == "parse":
 else:
     json.dumps(analyze_log(path).to_json(), allow_nan=False)
 dt = time.perf_counter() - t0
-rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+# VmHWM, the peak RSS of this process image; ru_maxrss would also count the parent's pages
+# copied at fork, up to the exec
+try:
+    with open("/proc/self/status") as fh:
+        hwm = [ln for ln in fh if ln.startswith("VmHWM:")][0]
+    rss_mb = int(hwm.split()[1]) / 1024
+except (OSError, IndexError):
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"wall_s": dt, "import_s": t_imp, "peak_rss_mb": rss_mb}))
 """
 
