@@ -408,3 +408,24 @@ def test_property_analyze_damaged_files_never_crash(tmp_path, synthetic_path, cu
         return
     json.dumps(r.to_json(), allow_nan=False)
     render_text(r)
+
+
+def test_figures_show_what_they_claim(ulog_samples):
+    from quadtune.plots.analyze import figures
+
+    r = analyze_log(ulog_samples / V116)
+    figs = figures(r)
+    att = figs["attitude"]
+    axes = att.get_axes()
+    assert [a.get_ylabel() for a in axes] == ["roll [deg]", "pitch [deg]", "yaw [deg]"]
+    # one static-error label per hover segment and axis, with the numbers of the result
+    texts = [t.get_text() for a in axes for t in a.texts]
+    assert len(texts) == 3 * len(r.hover) == 6
+    roll = r.hover[1].static_error_deg[0]
+    assert f"E = {roll.mean:+.3f} ± {roll.half_width:.3f}°" in texts
+    path = figs["path_3d_xy"]
+    assert len(path.get_axes()) == 2 and path.get_axes()[0].name == "3d"
+    xy = path.get_axes()[1]
+    assert {ln.get_label() for ln in xy.get_lines()} >= {"flown", "commanded"}
+    err = figs["tracking_error"].get_axes()
+    assert any(f"RMS {r.tracking.rms_xy_m:.3f} m" == ln.get_label() for ln in err[0].get_lines())
