@@ -11,7 +11,6 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 from typer.core import TyperGroup
 
@@ -20,7 +19,7 @@ from quadtune.core.errors import QuadtuneError
 class _Commands(TyperGroup):
     """The command group: the one place where quadtune errors become ``error: ...`` lines."""
 
-    def invoke(self, ctx: click.Context) -> object:
+    def invoke(self, ctx: typer.Context) -> object:
         try:
             return super().invoke(ctx)
         except QuadtuneError as exc:
@@ -453,29 +452,8 @@ def upload(
 
 
 def main() -> None:
-    """Console-script entry point: run the app and turn quadtune errors into one line."""
-    try:
-        rc = app(standalone_mode=False)
-        if isinstance(rc, int) and rc != 0:
-            sys.exit(rc)
-    except QuadtuneError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(exc.exit_code)
-    except typer.Exit as exc:
-        sys.exit(exc.exit_code)
-    except typer.Abort:
-        typer.echo("aborted", err=True)
-        sys.exit(130)
-    except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        sys.exit(130)
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        raise
+    """Console-script entry point; usage errors are typer's, quadtune errors :class:`_Commands`'."""
+    app()
 
 
 if __name__ == "__main__":

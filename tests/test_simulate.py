@@ -251,3 +251,18 @@ def test_runs_are_reproducible_with_the_seed_and_noise_matters() -> None:
     calm = compute_metrics(simulate(load_config(CONFIGS / "thesis_circle.yaml", gusty[:1])), "s")
     # a 1 m/s wind with 0.5 m/s gusts on a law without integral term costs tracking accuracy
     assert runs[0]["rms_xy_m"] > 3 * calm["rms_xy_m"]
+
+
+@pytest.mark.parametrize(
+    "args", [["simulate"], ["simulate", "x.yaml", "--bogus"], ["nosuchcommand"]]
+)
+def test_usage_errors_are_short_and_never_a_traceback(args: list) -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "quadtune.cli", *args], capture_output=True, text=True
+    )
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr + out.stdout
+    assert "Usage: " in out.stderr + out.stdout
