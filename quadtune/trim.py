@@ -324,20 +324,20 @@ def _method_a(
     flown, flown_source = _trim_flown(log, scenario)
     t_ok = att_t[ok]
     om = log.omega_frd_rad_s
-    omega_ends = None
+    omega = None
     if om is not None and len(om):
-        omega_ends = core_trim.hold(om.t_s, om.values, t_ok[[0, -1]])
-        if not np.isfinite(omega_ends).all():
-            omega_ends = None
-    if omega_ends is None:
+        sel = _in_window(om.t_s, window) & np.isfinite(om.values).all(axis=1)
+        if sel.sum() >= 2:
+            omega = (om.t_s[sel], om.values[sel])
+    if omega is None:
         warnings.append(
-            f"{path}: no body rates at the window ends; the I*d(omega)/T term is left out"
+            f"{path}: no body rates in the window; the I*mean(d omega/dt) term is left out"
         )
     terms = core_trim.window_terms_frd_nm(
         t_ok,
         euler_from_quat(q_att[ok]),
         euler_from_quat(q_ref[ok]),
-        omega_ends,
+        omega,
         scenario.vehicle,
         scenario.gains,
         scenario.controller.ref_derivatives,

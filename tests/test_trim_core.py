@@ -9,7 +9,7 @@ import pytest
 
 from quadtune.core import trim as ct
 from quadtune.core.errors import LogError
-from quadtune.core.frames import quat_from_euler
+from quadtune.core.frames import quat_from_euler, wrap_pi
 from quadtune.core.params import Gains, Vehicle
 
 VEHICLE = Vehicle()
@@ -114,18 +114,44 @@ def test_window_terms_vanish_for_a_steady_window_and_cancel_a_ramp():
     t = np.linspace(0.0, 10.0, 501)
     ref = np.zeros((t.size, 3))
     steady = np.tile([0.0, -0.17, 0.0], (t.size, 1))
-    z = ct.window_terms_frd_nm(t, steady, ref, np.zeros((2, 3)), VEHICLE, GAINS, "zero")
+    still = (t, np.zeros((t.size, 3)))
+    z = ct.window_terms_frd_nm(t, steady, ref, still, VEHICLE, GAINS, "zero")
     np.testing.assert_allclose(z, 0.0, atol=1e-15)
-    # pitch drifting by 0.05 rad over 10 s: mean(eta_dot) = 0.005 rad/s, omega 0.01 -> 0.03
+    # pitch drifting by 0.05 rad over 10 s (mean rate 0.005 rad/s), pitch rate 0.01 -> 0.03 rad/s;
+    # both linear, so averaging the ends over END_SPAN_S changes nothing
     drift = steady.copy()
     drift[:, 1] += np.linspace(0.0, 0.05, t.size)
-    om = np.array([[0.0, 0.01, 0.0], [0.0, 0.03, 0.0]])
-    w = ct.window_terms_frd_nm(t, drift, ref, om, VEHICLE, GAINS, "zero")
+    om = np.zeros((t.size, 3))
+    om[:, 1] = np.linspace(0.01, 0.03, t.size)
+    w = ct.window_terms_frd_nm(t, drift, ref, (t, om), VEHICLE, GAINS, "zero")
     expected = -0.011 * (5 + 5.1) * 0.005 - 0.011 * 0.02 / 10.0
-    assert w[1] == pytest.approx(expected, rel=1e-12)
+    assert w[1] == pytest.approx(expected, rel=1e-9)
     # "filtered": the reference's own change counts against it (the law damps E_dot)
-    w_f = ct.window_terms_frd_nm(t, drift, drift, om, VEHICLE, GAINS, "filtered")
-    assert w_f[1] == pytest.approx(-0.011 * 0.02 / 10.0, rel=1e-12)
+    w_f = ct.window_terms_frd_nm(t, drift, drift, (t, om), VEHICLE, GAINS, "filtered")
+    assert w_f[1] == pytest.approx(-0.011 * 0.02 / 10.0, rel=1e-9)
+    # without body rates the momentum term is left out
+    w_n = ct.window_terms_frd_nm(t, drift, ref, None, VEHICLE, GAINS, "zero")
+    assert w_n[1] == pytest.approx(-0.011 * (5 + 5.1) * 0.005, rel=1e-9)
+
+
+def test_mean_rate_averages_the_ends_and_unwraps_angles():
+    t = np.linspace(0.0, 4.0, 401)
+    yaw = np.radians(179.0) + np.radians(0.5) * t  # crosses +180 deg at t = 2 s
+    wrapped = wrap_pi(yaw)[:, None]
+    rate = ct.mean_rate(t, wrapped, 0.2, angles=True)
+    assert rate[0] == pytest.approx(np.radians(0.5), rel=1e-9)
+    # white noise: averaging 0.2 s (21 samples) at each end shrinks the error's sd by
+    # sqrt(21) = 4.6; over 300 draws the sd ratio is known to about 4 %, so < 0.35 is safe
+    rng = np.random.default_rng(3)
+    errs = np.array(
+        [
+            [ct.mean_rate(t, x, span)[0] - 0.01 for span in (0.0, 0.2)]
+            for x in (t * 0.01)[None, :, None] + rng.normal(0.0, 0.01, (300, t.size, 1))
+        ]
+    )
+    assert errs[:, 1].std() < 0.35 * errs[:, 0].std()
+    with pytest.raises(LogError, match="longer than"):
+        ct.mean_rate(t[:3], wrapped[:3], 1.0)
 
 
 def test_too_few_or_non_finite_samples_are_refused():

@@ -50,10 +50,13 @@ __all__ = [
     "structural_gain",
     "tilt_factor",
     "window_terms_frd_nm",
+    "mean_rate",
 ]
 
 #: Minimum number of samples behind any estimate.
 MIN_SAMPLES = 10
+#: Method A's window terms average the signals over this long at each end of the window [s].
+END_SPAN_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -170,47 +173,62 @@ def structural_gain(vehicle: Vehicle, gains: Gains) -> F64:
     return inertia * k * alpha
 
 
+def mean_rate(
+    t_s: ArrayLike, values: ArrayLike, end_span_s: float = 0.0, *, angles: bool = False
+) -> F64:
+    """Mean derivative of ``values`` (N, k) over its time span, from the change of the signal.
+
+    ``(mean over the last end_span_s - mean over the first end_span_s) / (difference of the
+    mean times of those samples)``; with ``end_span_s = 0`` that is ``(v[-1] - v[0]) / T``
+    exactly. Averaging the ends over a few samples keeps sensor noise out of the result.
+    ``angles``: unwrap along time first, so a yaw crossing +-pi counts as a small change.
+    """
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if angles:
+        v = np.unwrap(v, axis=0)
+    first = t <= t[0] + end_span_s
+    last = t >= t[-1] - end_span_s
+    span = float(t[last].mean() - t[first].mean())
+    if not span > 0.0:
+        raise LogError(f"expected a window longer than 2 x {end_span_s:g} s, got {span:g} s")
+    return (v[last].mean(axis=0) - v[first].mean(axis=0)) / span
+
+
 def window_terms_frd_nm(
     t_s: ArrayLike,
     euler_rad: ArrayLike,
     euler_ref_rad: ArrayLike,
-    omega_ends_frd_rad_s: ArrayLike | None,
+    omega: tuple[ArrayLike, ArrayLike] | None,
     vehicle: Vehicle,
     gains: Gains,
     ref_derivatives: str = "zero",
+    end_span_s: float = END_SPAN_S,
 ) -> F64:
     """The finite-window terms of method A (N*m, FRD), zero in a perfectly steady hover.
 
-    Averaging ``I omega_dot = u + d`` over the window ``[t0, t1]`` (``T = t1 - t0``) with the
-    law's torque ``u = -I [k alpha E + (k + alpha)(eta_dot - eta_dot_ref)]`` (design section 4;
-    the gyroscopic and Euler-rate coupling terms vanish in hover) gives exactly
+    Averaging ``I omega_dot = u + d`` over the window with the law's torque
+    ``u = -I [k alpha E + (k + alpha)(eta_dot - eta_dot_ref)]`` (design section 4; the
+    gyroscopic and Euler-rate coupling terms vanish in hover) gives exactly
 
-        -d = -I k alpha mean(E) - I (k + alpha) mean(eta_dot - eta_dot_ref)
-             - I (omega(t1) - omega(t0)) / T
+        -d = -I k alpha mean(E) - I (k + alpha) mean(eta_dot - eta_dot_ref) - I mean(omega_dot)
 
-    and the mean of a derivative is the change of its signal over ``T``. This returns the last two
-    terms: ``mean(eta_dot) = wrap(eta(t1) - eta(t0)) / T``, ``mean(eta_dot_ref)`` is 0 when the
-    law takes the reference derivatives as zero (``controller.ref_derivatives: zero``) and
-    ``wrap(eta_ref(t1) - eta_ref(t0)) / T`` otherwise. Without body rates
-    (``omega_ends_frd_rad_s`` None) the last term is left out. A slowly decaying oscillation in
-    the window biases ``mean(E)`` by about 1 %; these terms remove that.
+    and the mean of a derivative is the change of its signal over the window
+    (:func:`mean_rate`, ends averaged over ``end_span_s``). This returns the last two terms.
+    ``mean(eta_dot_ref)`` is 0 when the law takes the reference derivatives as zero
+    (``controller.ref_derivatives: zero``). ``omega`` is ``(t_s, omega_frd_rad_s)`` over the
+    window; without it (None) the last term is left out. A slowly decaying sway in the window
+    biases ``mean(E)`` by up to about 1 %; these terms remove that.
     """
-    t = np.asarray(t_s, dtype=float)
-    eta = np.asarray(euler_rad, dtype=float)
-    ref = np.asarray(euler_ref_rad, dtype=float)
-    span = float(t[-1] - t[0])
-    if not span > 0.0:
-        raise LogError(f"expected a window longer than 0 s, got {span:g} s")
     inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
     k = np.array([gains.k_roll, gains.k_pitch, gains.k_yaw])
     alpha = np.array([gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw])
-    rate = wrap_pi(eta[-1] - eta[0]) / span
+    rate = mean_rate(t_s, euler_rad, end_span_s, angles=True)
     if ref_derivatives != "zero":
-        rate = rate - wrap_pi(ref[-1] - ref[0]) / span
+        rate = rate - mean_rate(t_s, euler_ref_rad, end_span_s, angles=True)
     terms = -inertia * (k + alpha) * rate
-    if omega_ends_frd_rad_s is not None:
-        om = np.asarray(omega_ends_frd_rad_s, dtype=float)
-        terms = terms - inertia * (om[1] - om[0]) / span
+    if omega is not None:
+        terms = terms - inertia * mean_rate(omega[0], omega[1], end_span_s)
     return terms
 
 
