@@ -161,16 +161,16 @@ def trim(
         typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
     ] = None,
     max_speed: Annotated[
-        float, typer.Option("--max-speed", help="Hover: max speed |v| [m/s].")
+        float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")
     ] = 0.3,
     max_rate: Annotated[
-        float, typer.Option("--max-rate", help="Hover: max body rate |omega| [deg/s].")
+        float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
     ] = 20.0,
     max_thrust_std: Annotated[
         float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
     ] = 0.03,
     min_duration: Annotated[
-        float, typer.Option("--min-duration", help="Hover: min duration after trimming [s].")
+        float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
     ] = 5.0,
     trim_ends: Annotated[
         float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
