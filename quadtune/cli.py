@@ -224,7 +224,7 @@ def trim(
         table = Table(
             title=f"window {t0:.2f}-{t1:.2f} s ({doc['window_source']}), {doc['n_samples']} samples"
         )
-        for col in ("axis", "offset [N m]", "95% CI [N m]", "normalised", "95% CI", "E [deg]"):
+        for col in ("axis", "offset (N m)", "95% CI (N m)", "normalised", "95% CI", "E (deg)"):
             table.add_column(col, justify="right", no_wrap=True)
         for i, axis in enumerate(("x (roll)", "y (pitch)", "z (yaw)")):
 
