@@ -60,7 +60,7 @@ def test_config_gives_n_m_and_the_table_shows_everything(ulog_samples, tmp_path)
     assert all(np.isfinite(doc["offset_nm"])) and doc["max_torque_nm"] is not None
     res = trim(ulog_samples / OLD, "--config", cfg)
     assert res.exit_code == 0, res.output
-    for text in ("method B", "offset [N m]", "x (roll)", "z (yaw)", "hover thrust", "used"):
+    for text in ("method B", "offset (N m)", "x (roll)", "z (yaw)", "hover thrust", "used"):
         assert text in res.stdout
 
 
