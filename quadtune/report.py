@@ -10,8 +10,6 @@ import base64
 import html
 import io
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,7 +18,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from rich.console import RenderableType
 
-    from quadtune.analyze import AnalysisResult, TrackingStats
+from quadtune.analyze import AnalysisResult, TrackingStats
+from quadtune.fileio import atomic_write_bytes
 
 __all__ = ["result_to_json", "render_text", "text_renderables", "write_html", "write_pngs"]
 
@@ -262,24 +261,9 @@ def render_text(r: AnalysisResult, width: int = 100) -> str:
 # --- files ---------------------------------------------------------------------------------------
 
 
-def _default_mode() -> int:
-    """File mode a plain ``open(path, "w")`` would give: 0o666 minus the umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; use what open() would
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, data)
 
 
 def _png(fig: Figure) -> bytes:

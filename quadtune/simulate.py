@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from quadtune.config import load_config
+from quadtune.fileio import atomic_write_text
 
 
 @dataclass
@@ -58,13 +57,5 @@ def run_simulation(
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON via a temp file and rename, so a crash never leaves half a file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write JSON atomically, so a crash never leaves half a file."""
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")

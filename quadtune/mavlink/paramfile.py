@@ -18,6 +18,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.core.errors import ConfigError
+from quadtune.fileio import atomic_write_text
 from quadtune.mavlink.params import NAME_MAX, REAL32, TYPE_NAMES, Value, float32_repr
 
 
@@ -53,10 +54,8 @@ def dumps(entries: list[ParamEntry], header: str = "") -> str:
 def write(path: Path, entries: list[ParamEntry], header: str = "") -> Path:
     """Write ``entries`` to ``path`` (atomically: a temp file, then rename); return the path."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(dumps(entries, header), encoding="utf-8")
-        tmp.replace(path)
+        atomic_write_text(path, dumps(entries, header))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot write the parameter file ({exc.strerror})") from None
     return path

@@ -17,10 +17,8 @@ file is written to a temporary file beside the target and moved into place with 
 
 from __future__ import annotations
 
-import os
 import re
 import struct
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from quadtune.core.errors import LogError
+from quadtune.fileio import atomic_open
 
 __all__ = ["TopicData", "write_ulog", "ULOG_TYPES", "flat_names"]
 
@@ -249,13 +248,6 @@ def _merged_data(
     return out, all_ts[order], ends
 
 
-def _default_mode() -> int:
-    """File mode a plain ``open(path, "w")`` would give: 0o666 minus the umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def write_ulog(
     path: Path | str,
     topics: Sequence[TopicData],
@@ -285,18 +277,11 @@ def write_ulog(
         # a logged message goes after every data record with a timestamp <= its own
         k = int(np.searchsorted(ts_sorted, np.uint64(ts), side="right"))
         logs.append((int(ends[k - 1]) if k else 0, _msg("L", payload)))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; use what open() would
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(head)
-            pos = 0
-            for offset, msg in logs:
-                fh.write(memoryview(data[pos:offset]))
-                fh.write(msg)
-                pos = offset
-            fh.write(memoryview(data[pos:]))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path) as fh:
+        fh.write(head)
+        pos = 0
+        for offset, msg in logs:
+            fh.write(memoryview(data[pos:offset]))
+            fh.write(msg)
+            pos = offset
+        fh.write(memoryview(data[pos:]))
