@@ -184,10 +184,7 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     ctrl_every = int(round(1.0 / (sim.control_rate_hz * dt)))
     ctrl = build_controller(s, curve, ctrl_every * dt)
     mixer = Mixer(s.vehicle)
-    if sim.model == "ideal":
-        loop = _ideal_loop
-    else:
-        loop = _thesis_loop if sim.model == "thesis" else _rigid_loop
+    loop = _ideal_loop if sim.model == "ideal" else _flight_loop
     rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
     if progress is not None:
         progress(1.0)
@@ -227,7 +224,61 @@ def _error(ctrl: Controller) -> tuple[float, float, float]:
     return (0.0, 0.0, 0.0)
 
 
-def _rigid_loop(
+class _RigidPlant:
+    """The rigid body behind the mixer: motor commands held between control steps."""
+
+    def __init__(self, s: Scenario, mixer: Mixer, start: VehicleState) -> None:
+        self.body = RigidBody(s)
+        self.mixer = mixer
+        self.cmds: tuple[float, float, float, float] = start.motor_thrust_n
+        self.x0 = self.body.initial(start)
+
+    def read(self, x: np.ndarray) -> tuple:
+        v = x.tolist()
+        return (
+            (v[0], v[1], v[2]),
+            (v[3], v[4], v[5]),
+            (v[6], v[7], v[8], v[9]),
+            (v[10], v[11], v[12]),
+        )
+
+    def actuate(self, controls: tuple[float, float, float, float]) -> bool:
+        self.cmds, saturated = self.mixer.mix(*controls)
+        return saturated
+
+    def advance(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
+        return self.body.step(t, x, self.cmds, h)
+
+    def set_wind(self, wind_ned_m_s: np.ndarray) -> None:
+        self.body.set_wind(wind_ned_m_s)
+
+
+class _ThesisPlant:
+    """The thesis's model: torques and thrust applied directly (no mixer, motors or wind)."""
+
+    cmds = (0.0, 0.0, 0.0, 0.0)
+
+    def __init__(self, s: Scenario, start: VehicleState) -> None:
+        self.model = ThesisModel(s)
+        self.x0 = self.model.initial(start)
+        self.model.set_input((0.0, 0.0, 0.0), s.vehicle.mass_kg * G_M_S2)
+
+    def read(self, x: list[float]) -> tuple:
+        st = self.model.state(x)
+        return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
+
+    def actuate(self, controls: tuple[float, float, float, float]) -> bool:
+        self.model.set_input(controls[:3], controls[3])
+        return False
+
+    def advance(self, t: float, x: list[float], h: float) -> list[float]:
+        return self.model.step(t, x, h)
+
+    def set_wind(self, wind_ned_m_s: np.ndarray) -> None:
+        pass
+
+
+def _flight_loop(
     s: Scenario,
     start: VehicleState,
     ctrl: Controller,
@@ -236,32 +287,27 @@ def _rigid_loop(
     ctrl_every: int,
     progress: Callable[[float], None] | None,
 ) -> tuple[list, _Run]:
-    """Rigid body: sensors, controller at its rate, mixer, RK4 kernel, log."""
+    """Sensors, the controller at its rate, the plant's actuation and integration, the log."""
     sim = s.simulation
     dt = sim.dt_s
     rng = np.random.default_rng(sim.seed)
     sensors = _Sensors(s, rng)
     gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
-    plant = RigidBody(s)
-    x = plant.initial(start)
+    plant: _RigidPlant | _ThesisPlant
+    plant = _ThesisPlant(s, start) if sim.model == "thesis" else _RigidPlant(s, mixer, start)
+    read, actuate, advance = plant.read, plant.actuate, plant.advance
+    x = plant.x0
     log_every = _every(sim.log_rate_hz, dt)
     report_every = max(1, n_steps // 50)
     bound = sim.bound_m
     rows: list[tuple] = []
-    cmds: tuple[float, ...] = start.motor_thrust_n
     controls = (0.0, 0.0, 0.0, s.vehicle.mass_kg * G_M_S2)
     ref = (0.0, 0.0, 0.0)
     run = _Run()
     wall0 = time.perf_counter()
     for i in range(n_steps + 1):
         t = i * dt
-        v = x.tolist()
-        st = (
-            (v[0], v[1], v[2]),
-            (v[3], v[4], v[5]),
-            (v[6], v[7], v[8], v[9]),
-            (v[10], v[11], v[12]),
-        )
+        st = read(x)
         reason = _diverged(st, bound)
         if reason:
             run.diverged = f"at t={t:.3f} s: {reason}"
@@ -277,62 +323,14 @@ def _rigid_loop(
                 ctrl.angular_update(sensors.q, sensors.omega)
                 controls = ctrl.get_controls()
                 ref = ctrl.reference()
-                cmds, sat = mixer.mix(*controls)
-                run.sat_steps += sat
+                run.sat_steps += actuate(controls)
         if i % log_every == 0:
-            rows.append((t, *st, ref, controls[3], controls[:3], cmds, _error(ctrl)))
+            rows.append((t, *st, ref, controls[3], controls[:3], plant.cmds, _error(ctrl)))
         if i == n_steps:
             break
-        x = plant.step(t, x, cmds, dt)
+        x = advance(t, x, dt)
         if progress is not None and i % report_every == 0:
             progress(i / n_steps)
-    run.wall_s = time.perf_counter() - wall0
-    return rows, run
-
-
-def _thesis_loop(
-    s: Scenario,
-    start: VehicleState,
-    ctrl: Controller,
-    mixer: Mixer,
-    n_steps: int,
-    ctrl_every: int,
-    progress: Callable[[float], None] | None,
-) -> tuple[list, _Run]:
-    """The thesis's model: torques and thrust applied directly (no mixer, no motors)."""
-    sim = s.simulation
-    dt = sim.dt_s
-    sensors = _Sensors(s, np.random.default_rng(sim.seed))
-    plant = ThesisModel(s)
-    x = plant.initial(start)
-    log_every = _every(sim.log_rate_hz, dt)
-    rows: list[tuple] = []
-    controls = (0.0, 0.0, 0.0, s.vehicle.mass_kg * G_M_S2)
-    plant.set_input(controls[:3], controls[3])
-    ref = (0.0, 0.0, 0.0)
-    run = _Run()
-    wall0 = time.perf_counter()
-    for i in range(n_steps + 1):
-        t = i * dt
-        st = _read(plant, x)
-        reason = _diverged(st, sim.bound_m)
-        if reason:
-            run.diverged = f"at t={t:.3f} s: {reason}"
-            break
-        if i < n_steps:
-            sensors.update(t, st)
-            if i % ctrl_every == 0:
-                pos, vel = sensors.position()
-                ctrl.linear_update(pos, vel, t)
-                ctrl.angular_update(sensors.q, sensors.omega)
-                controls = ctrl.get_controls()
-                ref = ctrl.reference()
-                plant.set_input(controls[:3], controls[3])
-        if i % log_every == 0:
-            rows.append((t, *st, ref, controls[3], controls[:3], (0.0,) * 4, _error(ctrl)))
-        if i == n_steps:
-            break
-        x = plant.step(t, x, dt)
     run.wall_s = time.perf_counter() - wall0
     return rows, run
 
