@@ -4,26 +4,26 @@
 round trip, so comments, key order, quoting and every other value stay as they were. The write
 is safe against crashes and bad values:
 
-1. the new text is written to a temporary file beside the config and loaded back with
-   :func:`quadtune.config.load_config` (a value the loader would reject is never stored);
-2. a backup of the previous file is written next to it (``<name>.<UTC time>.bak``);
-3. the temporary file replaces the config with ``os.replace`` (atomic on POSIX and Windows),
-   so the config is always either the old or the new file, never half of one.
+1. the config as it is must load, and the new text is read back as the config loader reads it
+   (a value the loader would reject is never stored);
+2. a backup of the previous file is written next to it (``<name>.<UTC time>.bak``), complete,
+   with the config's permissions;
+3. the new text replaces the config through :func:`quadtune.fileio.atomic_write_text` (a temp
+   file, fsync, ``os.replace``), so the config is always either the old or the new file, never
+   half of one.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
-import os
-import shutil
-import tempfile
+import stat
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from quadtune.core.errors import ConfigError
+from quadtune.fileio import atomic_write_bytes, atomic_write_text
 
 __all__ = ["TrimChange", "WriteSummary", "write_trim", "format_summary", "backup_path_for"]
 
@@ -175,24 +175,11 @@ def write_trim(
     buf = io.StringIO()
     _yaml().dump(data, buf)
     text = buf.getvalue()
-
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        with contextlib.suppress(OSError):
-            shutil.copymode(path, tmp)
-        _validate(tmp, path)
-        backup = backup_path or backup_path_for(path)
-        _write_backup(backup, original, path)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+    _validate(text, path)
+    mode = stat.S_IMODE(path.stat().st_mode)
+    backup = backup_path or backup_path_for(path)
+    atomic_write_bytes(backup, original, mode)  # the backup first, complete
+    atomic_write_text(path, text, mode)  # then the config, in one os.replace
     return WriteSummary(path, backup, tuple(changes))
 
 
@@ -206,34 +193,20 @@ def _check_loads(path: Path) -> None:
         raise ConfigError(f"{exc} (fix the config first; the trim was not written)") from None
 
 
-def _validate(tmp: Path, target: Path) -> None:
-    """Load the new file as ``simulate`` would; a ConfigError names the target, not the temp."""
-    from quadtune.config import load_config
+def _validate(text: str, path: Path) -> None:
+    """Read the new text as the config loader would (PyYAML, then the typed build)."""
+    import yaml
+
+    from quadtune.config import build_scenario
 
     try:
-        load_config(tmp)
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:  # pragma: no cover - ruamel wrote it
+        raise ConfigError(f"{path}: the new text does not parse ({exc}); left unchanged") from None
+    try:
+        build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:
-        msg = str(exc).replace(str(tmp), str(target))
-        raise ConfigError(f"{msg} (new trim values rejected; {target} left unchanged)") from None
-
-
-def _write_backup(backup: Path, content: bytes, config: Path) -> None:
-    """Write the backup completely (temp + replace) before the config is touched.
-
-    It gets the config's permissions (mkstemp alone would make it 0600)."""
-    fd, name = tempfile.mkstemp(dir=backup.parent, prefix=f".{backup.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(content)
-            fh.flush()
-            os.fsync(fh.fileno())
-        with contextlib.suppress(OSError):
-            shutil.copymode(config, name)
-        os.replace(name, backup)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(name)
-        raise
+        raise ConfigError(f"{exc} (new trim values rejected; {path} left unchanged)") from None
 
 
 def _show(v: Any) -> str:

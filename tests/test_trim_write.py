@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from quadtune import trimwrite
+from quadtune import fileio
 from quadtune.config import load_config
 from quadtune.core.errors import ConfigError
 from quadtune.trimwrite import format_summary, write_trim
@@ -80,7 +80,7 @@ def test_a_crash_before_the_replace_leaves_the_old_config_and_no_temp(tmp_path, 
             raise OSError(28, "No space left on device")
         return real_replace(src, dst)
 
-    monkeypatch.setattr(trimwrite.os, "replace", crash)
+    monkeypatch.setattr(fileio.os, "replace", crash)
     with pytest.raises(OSError):
         write_trim(cfg, (0.0, 0.05, 0.0), 0.41)
     assert cfg.read_text() == CONFIG
