@@ -69,7 +69,7 @@ class TrimResult:
     estimate: core_trim.TorqueEstimate | None  # None: method B without a vehicle config
     window_terms_frd_nm: np.ndarray | None  # method A: the finite-window terms in the estimate
     offset_norm: core_trim.MeanCI | None
-    max_torque_frd_nm: np.ndarray | None
+    torque_scale_frd_nm: np.ndarray | None
     trim_flown_source: str | None
     error_rad: core_trim.MeanCI | None  # method A: mean attitude error E
     hover_thrust: core_trim.MeanCI | None
@@ -110,7 +110,7 @@ class TrimResult:
             "offset_ci_nm": _ci(off),
             "offset_norm": _vec(None if self.offset_norm is None else self.offset_norm.mean),
             "offset_norm_ci": _ci(self.offset_norm),
-            "max_torque_nm": _vec(self.max_torque_frd_nm),
+            "torque_scale_nm": _vec(self.torque_scale_frd_nm),
             "correction_nm": _vec(None if est is None else est.correction_frd_nm.mean),
             "correction_ci_nm": _ci(None if est is None else est.correction_frd_nm),
             "trim_flown_nm": _vec(None if est is None else est.trim_flown_frd_nm),
@@ -288,7 +288,7 @@ class _Offset:
     window_terms_frd_nm: np.ndarray | None = None
     error_rad: core_trim.MeanCI | None = None
     offset_norm: core_trim.MeanCI | None = None
-    max_torque_frd_nm: np.ndarray | None = None
+    torque_scale_frd_nm: np.ndarray | None = None
     trim_flown_source: str | None = None
 
 
@@ -377,12 +377,12 @@ def _method_b(
             " only the normalised offset is reported"
         )
         return _Offset(offset_norm=core_trim.mean_ci_columns(vals))
-    max_torque = core_trim.max_torque_frd_nm(scenario.vehicle)
-    estimate = core_trim.estimate_setpoint(vals, max_torque)
+    torque_scale = core_trim.torque_scale_frd_nm(scenario.vehicle)
+    estimate = core_trim.estimate_setpoint(vals, torque_scale)
     return _Offset(
         estimate=estimate,
         offset_norm=estimate.offset_norm,
-        max_torque_frd_nm=max_torque,
+        torque_scale_frd_nm=torque_scale,
         trim_flown_source="the torque setpoint holds the whole command",
     )
 
@@ -451,7 +451,7 @@ def run_trim(
         estimate=off.estimate,
         window_terms_frd_nm=off.window_terms_frd_nm,
         offset_norm=off.offset_norm,
-        max_torque_frd_nm=off.max_torque_frd_nm,
+        torque_scale_frd_nm=off.torque_scale_frd_nm,
         trim_flown_source=off.trim_flown_source,
         error_rad=off.error_rad,
         hover_thrust=hover,

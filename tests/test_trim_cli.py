@@ -57,7 +57,7 @@ def test_config_gives_n_m_and_the_table_shows_everything(ulog_samples, tmp_path)
     cfg = tmp_path / "v.yaml"
     cfg.write_text("vehicle: {arm_length_m: 0.2}\n")
     doc = json.loads(trim(ulog_samples / OLD, "--config", cfg, "--json").stdout)
-    assert all(np.isfinite(doc["offset_nm"])) and doc["max_torque_nm"] is not None
+    assert all(np.isfinite(doc["offset_nm"])) and doc["torque_scale_nm"] is not None
     res = trim(ulog_samples / OLD, "--config", cfg)
     assert res.exit_code == 0, res.output
     for text in ("method B", "offset (N m)", "x (roll)", "z (yaw)", "hover thrust", "used"):

@@ -60,18 +60,19 @@ def test_negative_scale_swaps_the_interval_bounds():
 def test_method_b_scales_with_the_mixer_maximum_torques():
     rng = np.random.default_rng(1)
     sp = np.column_stack([ar1(2000, 0.9, 0.01, rng) + c for c in (0.002, -0.02, 0.0)])
-    scale = ct.max_torque_frd_nm(VEHICLE)
+    scale = ct.torque_scale_frd_nm(VEHICLE)
     est = ct.estimate_setpoint(sp, scale)
     np.testing.assert_allclose(est.offset_norm.mean, sp.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(est.offset_frd_nm.mean, sp.mean(axis=0) * scale, rtol=1e-12)
     np.testing.assert_allclose(est.offset_frd_nm.ci_low, est.offset_norm.ci_low * scale)
 
 
-def test_max_torque_is_the_mixers_every_helping_rotor_at_full_thrust():
-    # quad X, l = 0.17 m, T_max = 6 N, lambda = 0.016 m: roll/pitch 2 * T_max * l / sqrt(2),
-    # yaw 2 * lambda * T_max (two rotors of one spin direction at full thrust, the others off)
-    expected = [2 * 6 * 0.17 / math.sqrt(2), 2 * 6 * 0.17 / math.sqrt(2), 2 * 0.016 * 6]
-    np.testing.assert_allclose(ct.max_torque_frd_nm(VEHICLE), expected, rtol=1e-12)
+def test_torque_scale_is_px4s_allocator_normalisation():
+    # quad X, l = 0.17 m, T_max = 6 N, lambda = 0.016 m. PX4's pseudo-inverse allocator moves
+    # every rotor by 1/sqrt(2) of full thrust for a unit roll or pitch setpoint (2 l T_max) and
+    # by the whole of it for a unit yaw setpoint (4 lambda T_max).
+    expected = [2 * 0.17 * 6, 2 * 0.17 * 6, 4 * 0.016 * 6]
+    np.testing.assert_allclose(ct.torque_scale_frd_nm(VEHICLE), expected, rtol=1e-12)
 
 
 def test_ci_covers_the_true_mean_of_autocorrelated_samples_about_95_percent():

@@ -72,7 +72,7 @@ def test_with_a_config_the_offset_is_converted_by_the_mixer(ulog_samples, tmp_pa
     cfg = tmp_path / "vehicle.yaml"
     cfg.write_text("vehicle:\n  arm_length_m: 0.25\n  motor_max_thrust_n: 8.0\n")
     res = run_trim(ulog_samples / NEW, cfg)
-    scale = Mixer(Vehicle(arm_length_m=0.25, motor_max_thrust_n=8.0)).max_torque_frd_nm
+    scale = Mixer(Vehicle(arm_length_m=0.25, motor_max_thrust_n=8.0)).torque_scale_frd_nm
     np.testing.assert_allclose(res.offset_frd_nm, res.offset_norm.mean * scale, rtol=1e-12)
     np.testing.assert_allclose(
         res.estimate.offset_frd_nm.ci_high, res.offset_norm.ci_high * scale, rtol=1e-12

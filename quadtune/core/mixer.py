@@ -9,9 +9,11 @@ Rotor ``i`` with thrust ``F_i`` (N) gives ``tau_x = -y_i F_i``, ``tau_y = x_i F_
 ``T = sum F_i``. :meth:`Mixer.mix` inverts this and saturates with PX4's priority: thrust and
 roll/pitch first (roll/pitch scaled down only if they cannot fit at any thrust), yaw last.
 
-Normalised setpoints, as PX4 logs them: a torque over the axis's maximum
-(:attr:`Mixer.max_torque_frd_nm`: every motor that helps the axis at full thrust, the others off)
-and a thrust over the total maximum ``4 F_max``.
+Normalised setpoints, as PX4 logs them (``vehicle_torque_setpoint``, ``vehicle_thrust_setpoint``):
+a torque over :attr:`Mixer.torque_scale_frd_nm`, the N m that a setpoint of 1 produces under
+PX4's pseudo-inverse allocation with its roll/pitch/yaw normalisation
+(``ControlAllocationPseudoInverse::updateControlAllocationMatrixScale``): for a quad X that is
+``2 l F_max`` in roll and pitch and ``4 lambda F_max`` in yaw; and a thrust over ``4 F_max``.
 """
 
 from __future__ import annotations
@@ -41,6 +43,24 @@ def effectiveness(vehicle: Vehicle) -> F64:
     return np.vstack([-pos[:, 1], pos[:, 0], km, np.ones(4)])
 
 
+def px4_torque_scale(b_actuator: F64) -> F64:
+    """N m per unit normalised torque setpoint, as PX4's allocator defines it.
+
+    ``b_actuator`` maps actuator commands (0..1) to [tau_x, tau_y, tau_z, T]. PX4 divides each
+    column of the pseudo-inverse by a scale: roll and pitch share
+    ``max_j sqrt(|col_j|^2 / (n_j / 2))`` (n_j the non-zero entries), yaw uses the column's
+    maximum; since B @ pinv(B) = I, a unit setpoint then produces 1 / scale N m.
+    """
+    mix = np.linalg.pinv(b_actuator)
+    rp = []
+    for j in (0, 1):
+        n = int(np.count_nonzero(np.abs(mix[:, j]) > 1e-9))
+        rp.append(math.sqrt(float(mix[:, j] @ mix[:, j]) / (n / 2.0)) if n else 1.0)
+    yaw = float(mix[:, 2].max())
+    scale = np.array([max(rp), max(rp), yaw if yaw > 0 else 1.0])
+    return 1.0 / scale
+
+
 class Mixer:
     """Torque and thrust to four motor thrusts, with prioritised saturation."""
 
@@ -49,7 +69,7 @@ class Mixer:
         self.B_inv = np.linalg.inv(self.B)
         self.f_max_n = vehicle.motor_max_thrust_n
         self.max_thrust_n = 4.0 * vehicle.motor_max_thrust_n
-        self.max_torque_frd_nm = np.clip(self.B[:3], 0.0, None).sum(axis=1) * self.f_max_n
+        self.torque_scale_frd_nm = px4_torque_scale(self.B * self.f_max_n)
         self._cols = [tuple(float(v) for v in self.B_inv[i]) for i in range(4)]
 
     def allocate(self, torque_frd_nm: F64, thrust_n: float) -> F64:
@@ -112,8 +132,8 @@ class Mixer:
 
     def normalise_torque(self, torque_frd_nm: F64) -> F64:
         """Torque over the per-axis maximum, as PX4's vehicle_torque_setpoint."""
-        return np.asarray(torque_frd_nm, dtype=float) / self.max_torque_frd_nm
+        return np.asarray(torque_frd_nm, dtype=float) / self.torque_scale_frd_nm
 
     def torque_from_normalised(self, torque_norm: F64) -> F64:
         """Normalised torque setpoint back to N m."""
-        return np.asarray(torque_norm, dtype=float) * self.max_torque_frd_nm
+        return np.asarray(torque_norm, dtype=float) * self.torque_scale_frd_nm

@@ -10,7 +10,7 @@ with a constant offset ``delta = -d`` added to the torque commands. From a stead
   correction on top of the trim the flight already had: the trim to apply is
   ``trim_flown + delta_hat``.
 - **B, under an integrating controller** (stock PX4): the commanded torque settles at ``-d``, so
-  ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`max_torque_frd_nm` (the
+  ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`torque_scale_frd_nm` (the
   mixer's maximum torques) gives the N*m that a setpoint of 1 stands for.
 - **Hover thrust**, as PX4's ``MPC_THR_HOVER``: the normalised thrust whose *vertical* part holds
   the weight, ``mean(-T_z * R33)``, where ``T_z`` is the body-z thrust setpoint (negative up) and
@@ -45,7 +45,7 @@ __all__ = [
     "estimate_setpoint",
     "estimate_hover_thrust",
     "hold",
-    "max_torque_frd_nm",
+    "torque_scale_frd_nm",
     "mean_ci_columns",
     "structural_gain",
     "tilt_factor",
@@ -99,7 +99,7 @@ class TorqueEstimate:
     correction_frd_nm: MeanCI
     trim_flown_frd_nm: F64
     offset_norm: MeanCI | None
-    max_torque_frd_nm: F64 | None
+    torque_scale_frd_nm: F64 | None
 
 
 def mean_ci_columns(x: ArrayLike) -> MeanCI:
@@ -152,14 +152,14 @@ def tilt_factor(q_att: ArrayLike) -> F64:
 # --- the mixer's torque scale --------------------------------------------------------------------
 
 
-def max_torque_frd_nm(vehicle: Vehicle) -> F64:
-    """N*m per unit normalised torque setpoint, per FRD axis: the mixer's maximum torques.
+def torque_scale_frd_nm(vehicle: Vehicle) -> F64:
+    """N*m per unit normalised torque setpoint, per FRD axis, as PX4's allocator defines it.
 
-    This is :attr:`quadtune.core.mixer.Mixer.max_torque_frd_nm` (every rotor that helps the axis
-    at full thrust, the others off: ``sqrt(2) l T_max`` in roll and pitch, ``2 lambda T_max`` in
-    yaw for the quad X), the same scale the simulator logs its torque setpoints with.
+    This is :attr:`quadtune.core.mixer.Mixer.torque_scale_frd_nm` (``2 l T_max`` in roll and
+    pitch, ``4 lambda T_max`` in yaw for the quad X), the same scale the simulator logs its
+    torque setpoints with.
     """
-    return np.asarray(Mixer(vehicle).max_torque_frd_nm, dtype=float).copy()
+    return np.asarray(Mixer(vehicle).torque_scale_frd_nm, dtype=float).copy()
 
 
 # --- estimators -----------------------------------------------------------------------------------
@@ -254,12 +254,12 @@ def estimate_structural(
     return TorqueEstimate("A", correction.shifted(flown), correction, flown, None, None)
 
 
-def estimate_setpoint(torque_sp_norm: ArrayLike, max_torque_nm: ArrayLike) -> TorqueEstimate:
+def estimate_setpoint(torque_sp_norm: ArrayLike, torque_scale_nm: ArrayLike) -> TorqueEstimate:
     """Method B: ``delta_hat = mean(torque setpoint)``, normalised and times the mixer's scale."""
     sp = np.asarray(torque_sp_norm, dtype=float)
     if sp.ndim != 2 or sp.shape[1] != 3:
         raise LogError(f"expected torque setpoints of shape (N, 3), got {sp.shape}")
-    scale = np.asarray(max_torque_nm, dtype=float)
+    scale = np.asarray(torque_scale_nm, dtype=float)
     norm = mean_ci_columns(sp)
     nm = norm.scaled(scale)
     return TorqueEstimate("B", nm, nm, np.zeros(3), norm, scale)
