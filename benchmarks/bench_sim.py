@@ -25,7 +25,7 @@ samples (quadtune's 50 Hz log, RotorPy's every step).
 Also printed: where quadtune's time goes (cProfile of one run, top 10 by cumulative time) and
 the wall time of ``quadtune --help`` in a subprocess.
 
-Targets (issue 2, section 7): RotorPy / quadtune wall time >= 100 at equal or better RMS;
+Targets: RotorPy / quadtune wall time >= 100 at equal or better RMS;
 ``quadtune --help`` <= 0.5 s.
 """
 

@@ -8,7 +8,7 @@ whole list, verify. Every run is also checked against the peer's own view of its
 
 Baselines, in the same run:
 
-- the issue's targets: 0.5 s on a clean loopback, 3 s at 20 % loss (both directions);
+- the targets: 0.5 s on a clean loopback, 3 s at 20 % loss (both directions);
 - at 20 % loss, the same code with a fixed 0.25 s retry interval instead of the adaptive one
   (a typical fixed ground-station retry), to show what the adaptation buys.
 

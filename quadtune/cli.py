@@ -16,6 +16,7 @@ from typer.core import TyperGroup
 
 from quadtune.core.errors import QuadtuneError
 
+
 class _Commands(TyperGroup):
     """The command group: the one place where quadtune errors become ``error: ...`` lines."""
 
@@ -65,7 +66,8 @@ def simulate(
     else:
         _print_sim_table(m, result.out_dir)
     if m["diverged"]:
-        typer.echo(f"error: {config}: simulation stopped {m['diverged']}; partial log kept", err=True)
+        msg = f"error: {config}: simulation stopped {m['diverged']}; partial log kept"
+        typer.echo(msg, err=True)
         raise typer.Exit(8)
 
 
@@ -113,8 +115,10 @@ def _print_sim_table(m: dict, out_dir: Path) -> None:  # type: ignore[type-arg]
         ("RMS speed error", fmt(m["rms_speed_m_s"], " m/s")),
         ("settle time (measured)", fmt(m["settle_time_s"], " s")),
         ("settle time (guaranteed)", fmt(m["settle_time_guaranteed_s"], " s")),
-        ("tilt / thrust limit steps",
-         f"{m['saturation']['tilt']['steps']} / {m['saturation']['thrust']['steps']}"),
+        (
+            "tilt / thrust limit steps",
+            f"{m['saturation']['tilt']['steps']} / {m['saturation']['thrust']['steps']}",
+        ),
         ("motor saturation steps", str(m["saturation"]["motors"]["steps"])),
         ("simulation wall time", fmt(m["sim_wall_s"], " s")),
     ]

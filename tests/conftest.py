@@ -327,7 +327,7 @@ def trim_hover_log(tmp_path):
 
 @pytest.fixture(scope="session")
 def trim_loop(tmp_path_factory):
-    """The closed loop of issue 4 run once through the CLI: simulate the CoM-offset hover, trim
+    """The closed trim loop run once through the CLI: simulate the CoM-offset hover, trim
     it (``--write`` into a copy of the config), simulate the copy, trim again with ``--compare``.
 
     Returns ``d`` (metrics.json's ``disturbance_torque_nm``), the two trim JSON documents

@@ -40,7 +40,7 @@ GOOD = (V116, V115, V18, V19)
 
 
 def _recompute_px4_rms(path: Path) -> tuple[float, float, int]:
-    """Issue 3 section 3(b), written again from pyulog alone, as a reader of the docs would."""
+    """The README definition of rms_xy_m, written again from pyulog alone, as a reader would."""
     u = ULog(str(path))
     start = u.start_timestamp
 
@@ -343,7 +343,7 @@ def test_console_script_one_line_and_exit_code(ulog_samples, name, code, text):
 
 
 def test_simulated_log_gives_simulate_metrics(tmp_path):
-    """analyze --config --window on a simulate ULog reproduces metrics.json (issue 3 section 6).
+    """analyze --config --window on a simulate ULog reproduces metrics.json.
 
     The simulator's engineer owns the full round-trip test; this guards analyze's side of it.
     """
@@ -365,7 +365,7 @@ def test_simulated_log_gives_simulate_metrics(tmp_path):
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert doc["n_samples"] == metrics["n_samples"]
-    # the issue's bound: 1e-6 relative where the same samples are used
+    # the required bound: 1e-6 relative where the same samples are used
     for key in ("rms_xy_m", "rms_z_m"):
         assert doc[key] == pytest.approx(metrics[key], rel=1e-6), key
 

@@ -300,18 +300,22 @@ def test_core_imports_only_numpy() -> None:
     assert out.stdout.strip() == ""
 
 
-# --- movement, limits, yaw, baseline ---------------------------------------------------------------
+# --- movement, limits, yaw, baseline --------------------------------------------------
 
 
 def test_regions_are_piecewise_constant_and_the_first_match_wins() -> None:
     from quadtune.core.movement import MovementField
     from quadtune.core.params import Movement, Region
 
-    m = Movement(z_ref_m=1.0, v_ref_m_s=0.5, regions=(
-        Region(kind="polygon", vertices_m=((0, 0), (2, 0), (0, 2)), z_ref_m=2.0),
-        Region(kind="halfplane", normal=(0.0, 1.0), offset_m=0.0, v_ref_m_s=0.1),
-        Region(kind="box", box_m=(-5, -4, -5, -4), z_ref_m=3.0, v_ref_m_s=0.2),
-    ))  # fmt: skip
+    m = Movement(
+        z_ref_m=1.0,
+        v_ref_m_s=0.5,
+        regions=(
+            Region(kind="polygon", vertices_m=((0, 0), (2, 0), (0, 2)), z_ref_m=2.0),
+            Region(kind="halfplane", normal=(0.0, 1.0), offset_m=0.0, v_ref_m_s=0.1),
+            Region(kind="box", box_m=(-5, -4, -5, -4), z_ref_m=3.0, v_ref_m_s=0.2),
+        ),
+    )
     f = MovementField(m)
     assert f.refs_s(0.5, 0.5) == (2.0, 0.5)  # inside the triangle: its z, default v
     assert f.refs_s(3.0, 0.5) == (1.0, 0.1)  # east half-plane only
@@ -322,11 +326,13 @@ def test_regions_are_piecewise_constant_and_the_first_match_wins() -> None:
 
 
 def test_tilt_limit_is_counted_with_its_times() -> None:
-    s = build_scenario({
-        "controller": {"tilt_max_deg": 5.0},
-        "movement": {"v_ref_m_s": 1.5},
-        "simulation": {"duration_s": 4.0},
-    })  # fmt: skip
+    s = build_scenario(
+        {
+            "controller": {"tilt_max_deg": 5.0},
+            "movement": {"v_ref_m_s": 1.5},
+            "simulation": {"duration_s": 4.0},
+        }
+    )
     r = simulate(s)
     tilt = r.limits["tilt"]
     assert tilt["steps"] > 0 and tilt["episodes"] >= 1

@@ -54,7 +54,7 @@ def run(cfg, v, **opts):
     return upload_config(cfg, "fake:", options=o, link_factory=lambda _url: link)
 
 
-def test_default_map_has_the_issue_names_and_one_int32():
+def test_default_map_has_the_documented_names_and_one_int32():
     names = [e.name for e in PMAP]
     assert names[:11] == [
         "TRJ_K_F", "TRJ_K_Z", "TRJ_A_F", "TRJ_A_Z", "TRJ_A_V", "TRJ_K_ROLL", "TRJ_K_PITCH",
@@ -234,7 +234,7 @@ def test_importing_the_upload_library_does_not_load_pymavlink():
     assert out.stdout.strip() == "False"
 
 
-def test_json_names_every_field_the_issue_asks_for(cfg):
+def test_json_names_every_documented_field(cfg):
     res = run(cfg, fake_vehicle())
     j = res.to_json()
     assert j["target"] == {"system": 1, "component": 1}

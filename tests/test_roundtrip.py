@@ -1,4 +1,4 @@
-"""simulate -> ULog -> analyze: the same samples give the same numbers (issue: analyze, round trip)."""
+"""simulate -> ULog -> analyze: the same samples give the same numbers."""
 
 from __future__ import annotations
 
@@ -14,11 +14,14 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("config, overrides", [
-    ("thesis_circle.yaml", []),
-    ("superellipse_regions.yaml", ["simulation.duration_s=12"]),
-    ("thesis_circle.yaml", ["controller.type=se3", "simulation.duration_s=8"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "config, overrides",
+    [
+        ("thesis_circle.yaml", []),
+        ("superellipse_regions.yaml", ["simulation.duration_s=12"]),
+        ("thesis_circle.yaml", ["controller.type=se3", "simulation.duration_s=8"]),
+    ],
+)
 def test_analyze_with_the_config_reproduces_simulate_metrics(tmp_path, config, overrides) -> None:
     sets = [a for o in overrides for a in ("--set", o)]
     res = runner.invoke(
@@ -29,8 +32,19 @@ def test_analyze_with_the_config_reproduces_simulate_metrics(tmp_path, config, o
     sim = json.loads(res.stdout)
     t0, t1 = sim["steady_window_s"]
     log = tmp_path / f"{Path(config).stem}.ulg"
-    res = runner.invoke(app, ["analyze", str(log), "--config", str(CONFIGS / config), *sets,
-                              "--window", f"{t0}:{t1}", "--json"])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "analyze",
+            str(log),
+            "--config",
+            str(CONFIGS / config),
+            *sets,
+            "--window",
+            f"{t0}:{t1}",
+            "--json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     ana = json.loads(res.stdout)
     assert ana["n_samples"] == sim["n_samples"]

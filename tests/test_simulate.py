@@ -242,10 +242,21 @@ def test_runs_are_reproducible_with_the_seed_and_noise_matters() -> None:
     from quadtune.sim.metrics import compute_metrics
     from quadtune.sim.run import simulate
 
-    gusty = ["simulation.duration_s=6", "disturbances.wind.drag_coeff_n_s_m=0.3",
-             "disturbances.wind.gust_std_m_s=0.5", "disturbances.wind.mean_ned_m_s=[1,0,0]"]  # fmt: skip
-    runs = [compute_metrics(simulate(load_config(CONFIGS / "thesis_circle.yaml", gusty + [f"simulation.seed={seed}"])), "s")
-            for seed in (1, 1, 2)]  # fmt: skip
+    gusty = [
+        "simulation.duration_s=6",
+        "disturbances.wind.drag_coeff_n_s_m=0.3",
+        "disturbances.wind.gust_std_m_s=0.5",
+        "disturbances.wind.mean_ned_m_s=[1,0,0]",
+    ]
+    runs = [
+        compute_metrics(
+            simulate(
+                load_config(CONFIGS / "thesis_circle.yaml", gusty + [f"simulation.seed={seed}"])
+            ),
+            "s",
+        )
+        for seed in (1, 1, 2)
+    ]
     assert runs[0]["rms_xy_m"] == runs[1]["rms_xy_m"]
     assert runs[0]["rms_xy_m"] != runs[2]["rms_xy_m"]
     calm = compute_metrics(simulate(load_config(CONFIGS / "thesis_circle.yaml", gusty[:1])), "s")

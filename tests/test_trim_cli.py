@@ -37,7 +37,7 @@ def trim(*args: str):
     return runner.invoke(app, ["trim", *map(str, args)])
 
 
-def test_json_holds_the_issue_keys(ulog_samples):
+def test_json_holds_the_documented_keys(ulog_samples):
     res = trim(ulog_samples / NEW, "--json")
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)

@@ -1,8 +1,8 @@
-"""The closed verification loop (issue 4, section 4): simulate -> trim -> simulate with the trim.
+"""The closed verification loop: simulate -> trim -> simulate with the trim.
 
 1. ``configs/hover_com_offset.yaml`` hovers with the centre of mass 5 mm forward and no trim;
    ``metrics.json`` gives the true disturbance ``d`` (``disturbance_torque_nm``, FRD, N m).
-2. ``trim`` on that log must recover ``offset = -d`` within 2 % of ``|d|`` (the issue's bound;
+2. ``trim`` on that log must recover ``offset = -d`` within 2 % of ``|d|`` (the required bound;
    measured: about 0.2 %) with a 95 % CI that covers ``-d`` on every axis.
 3. The config written by ``trim --write`` is flown again; the mean attitude error over the hover
    must be below 0.05 deg on every axis (the static error before the trim is about 10 deg).
