@@ -37,6 +37,36 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+MaxSpeedOpt = Annotated[float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")]
+MaxRateOpt = Annotated[
+    float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
+]
+MaxThrustStdOpt = Annotated[
+    float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
+]
+MinDurationOpt = Annotated[
+    float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
+]
+TrimEndsOpt = Annotated[
+    float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
+]
+
+
+def _thresholds(
+    max_speed: float, max_rate: float, max_thrust_std: float, min_duration: float, trim_ends: float
+):  # type: ignore[no-untyped-def]
+    """The hover-detection thresholds from the shared command-line options."""
+    from quadtune.ulog.segments import HoverThresholds
+
+    return HoverThresholds(
+        max_speed_m_s=max_speed,
+        max_rate_deg_s=max_rate,
+        max_thrust_std=max_thrust_std,
+        min_duration_s=min_duration,
+        trim_s=trim_ends,
+    )
+
+
 SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", help="Override a config value: key.path=value (repeatable)."),
@@ -64,7 +94,9 @@ def simulate(
     if json_out:
         typer.echo(json.dumps(m, indent=2))
     else:
-        _print_sim_table(m, result.out_dir)
+        from quadtune.tables import print_renderables, simulate_renderables
+
+        print_renderables(simulate_renderables(m, result.out_dir))
     if m["diverged"]:
         msg = f"error: {config}: simulation stopped {m['diverged']}; partial log kept"
         typer.echo(msg, err=True)
@@ -93,40 +125,6 @@ def _progress(enabled: bool):  # type: ignore[no-untyped-def]
             yield update
 
     return bar()
-
-
-def _print_sim_table(m: dict, out_dir: Path) -> None:  # type: ignore[type-arg]
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=f"simulate: {m['model']} / {m['controller']}, {m['duration_s']:g} s")
-    table.add_column("metric")
-    table.add_column("value", justify="right")
-    t0, t1 = m["steady_window_s"]
-
-    def fmt(v: object, unit: str = "") -> str:
-        return "n/a" if v is None else f"{v:.4g}{unit}" if isinstance(v, float) else str(v)
-
-    rows = [
-        ("steady window", f"{t0:g}-{t1:g} s"),
-        ("RMS cross-track", fmt(m["rms_xy_m"], " m")),
-        ("max cross-track", fmt(m["max_xy_m"], " m")),
-        ("RMS altitude error", fmt(m["rms_z_m"], " m")),
-        ("RMS speed error", fmt(m["rms_speed_m_s"], " m/s")),
-        ("settle time (measured)", fmt(m["settle_time_s"], " s")),
-        ("settle time (guaranteed)", fmt(m["settle_time_guaranteed_s"], " s")),
-        (
-            "tilt / thrust limit steps",
-            f"{m['saturation']['tilt']['steps']} / {m['saturation']['thrust']['steps']}",
-        ),
-        ("motor saturation steps", str(m["saturation"]["motors"]["steps"])),
-        ("simulation wall time", fmt(m["sim_wall_s"], " s")),
-    ]
-    for k, v in rows:
-        table.add_row(k, v)
-    console = Console()
-    console.print(table)
-    console.print(f"outputs in {out_dir}/")
 
 
 @app.command()
@@ -164,38 +162,22 @@ def trim(
         Path | None,
         typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
     ] = None,
-    max_speed: Annotated[
-        float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")
-    ] = 0.3,
-    max_rate: Annotated[
-        float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
-    ] = 20.0,
-    max_thrust_std: Annotated[
-        float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
-    ] = 0.03,
-    min_duration: Annotated[
-        float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
-    ] = 5.0,
-    trim_ends: Annotated[
-        float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
-    ] = 1.0,
+    max_speed: MaxSpeedOpt = 0.3,
+    max_rate: MaxRateOpt = 20.0,
+    max_thrust_std: MaxThrustStdOpt = 0.03,
+    min_duration: MinDurationOpt = 5.0,
+    trim_ends: TrimEndsOpt = 1.0,
 ) -> None:
     """Estimate preflight torque offsets and hover thrust from a hover log."""
     import json
 
     from quadtune.trim import TrimOptions, trim_log
-    from quadtune.ulog.segments import HoverThresholds, parse_window
+    from quadtune.ulog.segments import parse_window
 
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
-        thresholds=HoverThresholds(
-            max_speed_m_s=max_speed,
-            max_rate_deg_s=max_rate,
-            max_thrust_std=max_thrust_std,
-            min_duration_s=min_duration,
-            trim_s=trim_ends,
-        ),
+        thresholds=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
     )
     run = trim_log(
         log,
@@ -212,51 +194,9 @@ def trim(
     if json_out:
         typer.echo(json.dumps(run.to_json(), indent=2))
     else:
-        from rich.console import Console
-        from rich.table import Table
+        from quadtune.tables import print_renderables, trim_renderables
 
-        doc = run.to_json()
-
-        def num(v, fmt="+.5f"):
-            return "-" if v is None else format(v, fmt)
-
-        def ci(pair, fmt="+.5f"):
-            return "-" if pair is None else f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
-
-        t0, t1 = doc["window_s"]
-        typer.echo(f"method {doc['method']}: {doc['method_reason']}")
-        table = Table(
-            title=f"window {t0:.2f}-{t1:.2f} s ({doc['window_source']}), {doc['n_samples']} samples"
-        )
-        for col in ("axis", "offset (N m)", "95% CI (N m)", "normalised", "95% CI", "E (deg)"):
-            table.add_column(col, justify="right", no_wrap=True)
-        for i, axis in enumerate(("x (roll)", "y (pitch)", "z (yaw)")):
-
-            def pick(key, i=i):
-                v = doc[key]
-                return None if v is None else v[i]
-
-            table.add_row(
-                axis,
-                num(pick("offset_nm")),
-                ci(pick("offset_ci_nm")),
-                num(pick("offset_norm")),
-                ci(pick("offset_norm_ci")),
-                num(pick("attitude_error_deg"), "+.4f"),
-            )
-        console = Console()
-        if not console.is_terminal:
-            console.width = max(console.width, 110)
-        console.print(table)
-        typer.echo(
-            f"hover thrust (MPC_THR_HOVER): {num(doc['hover_thrust'], '.4f')}"
-            f" 95% CI {ci(doc['hover_thrust_ci'], '.4f')}"
-        )
-        for c in doc["candidates"]:
-            mark = "used" if c["used"] else ("kept" if c["kept"] else "rejected")
-            typer.echo(f"  candidate {c['t0_s']:.2f}-{c['t1_s']:.2f} s {mark}: {c['reason']}")
-        if run.plot_path is not None:
-            typer.echo(f"plot: {run.plot_path}")
+        print_renderables(trim_renderables(run.to_json(), run.plot_path))
     if run.written is not None:
         from quadtune.trimwrite import format_summary
 
@@ -285,21 +225,11 @@ def analyze(
     html: Annotated[
         Path | None, typer.Option("--html", help="Write one self-contained HTML report.")
     ] = None,
-    max_speed: Annotated[
-        float, typer.Option("--max-speed", help="Hover: max speed |v| in m/s.")
-    ] = 0.3,
-    max_rate: Annotated[
-        float, typer.Option("--max-rate", help="Hover: max body rate |omega| in deg/s.")
-    ] = 20.0,
-    max_thrust_std: Annotated[
-        float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
-    ] = 0.03,
-    min_duration: Annotated[
-        float, typer.Option("--min-duration", help="Hover: min duration after trimming, in s.")
-    ] = 5.0,
-    trim_ends: Annotated[
-        float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
-    ] = 1.0,
+    max_speed: MaxSpeedOpt = 0.3,
+    max_rate: MaxRateOpt = 20.0,
+    max_thrust_std: MaxThrustStdOpt = 0.03,
+    min_duration: MinDurationOpt = 5.0,
+    trim_ends: TrimEndsOpt = 1.0,
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
@@ -312,19 +242,13 @@ def analyze(
     from quadtune.analyze import AnalyzeOptions, analyze_log
     from quadtune.core.errors import CorruptLogError
     from quadtune.report import text_renderables, write_outputs
-    from quadtune.ulog.segments import HoverThresholds, parse_window
+    from quadtune.ulog.segments import parse_window
 
     opts = AnalyzeOptions(
         config=config,
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
-        hover=HoverThresholds(
-            max_speed_m_s=max_speed,
-            max_rate_deg_s=max_rate,
-            max_thrust_std=max_thrust_std,
-            min_duration_s=min_duration,
-            trim_s=trim_ends,
-        ),
+        hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
     )
     result = analyze_log(log, opts)
     written = write_outputs(result, out, html)
