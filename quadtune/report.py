@@ -76,7 +76,7 @@ def _attitude_json(a) -> dict[str, Any] | None:
 
 
 def result_to_json(r: AnalysisResult) -> dict[str, Any]:
-    """The ``analyze --json`` document (schema ``quadtune.analyze/1``, see docs/analyze.md)."""
+    """The ``analyze --json`` document (schema ``quadtune.analyze/1``, see the README)."""
     from quadtune.analyze import SCHEMA
 
     config = r.reference == "config"

@@ -2,7 +2,7 @@
 
 The log is read by :func:`quadtune.ulog.reader.load_flight` and the hover found by
 :func:`quadtune.ulog.segments.hover_candidates` (the same code ``analyze`` uses); the estimators
-are in :mod:`quadtune.core.trim`. See ``docs/trim.md`` for every number reported.
+are in :mod:`quadtune.core.trim`. The README defines every number reported.
 
 Method choice (``method=None``): **A** when a config is given and the log was flown by the
 structural law (its parameters hold ``TRJ_K_ROLL``, which ``upload`` and ``simulate`` set), or when
@@ -94,7 +94,7 @@ class TrimResult:
         return 0 if self.offset_norm is None else self.offset_norm.n
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON document of ``quadtune trim --json`` (schema in docs/trim.md)."""
+        """The JSON document of ``quadtune trim --json`` (schema in the README)."""
         est = self.estimate
         off = None if est is None else est.offset_frd_nm
         ht = self.hover_thrust

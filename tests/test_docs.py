@@ -1,0 +1,71 @@
+"""The public face: every command has help and is documented; every metric key is defined."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from quadtune.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+runner = CliRunner()
+COMMANDS = ("simulate", "trim", "analyze", "upload")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help_and_a_readme_section(command: str) -> None:
+    res = runner.invoke(app, [command, "--help"])
+    assert res.exit_code == 0
+    assert len(res.output.strip()) > 100
+    assert f"quadtune {command}" in README
+
+
+def test_readme_quick_start_is_two_commands_and_ci_runs_the_second_verbatim() -> None:
+    quick = README.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```bash\n(.*?)\n```", quick, flags=re.S)
+    assert len(blocks) == 2 and all("\n" not in b for b in blocks)
+    assert "quadtune simulate configs/thesis_circle.yaml" in blocks[0]
+    assert blocks[1] in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+
+
+def test_every_metrics_json_key_is_defined_in_the_readme(tmp_path) -> None:
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(ROOT / "configs" / "thesis_circle.yaml"),
+            "--out",
+            str(tmp_path),
+            "--json",
+            "--no-plots",
+            "--set",
+            "simulation.duration_s=2",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    metrics = json.loads(res.stdout)
+    metrics_section = README.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    undocumented = [k for k in metrics if f"`{k}" not in metrics_section]
+    assert undocumented == []
+
+
+def test_every_config_section_and_key_is_in_the_readme() -> None:
+    import dataclasses
+
+    from quadtune.core.params import Scenario
+
+    config_section = README.split("## Configuration", 1)[1].split("\n## ", 1)[0]
+    missing = []
+    for f in dataclasses.fields(Scenario):
+        section = getattr(Scenario(), f.name)
+        if f"`{f.name}`" not in config_section:
+            missing.append(f.name)
+        for g in dataclasses.fields(section):
+            if f"`{g.name}`" not in config_section:
+                missing.append(f"{f.name}.{g.name}")
+    assert missing == []
