@@ -373,7 +373,7 @@ def _method_b(
     _need(len(vals), path, sp.source, window)
     if scenario is None:
         warnings.append(
-            f"{path}: no --config: offset_nm needs the vehicle's mixer maximum torques;"
+            f"{path}: no --config: offset_nm needs the vehicle's torque scale (arm, motors);"
             " only the normalised offset is reported"
         )
         return _Offset(offset_norm=core_trim.mean_ci_columns(vals))

@@ -53,8 +53,8 @@ def test_flying_with_the_trim_drives_the_static_error_below_0_05_deg(trim_loop):
 
 
 def test_method_b_on_the_simulated_log_agrees_with_a(trim_loop):
-    # the simulator logs its torque command normalised by the mixer's maximum torques, so B
-    # (mean torque setpoint x those maxima) must find the same offset; 2 % as above
+    # the simulator logs its torque command normalised by PX4's allocator torque scale, so B
+    # (mean torque setpoint x that scale) must find the same offset; 2 % as above
     args = ["trim", trim_loop["before_log"], "--config", trim_loop["config"], "--method", "B"]
     res = runner.invoke(app, [*map(str, args), "--json"])
     assert res.exit_code == 0, res.output

@@ -11,7 +11,7 @@ with a constant offset ``delta = -d`` added to the torque commands. From a stead
   ``trim_flown + delta_hat``.
 - **B, under an integrating controller** (stock PX4): the commanded torque settles at ``-d``, so
   ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`torque_scale_frd_nm` (the
-  mixer's maximum torques) gives the N*m that a setpoint of 1 stands for.
+  PX4 allocator's scale) gives the N*m that a setpoint of 1 stands for.
 - **Hover thrust**, as PX4's ``MPC_THR_HOVER``: the normalised thrust whose *vertical* part holds
   the weight, ``mean(-T_z * R33)``, where ``T_z`` is the body-z thrust setpoint (negative up) and
   ``R33 = cos(roll) cos(pitch)`` the tilt factor. PX4's position controller commands
