@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
+from samples import APPENDED, BENCH, GOOD, V18, V116
 from typer.testing import CliRunner
 
 from quadtune.analyze import AnalyzeOptions, analyze_log
@@ -30,13 +31,6 @@ from quadtune.report import render_text
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "tests" / "golden"
-V116 = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
-V115 = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"
-V18 = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
-V19 = "px4v1.9beta_real_quad_mission_motor_failure_crash.ulg"
-BENCH = "px4v1.6era_real_bench_unarmed_dropouts.ulg"
-APPENDED = "px4v1.6dev_appended_data_multiple.ulg"
-GOOD = (V116, V115, V18, V19)
 
 
 def _recompute_px4_rms(path: Path) -> tuple[float, float, int]:

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from samples import BENCH, V18, V115, V116
 
 from quadtune.core.errors import ConfigError, LogError, NoFlightError
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import Series, load_flight
-
-V116 = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
-V115 = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"
-V18 = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
-BENCH = "px4v1.6era_real_bench_unarmed_dropouts.ulg"
 
 
 def test_state_is_held_until_the_next_message():

@@ -7,6 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from samples import BENCH
+from samples import V18 as OLD
+from samples import V115 as TAKEOFF
+from samples import V116 as NEW
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -14,10 +18,6 @@ from quadtune.config import load_config
 
 runner = CliRunner()
 
-NEW = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
-OLD = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
-BENCH = "px4v1.6era_real_bench_unarmed_dropouts.ulg"
-TAKEOFF = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"
 
 JSON_KEYS = {
     "method",
@@ -186,7 +186,8 @@ def test_help_names_every_option():
 def test_every_json_key_is_documented(trim_hover_log, tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("{}\n")
-    docs = (Path(__file__).resolve().parents[1] / "docs" / "trim.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    docs = readme.split("## `quadtune trim`", 1)[1].split("\n## ", 1)[0]
     for method in ("A", "B"):
         doc = json.loads(
             trim(trim_hover_log(), "--config", cfg, "--method", method, "--json").stdout

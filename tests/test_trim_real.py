@@ -10,13 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pyulog import ULog
+from samples import V18 as OLD
+from samples import V116 as NEW
 
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import Vehicle
 from quadtune.trim import run_trim
-
-NEW = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
-OLD = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
 
 #: log -> (topic, fields, hover span from the samples README that the window must lie in)
 CASES = {

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
+from samples import APPENDED, BENCH, V18, V19, V115, V116
 
 from quadtune.core.errors import (
     CorruptLogError,
@@ -19,13 +20,6 @@ from quadtune.core.errors import (
 )
 from quadtune.ulog.px4_msgs import topic
 from quadtune.ulog.reader import ANALYSIS_TOPICS, load_flight
-
-V116 = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"
-V115 = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"
-V18 = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"
-V19 = "px4v1.9beta_real_quad_mission_motor_failure_crash.ulg"
-BENCH = "px4v1.6era_real_bench_unarmed_dropouts.ulg"
-APPENDED = "px4v1.6dev_appended_data_multiple.ulg"
 
 # signal -> expected source per file: the field variant each PX4 version logs
 SOURCES = {
