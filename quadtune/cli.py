@@ -37,6 +37,24 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+
+def _version(value: bool) -> None:
+    if value:
+        from quadtune import __version__
+
+        typer.echo(f"quadtune {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    """Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights."""
+
+
 MaxSpeedOpt = Annotated[float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")]
 MaxRateOpt = Annotated[
     float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
