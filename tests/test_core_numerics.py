@@ -359,3 +359,44 @@ def test_se3_baseline_flies_the_same_path() -> None:
     s = build_scenario({"controller": {"type": "se3"}, "simulation": {"duration_s": 15.0}})
     m = compute_metrics(simulate(s), "se3")
     assert m["rms_xy_m"] < 0.01 and m["rms_z_m"] < 0.01
+
+
+def test_thesis_and_enu_frames_both_ways_on_a_real_flight(ulog_samples) -> None:
+    """Real PX4 NED data through every frame converter and back, and the physics agrees."""
+    from pyulog import ULog
+
+    u = ULog(
+        str(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"),
+        ["vehicle_local_position", "vehicle_attitude"],
+    )
+    lp = u.get_dataset("vehicle_local_position").data
+    pos_ned = np.column_stack([lp["x"], lp["y"], lp["z"]]).astype(float)
+    vel_ned = np.column_stack([lp["vx"], lp["vy"], lp["vz"]]).astype(float)
+    for there, back in (
+        (frames.nwu_from_ned, frames.ned_from_nwu),
+        (frames.enu_from_ned, frames.ned_from_enu),
+    ):
+        np.testing.assert_array_equal(back(there(pos_ned)), pos_ned)
+    # both z-up frames see the climb to about 2.2 m as a positive height and upward speed
+    climbing = vel_ned[:, 2] < -0.5
+    assert climbing.any()
+    assert (frames.enu_from_ned(vel_ned)[climbing, 2] > 0).all()
+    assert (frames.nwu_from_ned(vel_ned)[climbing, 2] > 0).all()
+    assert frames.enu_from_ned(pos_ned)[:, 2].max() > 2.0
+    # the thesis's thrust direction from the converted angles is PX4's -R e3 of the same attitude
+    att = u.get_dataset("vehicle_attitude").data
+    q = np.column_stack([att[f"q[{i}]"] for i in range(4)]).astype(float)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    e_ned = frames.euler_from_quat(q)
+    r, p, y = frames.euler_nwu_from_ned(e_ned).T
+    thesis = np.column_stack(
+        [
+            np.sin(y) * np.sin(r) + np.cos(y) * np.cos(r) * np.sin(p),
+            -np.cos(y) * np.sin(r) + np.sin(y) * np.cos(r) * np.sin(p),
+            np.cos(r) * np.cos(p),
+        ]
+    )
+    np.testing.assert_allclose(
+        frames.ned_from_nwu(thesis), -frames.dcm_from_quat(q)[:, :, 2], atol=1e-9
+    )
+    np.testing.assert_allclose(frames.euler_ned_from_nwu(frames.euler_nwu_from_ned(e_ned)), e_ned)
