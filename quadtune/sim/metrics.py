@@ -92,6 +92,8 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     g_settle = settle_times(guaranteed(result, fine_t))
     actual = deviations(result)
     m_settle = settle_times(actual) if len(t) else {"max": float("nan")}
+    closed = guaranteed(result, t)
+    gap = {k: float(np.max(np.abs(actual[k] - closed[k]))) if len(t) else None for k in "FZV"}
     t0, t1 = steady_window(result, g_settle["max"])
     err = tracking(result)
     sel = (t >= t0) & (t <= t1)
@@ -114,6 +116,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
         "settle_time_guaranteed_s": _finite(g_settle["max"]),
         "settle_times_s": {k: _finite(v) for k, v in m_settle.items() if k != "max"},
         "settle_times_guaranteed_s": {k: _finite(v) for k, v in g_settle.items() if k != "max"},
+        "transient_gap_max": gap,
         "saturation": {
             "tilt": lim["tilt"],
             "thrust": lim["thrust"],
