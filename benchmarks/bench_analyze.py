@@ -143,7 +143,8 @@ _CHILD = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
 from pyulog import ULog
-from quadtune.analyze import analyze_log
+from quadtune.commands.analyze import analyze_log
+from quadtune.render.analyze import result_to_json
 t_imp = time.perf_counter() - t0
 path = sys.argv[1]
 mode = sys.argv[2]
@@ -151,7 +152,7 @@ t0 = time.perf_counter()
 if mode == "parse":
     ULog(path)
 else:
-    json.dumps(analyze_log(path).to_json(), allow_nan=False)
+    json.dumps(result_to_json(analyze_log(path)), allow_nan=False)
 dt = time.perf_counter() - t0
 # VmHWM, the peak RSS of this process image; ru_maxrss would also count the parent's pages
 # copied at fork, up to the exec

@@ -33,7 +33,9 @@ sys.path.insert(0, str(TESTS))
 from conftest import ParamServerPeer  # noqa: E402
 from udp_relay import Faults, UdpRelay  # noqa: E402
 
-from quadtune.mavlink.upload import UploadOptions, load_param_map, upload_config  # noqa: E402
+from quadtune.commands.upload import upload_config  # noqa: E402
+from quadtune.mavlink.parammap import load_param_map  # noqa: E402
+from quadtune.mavlink.upload import UploadOptions  # noqa: E402
 
 CONFIGS = [
     "gains: {k_f: 2.5, k_z: 1.3}\ntrim: {torque_frd_nm: [0.001, -0.002, 0.0005], "
@@ -53,8 +55,8 @@ def f32(x: float) -> float:
 def check_peer(peer: ParamServerPeer, cfg_path: Path) -> bool:
     """True if the peer holds exactly the values of ``cfg_path`` for every mapped name."""
     from quadtune.config import load_config
+    from quadtune.mavlink.parammap import plan_from_config
     from quadtune.mavlink.params import REAL32
-    from quadtune.mavlink.upload import plan_from_config
 
     planned, _ = plan_from_config(load_config(cfg_path), load_param_map())
     dump = peer.dump()

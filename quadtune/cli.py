@@ -7,6 +7,7 @@ into one ``error: ...`` line and the error's exit code, in :func:`main` only.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -93,7 +94,9 @@ SetOpt = Annotated[
 
 @app.command()
 def simulate(
-    config: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. configs/thesis_circle.yaml.")],
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (thesis_circle).")
+    ],
     out: Annotated[
         Path | None, typer.Option(help="Output directory [default: logs/<config name>/].")
     ] = None,
@@ -104,15 +107,20 @@ def simulate(
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
     import json
 
-    from quadtune.simulate import run_simulation
+    from quadtune.commands.simulate import run_simulation
 
     with _progress(enabled=not json_out) as progress:
-        result = run_simulation(config, out, set_ or (), plots=not no_plots, progress=progress)
+        result = run_simulation(config, out, set_ or (), progress=progress)
+    if not no_plots:
+        from quadtune.plots.simulate import save_run
+
+        save_run(result)
     m = result.metrics
     if json_out:
         typer.echo(json.dumps(m, indent=2))
     else:
-        from quadtune.tables import print_renderables, simulate_renderables
+        from quadtune.render import print_renderables
+        from quadtune.render.simulate import simulate_renderables
 
         print_renderables(simulate_renderables(m, result.out_dir))
     if m["diverged"]:
@@ -189,9 +197,13 @@ def trim(
     """Estimate preflight torque offsets and hover thrust from a hover log."""
     import json
 
-    from quadtune.trim import TrimOptions, trim_log
+    from quadtune.commands.trim import TrimOptions, store_trim, trim_log
+    from quadtune.core.errors import ConfigError
+    from quadtune.render import trim as render_trim
     from quadtune.ulog.segments import parse_window
 
+    if compare is not None and plot is None:
+        raise ConfigError(f"--compare {compare} needs --plot FILE.png to draw the comparison")
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
@@ -203,22 +215,27 @@ def trim(
         tuple(set_ or ()),
         opts,
         write_path=write,
-        plot_path=plot,
         compare_path=compare,
     )
-    res = run.result
-    for w in res.warnings:
+    if plot is not None:  # the plot is saved before the config is touched
+        from quadtune.plots.trim import save_trim_plot
+
+        save_trim_plot(run, plot)
+    if write is not None:
+        run = store_trim(run, write, plot)
+    elif plot is not None:
+        run = dataclasses.replace(run, plot_path=plot)
+    for w in run.result.warnings:
         typer.echo(f"warning: {w}", err=True)
+    doc = render_trim.trim_json(run)
     if json_out:
-        typer.echo(json.dumps(run.to_json(), indent=2))
+        typer.echo(json.dumps(doc, indent=2))
     else:
-        from quadtune.tables import print_renderables, trim_renderables
+        from quadtune.render import print_renderables
 
-        print_renderables(trim_renderables(run.to_json(), run.plot_path))
+        print_renderables(render_trim.trim_renderables(doc, run.plot_path))
     if run.written is not None:
-        from quadtune.trimwrite import format_summary
-
-        for line in format_summary(run.written):
+        for line in render_trim.written_lines(run.written):
             typer.echo(line, err=json_out)
 
 
@@ -257,9 +274,10 @@ def analyze(
     """
     import json
 
-    from quadtune.analyze import AnalyzeOptions, analyze_log
+    from quadtune.commands.analyze import AnalyzeOptions, analyze_log
     from quadtune.core.errors import CorruptLogError
-    from quadtune.report import text_renderables, write_outputs
+    from quadtune.render import analyze as render_analyze
+    from quadtune.render import print_renderables
     from quadtune.ulog.segments import parse_window
 
     opts = AnalyzeOptions(
@@ -269,23 +287,34 @@ def analyze(
         hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
     )
     result = analyze_log(log, opts)
-    written = write_outputs(result, out, html)
+    written = _analyze_files(result, out, html)
     if json_out:
-        typer.echo(json.dumps(result.to_json(), indent=2, allow_nan=False))
+        doc = render_analyze.result_to_json(result)
+        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
-        from rich.console import Console
-
-        console = Console()
-        if not console.is_terminal:
-            console.width = max(console.width, 100)
-        for item in text_renderables(result):
-            console.print(item)
+        items = render_analyze.text_renderables(result)
+        print_renderables(items, min_width=render_analyze.TEXT_WIDTH)
     for path in written:
         typer.echo(f"wrote {path}", err=True)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
     if result.damaged:
         raise typer.Exit(CorruptLogError.exit_code)
+
+
+def _analyze_files(result, out: Path | None, html: Path | None) -> list[Path]:  # type: ignore[no-untyped-def]
+    """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
+    if out is None and html is None:
+        return []
+    from quadtune.plots.analyze import figures
+    from quadtune.plots.files import pngs, write_pngs
+    from quadtune.render.analyze import write_html
+
+    images = pngs(figures(result))
+    written = write_pngs(images, out) if out is not None else []
+    if html is not None:
+        written.append(write_html(result, images, html))
+    return written
 
 
 @app.command()
@@ -303,7 +332,7 @@ def upload(
     ] = None,
     map_file: Annotated[
         Path | None,
-        typer.Option("--map", help="Parameter map YAML (default: configs/px4_params.yaml)."),
+        typer.Option("--map", help="Parameter map YAML (default: the bundled px4_params.yaml)."),
     ] = None,
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="Fetch and show the diff; write nothing.")
@@ -342,17 +371,19 @@ def upload(
     """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
     import json
 
+    from quadtune.commands import upload as up
     from quadtune.core.errors import ConfigError
-    from quadtune.mavlink import upload as up
+    from quadtune.mavlink.parammap import Change
+    from quadtune.render import upload as render_up
 
     def say(msg: str) -> None:
         typer.echo(msg, err=True)
 
-    def show_changes(changes: list[up.Change]) -> None:
-        for line in up.format_changes(changes):
+    def show_changes(changes: list[Change]) -> None:
+        for line in render_up.format_changes(changes):
             typer.echo(line, err=json_out)
 
-    def confirm(changes: list[up.Change]) -> bool:
+    def confirm(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
         return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
@@ -384,11 +415,11 @@ def upload(
             on_event=say,
         )
     if json_out:
-        typer.echo(json.dumps(res.to_json(), indent=2))
+        typer.echo(json.dumps(render_up.upload_json(res), indent=2))
     else:
         if dry_run or not res.written:
             show_changes(res.changes)
-        for line in up.format_summary(res):
+        for line in render_up.format_summary(res):
             typer.echo(line)
     if res.error is not None:
         raise res.error

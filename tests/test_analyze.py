@@ -18,8 +18,8 @@ from pyulog import ULog
 from samples import APPENDED, BENCH, GOOD, V18, V116
 from typer.testing import CliRunner
 
-from quadtune.analyze import AnalyzeOptions, analyze_log
 from quadtune.cli import app
+from quadtune.commands.analyze import AnalyzeOptions, analyze_log
 from quadtune.core.errors import (
     CorruptLogError,
     MissingTopicError,
@@ -27,7 +27,7 @@ from quadtune.core.errors import (
     NotAULogError,
     QuadtuneError,
 )
-from quadtune.report import render_text
+from quadtune.render.analyze import render_text, result_to_json
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "tests" / "golden"
@@ -178,12 +178,12 @@ def test_config_reference_cross_track(tmp_path):
     assert r.tracking.rms_xy_m == pytest.approx(0.05, abs=1e-6)
     assert r.tracking.rms_z_m == pytest.approx(0.01, abs=1e-6)
     assert math.isfinite(r.tracking.rms_speed_m_s)
-    doc = r.to_json()
+    doc = result_to_json(r)
     assert set(doc["axes"]) == {"cross_track", "altitude", "speed"}
 
 
 def test_json_schema(ulog_samples):
-    doc = analyze_log(ulog_samples / V116).to_json()
+    doc = result_to_json(analyze_log(ulog_samples / V116))
     text = json.dumps(doc, allow_nan=False)  # NaN is written as null
     assert json.loads(text) == doc
     for key in ("rms_xy_m", "rms_z_m", "n_samples", "window_s", "segments", "hover_segments",
@@ -400,7 +400,7 @@ def test_property_analyze_damaged_files_never_crash(tmp_path, synthetic_path, cu
     except QuadtuneError as exc:
         assert "\n" not in str(exc)
         return
-    json.dumps(r.to_json(), allow_nan=False)
+    json.dumps(result_to_json(r), allow_nan=False)
     render_text(r)
 
 

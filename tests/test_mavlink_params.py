@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from quadtune.core.errors import ConfigError, LinkTimeout
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.link import FakeLink, FakeParam, FakeVehicle, Heartbeat, ParamValue
+from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
+from quadtune.mavlink.link import Heartbeat, ParamValue
 from quadtune.mavlink.params import (
     INT32,
     REAL32,

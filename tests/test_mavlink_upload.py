@@ -6,19 +6,14 @@ import dataclasses
 
 import pytest
 
+from quadtune.commands.upload import restore, upload_config
 from quadtune.core.errors import ConfigError, LinkTimeout, VehicleStateError
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.link import FakeLink, FakeParam, FakeVehicle
+from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
+from quadtune.mavlink.parammap import DEFAULT_MAP, load_param_map, plan_from_config, resolve_field
 from quadtune.mavlink.params import INT32, REAL32, decode, encode, same_value
-from quadtune.mavlink.upload import (
-    DEFAULT_MAP,
-    UploadOptions,
-    load_param_map,
-    plan_from_config,
-    resolve_field,
-    restore,
-    upload_config,
-)
+from quadtune.mavlink.upload import UploadOptions
+from quadtune.render.upload import upload_json
 
 PMAP = load_param_map()
 CONFIG = """\
@@ -229,14 +224,14 @@ def test_importing_the_upload_library_does_not_load_pymavlink():
     import subprocess
     import sys
 
-    code = "import sys, quadtune.cli, quadtune.mavlink.upload; print('pymavlink' in sys.modules)"
+    code = "import sys, quadtune.cli, quadtune.commands.upload; print('pymavlink' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
 def test_json_names_every_documented_field(cfg):
     res = run(cfg, fake_vehicle())
-    j = res.to_json()
+    j = upload_json(res)
     assert j["target"] == {"system": 1, "component": 1}
     assert {"name", "old", "new", "type"} <= set(j["changes"][0])
     assert j["backup_path"] == str(res.backup_path) and j["written"] == res.written

@@ -13,9 +13,9 @@ from pyulog import ULog
 from samples import V18 as OLD
 from samples import V116 as NEW
 
+from quadtune.commands.trim import run_trim
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import Vehicle
-from quadtune.trim import run_trim
 
 #: log -> (topic, fields, hover span from the samples README that the window must lie in)
 CASES = {

@@ -8,8 +8,9 @@ import pytest
 
 from quadtune import fileio
 from quadtune.config import load_config
+from quadtune.configedit import write_trim
 from quadtune.core.errors import ConfigError
-from quadtune.trimwrite import format_summary, write_trim
+from quadtune.render.trim import written_lines as format_summary
 
 CONFIG = """\
 # Hover scenario (header comment)

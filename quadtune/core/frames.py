@@ -27,6 +27,9 @@ F64 = NDArray[np.float64]
 
 DEG = math.pi / 180.0
 
+#: Names of the Z-Y-X Euler angles in the order :func:`euler_from_quat` returns them.
+EULER_AXES = ("roll", "pitch", "yaw")
+
 
 # --- units at the edges ----------------------------------------------------------------
 

@@ -28,8 +28,9 @@ from quadtune.mavlink.params import (
     float32_repr,
     same_value,
 )
+from quadtune.resources import default_param_map
 
-DEFAULT_MAP = Path(__file__).resolve().parents[2] / "configs" / "px4_params.yaml"
+DEFAULT_MAP = default_param_map()
 _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
 

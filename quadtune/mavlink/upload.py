@@ -1,4 +1,4 @@
-"""``quadtune upload``: push config values to the vehicle as parameters, or restore a backup.
+"""Push a plan of parameter values to a vehicle safely: backup, write, verify, roll back.
 
 The procedure (:func:`apply_plan`), for a plan of ``(name, value, type)``:
 
@@ -12,9 +12,9 @@ The procedure (:func:`apply_plan`), for a plan of ``(name, value, type)``:
 8. re-read the whole list and verify every planned value;
 9. on a failure in 7 or 8, write the backup values back and verify them, unless ``no_rollback``.
 
-Plans come from a config and a parameter map (:func:`upload_config`) or from a backup file
-(:func:`restore`). Nothing here prints: progress goes to ``on_event``, the outcome into
-:class:`UploadResult`.
+Plans come from a config and a parameter map or from a backup file
+(:mod:`quadtune.commands.upload`). Nothing here prints: progress goes to ``on_event``, the outcome
+into :class:`UploadResult`.
 """
 
 from __future__ import annotations
@@ -25,22 +25,11 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from quadtune.core.errors import ConfigError, LinkError, QuadtuneError, VehicleStateError
+from quadtune.core.errors import LinkError, QuadtuneError, VehicleStateError
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.link import Link
-from quadtune.mavlink.parammap import (  # noqa: F401 - re-exported for callers of upload
-    DEFAULT_MAP,
-    Change,
-    MapEntry,
-    Planned,
-    check_against_vehicle,
-    diff,
-    load_param_map,
-    plan_from_config,
-    resolve_field,
-)
+from quadtune.mavlink.link import Link, ParamValue
+from quadtune.mavlink.parammap import Change, Planned, check_against_vehicle, diff
 from quadtune.mavlink.params import (
     Session,
     connect,
@@ -102,29 +91,6 @@ class UploadResult:
     def to_write(self) -> list[Change]:
         return [c for c in self.changes if c.changed]
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "mode": self.mode,
-            "url": self.url,
-            "target": self.target,
-            "dry_run": self.dry_run,
-            "armed": self.armed,
-            "changes": [c.to_json() for c in self.changes if c.changed],
-            "unchanged": [c.name for c in self.changes if not c.changed],
-            "skipped": self.skipped,
-            "backup_path": str(self.backup_path) if self.backup_path else None,
-            "export_path": str(self.export_path) if self.export_path else None,
-            "written": self.written,
-            "unconfirmed": self.unconfirmed,
-            "verified": self.verified,
-            "rolled_back": self.rolled_back,
-            "cancelled": self.cancelled,
-            "errors": self.errors,
-            "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
-            "per_param_s": {k: round(v, 5) for k, v in self.per_param_s.items()},
-            "exit_code": self.error.exit_code if self.error else 0,
-        }
-
 
 # --- the procedure -------------------------------------------------------------------------------
 
@@ -166,18 +132,15 @@ def _drain(s: Session) -> None:
             return
 
 
-def apply_plan(
+def _ready_to_write(
     s: Session,
     planned: Sequence[Planned],
     res: UploadResult,
     opts: UploadOptions,
-    backup_next_to: Path,
-    confirm: Confirm | None = None,
-    on_event: OnEvent | None = None,
-    backup_label: str = "backup",
-) -> UploadResult:
-    """Run steps 1–9 of the module docstring on session ``s``, filling ``res``."""
-    say = on_event or (lambda _msg: None)
+    confirm: Confirm | None,
+) -> dict[str, ParamValue] | None:
+    """Steps 1-5: fetch, check, diff, refuse when armed, confirm; the fetched list, or None
+    when there is nothing (more) to do."""
     t0 = time.monotonic()
     res.target = {"system": s.target.system, "component": s.target.component}
     current = fetch_all(s)
@@ -187,7 +150,7 @@ def apply_plan(
     res.armed = s.heartbeat.armed
     if opts.dry_run or not res.to_write:
         res.verified = not res.to_write  # every value already reads back equal
-        return res
+        return None
     if s.heartbeat.armed and not opts.allow_armed:
         raise VehicleStateError(
             f"system {s.target.system} is armed (HEARTBEAT base_mode has SAFETY_ARMED); "
@@ -196,26 +159,40 @@ def apply_plan(
     if confirm is not None and not confirm(res.to_write):
         res.cancelled = True
         res.errors.append("cancelled at the confirmation prompt; nothing written")
-        return res
+        return None
     _drain(s)  # time may have passed at the prompt: look at the newest heartbeat again
     if s.heartbeat.armed and not opts.allow_armed:
         raise VehicleStateError(
             f"system {s.target.system} armed while waiting for confirmation (nothing written)"
         )
+    return current
 
-    # Backup first: the vehicle's values of every planned name, before anything changes.
+
+def _write_backup(
+    s: Session,
+    planned: Sequence[Planned],
+    current: dict[str, ParamValue],
+    res: UploadResult,
+    path: Path,
+    label: str,
+) -> list[paramfile.ParamEntry]:
+    """Step 6: the vehicle's values of every planned name, before anything changes."""
     sysid, compid = s.target.system, s.target.component
     backup = [
         paramfile.ParamEntry(sysid, compid, p.name, decode(current[p.name].raw, p.param_type),
                              p.param_type)
         for p in planned
     ]  # fmt: skip
-    path = opts.backup_path or paramfile.backup_path(backup_next_to, backup_label)
     res.backup_path = paramfile.write(
-        path, backup, header=f"quadtune {res.mode} {backup_label}: values before writing\n"
+        path, backup, header=f"quadtune {res.mode} {label}: values before writing\n"
     )
-    say(f"backup written to {res.backup_path}")
+    return backup
 
+
+def _write_and_verify(
+    s: Session, planned: Sequence[Planned], res: UploadResult, say: OnEvent
+) -> QuadtuneError | None:
+    """Steps 7-8; the first failure (not raised), or None when every value verified."""
     new_by_name = {p.name: p for p in planned}
     t1 = time.monotonic()
     try:
@@ -227,23 +204,26 @@ def apply_plan(
         if bad:
             raise VehicleStateError(f"read back differs from what was written: {', '.join(bad)}")
         res.verified = True
-        return res
+        return None
     except LinkError as exc:
         res.errors.append(str(exc))
-        first_error: QuadtuneError = exc
+        return exc
     except KeyboardInterrupt:  # Ctrl-C mid-write: undo like any other failure (again: give up)
-        first_error = LinkError("interrupted while writing")
-        res.errors.append(str(first_error))
+        error = LinkError("interrupted while writing")
+        res.errors.append(str(error))
+        return error
+
+
+def _rollback(
+    s: Session,
+    backup: Sequence[paramfile.ParamEntry],
+    res: UploadResult,
+    first_error: QuadtuneError,
+    summary: str,
+    say: OnEvent,
+) -> None:
+    """Step 9: write the backup values of every touched name back and verify the backup."""
     touched = res.written + res.unconfirmed
-    summary = f"wrote {len(res.written)} of {len(res.to_write)}" + (
-        f" ({', '.join(res.written)})" if res.written else ""
-    )
-    if opts.no_rollback:
-        res.error = type(first_error)(
-            f"{first_error}; {summary}; not rolled back (--no-rollback): restore with "
-            f"'quadtune upload --restore {res.backup_path} --connect URL'"
-        )
-        return res
     say(f"rolling back {len(touched)} parameter(s) from {res.backup_path}")
     backup_by_name = {b.name: b for b in backup}
     undo = [Planned(n, backup_by_name[n].value, backup_by_name[n].param_type) for n in touched]
@@ -265,6 +245,39 @@ def apply_plan(
             f"{first_error}; {summary}; rollback failed ({exc}): restore with "
             f"'quadtune upload --restore {res.backup_path} --connect URL'"
         )
+
+
+def apply_plan(
+    s: Session,
+    planned: Sequence[Planned],
+    res: UploadResult,
+    opts: UploadOptions,
+    backup_next_to: Path,
+    confirm: Confirm | None = None,
+    on_event: OnEvent | None = None,
+    backup_label: str = "backup",
+) -> UploadResult:
+    """Run steps 1–9 of the module docstring on session ``s``, filling ``res``."""
+    say = on_event or (lambda _msg: None)
+    current = _ready_to_write(s, planned, res, opts, confirm)
+    if current is None:
+        return res
+    path = opts.backup_path or paramfile.backup_path(backup_next_to, backup_label)
+    backup = _write_backup(s, planned, current, res, path, backup_label)
+    say(f"backup written to {res.backup_path}")
+    first_error = _write_and_verify(s, planned, res, say)
+    if first_error is None:
+        return res
+    summary = f"wrote {len(res.written)} of {len(res.to_write)}" + (
+        f" ({', '.join(res.written)})" if res.written else ""
+    )
+    if opts.no_rollback:
+        res.error = type(first_error)(
+            f"{first_error}; {summary}; not rolled back (--no-rollback): restore with "
+            f"'quadtune upload --restore {res.backup_path} --connect URL'"
+        )
+        return res
+    _rollback(s, backup, res, first_error, summary, say)
     return res
 
 
@@ -283,7 +296,7 @@ def _open(url: str, opts: UploadOptions, link_factory: Callable[[str], Link] | N
     return s
 
 
-def _run(
+def run_plan(
     url: str,
     planned: Sequence[Planned],
     res: UploadResult,
@@ -294,6 +307,7 @@ def _run(
     link_factory: Callable[[str], Link] | None,
     label: str,
 ) -> UploadResult:
+    """Connect to ``url``, :func:`apply_plan` there, and close the link whatever happens."""
     t0 = time.monotonic()
     s = _open(url, opts, link_factory)
     res.timings_s["connect"] = time.monotonic() - t0
@@ -307,40 +321,6 @@ def _run(
     return res
 
 
-def upload_config(
-    config: Path | str,
-    url: str | None,
-    *,
-    map_path: Path | str | None = None,
-    overrides: Sequence[str] = (),
-    options: UploadOptions | None = None,
-    confirm: Confirm | None = None,
-    on_event: OnEvent | None = None,
-    link_factory: Callable[[str], Link] | None = None,
-) -> UploadResult:
-    """Upload the mapped values of a scenario config to the vehicle at ``url``.
-
-    With ``url`` None, only ``options.export_path`` is written (an offline export).
-    """
-    from quadtune.config import load_config
-
-    opts = options or UploadOptions()
-    config = Path(config)
-    if url is None and opts.export_path is None:
-        raise ConfigError("upload needs --connect URL (or --export FILE alone, to write offline)")
-    cfg = load_config(config, overrides=tuple(overrides))
-    pmap = load_param_map(map_path)
-    planned, skipped = plan_from_config(cfg, pmap, where=str(config))
-    res = UploadResult(mode="upload", url=url, skipped=skipped, dry_run=opts.dry_run)
-    for note in skipped:
-        (on_event or (lambda _m: None))(f"skipped {note}")
-    if opts.export_path is not None:
-        res.export_path = export(planned, opts.export_path, f"quadtune export of {config}\n")
-    if url is None:
-        return res
-    return _run(url, planned, res, opts, config, confirm, on_event, link_factory, "backup")
-
-
 def export(
     planned: Sequence[Planned], path: Path, header: str = "", system: int = 1, component: int = 1
 ) -> Path:
@@ -350,62 +330,3 @@ def export(
         [paramfile.ParamEntry(system, component, p.name, p.value, p.param_type) for p in planned],
         header,
     )
-
-
-def restore(
-    backup: Path | str,
-    url: str,
-    *,
-    options: UploadOptions | None = None,
-    confirm: Confirm | None = None,
-    on_event: OnEvent | None = None,
-    link_factory: Callable[[str], Link] | None = None,
-) -> UploadResult:
-    """Put the values of a QGC .params backup back on the vehicle at ``url`` (same safety)."""
-    opts = options or UploadOptions()
-    backup = Path(backup)
-    entries = paramfile.read(backup)
-    planned = [Planned(e.name, e.value, e.param_type, str(backup)) for e in entries]
-    res = UploadResult(mode="restore", url=url, dry_run=opts.dry_run)
-    return _run(url, planned, res, opts, backup, confirm, on_event, link_factory, "pre-restore")
-
-
-# --- text for the terminal (returned, never printed) --------------------------------------------
-
-
-def format_changes(changes: Sequence[Change]) -> list[str]:
-    """One line per parameter: ``NAME  old -> new`` or ``NAME  value (unchanged)``."""
-    if not changes:
-        return ["no parameters to change"]
-    width = max(len(c.name) for c in changes)
-    out = []
-    for c in changes:
-        old, new = float32_repr(c.old, c.param_type), float32_repr(c.new, c.param_type)
-        if c.changed:
-            out.append(f"  {c.name:<{width}}  {old} -> {new}")
-        else:
-            out.append(f"  {c.name:<{width}}  {new} (unchanged)")
-    return out
-
-
-def format_summary(res: UploadResult) -> list[str]:
-    """A few lines saying what happened."""
-    t = res.target
-    where = f"system {t['system']} component {t['component']}" if t else "no vehicle"
-    lines = [f"{res.mode}: {where}"]
-    lines += [f"skipped {note}" for note in res.skipped]
-    if res.export_path:
-        lines.append(f"exported {res.export_path}")
-    if res.target is None:
-        return lines
-    n = len(res.to_write)
-    if res.dry_run:
-        lines.append(f"dry run: {n} to change, {len(res.changes) - n} unchanged; nothing written")
-        return lines
-    if res.backup_path:
-        lines.append(f"backup {res.backup_path}")
-    lines.append(
-        f"written {len(res.written)} of {n}; verified: {'yes' if res.verified else 'no'}"
-        + ("; rolled back" if res.rolled_back else "")
-    )
-    return lines

@@ -1,6 +1,6 @@
 """Figures of an ``analyze`` result, after the thesis's Figs. 4-7.
 
-Every function takes an :class:`~quadtune.analyze.AnalysisResult` and returns a
+Every function takes an :class:`~quadtune.commands.analyze.AnalysisResult` and returns a
 :class:`matplotlib.figure.Figure` on the Agg canvas. Plots show heights positive up and the
 horizontal plane as a map (east to the right, north up); angles in degrees.
 """
@@ -15,15 +15,14 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from quadtune.analyze import AnalysisResult  # noqa: E402
-from quadtune.core.frames import deg_from_rad, height_from_down  # noqa: E402
+from quadtune.commands.analyze import AnalysisResult  # noqa: E402
+from quadtune.core.frames import EULER_AXES, deg_from_rad, height_from_down  # noqa: E402
 from quadtune.ulog import segments as seg  # noqa: E402
 
 __all__ = ["path_figure", "altitude_figure", "tracking_error_figure", "attitude_figure", "figures"]
 
 _PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c")
 _FLOWN, _CMD = "#1f4e9c", "#d62728"
-_AXES = ("roll", "pitch", "yaw")
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -190,7 +189,7 @@ def attitude_figure(r: AnalysisResult) -> Figure:
                 fontsize=8,
                 color="#2d6a3e",
             )
-        ax.set_ylabel(f"{_AXES[k]} [deg]")
+        ax.set_ylabel(f"{EULER_AXES[k]} [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="lower left", fontsize=8, ncol=2)
     axes[-1].set_xlabel("t [s] since log start (green: hover segments, E = mean setpoint - actual)")

@@ -32,11 +32,13 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from quadtune.core import frames
+from quadtune.core.frames import EULER_AXES
 from quadtune.core.metrics import tracking_errors
 from quadtune.core.movement import MovementField
 from quadtune.core.params import Trajectory
 
 if TYPE_CHECKING:
+    from quadtune.commands.simulate import SimulationOutput
     from quadtune.sim.run import SimResult
 
 __all__ = [
@@ -49,7 +51,6 @@ __all__ = [
     "save_all",
 ]
 
-_AXES = ("roll", "pitch", "yaw")
 _REF_STYLE = {"color": "tab:orange", "ls": "--", "lw": 1.4}
 _FLOWN_STYLE = {"color": "tab:blue", "lw": 1.6}
 _FLOOR_STYLE = {"color": "0.55", "lw": 0.9}
@@ -179,7 +180,7 @@ def attitude_figure(result: SimResult) -> Figure:
         line.set_gid("reference")
         (line,) = ax.plot(t, frames.deg_from_rad(a), label="actual", **_FLOWN_STYLE)
         line.set_gid("actual")
-        ax.set_ylabel(f"{_AXES[i]} [deg]")
+        ax.set_ylabel(f"{EULER_AXES[i]} [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(f"Attitude: reference against actual ({_scenario_text(result)})",
                       fontsize=10)  # fmt: skip
@@ -306,3 +307,15 @@ def save_all(
         fig.savefig(path, dpi=120)
         paths.append(path)
     return paths
+
+
+def save_run(run: SimulationOutput) -> list[Path]:
+    """The figures of a ``simulate`` run, next to its ULog; none for a run of one sample."""
+    from quadtune.sim.metrics import deviations, guaranteed
+
+    result = run.sim
+    if len(result.log["t_s"]) <= 1:
+        return []
+    actual = deviations(result)
+    closed = {"actual": actual, "guaranteed": guaranteed(result, actual["t_s"])}
+    return save_all(result, closed, run.out_dir)

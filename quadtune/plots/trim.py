@@ -7,17 +7,17 @@ display); the caller saves it. Angles are shown in degrees.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from quadtune.core.frames import deg_from_rad, wrap_pi
-from quadtune.trim import TrimResult
+from quadtune.commands.trim import TrimResult, TrimRun
+from quadtune.core.errors import ConfigError
+from quadtune.core.frames import EULER_AXES, deg_from_rad, wrap_pi
 
-__all__ = ["trim_figure", "trim_comparison_figure"]
-
-_AXES = ("roll", "pitch", "yaw")
+__all__ = ["trim_figure", "trim_comparison_figure", "save_trim_plot"]
 
 
 def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
@@ -41,7 +41,7 @@ def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
                 bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0},
             )
         ax.plot(t, deg_from_rad(actual), color="tab:blue", lw=1.0, label="actual")
-        ax.set_ylabel(f"{_AXES[i]} [deg]")
+        ax.set_ylabel(f"{EULER_AXES[i]} [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(title, fontsize=10)
     axes[0].legend(loc="upper right", fontsize=8)
@@ -70,3 +70,16 @@ def trim_comparison_figure(before: TrimResult, after: TrimResult) -> Figure:
     _draw(axes[:, 0], before, "before: " + _title(before))
     _draw(axes[:, 1], after, "after: " + _title(after))
     return fig
+
+
+def save_trim_plot(run: TrimRun, path: Path) -> Path:
+    """Save ``run``'s plot (side by side with the earlier log under ``--compare``) as PNG."""
+    if run.before is not None:
+        fig = trim_comparison_figure(run.before, run.result)
+    else:
+        fig = trim_figure(run.result)
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as exc:
+        raise ConfigError(f"--plot {path}: cannot write the plot ({exc.strerror})") from None
+    return path

@@ -14,6 +14,7 @@ import numpy as np
 
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
+from quadtune.core.numbers import finite_or_none
 from quadtune.core.params import G_M_S2
 from quadtune.sim.run import SimResult
 
@@ -112,10 +113,12 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
         "max_xy_m": float(np.max(err.cross_track_m[sel])) if sel.any() else math.nan,
         "rms_z_m": rms(err.alt_err_m[sel]),
         "rms_speed_m_s": rms(err.speed_err_m_s[sel]),
-        "settle_time_s": _finite(m_settle["max"]),
-        "settle_time_guaranteed_s": _finite(g_settle["max"]),
-        "settle_times_s": {k: _finite(v) for k, v in m_settle.items() if k != "max"},
-        "settle_times_guaranteed_s": {k: _finite(v) for k, v in g_settle.items() if k != "max"},
+        "settle_time_s": finite_or_none(m_settle["max"]),
+        "settle_time_guaranteed_s": finite_or_none(g_settle["max"]),
+        "settle_times_s": {k: finite_or_none(v) for k, v in m_settle.items() if k != "max"},
+        "settle_times_guaranteed_s": {
+            k: finite_or_none(v) for k, v in g_settle.items() if k != "max"
+        },
         "transient_gap_max": gap,
         "saturation": {
             "tilt": lim["tilt"],
@@ -139,7 +142,3 @@ def steady_window(result: SimResult, guaranteed_settle_s: float) -> tuple[float,
         start = min(guaranteed_settle_s, cap) if math.isfinite(guaranteed_settle_s) else cap
         start = math.ceil(start * 10.0) / 10.0  # a round number the user can retype
     return float(start), t1
-
-
-def _finite(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None

@@ -18,8 +18,8 @@ LOGS = (
 
 def main() -> None:
     os.chdir(REPO)
-    from quadtune.analyze import analyze_log
-    from quadtune.report import render_text
+    from quadtune.commands.analyze import analyze_log
+    from quadtune.render.analyze import render_text
 
     for stem in LOGS:
         rel = Path("..") / "shared" / "ulog-samples" / f"{stem}.ulg"

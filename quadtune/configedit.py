@@ -25,7 +25,7 @@ from typing import Any
 from quadtune.core.errors import ConfigError
 from quadtune.fileio import atomic_write_bytes, atomic_write_text
 
-__all__ = ["TrimChange", "WriteSummary", "write_trim", "format_summary", "backup_path_for"]
+__all__ = ["TrimChange", "WriteSummary", "write_trim", "backup_path_for"]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
 TORQUE_DECIMALS = 6
@@ -48,13 +48,6 @@ class WriteSummary:
     path: Path
     backup_path: Path
     changes: tuple[TrimChange, ...]
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "path": str(self.path),
-            "backup": str(self.backup_path),
-            "changes": [{"key": c.key, "old": c.old, "new": c.new} for c in self.changes],
-        }
 
 
 def backup_path_for(path: Path, now: datetime | None = None) -> Path:
@@ -207,22 +200,3 @@ def _validate(text: str, path: Path) -> None:
         build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:
         raise ConfigError(f"{exc} (new trim values rejected; {path} left unchanged)") from None
-
-
-def _show(v: Any) -> str:
-    if v is None:
-        return "(unset)"
-    if isinstance(v, list):
-        return "[" + ", ".join(_show(x) for x in v) + "]"
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
-def format_summary(summary: WriteSummary) -> list[str]:
-    """Human lines: one ``trim.key: old -> new`` per change, then the backup."""
-    lines = [f"{summary.path}: trim written"]
-    for c in summary.changes:
-        lines.append(f"  trim.{c.key}: {_show(c.old)} -> {_show(c.new)}")
-    lines.append(f"  backup of the previous file: {summary.backup_path}")
-    return lines

@@ -3,9 +3,9 @@
 Timestamps are ``START_US + round(t_s * 1e6)``, so ``(timestamp - start) / 1e6`` is the
 simulation time. The vehicle is armed (``arming_state`` 2), airborne (``landed`` 0) and in
 OFFBOARD (``nav_state`` 14) for the whole run. ``trajectory_setpoint`` is the nearest point of
-the curve at the reference height, with velocity v_ref along the tangent. The gains are logged as
-the PX4 parameters ``upload`` would set, and the resolved config as the info string
-``quadtune_config``.
+the curve at the reference height, with velocity v_ref along the tangent. Every parameter of
+the default map is logged as ``upload`` would set it (:func:`mapped_params`), and the resolved
+config as the info string ``quadtune_config``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from quadtune import __version__
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.movement import MovementField
+from quadtune.core.params import Scenario
 from quadtune.sim.run import SimResult
 from quadtune.ulog.px4_msgs import topic
 from quadtune.ulog.writer import TopicData, write_ulog
@@ -26,19 +27,26 @@ from quadtune.ulog.writer import TopicData, write_ulog
 START_US = 1_000_000
 NAV_OFFBOARD = 14
 ARMED = 2
-_PARAMS = {
-    "TRJ_K_F": "k_f",
-    "TRJ_K_Z": "k_z",
-    "TRJ_A_F": "alpha_f",
-    "TRJ_A_Z": "alpha_z",
-    "TRJ_A_V": "alpha_v",
-    "TRJ_K_ROLL": "k_roll",
-    "TRJ_K_PITCH": "k_pitch",
-    "TRJ_K_YAW": "k_yaw",
-    "TRJ_A_ROLL": "alpha_roll",
-    "TRJ_A_PITCH": "alpha_pitch",
-    "TRJ_A_YAW": "alpha_yaw",
-}
+
+
+def mapped_params(scenario: Scenario) -> dict[str, int | float]:
+    """Every parameter of the default map that ``upload`` would set for ``scenario``, as stored
+    on the vehicle (choices through the map's ``values``; INT32 as int); unset fields left out.
+
+    Limits are not checked here: a simulation may fly gains the vehicle map would refuse.
+    """
+    from quadtune.mavlink.parammap import load_param_map, resolve_field
+    from quadtune.mavlink.params import REAL32
+
+    params: dict[str, int | float] = {}
+    for e in load_param_map():
+        raw = resolve_field(scenario, e.field)
+        if raw is None:
+            continue
+        if e.values is not None:
+            raw = e.values[str(raw)]
+        params[e.name] = float(raw) if e.param_type == REAL32 else int(raw)
+    return params
 
 
 def timestamps_us(t_s: np.ndarray) -> np.ndarray:
@@ -161,13 +169,7 @@ def write_sim_ulog(result: SimResult, path: Path) -> None:
         "ver_hw": "SITL",
         "quadtune_config": scenario_to_yaml(s),
     }
-    params: dict[str, int | float] = {k: float(getattr(s.gains, v)) for k, v in _PARAMS.items()}
-    for i, axis in enumerate("XYZ"):
-        params[f"TRJ_TRIM_{axis}"] = float(s.trim.torque_frd_nm[i])
-    params["TRJ_Z_REF"] = s.movement.z_ref_m
-    params["TRJ_V_REF"] = s.movement.v_ref_m_s
-    if s.trim.hover_thrust is not None:
-        params["MPC_THR_HOVER"] = s.trim.hover_thrust
+    params = mapped_params(s)
     messages = [(START_US, 6, f"quadtune {__version__}: simulate, model {s.simulation.model}")]
     if result.diverged:
         t_end = (

@@ -52,7 +52,6 @@ __all__ = [
 SCHEMA = "quadtune.analyze/1"
 #: A held attitude setpoint older than this is not compared [s].
 MAX_SETPOINT_AGE_S = 1.0
-_AXES = ("roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)
@@ -164,12 +163,6 @@ class AnalysisResult:
     def damaged(self) -> bool:
         """The file was truncated or corrupt; results cover only its valid part."""
         return self.log.truncated or self.log.corrupt
-
-    def to_json(self) -> dict:
-        """The documented JSON document (NaN as null)."""
-        from quadtune.report import result_to_json
-
-        return result_to_json(self)
 
 
 def interpolate_setpoint(t_sp_s: np.ndarray, sp: np.ndarray, t_s: np.ndarray) -> np.ndarray:
@@ -296,13 +289,8 @@ def _hover_results(
     return tuple(out)
 
 
-def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
-    """Analyse a loaded flight; raises NoFlightError when it was never armed and airborne."""
-    options = options or AnalyzeOptions()
-    if options.overrides and options.config is None:
-        raise ConfigError(f"--set {options.overrides[0]!r}: overrides need --config CONFIG")
-    flight = seg.require_flight(log)
-    warnings = list(log.warnings)
+def _check_window(log: FlightLog, options: AnalyzeOptions) -> None:
+    """``--window`` must hold a local-position sample."""
     t = log.pos_ned_m.t_s
     window = options.window_s
     if window is not None and not _in_window(t, window).any():
@@ -310,8 +298,25 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
             f"{log.path}: --window {window[0]:g}:{window[1]:g} holds no local-position sample"
             f" (they run from {t[0]:.2f} to {t[-1]:.2f} s)"
         )
-    speed = None
-    path = None
+
+
+@dataclass(frozen=True)
+class _Errors:
+    """Per local-position sample: axis errors, speed error (config), reference and kept mask."""
+
+    reference: str
+    source: str | None
+    err: np.ndarray
+    speed: np.ndarray | None
+    ref: np.ndarray
+    path: np.ndarray | None
+    kept: np.ndarray
+
+
+def _position_errors(log: FlightLog, options: AnalyzeOptions, warnings: list[str]) -> _Errors:
+    """Errors against the config or PX4's setpoint, and the samples that count."""
+    t = log.pos_ned_m.t_s
+    speed = path = None
     if options.config is not None:
         err, speed, path = _config_errors(log, options)
         reference, source, ref = "config", str(options.config), np.full((t.size, 3), np.nan)
@@ -320,7 +325,7 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         warnings += w
         reference = "px4_setpoint"
     finite = np.isfinite(log.pos_ned_m.values).all(axis=1) & np.isfinite(err[:, [0, 2]]).all(axis=1)
-    kept = seg.flight_mask(log, t) & _in_window(t, window) & finite
+    kept = seg.flight_mask(log, t) & _in_window(t, options.window_s) & finite
     if reference == "px4_setpoint" and log.setpoint_pos_ned_m is not None and not kept.any():
         warnings.append(
             f"{log.path}: no armed, airborne sample has a finite position setpoint"
@@ -333,54 +338,82 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
                 f"{log.path}: vehicle_local_position.xy_valid is 0 in"
                 f" {np.count_nonzero(invalid)} of {np.count_nonzero(kept)} kept samples"
             )
-    tracking = _tracking_stats(err, speed, kept)
-    att = _attitude_series(log, window)
-    attitude = _attitude_stats(att, att.kept) if att is not None else None
-    if att is None:
-        warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
+    return _Errors(reference, source, err, speed, ref, path, kept)
+
+
+def _mode_segments(
+    log: FlightLog, e: _Errors, att: AttitudeSeries | None
+) -> tuple[ModeSegment, ...]:
+    """The errors per flight-mode interval; the last mode holds to the log's end, inclusive."""
+    t = log.pos_ned_m.t_s
     segments = []
     modes = seg.mode_intervals(log)
     for k, iv in enumerate(modes):
-        last = k == len(modes) - 1  # the last mode holds to the end of the log, inclusive
+        last = k == len(modes) - 1
 
         def inside(x: np.ndarray, iv=iv, last=last) -> np.ndarray:
             return (x >= iv.t0_s) & ((x <= iv.t1_s) if last else (x < iv.t1_s))
 
-        in_iv = inside(t)
-        a = None
-        if att is not None:
-            a = _attitude_stats(att, att.kept & inside(att.t_s))
-        segments.append(
-            ModeSegment(iv.label, iv.t0_s, iv.t1_s, _tracking_stats(err, speed, kept & in_iv), a)
-        )
+        a = None if att is None else _attitude_stats(att, att.kept & inside(att.t_s))
+        tracking = _tracking_stats(e.err, e.speed, e.kept & inside(t))
+        segments.append(ModeSegment(iv.label, iv.t0_s, iv.t1_s, tracking, a))
+    return tuple(segments)
+
+
+def _hover(
+    log: FlightLog, att: AttitudeSeries | None, options: AnalyzeOptions
+) -> tuple[tuple[HoverResult, ...], tuple[seg.HoverCandidate, ...]]:
+    """The ``--window`` as the one hover segment, or the detected ones."""
+    window = options.window_s
     if window is not None:
         cands = [seg.window_candidate(log, window[0], window[1], options.hover)]
-        hover = _hover_results(log, att, cands, "window")
-    else:
-        cands = seg.hover_candidates(log, options.hover)
-        hover = _hover_results(log, att, cands, "detected")
+        return _hover_results(log, att, cands, "window"), tuple(cands)
+    cands = seg.hover_candidates(log, options.hover)
+    return _hover_results(log, att, cands, "detected"), tuple(cands)
+
+
+def _track_series(log: FlightLog, e: _Errors) -> TrackSeries:
+    """The plotted errors: horizontal (or cross-track) and vertical, NaN where not kept."""
+    t, kept, err = log.pos_ned_m.t_s, e.kept, e.err
     xy = np.full(t.size, np.nan)
     z = np.full(t.size, np.nan)
-    if reference == "config":
+    if e.reference == "config":
         xy[kept] = err[kept, 0]
     else:
         xy[kept] = np.hypot(err[kept, 0], err[kept, 1])
     z[kept] = err[kept, 2]
+    return TrackSeries(t, log.pos_ned_m.values, e.ref, xy, z, kept)
+
+
+def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
+    """Analyse a loaded flight; raises NoFlightError when it was never armed and airborne."""
+    options = options or AnalyzeOptions()
+    if options.overrides and options.config is None:
+        raise ConfigError(f"--set {options.overrides[0]!r}: overrides need --config CONFIG")
+    flight = seg.require_flight(log)
+    _check_window(log, options)
+    warnings = list(log.warnings)
+    e = _position_errors(log, options, warnings)
+    att = _attitude_series(log, options.window_s)
+    if att is None:
+        warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
+    hover, cands = _hover(log, att, options)
+    t, kept, window = log.pos_ned_m.t_s, e.kept, options.window_s
     span = (float(t[kept][0]), float(t[kept][-1])) if window is None and kept.any() else window
     return AnalysisResult(
         log=log,
-        reference=reference,
-        reference_source=source,
+        reference=e.reference,
+        reference_source=e.source,
         window_s=span,
         flight=tuple(flight),
-        tracking=tracking,
-        attitude=attitude,
-        segments=tuple(segments),
+        tracking=_tracking_stats(e.err, e.speed, kept),
+        attitude=None if att is None else _attitude_stats(att, att.kept),
+        segments=_mode_segments(log, e, att),
         hover=hover,
-        candidates=tuple(cands),
-        track=TrackSeries(t, log.pos_ned_m.values, ref, xy, z, kept),
+        candidates=cands,
+        track=_track_series(log, e),
         att=att,
-        commanded_path_ned_m=path,
+        commanded_path_ned_m=e.path,
         warnings=tuple(warnings),
     )
 

@@ -11,23 +11,26 @@ the log has no torque setpoint; otherwise **B**.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
+from quadtune.configedit import WriteSummary, write_trim
 from quadtune.core import trim as core_trim
 from quadtune.core.errors import ConfigError, MissingTopicError, NoFlightError
-from quadtune.core.frames import deg_from_rad, euler_from_quat
+from quadtune.core.frames import euler_from_quat
 from quadtune.core.params import Scenario
 from quadtune.ulog.reader import FlightLog, load_flight
 from quadtune.ulog.segments import (
     HoverCandidate,
     HoverThresholds,
     hover_candidates,
+    in_window,
     require_flight,
     window_candidate,
 )
@@ -38,6 +41,7 @@ __all__ = [
     "TrimRun",
     "run_trim",
     "trim_log",
+    "store_trim",
     "choose_method",
     "STRUCTURAL_MARKER",
 ]
@@ -93,75 +97,11 @@ class TrimResult:
             return self.estimate.offset_frd_nm.n
         return 0 if self.offset_norm is None else self.offset_norm.n
 
-    def to_json(self) -> dict[str, Any]:
-        """The JSON document of ``quadtune trim --json`` (schema in the README)."""
-        est = self.estimate
-        off = None if est is None else est.offset_frd_nm
-        ht = self.hover_thrust
-        return {
-            "log": str(self.log_path),
-            "config": None if self.config_path is None else str(self.config_path),
-            "method": self.method,
-            "method_reason": self.method_reason,
-            "window_s": [_f(self.window_s[0]), _f(self.window_s[1])],
-            "window_source": self.window_source,
-            "duration_s": _f(self.window_s[1] - self.window_s[0]),
-            "offset_nm": _vec(None if off is None else off.mean),
-            "offset_ci_nm": _ci(off),
-            "offset_norm": _vec(None if self.offset_norm is None else self.offset_norm.mean),
-            "offset_norm_ci": _ci(self.offset_norm),
-            "torque_scale_nm": _vec(self.torque_scale_frd_nm),
-            "correction_nm": _vec(None if est is None else est.correction_frd_nm.mean),
-            "correction_ci_nm": _ci(None if est is None else est.correction_frd_nm),
-            "trim_flown_nm": _vec(None if est is None else est.trim_flown_frd_nm),
-            "trim_flown_source": self.trim_flown_source,
-            "window_terms_nm": _vec(self.window_terms_frd_nm),
-            "attitude_error_deg": _vec(
-                None if self.error_rad is None else deg_from_rad(self.error_rad.mean)
-            ),
-            "attitude_error_ci_deg": _ci(
-                None if self.error_rad is None else self.error_rad.scaled(180.0 / math.pi)
-            ),
-            "hover_thrust": None if ht is None else _f(ht.mean[0]),
-            "hover_thrust_ci": None if ht is None else [_f(ht.ci_low[0]), _f(ht.ci_high[0])],
-            "hover_thrust_n_samples": None if ht is None else ht.n,
-            "n_samples": self.n_samples,
-            "n_eff": _vec(self._offset_ci_source().n_eff if self._offset_ci_source() else None),
-            "candidates": [_candidate(c, c is self.chosen) for c in self.candidates],
-            "sources": dict(self.sources),
-            "warnings": list(self.warnings),
-        }
-
-    def _offset_ci_source(self) -> core_trim.MeanCI | None:
+    def offset_ci_source(self) -> core_trim.MeanCI | None:
+        """The interval behind ``n_eff``: the N*m estimate, else the normalised one."""
         if self.estimate is not None:
             return self.estimate.offset_frd_nm
         return self.offset_norm
-
-
-def _f(x: float) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _vec(v: np.ndarray | None) -> list[float | None] | None:
-    return None if v is None else [_f(x) for x in np.asarray(v, dtype=float)]
-
-
-def _ci(m: core_trim.MeanCI | None) -> list[list[float | None]] | None:
-    if m is None:
-        return None
-    return [[_f(lo), _f(hi)] for lo, hi in zip(m.ci_low, m.ci_high, strict=True)]
-
-
-def _candidate(c: HoverCandidate, used: bool) -> dict[str, Any]:
-    return {
-        "t0_s": _f(c.t0_s),
-        "t1_s": _f(c.t1_s),
-        "kept": c.kept,
-        "used": used,
-        "reason": c.reason,
-        "stats": {k: _f(v) for k, v in c.stats.items()},
-    }
 
 
 # --- the pieces --------------------------------------------------------------------------------
@@ -260,10 +200,6 @@ def pick_window(
     return best, cands, "detected"
 
 
-def _in_window(t_s: np.ndarray, window: tuple[float, float]) -> np.ndarray:
-    return (t_s >= window[0]) & (t_s <= window[1])
-
-
 def _need(n: int, path: Path, what: str, window: tuple[float, float]) -> None:
     """At least :data:`quadtune.core.trim.MIN_SAMPLES` samples of ``what`` in the window."""
     if n < core_trim.MIN_SAMPLES:
@@ -326,7 +262,7 @@ def _method_a(
     om = log.omega_frd_rad_s
     omega = None
     if om is not None and len(om):
-        sel = _in_window(om.t_s, window) & np.isfinite(om.values).all(axis=1)
+        sel = in_window(om.t_s, window) & np.isfinite(om.values).all(axis=1)
         if sel.sum() >= 2:
             omega = (om.t_s[sel], om.values[sel])
     if omega is None:
@@ -362,7 +298,7 @@ def _method_b(
             f"{path}: method B needs the torque setpoint: topic 'vehicle_torque_setpoint'"
             " (xyz) or, on logs before v1.14, 'actuator_controls_0' (control[0..2])"
         )
-    vals = sp.values[_in_window(sp.t_s, window)]
+    vals = sp.values[in_window(sp.t_s, window)]
     finite = np.isfinite(vals).all(axis=1)
     if not finite.all():
         warnings.append(
@@ -395,7 +331,7 @@ def _hover_thrust(
     if th is None or len(th) == 0:
         warnings.append(f"{log.path}: no thrust setpoint in the log; hover_thrust not estimated")
         return None
-    sel = _in_window(th.t_s, window)
+    sel = in_window(th.t_s, window)
     tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
     ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
     if not ok.all():
@@ -429,7 +365,7 @@ def run_trim(
 
     if log.q_att is None or len(log.q_att) == 0:
         raise MissingTopicError(f"{log_path}: topic 'vehicle_attitude' (q) is missing")
-    att_sel = _in_window(log.q_att.t_s, window)
+    att_sel = in_window(log.q_att.t_s, window)
     att_t = log.q_att.t_s[att_sel]
     q_att = log.q_att.values[att_sel]
     q_ref = None
@@ -468,17 +404,12 @@ def run_trim(
 
 @dataclass(frozen=True)
 class TrimRun:
-    """A trim estimate and what was done with it (plot written, config updated)."""
+    """A trim estimate, the earlier log's estimate to compare with, and the config write."""
 
     result: TrimResult
-    written: Any = None  # quadtune.trimwrite.WriteSummary
+    before: TrimResult | None = None  # --compare: the earlier log, for the plot
+    written: WriteSummary | None = None
     plot_path: Path | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        doc = self.result.to_json()
-        doc["plot"] = None if self.plot_path is None else str(self.plot_path)
-        doc["written"] = None if self.written is None else self.written.to_json()
-        return doc
 
 
 def trim_log(
@@ -488,43 +419,30 @@ def trim_log(
     options: TrimOptions | None = None,
     *,
     write_path: Path | str | None = None,
-    plot_path: Path | str | None = None,
     compare_path: Path | str | None = None,
 ) -> TrimRun:
-    """:func:`run_trim`, then optionally save the plot and store the trim in ``write_path``.
+    """:func:`run_trim` on ``log_path`` and, with ``compare_path``, on an earlier log too.
 
     Without ``config_path`` the config to write doubles as the vehicle config (its mixer gives
-    method B's N*m). With ``compare_path`` (an earlier log, e.g. the flight before the trim) the
-    plot shows its detected hover window on the left and this log's on the right. The plot is
-    saved before the config is touched.
+    method B's N*m). Nothing is written here: the caller saves the plot, then calls
+    :func:`store_trim`, so the plot is saved before the config is touched.
     """
-    if compare_path is not None and plot_path is None:
-        raise ConfigError(f"--compare {compare_path} needs --plot FILE.png to draw the comparison")
     vehicle_config = config_path if config_path is not None else write_path
     result = run_trim(log_path, vehicle_config, overrides, options)
-    saved = None
-    if plot_path is not None:
-        from quadtune.plots.trim import trim_comparison_figure, trim_figure
+    before = None
+    if compare_path is not None:
+        opts = options or TrimOptions()
+        before_opts = TrimOptions(method=opts.method, thresholds=opts.thresholds)
+        before = run_trim(compare_path, vehicle_config, overrides, before_opts)
+    return TrimRun(result, before)
 
-        saved = Path(plot_path)
-        if compare_path is not None:
-            opts = options or TrimOptions()
-            before_opts = TrimOptions(method=opts.method, thresholds=opts.thresholds)
-            before = run_trim(compare_path, vehicle_config, overrides, before_opts)
-            fig = trim_comparison_figure(before, result)
-        else:
-            fig = trim_figure(result)
-        try:
-            fig.savefig(saved, dpi=120)
-        except OSError as exc:
-            raise ConfigError(f"--plot {saved}: cannot write the plot ({exc.strerror})") from None
-    written = None
-    if write_path is not None:
-        from quadtune.trimwrite import write_trim
 
-        offset = result.offset_frd_nm
-        hover = None if result.hover_thrust is None else float(result.hover_thrust.mean[0])
-        written = write_trim(
-            write_path, None if offset is None else tuple(float(v) for v in offset), hover
-        )
-    return TrimRun(result, written, saved)
+def store_trim(run: TrimRun, write_path: Path | str, plot_path: Path | None = None) -> TrimRun:
+    """Store ``run``'s offsets and hover thrust in the config ``write_path`` (``--write``)."""
+    result = run.result
+    offset = result.offset_frd_nm
+    hover = None if result.hover_thrust is None else float(result.hover_thrust.mean[0])
+    written = write_trim(
+        write_path, None if offset is None else tuple(float(v) for v in offset), hover
+    )
+    return dataclasses.replace(run, written=written, plot_path=plot_path)

@@ -1,24 +1,32 @@
-"""``quadtune simulate``: load a scenario, fly it, write the ULog, metrics.json and plots."""
+"""``quadtune simulate``: load a scenario, fly it, write the ULog and metrics.json.
+
+The plots of the run are :func:`quadtune.plots.simulate.save_run`'s, called by the CLI.
+"""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
 from quadtune.fileio import atomic_write_text
+from quadtune.resources import scenario_path
+
+if TYPE_CHECKING:
+    from quadtune.sim.run import SimResult
 
 
-@dataclass
+@dataclass(frozen=True)
 class SimulationOutput:
-    """Where the outputs went and what they say."""
+    """What a run says (``metrics``, as in metrics.json), where its files went, and the run."""
 
     out_dir: Path
     metrics: dict[str, Any]
-    files: list[Path] = field(default_factory=list)
+    files: tuple[Path, ...]
+    sim: SimResult
 
 
 def default_out_dir(config: Path) -> Path:
@@ -30,14 +38,14 @@ def run_simulation(
     config: Path,
     out_dir: Path | None = None,
     overrides: Sequence[str] = (),
-    plots: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
-    from quadtune.sim.metrics import compute_metrics, deviations, guaranteed
+    from quadtune.commands.sim_ulog import write_sim_ulog
+    from quadtune.sim.metrics import compute_metrics
     from quadtune.sim.run import simulate
-    from quadtune.sim.ulog_out import write_sim_ulog
 
+    config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
     out.mkdir(parents=True, exist_ok=True)
@@ -46,14 +54,7 @@ def run_simulation(
     files = [out / f"{config.stem}.ulg", out / "metrics.json"]
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
-    if plots and len(result.log["t_s"]) > 1:
-        from quadtune.plots.simulate import save_all
-
-        actual = deviations(result)
-        files += save_all(
-            result, {"actual": actual, "guaranteed": guaranteed(result, actual["t_s"])}, out
-        )
-    return SimulationOutput(out, metrics, files)
+    return SimulationOutput(out, metrics, tuple(files), result)
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

@@ -1,0 +1,29 @@
+"""Small numeric helpers shared by every JSON document: finite floats or ``None``.
+
+JSON has no NaN or infinity; quadtune writes ``null`` for a value that could not be computed
+(no samples, no setpoint). These two functions are the one place that rule is applied.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+from numpy.typing import ArrayLike
+
+__all__ = ["finite_or_none", "finite_list"]
+
+
+def finite_or_none(x: float | None) -> float | None:
+    """``float(x)`` when finite, else ``None`` (NaN, +-inf and ``None`` itself)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def finite_list(xs: Iterable[float] | ArrayLike) -> list[float | None]:
+    """:func:`finite_or_none` of each element of a 1-D sequence or array."""
+    import numpy as np
+
+    return [finite_or_none(x) for x in np.asarray(xs, dtype=float).ravel()]

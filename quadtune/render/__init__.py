@@ -1,0 +1,36 @@
+"""Every result as JSON, terminal text (rich) and HTML; nothing here computes or draws.
+
+:func:`console` is the one place where the terminal is set up: when stdout is not a terminal
+(a pipe, a file, a test runner) the width is raised to at least ``min_width`` columns, so tables
+are not wrapped to the 80-column default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rich.console import Console, RenderableType
+
+#: Columns of a terminal table when stdout is not a terminal.
+PIPE_WIDTH = 110
+
+
+def console(min_width: int = PIPE_WIDTH) -> Console:
+    """A rich console on stdout, at least ``min_width`` wide when it is not a terminal."""
+    from rich.console import Console
+
+    out = Console()
+    if not out.is_terminal:
+        out.width = max(out.width, min_width)
+    return out
+
+
+def print_renderables(items: Iterable[RenderableType], min_width: int = PIPE_WIDTH) -> None:
+    """Print to stdout; plain strings are text, never rich markup ("[a, b]" stays as it is)."""
+    from rich.text import Text
+
+    out = console(min_width)
+    for item in items:
+        out.print(Text(item) if isinstance(item, str) else item)
