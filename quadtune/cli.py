@@ -10,18 +10,22 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from typer.core import TyperGroup
 
 from quadtune.core.errors import QuadtuneError
 
+if TYPE_CHECKING:
+    from quadtune.commands.analyze import AnalysisResult
+    from quadtune.ulog.segments import HoverThresholds
+
 
 class _Commands(TyperGroup):
     """The command group: the one place where quadtune errors become ``error: ...`` lines."""
 
-    def invoke(self, ctx: typer.Context) -> object:
+    def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
         try:
             return super().invoke(ctx)
         except QuadtuneError as exc:
@@ -73,7 +77,7 @@ TrimEndsOpt = Annotated[
 
 def _thresholds(
     max_speed: float, max_rate: float, max_thrust_std: float, min_duration: float, trim_ends: float
-):  # type: ignore[no-untyped-def]
+) -> HoverThresholds:
     """The hover-detection thresholds from the shared command-line options."""
     from quadtune.ulog.segments import HoverThresholds
 
@@ -302,7 +306,7 @@ def analyze(
         raise typer.Exit(CorruptLogError.exit_code)
 
 
-def _analyze_files(result, out: Path | None, html: Path | None) -> list[Path]:  # type: ignore[no-untyped-def]
+def _analyze_files(result: AnalysisResult, out: Path | None, html: Path | None) -> list[Path]:
     """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
     if out is None and html is None:
         return []

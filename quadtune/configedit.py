@@ -79,11 +79,11 @@ def _float_text(value: float) -> str:
     return text + "0" if text.endswith(".") else text
 
 
-def _represent_float(representer, value: float):
+def _represent_float(representer: Any, value: float) -> Any:
     return representer.represent_scalar("tag:yaml.org,2002:float", _float_text(value))
 
 
-def _yaml():
+def _yaml() -> Any:
     from ruamel.yaml import YAML
     from ruamel.yaml.representer import RoundTripRepresenter
 
@@ -98,7 +98,7 @@ def _yaml():
     return y
 
 
-def _load(path: Path, text: str):
+def _load(path: Path, text: str) -> Any:
     from ruamel.yaml.error import YAMLError
 
     try:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from fractions import Fraction
 
 import numpy as np
@@ -283,21 +281,6 @@ def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
         - frames.euler_from_quat(runs["rigid_body"]["q"])
     )
     assert math.degrees(att[:, :2].max()) < 0.5
-
-
-# --- architecture ----------------------------------------------------------------
-
-
-def test_core_imports_only_numpy() -> None:
-    code = (
-        "import sys, quadtune.core, quadtune.core.controller, quadtune.core.trajectory, "
-        "quadtune.core.mixer, quadtune.core.metrics, quadtune.core.transient, quadtune.core.stats\n"
-        "heavy = ('scipy', 'pandas', 'pymavlink', 'matplotlib', 'pyulog', 'numba')\n"
-        "bad = [m for m in heavy if m in sys.modules]\n"
-        "print(','.join(bad))"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
 
 
 # --- movement, limits, yaw, baseline --------------------------------------------------

@@ -1,4 +1,4 @@
-"""The code stays linted, formatted and (in core) type-checked: ruff and mypy as tests."""
+"""The code stays linted, formatted and type-checked: ruff and mypy as tests."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def test_ruff_lint_and_format() -> None:
     assert fmt.returncode == 0, fmt.stdout + fmt.stderr
 
 
-def test_mypy_on_core() -> None:
+def test_mypy_on_the_package() -> None:
     pytest.importorskip("mypy")
     out = _run("mypy")  # files and strictness from [tool.mypy] in pyproject.toml
     assert out.returncode == 0, out.stdout + out.stderr

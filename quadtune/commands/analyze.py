@@ -24,9 +24,10 @@ autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -225,13 +226,17 @@ def _px4_errors(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str | None, lis
     return log.pos_ned_m.values - ref, ref, sp.source, []
 
 
-def _config_errors(log: FlightLog, options: AnalyzeOptions):
+def _config_errors(
+    log: FlightLog, options: AnalyzeOptions
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cross-track / altitude / speed errors against the config's curve, and the drawn path."""
     from quadtune.config import load_config
     from quadtune.core.metrics import tracking_errors
     from quadtune.core.movement import MovementField
     from quadtune.core.trajectory import build_curve
 
+    if options.config is None:
+        raise ConfigError("a config reference needs --config CONFIG")
     cfg = load_config(options.config, options.overrides)
     p0 = cfg.initial.pos_ned_m
     curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
@@ -244,7 +249,7 @@ def _config_errors(log: FlightLog, options: AnalyzeOptions):
     return err, np.asarray(te.speed_err_m_s, dtype=float), path
 
 
-def _attitude_series(log: FlightLog, window) -> AttitudeSeries | None:
+def _attitude_series(log: FlightLog, window: tuple[float, float] | None) -> AttitudeSeries | None:
     """Euler setpoint (held, <= 1 s old) and actual at each attitude sample, and their error."""
     if log.q_att is None or log.q_sp is None or len(log.q_sp) == 0:
         return None
@@ -266,14 +271,15 @@ def _attitude_stats(att: AttitudeSeries, sel: np.ndarray) -> AttitudeStats:
     e = np.degrees(att.err_rad[sel])
     n = int(e.shape[0])
 
-    def per(fn):
-        return tuple(float(fn(e[:, k])) if n else math.nan for k in range(3))
+    def per(fn: Callable[[np.ndarray], Any]) -> tuple[float, float, float]:
+        x, y, z = (float(fn(e[:, k])) if n else math.nan for k in range(3))
+        return x, y, z
 
     return AttitudeStats(n, per(np.mean), per(_rms), per(_max_abs))
 
 
 def _hover_results(
-    log: FlightLog, att: AttitudeSeries | None, cands, source: str
+    log: FlightLog, att: AttitudeSeries | None, cands: Sequence[seg.HoverCandidate], source: str
 ) -> tuple[HoverResult, ...]:
     out = []
     for c in cands:
@@ -319,7 +325,8 @@ def _position_errors(log: FlightLog, options: AnalyzeOptions, warnings: list[str
     speed = path = None
     if options.config is not None:
         err, speed, path = _config_errors(log, options)
-        reference, source, ref = "config", str(options.config), np.full((t.size, 3), np.nan)
+        reference, ref = "config", np.full((t.size, 3), np.nan)
+        source: str | None = str(options.config)
     else:
         err, ref, source, w = _px4_errors(log)
         warnings += w
@@ -351,7 +358,7 @@ def _mode_segments(
     for k, iv in enumerate(modes):
         last = k == len(modes) - 1
 
-        def inside(x: np.ndarray, iv=iv, last=last) -> np.ndarray:
+        def inside(x: np.ndarray, iv: seg.Interval = iv, last: bool = last) -> np.ndarray:
             return (x >= iv.t0_s) & ((x <= iv.t1_s) if last else (x < iv.t1_s))
 
         a = None if att is None else _attitude_stats(att, att.kept & inside(att.t_s))

@@ -120,7 +120,7 @@ def choose_method(
         return method, "given by --method"
     if scenario is not None and structural:
         return "A", f"the log was flown by the structural law (parameter {STRUCTURAL_MARKER})"
-    if has_sp:
+    if has_sp and log.torque_sp_norm is not None:
         return "B", f"the log holds the torque setpoint ({log.torque_sp_norm.source})"
     return "A", "the log holds no torque setpoint (vehicle_torque_setpoint, actuator_controls_0)"
 
@@ -255,7 +255,9 @@ def _method_a(
             f"{path}: {int((~ok).sum())} attitude sample(s) in the window have no valid"
             " reference (q_d) and were left out"
         )
-    _need(int(ok.sum()), path, f"{log.q_att.source} with {log.q_sp.source}", window)
+    att_src = "?" if log.q_att is None else log.q_att.source
+    sp_src = "?" if log.q_sp is None else log.q_sp.source
+    _need(int(ok.sum()), path, f"{att_src} with {sp_src}", window)
     err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
     flown, flown_source = _trim_flown(log, scenario)
     t_ok = att_t[ok]
@@ -332,6 +334,8 @@ def _hover_thrust(
         warnings.append(f"{log.path}: no thrust setpoint in the log; hover_thrust not estimated")
         return None
     sel = in_window(th.t_s, window)
+    if log.q_att is None:  # run_trim checked it is there
+        raise MissingTopicError(f"{log.path}: topic 'vehicle_attitude' (q) is missing")
     tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
     ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
     if not ok.all():
@@ -442,7 +446,6 @@ def store_trim(run: TrimRun, write_path: Path | str, plot_path: Path | None = No
     result = run.result
     offset = result.offset_frd_nm
     hover = None if result.hover_thrust is None else float(result.hover_thrust.mean[0])
-    written = write_trim(
-        write_path, None if offset is None else tuple(float(v) for v in offset), hover
-    )
+    torque = None if offset is None else (float(offset[0]), float(offset[1]), float(offset[2]))
+    written = write_trim(write_path, torque, hover)
     return dataclasses.replace(run, written=written, plot_path=plot_path)

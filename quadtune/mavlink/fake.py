@@ -82,7 +82,7 @@ class FakeVehicle:
             if name not in self.params or self.params[name].param_type != ptype:
                 return []
             self.sets_received.append(name)
-            self.params[name] = FakeParam(bytes(raw), int(ptype))  # type: ignore[arg-type]
+            self.params[name] = FakeParam(bytes(raw), int(ptype))  # type: ignore[call-overload]
             return [] if self.cut else [self.value_msg(name)]
         return []
 

@@ -134,7 +134,7 @@ class MavutilLink:
         msg = common.MAVLink_param_set_message(system, component, name.encode(), 0.0, param_type)
         payload = raw + struct.pack("<BB16sB", system, component, name.encode(), param_type)
         # Pack the raw bytes ourselves: pymavlink's pack() goes through a Python float.
-        msg.pack = lambda mav, force_mavlink1=False: msg._pack(  # type: ignore[method-assign]
+        msg.pack = lambda mav, force_mavlink1=False: msg._pack(
             mav, msg.crc_extra, payload, force_mavlink1=force_mavlink1
         )
         self._mav.send(msg)

@@ -7,6 +7,8 @@ horizontal plane as a map (east to the right, north up); angles in degrees.
 
 from __future__ import annotations
 
+from typing import Any
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -47,7 +49,7 @@ def _flight_span(r: AnalysisResult, pad_s: float = 2.0) -> tuple[float, float]:
     return t0 - pad_s, t1 + pad_s
 
 
-def _shade_modes(ax, r: AnalysisResult, labels: bool) -> None:
+def _shade_modes(ax: Any, r: AnalysisResult, labels: bool) -> None:
     """Shade the flight-mode intervals; one legend entry per mode name."""
     names: list[str] = []
     for iv in seg.mode_intervals(r.log):
@@ -80,7 +82,7 @@ def path_figure(r: AnalysisResult) -> Figure:
     pos = tr.pos_ned_m[fly]
     cmd = _commanded(r)
     if cmd is not None:
-        style = {"color": _CMD, "lw": 1.6, "ls": "--", "label": "commanded"}
+        style: dict[str, Any] = {"color": _CMD, "lw": 1.6, "ls": "--", "label": "commanded"}
         ax3.plot(cmd[:, 1], cmd[:, 0], height_from_down(cmd[:, 2]), **style)
         ax2.plot(cmd[:, 1], cmd[:, 0], **style)
     ax3.plot(pos[:, 1], pos[:, 0], height_from_down(pos[:, 2]), color=_FLOWN, lw=1.0, label="flown")

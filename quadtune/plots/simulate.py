@@ -51,9 +51,9 @@ __all__ = [
     "save_all",
 ]
 
-_REF_STYLE = {"color": "tab:orange", "ls": "--", "lw": 1.4}
-_FLOWN_STYLE = {"color": "tab:blue", "lw": 1.6}
-_FLOOR_STYLE = {"color": "0.55", "lw": 0.9}
+_REF_STYLE: dict[str, Any] = {"color": "tab:orange", "ls": "--", "lw": 1.4}
+_FLOWN_STYLE: dict[str, Any] = {"color": "tab:blue", "lw": 1.6}
+_FLOOR_STYLE: dict[str, Any] = {"color": "0.55", "lw": 0.9}
 
 FILENAMES = {
     "path_3d": "path_3d.png",
