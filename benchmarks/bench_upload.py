@@ -30,8 +30,8 @@ HERE = Path(__file__).resolve().parent
 TESTS = HERE.parent / "tests"
 sys.path.insert(0, str(TESTS))
 
-from conftest import ParamServerPeer  # noqa: E402
-from udp_relay import Faults, UdpRelay  # noqa: E402
+from helpers.peers import ParamServerPeer  # noqa: E402
+from helpers.udp_relay import Faults, UdpRelay  # noqa: E402
 
 from quadtune.commands.upload import upload_config  # noqa: E402
 from quadtune.mavlink.parammap import load_param_map  # noqa: E402

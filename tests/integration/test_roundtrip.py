@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from quadtune.cli import app
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 runner = CliRunner()
 
 

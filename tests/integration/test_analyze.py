@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.samples import APPENDED, BENCH, GOOD, V18, V116
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
-from samples import APPENDED, BENCH, GOOD, V18, V116
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -29,7 +29,7 @@ from quadtune.core.errors import (
 )
 from quadtune.render.analyze import render_text, result_to_json
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "tests" / "golden"
 
 
@@ -147,7 +147,7 @@ def test_window_restricts_samples_inclusively(synthetic_flight):
 
 def test_config_reference_cross_track(tmp_path):
     """Positions on a circle 5 cm outside the configured one: cross-track 0.05 m everywhere."""
-    from conftest import write_synthetic_flight
+    from helpers.flights import write_synthetic_flight
 
     from quadtune.config import load_config
     from quadtune.ulog.px4_msgs import topic
@@ -378,7 +378,7 @@ def test_cli_config_errors_are_one_line(ulog_samples, tmp_path):
 
 @pytest.fixture(scope="module")
 def synthetic_path(tmp_path_factory) -> Path:
-    from conftest import write_synthetic_flight
+    from helpers.flights import write_synthetic_flight
 
     path = tmp_path_factory.mktemp("syn") / "s.ulg"
     return write_synthetic_flight(path, duration_s=12.0, airborne_s=(1.0, 11.0))

@@ -1,8 +1,8 @@
 """``quadtune upload`` end to end against a real MAVLink peer: MAVSDK's ParamServer.
 
-Each test starts its own peer subprocess (tests/mavsdk_param_server.py) on a free UDP port, and
-some put tests/udp_relay.py between client and peer. The peer's ``dump()`` is the oracle: its own
-view of the parameters, read without MAVLink.
+Each test starts its own peer subprocess (tests/helpers/mavsdk_param_server.py) on a free UDP
+port, and some put tests/helpers/udp_relay.py between client and peer. The peer's ``dump()`` is
+the oracle: its own view of the parameters, read without MAVLink.
 
 Timing: the peer sends HEARTBEAT at 1 Hz, so each command spends up to ~1 s connecting; the
 timeouts below are chosen around that and say why.
@@ -136,7 +136,7 @@ def test_confirmation_prompt(param_server, cfg):
 
 
 def test_unreachable_url_is_a_one_line_timeout(tmp_path, cfg):
-    from conftest import free_udp_port
+    from helpers.peers import free_udp_port
 
     url = f"udpout:127.0.0.1:{free_udp_port()}"  # nobody listens there
     p = subprocess.run(
@@ -246,7 +246,7 @@ def test_hover_thrust_null_is_skipped_and_said(param_server, cfg):
 
 
 def test_retries_through_loss_duplicates_and_reordering(param_server, udp_relay, cfg):
-    from udp_relay import Faults
+    from helpers.udp_relay import Faults
 
     peer = param_server()
     bad = Faults(drop=0.2, duplicate=0.2, reorder=0.2, reorder_s=0.01)

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers.samples import V18 as OLD
+from helpers.samples import V116 as NEW
 from pyulog import ULog
-from samples import V18 as OLD
-from samples import V116 as NEW
 
 from quadtune.commands.trim import run_trim
 from quadtune.core.mixer import Mixer

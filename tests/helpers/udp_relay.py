@@ -14,7 +14,7 @@ server's datagrams back to the last client address. Faults, per direction, all f
 - ``armed``: rewrite every HEARTBEAT from the server to have the SAFETY_ARMED flag set.
 
 Use it as a context manager in tests (a thread), or run it:
-``python tests/udp_relay.py LISTEN_PORT SERVER_PORT --drop 0.2 --seed 1``.
+``python tests/helpers/udp_relay.py LISTEN_PORT SERVER_PORT --drop 0.2 --seed 1``.
 """
 
 from __future__ import annotations

@@ -6,10 +6,10 @@ import struct
 
 import numpy as np
 import pytest
+from helpers.samples import APPENDED, BENCH, V18, V19, V115, V116
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
-from samples import APPENDED, BENCH, V18, V19, V115, V116
 
 from quadtune.core.errors import (
     CorruptLogError,
@@ -220,9 +220,9 @@ def test_absurd_and_non_monotonic_timestamps_are_dropped_and_counted(tmp_path):
 
 
 def _synthetic_bytes(tmp_path) -> bytes:
-    import conftest
+    from helpers import flights
 
-    return conftest.write_synthetic_flight(tmp_path / "s.ulg", duration_s=3.0).read_bytes()
+    return flights.write_synthetic_flight(tmp_path / "s.ulg", duration_s=3.0).read_bytes()
 
 
 @settings(

@@ -1,6 +1,7 @@
 """A real MAVLink parameter server for the upload tests: MAVSDK's ParamServer as an autopilot.
 
-Run ``python tests/mavsdk_param_server.py PORT [--omit NAME] [--as-int NAME] [--value NAME=V]``.
+Run ``python tests/helpers/mavsdk_param_server.py PORT [--omit NAME] [--as-int NAME]
+[--value NAME=V]``.
 It provides the default parameter map's 18 names plus a few unrelated ones *before* connecting
 (MAVSDK requires that), listens on ``udpin://127.0.0.1:PORT``, prints ``READY`` and then serves
 commands on stdin, one a line:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from samples import BENCH, V18, V115, V116
+from helpers.samples import BENCH, V18, V115, V116
 
 from quadtune.core.errors import ConfigError, LogError, NoFlightError
 from quadtune.ulog import segments as seg

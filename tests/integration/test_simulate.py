@@ -19,7 +19,7 @@ from quadtune.core.errors import ConfigError, TrajectoryError
 from quadtune.core.metrics import rms, tracking_errors
 from quadtune.core.trajectory import build_curve
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
 runner = CliRunner()
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import BENCH
-from samples import V18 as OLD
-from samples import V115 as TAKEOFF
-from samples import V116 as NEW
+from helpers.samples import BENCH
+from helpers.samples import V18 as OLD
+from helpers.samples import V115 as TAKEOFF
+from helpers.samples import V116 as NEW
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -186,7 +186,7 @@ def test_help_names_every_option():
 def test_every_json_key_is_documented(trim_hover_log, tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("{}\n")
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
     docs = readme.split("## `quadtune trim`", 1)[1].split("\n## ", 1)[0]
     for method in ("A", "B"):
         doc = json.loads(
