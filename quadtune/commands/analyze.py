@@ -31,6 +31,15 @@ from typing import Any
 
 import numpy as np
 
+from quadtune.commands.flown import (
+    Flown,
+    FlownOptions,
+    Part,
+    TrackingStats,
+    flown_part,
+    tracking_mask,
+    tracking_stats,
+)
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError
 from quadtune.core.stats import MeanCI, mean_ci
@@ -40,6 +49,9 @@ from quadtune.ulog.reader import FlightLog, load_flight
 __all__ = [
     "AnalyzeOptions",
     "TrackingStats",
+    "FlownOptions",
+    "Flown",
+    "Part",
     "ModeSegment",
     "AttitudeStats",
     "HoverResult",
@@ -64,25 +76,7 @@ class AnalyzeOptions:
     window_s: tuple[float, float] | None = None
     hover: seg.HoverThresholds = field(default_factory=seg.HoverThresholds)
     instances: Mapping[str, int] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class TrackingStats:
-    """RMS and max of the position errors over kept samples [m, m/s]; NaN without samples.
-
-    PX4 reference: axes x, y, z (north, east, down). Config reference: x is the cross-track
-    distance, y unused (NaN), z the altitude error, plus the speed error.
-    """
-
-    n_samples: int
-    rms_xy_m: float
-    rms_z_m: float
-    max_xy_m: float
-    max_z_m: float
-    rms_axis_m: tuple[float, float, float]
-    max_axis_m: tuple[float, float, float]
-    rms_speed_m_s: float = math.nan
-    max_speed_m_s: float = math.nan
+    flown: FlownOptions = field(default_factory=FlownOptions)
 
 
 @dataclass(frozen=True)
@@ -128,6 +122,7 @@ class TrackSeries:
     err_xy_m: np.ndarray
     err_z_m: np.ndarray
     kept: np.ndarray
+    err_speed_m_s: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -159,6 +154,8 @@ class AnalysisResult:
     att: AttitudeSeries | None
     commanded_path_ned_m: np.ndarray | None
     warnings: tuple[str, ...]
+    headline: Part | None = None
+    flown: Flown | None = None
 
     @property
     def damaged(self) -> bool:
@@ -184,23 +181,7 @@ def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
 
 
-def _tracking_stats(err: np.ndarray, speed: np.ndarray | None, sel: np.ndarray) -> TrackingStats:
-    """Stats of (N, 3) axis errors over ``sel``; with ``speed`` (config) column 0 is the
-    cross-track distance and column 1 unused."""
-    e = err[sel]
-    xy = e[:, 0] if speed is not None else np.hypot(e[:, 0], e[:, 1])
-    sp = speed[sel] if speed is not None else np.zeros(0)
-    return TrackingStats(
-        n_samples=int(e.shape[0]),
-        rms_xy_m=_rms(xy),
-        rms_z_m=_rms(e[:, 2]),
-        max_xy_m=_max_abs(xy),
-        max_z_m=_max_abs(e[:, 2]),
-        rms_axis_m=tuple(_rms(e[:, k]) for k in range(3)),  # type: ignore[arg-type]
-        max_axis_m=tuple(_max_abs(e[:, k]) for k in range(3)),  # type: ignore[arg-type]
-        rms_speed_m_s=_rms(sp) if speed is not None else math.nan,
-        max_speed_m_s=_max_abs(sp) if speed is not None else math.nan,
-    )
+_tracking_stats = tracking_stats
 
 
 def _in_window(t_s: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
@@ -226,10 +207,20 @@ def _px4_errors(log: FlightLog) -> tuple[np.ndarray, np.ndarray, str | None, lis
     return log.pos_ned_m.values - ref, ref, sp.source, []
 
 
+@dataclass(frozen=True)
+class _ConfigRef:
+    """The config's curve, its errors at every local-position sample and the drawn path."""
+
+    cfg: Any
+    curve: Any
+    te: Any
+    path: np.ndarray
+
+
 def _config_errors(
     log: FlightLog, options: AnalyzeOptions
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cross-track / altitude / speed errors against the config's curve, and the drawn path."""
+) -> tuple[np.ndarray, np.ndarray, _ConfigRef]:
+    """Signed cross-track / altitude / speed errors against the config's curve, and the curve."""
     from quadtune.config import load_config
     from quadtune.core.metrics import tracking_errors
     from quadtune.core.movement import MovementField
@@ -242,11 +233,11 @@ def _config_errors(
     curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
     pos, vel = log.pos_ned_m.values, log.vel_ned_m_s.values
     te = tracking_errors(log.pos_ned_m.t_s, pos, vel, curve, cfg.movement)
-    err = np.column_stack([te.cross_track_m, np.full(pos.shape[0], np.nan), te.alt_err_m])
+    err = np.column_stack([te.cross_track_signed_m, np.full(pos.shape[0], np.nan), te.alt_err_m])
     pts = curve.points_m
     z_ref, _ = MovementField(cfg.movement).refs(pts[:, 0], pts[:, 1])
     path = np.column_stack([pts, frames.down_from_height(z_ref)])
-    return err, np.asarray(te.speed_err_m_s, dtype=float), path
+    return err, np.asarray(te.speed_err_m_s, dtype=float), _ConfigRef(cfg, curve, te, path)
 
 
 def _attitude_series(log: FlightLog, window: tuple[float, float] | None) -> AttitudeSeries | None:
@@ -317,14 +308,16 @@ class _Errors:
     ref: np.ndarray
     path: np.ndarray | None
     kept: np.ndarray
+    config: _ConfigRef | None = None
 
 
 def _position_errors(log: FlightLog, options: AnalyzeOptions, warnings: list[str]) -> _Errors:
     """Errors against the config or PX4's setpoint, and the samples that count."""
     t = log.pos_ned_m.t_s
-    speed = path = None
+    speed = path = cref = None
     if options.config is not None:
-        err, speed, path = _config_errors(log, options)
+        err, speed, cref = _config_errors(log, options)
+        path = cref.path
         reference, ref = "config", np.full((t.size, 3), np.nan)
         source: str | None = str(options.config)
     else:
@@ -345,7 +338,7 @@ def _position_errors(log: FlightLog, options: AnalyzeOptions, warnings: list[str
                 f"{log.path}: vehicle_local_position.xy_valid is 0 in"
                 f" {np.count_nonzero(invalid)} of {np.count_nonzero(kept)} kept samples"
             )
-    return _Errors(reference, source, err, speed, ref, path, kept)
+    return _Errors(reference, source, err, speed, ref, path, kept, cref)
 
 
 def _mode_segments(
@@ -389,7 +382,46 @@ def _track_series(log: FlightLog, e: _Errors) -> TrackSeries:
     else:
         xy[kept] = np.hypot(err[kept, 0], err[kept, 1])
     z[kept] = err[kept, 2]
-    return TrackSeries(t, log.pos_ned_m.values, e.ref, xy, z, kept)
+    speed = None
+    if e.speed is not None:
+        speed = np.full(t.size, np.nan)
+        speed[kept] = e.speed[kept]
+    return TrackSeries(t, log.pos_ned_m.values, e.ref, xy, z, kept, speed)
+
+
+def _modes(log: FlightLog) -> list[tuple[str, float, float]]:
+    return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.mode_intervals(log)]
+
+
+def _headline(
+    log: FlightLog, e: _Errors, options: AnalyzeOptions, warnings: list[str]
+) -> tuple[Part | None, Flown | None]:
+    """The steady part (config) or the tracking modes (PX4 setpoint), and the flown part."""
+    t = log.pos_ned_m.t_s
+    modes = _modes(log)
+    flown = None
+    if e.config is not None:
+        c = e.config
+        flown = flown_part(
+            t, log.pos_ned_m.values, log.vel_ned_m_s.values, e.err, c.te, e.kept, modes,
+            c.curve, c.cfg, options.flown,
+        )  # fmt: skip
+        if flown is not None and flown.direction.message:
+            warnings.append(f"{log.path}: {flown.direction.message}")
+        if flown is not None and flown.steady is not None:
+            return flown.steady, flown
+        if flown is not None:
+            o, b = options.flown, flown.band_m
+            warnings.append(
+                f"{log.path}: the vehicle never stayed {o.hold_s:g} s within the band"
+                f" (cross-track {b[0]:.3g} m, altitude {b[1]:.3g} m) in {flown.mode};"
+                " the headline covers the tracking modes"
+            )
+    sel = e.kept & (tracking_mask(t, modes, True) if modes else True)
+    if not sel.any():
+        return None, flown
+    stats = tracking_stats(e.err, e.speed, sel)
+    return Part("tracking_modes", float(t[sel][0]), float(t[sel][-1]), stats), flown
 
 
 def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
@@ -405,6 +437,7 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
     if att is None:
         warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
     hover, cands = _hover(log, att, options)
+    headline, flown = _headline(log, e, options, warnings)
     t, kept, window = log.pos_ned_m.t_s, e.kept, options.window_s
     span = (float(t[kept][0]), float(t[kept][-1])) if window is None and kept.any() else window
     return AnalysisResult(
@@ -422,6 +455,8 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         att=att,
         commanded_path_ned_m=e.path,
         warnings=tuple(warnings),
+        headline=headline,
+        flown=flown,
     )
 
 

@@ -4,6 +4,8 @@ Definitions (NED input, heights positive up):
 
 - ``cross_track_m``: exact Euclidean distance from the horizontal position (north, east) to the
   curve f = 0 (:meth:`Curve.distance_m`);
+- ``cross_track_signed_m``: the same distance, signed: + outside a closed curve, + left of the
+  configured direction of travel on an open one (seen from above);
 - ``alt_err_m``: height - z_ref(x, y) = -z_ned - z_ref;
 - ``speed_err_m_s``: tangential speed tau . v_horizontal - v_ref(x, y), with tau the unit tangent
   in the configured direction of travel (no curvature adaptation).
@@ -33,6 +35,7 @@ class TrackingErrors:
     cross_track_m: F64
     alt_err_m: F64
     speed_err_m_s: F64
+    cross_track_signed_m: F64
 
 
 def tracking_errors(
@@ -47,15 +50,50 @@ def tracking_errors(
     vel = np.asarray(vel_ned_m_s, dtype=float).reshape(-1, 3)
     field = MovementField(movement)
     z_ref, v_ref = field.refs(pos[:, 0], pos[:, 1])
-    cross = trajectory.distance_m(pos[:, :2]) if len(pos) else np.zeros(0)
+    signed = signed_cross_track(trajectory, pos[:, :2], movement.direction)
     tangent = trajectory.tangent(pos[:, :2], trajectory.sigma(movement.direction))
     speed = (tangent * vel[:, :2]).sum(axis=1) if len(pos) else np.zeros(0)
     return TrackingErrors(
         t_s=np.asarray(t_s, dtype=float),
-        cross_track_m=cross,
+        cross_track_m=np.abs(signed),
         alt_err_m=-pos[:, 2] - z_ref,
         speed_err_m_s=speed - v_ref,
+        cross_track_signed_m=signed,
     )
+
+
+def signed_cross_track(curve: Curve, pos_ne_m: ArrayLike, direction: str) -> F64:
+    """Distance [m] from each point (N, 2) to the curve, + outside a closed curve or + left of
+    the direction of travel ``direction`` on an open one (seen from above: east right, north up).
+    """
+    p = np.asarray(pos_ne_m, dtype=float).reshape(-1, 2)
+    if not len(p):
+        return np.zeros(0)
+    q = curve.project(p)
+    d = p - q
+    tau = curve.tangent(q, curve.sigma(direction))
+    # (north, east) components: > 0 when d points to the left of tau on the map
+    left = tau[:, 1] * d[:, 0] - tau[:, 0] * d[:, 1]
+    side = np.where(left < 0, -1.0, 1.0)
+    if curve.closed and direction == "ccw":
+        side = -side  # travelling counter-clockwise, the inside is on the left
+    return side * np.hypot(d[:, 0], d[:, 1])
+
+
+def lap_progress_m(arc_m: ArrayLike, length_m: float, closed: bool, sign: float) -> F64:
+    """Distance travelled along the curve [m] from the first sample, + in the direction of travel.
+
+    ``arc_m`` is :meth:`Curve.arc_position_m`; on a closed curve it is unwrapped with period
+    ``length_m`` (a step of more than half the length counts as the wrap), ``sign`` is
+    :meth:`Curve.trace_sign`.
+    """
+    a = np.asarray(arc_m, dtype=float)
+    if not a.size:
+        return np.zeros(0)
+    step = np.diff(a)
+    if closed:
+        step = (step + 0.5 * length_m) % length_m - 0.5 * length_m
+    return sign * np.concatenate([[0.0], np.cumsum(step)])
 
 
 def rms(x: ArrayLike) -> float:

@@ -170,6 +170,17 @@ class Curve:
         q = self.project(p)
         return np.hypot(p[:, 0] - q[:, 0], p[:, 1] - q[:, 1])
 
+    def arc_position_m(self, pos_ne_m: F64) -> F64:
+        """Arc length [m] from the traced start to the polyline foot of each point (N, 2), along
+        the traced direction (see :meth:`trace_sign`); in ``[0, length_m]``."""
+        p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
+        return _polyline_foot(self.points_m, p)[1]
+
+    def trace_sign(self, direction: str) -> float:
+        """+1 if the traced polyline runs in the direction of travel ``direction``, else -1."""
+        tau = self.tangent(self.points_m[:1], self.sigma(direction))[0]
+        return 1.0 if float(tau @ (self.points_m[1] - self.points_m[0])) >= 0 else -1.0
+
     def tangent(self, pos_ne_m: F64, sigma: float) -> F64:
         """Unit tangent sigma J grad f / |grad f| (N, 2) at points (N, 2)."""
         p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
@@ -337,10 +348,17 @@ def _segments_cross(p1: F64, p2: F64, q1: F64, q2: F64) -> NDArray[np.bool_]:
 
 def _nearest_on_polyline(poly: F64, p: F64) -> F64:
     """Nearest points on a polyline (M, 2) to query points (N, 2), in memory-bounded chunks."""
+    return _polyline_foot(poly, p)[0]
+
+
+def _polyline_foot(poly: F64, p: F64) -> tuple[F64, F64]:
+    """Nearest points on a polyline (M, 2) to points (N, 2) and their arc length along it [m]."""
     a, b = poly[:-1], poly[1:]
     ab = b - a
     ab2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
+    cum = np.concatenate([[0.0], np.cumsum(np.sqrt((ab * ab).sum(axis=1)))])
     out = np.empty_like(p)
+    arc = np.empty(len(p))
     chunk = max(1, 2_000_000 // max(len(a), 1))
     for s in range(0, len(p), chunk):
         q = p[s : s + chunk, None, :]
@@ -348,5 +366,7 @@ def _nearest_on_polyline(poly: F64, p: F64) -> F64:
         foot = a + t[..., None] * ab
         d2 = ((q - foot) ** 2).sum(axis=2)
         k = np.argmin(d2, axis=1)
-        out[s : s + chunk] = foot[np.arange(len(k)), k]
-    return out
+        rows = np.arange(len(k))
+        out[s : s + chunk] = foot[rows, k]
+        arc[s : s + chunk] = cum[k] + t[rows, k] * (cum[k + 1] - cum[k])
+    return out, arc

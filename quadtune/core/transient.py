@@ -53,3 +53,21 @@ def settle_time(t_s: ArrayLike, x: ArrayLike, band: float) -> float:
         return 0.0
     last = int(np.nonzero(outside)[0][-1])
     return float(t[last + 1]) if last + 1 < len(t) else float("inf")
+
+
+SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
+SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
+
+
+def settle_band(x0: float) -> float:
+    """The settle band of a deviation starting at ``x0``: max(5 % of |x0|, 0.005)."""
+    return max(SETTLE_FRACTION * abs(x0), SETTLE_FLOOR)
+
+
+def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
+    """Settle time (s) of F, Z and V (``series`` with ``t_s``) with :func:`settle_band`, and
+    their maximum under ``max``."""
+    t = series["t_s"]
+    out = {k: settle_time(t, series[k], settle_band(float(series[k][0]))) for k in ("F", "Z", "V")}
+    out["max"] = max(out.values())
+    return out

@@ -25,6 +25,7 @@ from quadtune.commands.analyze import (
     ModeSegment,
     TrackingStats,
 )
+from quadtune.commands.flown import Guarantee, Lap, Part
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import finite_or_none
 from quadtune.fileio import atomic_write_bytes
@@ -53,6 +54,93 @@ def _tracking_json(t: TrackingStats, config: bool) -> dict[str, Any]:
     if config:
         out["rms_speed_m_s"] = _num(t.rms_speed_m_s)
         out["max_speed_m_s"] = _num(t.max_speed_m_s)
+        out["mean_xy_m"] = _num(t.mean_xy_m)
+    return out
+
+
+def _part_json(p: Part | None, config: bool) -> dict[str, Any] | None:
+    if p is None:
+        return None
+    return {
+        "window_s": _nums((p.t0_s, p.t1_s)),
+        **_tracking_json(p.tracking, config),
+        "axes": _axes_json(p.tracking, config),
+    }
+
+
+def _lap_json(lap: Lap) -> dict[str, Any]:
+    t = lap.tracking
+    return {
+        "lap": lap.index,
+        "window_s": _nums((lap.t0_s, lap.t1_s)),
+        "complete": lap.complete,
+        "n_samples": t.n_samples,
+        "cross_track": {
+            "rms_m": _num(t.rms_xy_m),
+            "max_m": _num(t.max_xy_m),
+            "mean_m": _num(t.mean_xy_m),
+        },
+        "altitude": {"rms_m": _num(t.rms_z_m), "max_m": _num(t.max_z_m)},
+        "speed": {"rms_m_s": _num(t.rms_speed_m_s), "max_m_s": _num(t.max_speed_m_s)},
+    }
+
+
+def _fzv(d: Mapping[str, float], keys: str = "FZV") -> dict[str, float | None]:
+    return {k: _num(d[k]) for k in keys if k in d}
+
+
+def _guarantee_json(g: Guarantee | None) -> dict[str, Any] | None:
+    if g is None:
+        return None
+    return {
+        "t0_s": _num(g.t0_s),
+        "x0": _fzv(g.x0),
+        "xdot0": _fzv(g.xdot0, "FZ"),
+        "settle_time_s": _num(g.settle_s["max"]),
+        "settle_time_guaranteed_s": _num(g.settle_guaranteed_s["max"]),
+        "settle_times_s": _fzv(g.settle_s),
+        "settle_times_guaranteed_s": _fzv(g.settle_guaranteed_s),
+        "transient_gap_max": _fzv(g.gap_max),
+    }
+
+
+def _flown_json(r: AnalysisResult) -> dict[str, Any]:
+    """The headline and, with a config, the tracking interval, its parts, laps and guarantee."""
+    config = r.reference == "config"
+    h = r.headline
+    out: dict[str, Any] = {
+        "headline": None if h is None else {"part": h.name, **(_part_json(h, config) or {})},
+        "tracking_interval": None,
+        "transient": None,
+        "steady": None,
+        "laps": [],
+        "guarantee": None,
+        "direction": None,
+    }
+    f = r.flown
+    if f is None:
+        return out
+    d = f.direction
+    out.update(
+        tracking_interval={
+            "mode": f.mode,
+            "window_s": _nums(f.interval_s),
+            "band_m": _nums(f.band_m),
+            "hold_s": f.options.hold_s,
+            "band_exits": f.band_exits,
+            "curve_length_m": _num(f.curve_length_m),
+        },
+        transient=_part_json(f.transient, True),
+        steady=_part_json(f.steady, True),
+        laps=[_lap_json(lap) for lap in f.laps],
+        guarantee=_guarantee_json(f.guarantee),
+        direction={
+            "configured": d.configured,
+            "flown": d.flown,
+            "progress_m": _num(d.progress_m),
+            "rms_speed_flown_m_s": _num(d.rms_speed_flown_m_s),
+        },
+    )
     return out
 
 
@@ -150,6 +238,7 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
         "segments": [_segment_json(s, config) for s in r.segments],
         "hover_segments": [_hover_json(h) for h in r.hover],
         "hover_candidates": [_candidate_json(c) for c in r.candidates],
+        **_flown_json(r),
         "warnings": list(r.warnings),
     }
 
@@ -177,6 +266,60 @@ def _header(r: AnalysisResult, win: str) -> RenderableType:
     return head
 
 
+def _span(t0: float, t1: float) -> str:
+    return f"{t0:.1f}..{t1:.1f}"
+
+
+def _laps_table(r: AnalysisResult) -> RenderableType:
+    from rich.markup import escape
+    from rich.table import Table
+
+    f = r.flown
+    assert f is not None
+    t = Table(
+        title=escape("Laps of the steady part [m, m/s]; cross-track + outside / left"),
+        title_justify="left",
+        caption="* partial lap",
+        caption_justify="left",
+    )
+    cols = ("lap", "t [s]", "n", "RMS cross", "max cross", "mean cross", "RMS alt", "max alt")
+    for col in (*cols, "RMS speed"):
+        left = col in ("lap", "t [s]")
+        t.add_column(escape(col), justify="left" if left else "right", no_wrap=True)
+    for lap in f.laps:
+        s = lap.tracking
+        label = str(lap.index) + ("" if lap.complete else "*")
+        t.add_row(
+            label, _span(lap.t0_s, lap.t1_s), str(s.n_samples),
+            *(_f(x, 4) for x in (s.rms_xy_m, s.max_xy_m, s.mean_xy_m, s.rms_z_m, s.max_z_m,
+                                 s.rms_speed_m_s)),
+        )  # fmt: skip
+    return t
+
+
+def _guarantee_table(r: AnalysisResult) -> RenderableType:
+    from rich.markup import escape
+    from rich.table import Table
+
+    f = r.flown
+    assert f is not None and f.guarantee is not None
+    g = f.guarantee
+    title = (
+        f"Transient from {f.mode} at {g.t0_s:.2f} s against the guarantee"
+        f" (band {f.band_m[0]:.3g} / {f.band_m[1]:.3g} m, {f.band_exits} exits after settling)"
+    )
+    t = Table(title=escape(title), title_justify="left")
+    for col in ("deviation", "X(0)", "settle [s]", "guaranteed [s]", "max gap"):
+        t.add_column(escape(col), justify="right")
+    names = {"F": "F = f(x, y)", "Z": "Z altitude [m]", "V": "V speed [m/s]"}
+    for k in "FZV":
+        t.add_row(
+            names[k], _f(g.x0[k], 4), _f(g.settle_s[k], 2), _f(g.settle_guaranteed_s[k], 2),
+            _f(g.gap_max[k], 4),
+        )  # fmt: skip
+    return t
+
+
 def _tracking_table(r: AnalysisResult, win: str) -> RenderableType:
     from rich.markup import escape
     from rich.table import Table
@@ -196,7 +339,15 @@ def _tracking_table(r: AnalysisResult, win: str) -> RenderableType:
         cells += [_f(s.rms_z_m, 4), _f(s.max_z_m, 4)]
         return cells + ([_f(s.rms_speed_m_s, 4)] if config else [])
 
-    t.add_row(*row("all", win, r.tracking), style="bold")
+    h = r.headline
+    if h is not None:
+        name = "steady" if h.name == "steady" else "tracking modes"
+        t.add_row(*row(f"{name} (headline)", _span(h.t0_s, h.t1_s), h.tracking), style="bold")
+    t.add_row(*row("all", win, r.tracking))
+    f = r.flown
+    if f is not None and f.transient is not None and f.steady is not None:
+        tr = f.transient
+        t.add_row(*row("transient", _span(tr.t0_s, tr.t1_s), tr.tracking))
     for s in r.segments:
         t.add_row(*row(s.mode, f"{s.t0_s:.1f}..{s.t1_s:.1f}", s.tracking))
     return t
@@ -265,6 +416,10 @@ def text_renderables(r: AnalysisResult) -> list[RenderableType]:
     """Rich renderables: a header, tracking, per-axis, attitude, hover and candidate tables."""
     win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f}" if r.window_s else "-"
     out: list[RenderableType] = [_header(r, win), _tracking_table(r, win)]
+    if r.flown is not None and r.flown.laps:
+        out.append(_laps_table(r))
+    if r.flown is not None and r.flown.guarantee is not None:
+        out.append(_guarantee_table(r))
     if r.reference != "config":
         out.append(_axis_table(r))
     if r.attitude is not None:

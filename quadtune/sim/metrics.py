@@ -16,10 +16,10 @@ from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
 from quadtune.core.numbers import finite_or_none
 from quadtune.core.params import G_M_S2
+from quadtune.core.transient import SETTLE_FLOOR, SETTLE_FRACTION, settle_times
 from quadtune.sim.run import SimResult
 
-SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
-SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
+__all__ = ["SETTLE_FLOOR", "SETTLE_FRACTION", "settle_times", "compute_metrics", "guaranteed"]
 
 
 def logged_float32(a: np.ndarray) -> np.ndarray:
@@ -67,20 +67,6 @@ def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
         "Z": transient.second_order(t_s, -p0[2] - z_ref, -v0[2], g.k_z, g.alpha_z),
         "V": transient.first_order(t_s, float(tangent @ np.array(v0[:2])) - v_ref, g.alpha_v),
     }
-
-
-def _band(x0: float) -> float:
-    return max(SETTLE_FRACTION * abs(x0), SETTLE_FLOOR)
-
-
-def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
-    """Settle time (s) of F, Z and V with the bands above, and their maximum."""
-    t = series["t_s"]
-    out = {
-        k: transient.settle_time(t, series[k], _band(float(series[k][0]))) for k in ("F", "Z", "V")
-    }
-    out["max"] = max(out.values())
-    return out
 
 
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
