@@ -9,9 +9,9 @@ Definitions (the README's "The flown part" gives them for users):
   ``band_z_m``). The *steady* part starts at the first kept sample of that interval from which
   every kept sample for ``hold_s`` is inside the band, and runs to the interval's end; the
   *transient* part is the interval before it.
-- **Laps** (closed curves): the steady part split where the distance travelled along the curve
-  (:func:`quadtune.core.metrics.lap_progress_m`) from the steady start crosses a multiple of the
-  curve length.
+- **Laps** (closed curves): the tracking interval split where the distance travelled along the
+  curve (:func:`quadtune.core.metrics.lap_progress_m`) from its first kept sample crosses a
+  multiple of the curve length; a lap is steady when it starts inside the steady part.
 - **Guarantee**: the closed forms of F, Z, V (design section 5) from the deviations at the
   tracking interval's first kept sample, with the config's gains, against the measured ones.
 """
@@ -145,6 +145,7 @@ class Lap:
     t0_s: float
     t1_s: float
     complete: bool
+    steady: bool
     tracking: TrackingStats
 
 
@@ -254,30 +255,37 @@ def _steady_start(t_s: np.ndarray, sel: np.ndarray, band: np.ndarray, hold_s: fl
     return None
 
 
+#: A lap is complete when it covers at least this fraction of the curve length.
+LAP_COMPLETE_FRACTION = 0.95
+
+
 def _laps(
     t_s: np.ndarray,
-    sel: np.ndarray,
+    idx: np.ndarray,
     progress: np.ndarray,
     length_m: float,
     err: np.ndarray,
     speed: np.ndarray,
+    steady_t0_s: float,
 ) -> tuple[Lap, ...]:
-    """Split the steady samples ``sel`` by lap number floor(progress / length)."""
-    idx = np.flatnonzero(sel)
+    """Split the samples ``idx`` (progress from the first) by lap number floor(progress / L)."""
     if not idx.size or length_m <= 0:
         return ()
     lap_no = np.floor(progress / length_m).astype(int)
     laps = []
-    last = int(lap_no.max())
-    for k in range(max(0, int(lap_no.min())), last + 1):
+    for k in range(max(0, int(lap_no.min())), int(lap_no.max()) + 1):
         mine = idx[lap_no == k]
         if not mine.size:
             continue
         nxt = idx[lap_no > k]
         t1 = float(t_s[nxt[0]]) if nxt.size else float(t_s[mine[-1]])
+        covered = float(progress[lap_no == k].max()) - k * length_m
+        complete = bool(nxt.size) or covered >= LAP_COMPLETE_FRACTION * length_m
         m = np.zeros(t_s.shape, bool)
         m[mine] = True
-        laps.append(Lap(k + 1, float(t_s[mine[0]]), t1, k < last, tracking_stats(err, speed, m)))
+        t0 = float(t_s[mine[0]])
+        steady = t0 >= steady_t0_s
+        laps.append(Lap(k + 1, t0, t1, complete, steady, tracking_stats(err, speed, m)))
     return tuple(laps)
 
 
@@ -393,25 +401,16 @@ def flown_part(
     i_steady = _steady_start(t_s, sel, band, opts.hold_s)
     idx = np.flatnonzero(sel)
     t_last = float(t_s[idx[-1]])
-    if i_steady is None:
-        tr = Part("transient", t0, t_last, tracking_stats(err, speed, sel))
-        steady = None
-        laps: tuple[Lap, ...] = ()
-        exits = 0
-    else:
-        ts0 = float(t_s[i_steady])
-        st_sel = sel & (t_s >= ts0)
-        tr_sel = sel & (t_s < ts0)
-        tr = Part("transient", t0, ts0, tracking_stats(err, speed, tr_sel))
-        steady = Part("steady", ts0, t_last, tracking_stats(err, speed, st_sel))
-        exits = _count_exits(band, st_sel)
-        laps = ()
-        if closed_curve:
-            p = prog_all[np.searchsorted(idx, i_steady) :]
-            p = p - p[0]
-            if direction.flown == "reversed":
-                p = -p
-            laps = _laps(t_s, st_sel, p, curve.length_m, err, speed)
+    ts0 = math.inf if i_steady is None else float(t_s[i_steady])
+    tr = Part("transient", t0, min(ts0, t_last), tracking_stats(err, speed, sel & (t_s < ts0)))
+    steady = None
+    if i_steady is not None:
+        steady = Part("steady", ts0, t_last, tracking_stats(err, speed, sel & (t_s >= ts0)))
+    exits = _count_exits(band, sel & (t_s >= ts0))
+    laps: tuple[Lap, ...] = ()
+    if closed_curve:
+        p = -prog_all if direction.flown == "reversed" else prog_all
+        laps = _laps(t_s, idx, p, curve.length_m, err, speed, ts0)
     return Flown(
         mode=mode,
         interval_s=(t0, t1),

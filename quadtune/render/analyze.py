@@ -74,6 +74,7 @@ def _lap_json(lap: Lap) -> dict[str, Any]:
         "lap": lap.index,
         "window_s": _nums((lap.t0_s, lap.t1_s)),
         "complete": lap.complete,
+        "steady": lap.steady,
         "n_samples": t.n_samples,
         "cross_track": {
             "rms_m": _num(t.rms_xy_m),
@@ -277,9 +278,9 @@ def _laps_table(r: AnalysisResult) -> RenderableType:
     f = r.flown
     assert f is not None
     t = Table(
-        title=escape("Laps of the steady part [m, m/s]; cross-track + outside / left"),
+        title=escape("Laps [m, m/s]; cross-track + outside / left"),
         title_justify="left",
-        caption="* partial lap",
+        caption="* partial lap, t: starts in the transient",
         caption_justify="left",
     )
     cols = ("lap", "t [s]", "n", "RMS cross", "max cross", "mean cross", "RMS alt", "max alt")
@@ -288,7 +289,7 @@ def _laps_table(r: AnalysisResult) -> RenderableType:
         t.add_column(escape(col), justify="left" if left else "right", no_wrap=True)
     for lap in f.laps:
         s = lap.tracking
-        label = str(lap.index) + ("" if lap.complete else "*")
+        label = str(lap.index) + ("" if lap.complete else "*") + ("" if lap.steady else " t")
         t.add_row(
             label, _span(lap.t0_s, lap.t1_s), str(s.n_samples),
             *(_f(x, 4) for x in (s.rms_xy_m, s.max_xy_m, s.mean_xy_m, s.rms_z_m, s.max_z_m,

@@ -188,3 +188,143 @@ def write_trim_hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: flo
     topics = [t for t in topics if t.name not in omit]
     write_ulog(path, topics, start_timestamp_us=start, info={"sys_name": "PX4"})
     return path
+
+
+#: The thesis circle (configs/thesis_circle.yaml): centre (north, east), radius, height, speed.
+CIRCLE_CENTRE_M = (-0.65, 0.6)
+CIRCLE_RADIUS_M = 0.4
+CIRCLE_HEIGHT_M = 0.85
+CIRCLE_SPEED_M_S = 0.3
+
+
+def circle_lap_window(laps: int = 3) -> tuple[float, float]:
+    """The commanded lap window [s] of :func:`write_px4_circle_flight`."""
+    period = 2 * 3.141592653589793 * CIRCLE_RADIUS_M / CIRCLE_SPEED_M_S
+    return 8.0, 8.0 + laps * period
+
+
+def write_px4_circle_flight(
+    path: Path,
+    *,
+    laps: int = 3,
+    reverse: bool = False,
+    inside_m: float = 0.0,
+    seed: int = 0,
+) -> Path:
+    """A stock-PX4-like flight of the thesis circle, with take-off, laps and AUTO_LAND.
+
+    0-2 s armed on the ground at the circle's west point; AUTO_TAKEOFF at 2 s to 0.85 m;
+    OFFBOARD at 6 s holding the west point (a 5 cm offset that decays); laps commanded from
+    8 s (counter-clockwise seen from above, clockwise with ``reverse``) at 0.3 m/s, flown
+    ``inside_m`` inside the circle with a 1 cm ripple; then AUTO_LAND, whose z setpoint runs on
+    to 2.3 m below the ground while the vehicle drifts 0.3 m east and lands. Position at 50 Hz,
+    setpoints 10 Hz, attitude 100 Hz, rates and motors 200 Hz (motor 1 saturated 12-12.5 s).
+    """
+    import numpy as np
+
+    from quadtune.core.frames import quat_from_euler
+    from quadtune.ulog.px4_msgs import topic
+    from quadtune.ulog.writer import write_ulog
+
+    rng = np.random.default_rng(seed)
+    start = 1_000_000
+    t0_lap, t1_lap = circle_lap_window(laps)
+    t_land = t1_lap + 1.0
+    duration = t_land + 8.0
+    cn, ce = CIRCLE_CENTRE_M
+    omega = CIRCLE_SPEED_M_S / CIRCLE_RADIUS_M * (-1.0 if reverse else 1.0)
+
+    def stamps(rate_hz: float) -> tuple:
+        t = np.arange(0.0, duration, 1.0 / rate_hz)
+        return t, (start + np.round(t * 1e6)).astype(np.uint64)
+
+    def commanded(t: np.ndarray) -> np.ndarray:
+        """Setpoint (N, 3) NED."""
+        phi = np.pi + omega * np.clip(t - t0_lap, 0.0, t1_lap - t0_lap)
+        out = np.column_stack(
+            [
+                cn + CIRCLE_RADIUS_M * np.sin(phi),
+                ce + CIRCLE_RADIUS_M * np.cos(phi),
+                -np.full(t.size, CIRCLE_HEIGHT_M),
+            ]
+        )
+        climb = np.clip((t - 2.0) / 3.0, 0.0, 1.0)
+        out[t < 6.0, 2] = -CIRCLE_HEIGHT_M * climb[t < 6.0]
+        land = t >= t_land
+        out[land, 2] = np.minimum(-CIRCLE_HEIGHT_M + 0.3 * (t[land] - t_land), 2.3)
+        return out
+
+    def flown(t: np.ndarray) -> np.ndarray:
+        sp = commanded(t)
+        phi = np.arctan2(sp[:, 0] - cn, sp[:, 1] - ce)
+        decay = np.exp(-np.clip(t - 6.0, 0.0, None) / 0.5)
+        radial = 0.05 * decay - inside_m * np.clip((t - t0_lap) / 2.0, 0.0, 1.0)
+        radial = radial + 0.01 * np.sin(3 * phi) * (t >= 6.0) + rng.normal(0, 0.002, t.size)
+        pos = sp.copy()
+        pos[:, 0] += radial * np.sin(phi)
+        pos[:, 1] += radial * np.cos(phi)
+        pos[:, 2] += np.where(t >= 2.0, -0.04 * decay + 0.008 * np.sin(0.5 * t), 0.0)
+        land = t >= t_land
+        drop = np.clip(0.3 * (t[land] - t_land), 0.0, CIRCLE_HEIGHT_M)
+        pos[land, 2] = -CIRCLE_HEIGHT_M + drop
+        pos[land, 1] += 0.3 * drop / CIRCLE_HEIGHT_M
+        return pos
+
+    t_pos, ts_pos = stamps(50.0)
+    pos = flown(t_pos)
+    vel = np.gradient(pos, t_pos, axis=0)
+    t_sp, ts_sp = stamps(10.0)
+    sp = commanded(t_sp)
+    sp[t_sp < 2.0] = np.nan
+    t_att, ts_att = stamps(100.0)
+    eul = np.column_stack([0.01 * np.sin(t_att), 0.01 * np.cos(0.7 * t_att), np.zeros(t_att.size)])
+    t_fast, ts_fast = stamps(200.0)
+    omega_b = 0.05 * np.column_stack([np.sin(2 * t_fast), np.cos(2 * t_fast), 0.1 * np.sin(t_fast)])
+    motors = np.tile([0.45, 0.45, 0.45, 0.45], (t_fast.size, 1)) + rng.normal(
+        0, 0.01, (t_fast.size, 4)
+    )
+    motors[(t_fast >= 12.0) & (t_fast < 12.5), 0] = 1.0
+    t_slow, ts_slow = stamps(5.0)
+    nav = np.full(t_slow.size, 17, np.uint8)
+    nav[t_slow >= 6.0] = 14
+    nav[t_slow >= t_land] = 18
+    arm = np.where(t_slow < duration - 1.0, 2, 1).astype(np.uint8)
+    ground = t_land + CIRCLE_HEIGHT_M / 0.3 + 0.5
+    landed = ((t_slow < 2.2) | (t_slow >= ground)).astype(np.uint8)
+    topics = [
+        topic("vehicle_local_position", {
+            "timestamp": ts_pos, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+            "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2],
+            "xy_valid": np.ones(t_pos.size), "z_valid": np.ones(t_pos.size),
+        }),
+        topic("trajectory_setpoint", {"timestamp": ts_sp, "position": sp}),
+        topic("vehicle_attitude", {"timestamp": ts_att, "q": quat_from_euler(eul)}),
+        topic("vehicle_attitude_setpoint", {
+            "timestamp": ts_att, "q_d": quat_from_euler(eul + 0.002),
+            "thrust_body": np.tile([0, 0, -0.49], (t_att.size, 1)),
+        }),
+        topic("vehicle_angular_velocity", {"timestamp": ts_fast, "xyz": omega_b}),
+        topic("vehicle_rates_setpoint", {
+            "timestamp": ts_fast, "roll": omega_b[:, 0] + 0.01, "pitch": omega_b[:, 1],
+            "yaw": omega_b[:, 2], "thrust_body": np.tile([0, 0, -0.49], (t_fast.size, 1)),
+        }),
+        topic("vehicle_thrust_setpoint", {
+            "timestamp": ts_fast,
+            "xyz": np.column_stack([np.zeros(t_fast.size), np.zeros(t_fast.size),
+                                    -0.49 + rng.normal(0, 0.005, t_fast.size)]),
+        }),
+        topic("vehicle_torque_setpoint", {"timestamp": ts_fast, "xyz": rng.normal(0, 0.001, (t_fast.size, 3))}),
+        topic("actuator_motors", {
+            "timestamp": ts_fast, "control": np.hstack([motors, np.full((t_fast.size, 8), np.nan)]),
+        }),
+        topic("vehicle_status", {"timestamp": ts_slow, "arming_state": arm, "nav_state": nav}),
+        topic("vehicle_land_detected", {"timestamp": ts_slow, "landed": landed}),
+    ]  # fmt: skip
+    write_ulog(
+        path,
+        topics,
+        start_timestamp_us=start,
+        info={"ver_sw_release": (1 << 24) | (15 << 16) | 255, "sys_name": "PX4"},
+        parameters={"MPC_XY_VEL_MAX": 12.0, "MC_ROLLRATE_P": 0.15, "MPC_THR_HOVER": 0.49},
+    )
+    return path
