@@ -1,4 +1,4 @@
-# Benchmark scenario (benchmarks/bench_sim.py): the thesis's circle flight (design section 9)
+# Benchmark scenario (benchmarks/bench_sim.py): the thesis's circle flight (docs/control-law.md section 9)
 # on the rigid-body model with perfect sensing, to compare quadtune's simulator with RotorPy's
 # on the same task. Keys are the field names of quadtune.core.params; everything that matters
 # is written out, so a change of a default does not change the benchmark.

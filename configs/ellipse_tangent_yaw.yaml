@@ -1,5 +1,5 @@
 # An ellipse 1.2 m x 0.6 m, rotated 30 deg, flown clockwise with the nose along the tangent and
-# the speed lowered by curvature (design section 8).
+# the speed lowered by curvature (docs/control-law.md section 8).
 trajectory:
   shape: ellipse
   center_m: [0.0, 0.0]

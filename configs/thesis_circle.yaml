@@ -1,4 +1,4 @@
-# The thesis's flight (design section 9, thesis 4.2.3): a 0.4 m circle centred at
+# The thesis's flight (docs/control-law.md section 9, thesis 4.2.3): a 0.4 m circle centred at
 # x = -0.65 m (north), y = 0.6 m (east), at 0.85 m height and 0.3 m/s, flown by the
 # structural-synthesis law on the full rigid body, with mocap-like sensors.
 vehicle:

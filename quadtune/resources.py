@@ -20,10 +20,11 @@ PARAM_MAP_NAME = "px4_params.yaml"
 
 def bundled_dir() -> Path:
     """The directory of the bundled files (a real directory: quadtune is never zip-imported)."""
-    try:
-        return Path(str(resources.files("quadtune.scenarios")))
+    try:  # a namespace package: files() is a MultiplexedPath, its joinpath() a real Path
+        anchor = resources.files("quadtune.scenarios").joinpath(PARAM_MAP_NAME)
     except ModuleNotFoundError:  # a source checkout or an editable install
         return Path(__file__).resolve().parents[1] / "configs"
+    return Path(str(anchor)).parent
 
 
 def default_param_map() -> Path:

@@ -14,7 +14,21 @@ from quadtune.cli import app
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 runner = CliRunner()
-COMMANDS = ("simulate", "trim", "analyze", "upload")
+
+
+def _commands() -> list[str]:
+    """The subcommands as the app defines them (not a list kept by hand)."""
+    import typer.main
+
+    group = typer.main.get_command(app)
+    return sorted(group.commands)  # type: ignore[attr-defined]
+
+
+COMMANDS = _commands()
+
+
+def test_the_command_list_comes_from_the_app() -> None:
+    assert {"simulate", "trim", "analyze", "upload"} <= set(COMMANDS)
 
 
 @pytest.mark.parametrize("command", COMMANDS)

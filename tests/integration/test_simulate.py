@@ -86,6 +86,12 @@ def test_ulog_has_px4_topics_and_the_config(thesis_run) -> None:
     ):
         assert topic in names
     assert u.initial_parameters["TRJ_K_F"] == pytest.approx(2.06, rel=1e-6)
+    # every parameter of the map that the config sets, as upload would set it
+    from quadtune.mavlink.parammap import load_param_map
+
+    mapped = {e.name for e in load_param_map()} - {"MPC_THR_HOVER"}  # hover_thrust unset
+    assert mapped <= set(u.initial_parameters)
+    assert u.initial_parameters["TRJ_DIR"] == 1  # movement.direction: ccw
     assert "k_f: 2.06" in u.msg_info_dict["quadtune_config"]
     sp = u.get_dataset("trajectory_setpoint").data
     # the setpoint is on the curve (0.4 m from the centre) at the reference height (NED down)
@@ -115,6 +121,17 @@ def test_com_offset_gives_the_documented_disturbance(tmp_path) -> None:
     m = json.loads(res.stdout)
     # r_x = 5 mm forward, T = m g = 9.80665 N: tau_y = -r_x T
     assert m["disturbance_torque_nm"] == pytest.approx([0.0, -0.005 * 9.80665, 0.0])
+
+
+def test_a_bundled_scenario_runs_by_name_and_a_path_that_exists_wins(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = ["--out", "by_name", "--json", "--no-plots", "--set", "simulation.duration_s=0.5"]
+    res = runner.invoke(app, ["simulate", "hover_com_offset", *args])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "by_name" / "hover_com_offset.ulg").is_file()
+    (tmp_path / "hover_com_offset").write_text("gains: {k_f: -1}\n")  # a local file shadows it
+    res = runner.invoke(app, ["simulate", "hover_com_offset", *args])
+    assert res.exit_code == 2 and "hover_com_offset" in res.output
 
 
 def test_divergence_stops_with_a_message_and_keeps_the_partial_log(tmp_path) -> None:
