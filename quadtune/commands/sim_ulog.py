@@ -54,49 +54,73 @@ def timestamps_us(t_s: np.ndarray) -> np.ndarray:
     return (START_US + np.round(np.asarray(t_s) * 1e6)).astype(np.uint64)
 
 
+def _local_position(result: SimResult, ts: np.ndarray) -> TopicData:
+    """``vehicle_local_position``: NED position, velocity, acceleration and heading, all valid."""
+    log = result.log
+    n = len(ts)
+    pos, vel = log["pos"], log["vel"]
+    acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
+    euler = frames.euler_from_quat(log["q"]) if n else np.zeros((0, 3))
+    ones = np.ones(n, dtype=np.uint8)
+    return topic(
+        "vehicle_local_position",
+        {
+            "timestamp": ts,
+            "xy_valid": ones,
+            "z_valid": ones,
+            "v_xy_valid": ones,
+            "v_z_valid": ones,
+            "x": pos[:, 0],
+            "y": pos[:, 1],
+            "z": pos[:, 2],
+            "vx": vel[:, 0],
+            "vy": vel[:, 1],
+            "vz": vel[:, 2],
+            "z_deriv": vel[:, 2],
+            "ax": acc[:, 0],
+            "ay": acc[:, 1],
+            "az": acc[:, 2],
+            "heading": euler[:, 2],
+            "heading_good_for_control": ones,
+        },
+    )
+
+
+def _status(result: SimResult, ts: np.ndarray) -> list[TopicData]:
+    """``vehicle_status`` (armed, OFFBOARD) and ``vehicle_land_detected`` (airborne), slowly."""
+    slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
+    m = len(slow)
+    status = topic(
+        "vehicle_status",
+        {
+            "timestamp": slow,
+            "arming_state": np.full(m, ARMED, np.uint8),
+            "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
+            "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
+            "armed_time": np.full(m, START_US, np.uint64),
+            "takeoff_time": np.full(m, START_US, np.uint64),
+            "vehicle_type": np.ones(m, np.uint8),
+        },
+    )
+    return [status, topic("vehicle_land_detected", {"timestamp": slow})]
+
+
 def build_topics(result: SimResult) -> list[TopicData]:
     """The PX4 topics of a run."""
     log = result.log
     ts = timestamps_us(log["t_s"])
     n = len(ts)
-    pos, vel, q = log["pos"], log["vel"], log["q"]
-    acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
-    euler = frames.euler_from_quat(q) if n else np.zeros((0, 3))
-    ones = np.ones(n, dtype=np.uint8)
     mixer = result.mixer
     thrust_norm = log["thrust_n"] / mixer.max_thrust_n
     thrust_body = np.stack([np.zeros(n), np.zeros(n), -thrust_norm], axis=1)
-    topics = [
-        topic(
-            "vehicle_local_position",
-            {
-                "timestamp": ts,
-                "xy_valid": ones,
-                "z_valid": ones,
-                "v_xy_valid": ones,
-                "v_z_valid": ones,
-                "x": pos[:, 0],
-                "y": pos[:, 1],
-                "z": pos[:, 2],
-                "vx": vel[:, 0],
-                "vy": vel[:, 1],
-                "vz": vel[:, 2],
-                "z_deriv": vel[:, 2],
-                "ax": acc[:, 0],
-                "ay": acc[:, 1],
-                "az": acc[:, 2],
-                "heading": euler[:, 2],
-                "heading_good_for_control": ones,
-            },
-        ),
-        topic("vehicle_attitude", {"timestamp": ts, "q": q}),
+    q_d = frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4))
+    motors = np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)])
+    return [
+        _local_position(result, ts),
+        topic("vehicle_attitude", {"timestamp": ts, "q": log["q"]}),
         topic(
             "vehicle_attitude_setpoint",
-            {
-                "timestamp": ts,
-                "q_d": frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4)),
-                "thrust_body": thrust_body,
-            },
+            {"timestamp": ts, "q_d": q_d, "thrust_body": thrust_body},
         ),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
         topic(
@@ -104,33 +128,10 @@ def build_topics(result: SimResult) -> list[TopicData]:
             {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
         ),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
-        topic(
-            "actuator_motors",
-            {
-                "timestamp": ts,
-                "control": np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]),
-            },
-        ),
+        topic("actuator_motors", {"timestamp": ts, "control": motors}),
         _trajectory_setpoint(result, ts),
+        *_status(result, ts),
     ]
-    slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
-    m = len(slow)
-    topics.append(
-        topic(
-            "vehicle_status",
-            {
-                "timestamp": slow,
-                "arming_state": np.full(m, ARMED, np.uint8),
-                "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
-                "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
-                "armed_time": np.full(m, START_US, np.uint64),
-                "takeoff_time": np.full(m, START_US, np.uint64),
-                "vehicle_type": np.ones(m, np.uint8),
-            },
-        )
-    )
-    topics.append(topic("vehicle_land_detected", {"timestamp": slow}))
-    return topics
 
 
 def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:

@@ -1,13 +1,15 @@
 """The built wheel carries the bundled scenarios and the parameter map (importlib.resources).
 
-The wheel is built from the repository, installed into a fresh venv outside it (its
-dependencies come from this test venv's site-packages through a ``.pth`` line, so nothing is
-downloaded for them), and ``quadtune upload <bundled name> --export`` runs there with the
-default map, from a directory that holds no quadtune source. About 10 s, most of it building.
+The wheel is built from a copy of the sources (no build/ appears in the repository), installed
+into a fresh venv outside the repository (its dependencies come from this test venv's
+site-packages through a ``.pth`` line, so nothing is downloaded for them), and ``quadtune upload
+<bundled name> --dry-run --export`` runs there with the default map, from a directory that holds
+no quadtune source. About 10 s, most of it building.
 """
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -30,7 +32,13 @@ def _run(*args: str | Path, cwd: Path) -> subprocess.CompletedProcess[str]:
 def installed(tmp_path_factory) -> Path:
     """The ``bin`` directory of a fresh venv with the wheel installed."""
     tmp = tmp_path_factory.mktemp("wheel")
-    built = _run(sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", tmp, ROOT, cwd=tmp)
+    src = tmp / "src"
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for name in ("quadtune", "configs"):
+        shutil.copytree(ROOT / name, src / name, ignore=skip)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, src / name)
+    built = _run(sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", tmp, src, cwd=tmp)
     assert built.returncode == 0, built.stdout + built.stderr
     wheel = next(tmp.glob("quadtune-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
