@@ -18,7 +18,8 @@ from typer.core import TyperGroup
 from quadtune.core.errors import QuadtuneError
 
 if TYPE_CHECKING:
-    from quadtune.commands.analyze import AnalysisResult
+    from quadtune.commands.analyze import AnalysisResult, AnalyzeOptions
+    from quadtune.commands.compare import Comparison
     from quadtune.ulog.segments import HoverThresholds
 
 
@@ -245,7 +246,13 @@ def trim(
 
 @app.command()
 def analyze(
-    log: Annotated[Path, typer.Argument(help="A PX4 ULog.")],
+    logs: Annotated[
+        list[str],
+        typer.Argument(
+            help="PX4 ULog(s), a directory of them, review:ID or a Flight Review URL.",
+            show_default=False,
+        ),
+    ],
     config: Annotated[
         Path | None,
         typer.Option(
@@ -264,6 +271,41 @@ def analyze(
     html: Annotated[
         Path | None, typer.Option("--html", help="Write one self-contained HTML report.")
     ] = None,
+    compare: Annotated[
+        str | None,
+        typer.Option("--compare", help="A second log: overlay both and print metric deltas."),
+    ] = None,
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="Many logs: write the table as CSV.")
+    ] = None,
+    parquet: Annotated[
+        Path | None, typer.Option("--parquet", help="Many logs: write the table as Parquet.")
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", "-j", min=1, help="Many logs: worker processes [default: CPUs]."),
+    ] = None,
+    band: Annotated[
+        float | None,
+        typer.Option(
+            "--band", min=0.0, help="Band around the curve, m [default: automatic, per axis]."
+        ),
+    ] = None,
+    hold: Annotated[
+        float, typer.Option("--hold", min=0.0, help="Seconds in the band that make it steady.")
+    ] = 3.0,
+    review_url: Annotated[
+        str | None,
+        typer.Option(
+            "--review-url", help="Flight Review server for review:ID [env QUADTUNE_REVIEW_URL]."
+        ),
+    ] = None,
+    cache_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--cache-dir", help="Where downloaded logs are kept [env QUADTUNE_CACHE_DIR]."
+        ),
+    ] = None,
     max_speed: MaxSpeedOpt = 0.3,
     max_rate: MaxRateOpt = 20.0,
     max_thrust_std: MaxThrustStdOpt = 0.03,
@@ -272,16 +314,14 @@ def analyze(
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
+    Several logs or a directory give one table (one row per log and per mode segment).
+
     Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
     corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne.
+    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed.
     """
-    import json
-
-    from quadtune.commands.analyze import AnalyzeOptions, analyze_log
-    from quadtune.core.errors import CorruptLogError
-    from quadtune.render import analyze as render_analyze
-    from quadtune.render import print_renderables
+    from quadtune.commands.analyze import AnalyzeOptions
+    from quadtune.commands.flown import FlownOptions
     from quadtune.ulog.segments import parse_window
 
     opts = AnalyzeOptions(
@@ -289,14 +329,86 @@ def analyze(
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
         hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        flown=FlownOptions(band_m=band, hold_s=hold),
     )
+    _check_analyze_outputs(out, html, csv, parquet)
+    fetch = _review_fetcher(review_url, cache_dir, quiet=json_out)
+    paths = [fetch(x) for x in logs]
+    many = len(paths) > 1 or paths[0].is_dir() or csv is not None or parquet is not None
+    if many:
+        _analyze_many(paths, opts, compare, out, html, csv, parquet, jobs, json_out)
+    else:
+        other = None if compare is None else fetch(compare)
+        _analyze_one(paths[0], opts, other, out, html, json_out)
+
+
+def _check_analyze_outputs(
+    out: Path | None, html: Path | None, csv: Path | None, parquet: Path | None
+) -> None:
+    """Every output path is usable before any work (one error line otherwise)."""
+    from quadtune.fileio import check_output_dir, check_output_file
+
+    if out is not None:
+        check_output_dir(out, "--out")
+    for option, path in (("--html", html), ("--csv", csv), ("--parquet", parquet)):
+        if path is not None:
+            check_output_file(path, option)
+
+
+def _review_fetcher(review_url: str | None, cache: Path | None, quiet: bool):  # type: ignore[no-untyped-def]
+    """A function from a LOG argument to a local path, downloading Flight Review logs."""
+
+    def fetch(text: str) -> Path:
+        from quadtune.ulog import review
+
+        if not review.is_review_ref(text):
+            return Path(text)
+        ref = review.parse_review_ref(text, review_url)
+        from quadtune.render.progress import download_bar
+
+        with download_bar(enabled=not quiet, what=ref.log_id) as bar:
+            path = review.fetch_review_log(ref, review.cache_dir(cache), progress=bar)
+        return path
+
+    return fetch
+
+
+def _analyze_one(
+    log: Path,
+    opts: AnalyzeOptions,
+    other: Path | None,
+    out: Path | None,
+    html: Path | None,
+    json_out: bool,
+) -> None:
+    """One log (and ``--compare``): tables or JSON, plots, report, warnings, exit code."""
+    import json
+
+    from quadtune.commands.analyze import analyze_log
+    from quadtune.core.errors import CorruptLogError
+    from quadtune.render import analyze as render_analyze
+    from quadtune.render import print_renderables
+
     result = analyze_log(log, opts)
-    written = _analyze_files(result, out, html)
+    comparison = None
+    if other is not None:
+        from quadtune.commands.compare import compare_results
+
+        comparison = compare_results(result, analyze_log(other, opts))
+    written = _analyze_files(result, out, html, comparison, _command_line())
     if json_out:
         doc = render_analyze.result_to_json(result)
+        if comparison is not None:
+            from quadtune.render.compare import comparison_json
+
+            doc["comparison"] = comparison_json(comparison)
         typer.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
         items = render_analyze.text_renderables(result)
+        if comparison is not None:
+            from quadtune.render.compare import comparison_table
+
+            items.append(comparison_table(comparison))
         print_renderables(items, min_width=render_analyze.TEXT_WIDTH)
     for path in written:
         typer.echo(f"wrote {path}", err=True)
@@ -306,18 +418,75 @@ def analyze(
         raise typer.Exit(CorruptLogError.exit_code)
 
 
-def _analyze_files(result: AnalysisResult, out: Path | None, html: Path | None) -> list[Path]:
+def _command_line() -> str:
+    import shlex
+
+    return " ".join(["quadtune", *(shlex.quote(a) for a in sys.argv[1:])])
+
+
+def _analyze_many(
+    paths: list[Path],
+    opts: AnalyzeOptions,
+    compare: str | None,
+    out: Path | None,
+    html: Path | None,
+    csv: Path | None,
+    parquet: Path | None,
+    jobs: int | None,
+    json_out: bool,
+) -> None:
+    """Many logs: one table on stdout (or JSON records), ``--csv``/``--parquet`` exports."""
+    import json
+
+    from quadtune.commands.analyze_many import analyze_many, expand_logs
+    from quadtune.core.errors import ConfigError
+    from quadtune.render import analyze_many as render_many
+    from quadtune.render import print_renderables
+
+    for option, value in (("--compare", compare), ("--out", out), ("--html", html)):
+        if value is not None:
+            raise ConfigError(f"{option} {value}: takes one log, not many")
+    logs = expand_logs(paths)
+    from quadtune.render.progress import count_bar
+
+    with count_bar(enabled=not json_out, total=len(logs)) as bar:
+        res = analyze_many(logs, opts, jobs=jobs, on_done=bar)
+    written = render_many.write_table(res.table, csv, parquet)
+    if json_out:
+        typer.echo(json.dumps(render_many.table_json(res), indent=2, allow_nan=False))
+    else:
+        print_renderables([render_many.table_renderable(res)], min_width=render_many.TEXT_WIDTH)
+    for path in written:
+        typer.echo(f"wrote {path}", err=True)
+    for msg in res.table["error"].dropna():
+        typer.echo(f"error: {msg}", err=True)
+    if res.n_failed:
+        raise typer.Exit(12)
+
+
+def _analyze_files(
+    result: AnalysisResult,
+    out: Path | None,
+    html: Path | None,
+    comparison: Comparison | None = None,
+    command_line: str = "",
+) -> list[Path]:
     """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
     if out is None and html is None:
         return []
-    from quadtune.plots.analyze import figures
+    from quadtune.plots.analyze import TITLES, figures
     from quadtune.plots.files import pngs, write_pngs
-    from quadtune.render.analyze import write_html
+    from quadtune.render.report import write_report
 
-    images = pngs(figures(result))
+    figs = figures(result)
+    if comparison is not None:
+        from quadtune.plots.analyze import comparison_figure
+
+        figs["comparison"] = comparison_figure(comparison)
+    images = pngs(figs)
     written = write_pngs(images, out) if out is not None else []
     if html is not None:
-        written.append(write_html(result, images, html))
+        written.append(write_report(result, images, html, TITLES, command_line, comparison))
     return written
 
 

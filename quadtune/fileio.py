@@ -48,3 +48,40 @@ def atomic_write_bytes(path: Path | str, data: bytes, mode: int | None = None) -
 def atomic_write_text(path: Path | str, text: str, mode: int | None = None) -> None:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"), mode)
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output_file(path: Path | str, option: str) -> Path:
+    """Raise ConfigError unless ``path`` can be written as a file (checked before any work)."""
+    from quadtune.core.errors import ConfigError
+
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{option} {p}: is a directory; expected a file name")
+    base = _nearest_existing(p.parent)
+    if not base.is_dir():
+        raise ConfigError(f"{option} {p}: {base} is not a directory")
+    if not os.access(base, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise ConfigError(f"{option} {p}: not writable")
+    return p
+
+
+def check_output_dir(path: Path | str, option: str) -> Path:
+    """Raise ConfigError unless ``path`` is, or can be made, a writable directory."""
+    from quadtune.core.errors import ConfigError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} {p}: is an existing file; expected a directory")
+    base = _nearest_existing(p)
+    if not base.is_dir():
+        raise ConfigError(f"{option} {p}: {base} is not a directory")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {p}: not writable")
+    return p

@@ -41,7 +41,7 @@ from quadtune.commands.flown import (
     tracking_stats,
 )
 from quadtune.core import frames
-from quadtune.core.errors import ConfigError
+from quadtune.core.errors import ConfigError, LogError
 from quadtune.core.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import FlightLog, load_flight
@@ -156,6 +156,8 @@ class AnalysisResult:
     warnings: tuple[str, ...]
     headline: Part | None = None
     flown: Flown | None = None
+    requested_window_s: tuple[float, float] | None = None
+    config_yaml: str | None = None
 
     @property
     def damaged(self) -> bool:
@@ -389,6 +391,12 @@ def _track_series(log: FlightLog, e: _Errors) -> TrackSeries:
     return TrackSeries(t, log.pos_ned_m.values, e.ref, xy, z, kept, speed)
 
 
+def _config_yaml(cfg: Any) -> str:
+    from quadtune.config import scenario_to_yaml
+
+    return scenario_to_yaml(cfg)
+
+
 def _modes(log: FlightLog) -> list[tuple[str, float, float]]:
     return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.mode_intervals(log)]
 
@@ -457,6 +465,8 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         warnings=tuple(warnings),
         headline=headline,
         flown=flown,
+        requested_window_s=window,
+        config_yaml=None if e.config is None else _config_yaml(e.config.cfg),
     )
 
 
@@ -465,5 +475,9 @@ def analyze_log(
 ) -> AnalysisResult:
     """Load the ULog at ``path`` and analyse it (see the module docstring for definitions)."""
     options = options or AnalyzeOptions()
+    if Path(path).is_dir():
+        raise LogError(
+            f"{path}: is a directory, not a ULog file (several logs: LOG1 LOG2 ..., or DIR alone)"
+        )
     log = load_flight(path, topics=topics, instances=options.instances)
     return analyze_flight(log, options)

@@ -257,6 +257,8 @@ def _steady_start(t_s: np.ndarray, sel: np.ndarray, band: np.ndarray, hold_s: fl
 
 #: A lap is complete when it covers at least this fraction of the curve length.
 LAP_COMPLETE_FRACTION = 0.95
+#: Progress past the last lap boundary shorter than this fraction of the length joins that lap.
+LAP_TAIL_FRACTION = 0.05
 
 
 def _laps(
@@ -271,7 +273,9 @@ def _laps(
     """Split the samples ``idx`` (progress from the first) by lap number floor(progress / L)."""
     if not idx.size or length_m <= 0:
         return ()
-    lap_no = np.floor(progress / length_m).astype(int)
+    reach = np.maximum.accumulate(progress)  # jitter back over a boundary stays in its lap
+    last = max(0, int(np.floor((reach[-1] - LAP_TAIL_FRACTION * length_m) / length_m)))
+    lap_no = np.minimum(np.floor(reach / length_m).astype(int), last)
     laps = []
     for k in range(max(0, int(lap_no.min())), int(lap_no.max()) + 1):
         mine = idx[lap_no == k]
@@ -279,7 +283,7 @@ def _laps(
             continue
         nxt = idx[lap_no > k]
         t1 = float(t_s[nxt[0]]) if nxt.size else float(t_s[mine[-1]])
-        covered = float(progress[lap_no == k].max()) - k * length_m
+        covered = float(reach[lap_no == k].max()) - k * length_m
         complete = bool(nxt.size) or covered >= LAP_COMPLETE_FRACTION * length_m
         m = np.zeros(t_s.shape, bool)
         m[mine] = True

@@ -18,10 +18,22 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from quadtune.commands.analyze import AnalysisResult  # noqa: E402
+from quadtune.commands.compare import Comparison  # noqa: E402
 from quadtune.core.frames import EULER_AXES, deg_from_rad, height_from_down  # noqa: E402
 from quadtune.ulog import segments as seg  # noqa: E402
 
-__all__ = ["path_figure", "altitude_figure", "tracking_error_figure", "attitude_figure", "figures"]
+__all__ = [
+    "path_figure",
+    "altitude_figure",
+    "tracking_error_figure",
+    "speed_error_figure",
+    "attitude_figure",
+    "rates_figure",
+    "thrust_motors_figure",
+    "comparison_figure",
+    "figures",
+    "TITLES",
+]
 
 _PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c")
 _FLOWN, _CMD = "#1f4e9c", "#d62728"
@@ -42,11 +54,25 @@ def _title(r: AnalysisResult) -> str:
 
 
 def _flight_span(r: AnalysisResult, pad_s: float = 2.0) -> tuple[float, float]:
-    if r.window_s is not None and r.tracking.n_samples:
-        t0, t1 = r.window_s
-    else:
-        t0, t1 = r.flight[0].t0_s, r.flight[-1].t1_s
+    """The time axis: ``--window`` exactly when given, else the flight with ``pad_s`` each side."""
+    if r.requested_window_s is not None:
+        return r.requested_window_s
+    t0, t1 = r.flight[0].t0_s, r.flight[-1].t1_s
     return t0 - pad_s, t1 + pad_s
+
+
+def _legend_outside(ax: Any, **kw: Any) -> None:
+    """The legend right of the axes, off the data."""
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0, **kw)
+
+
+def _time_axes(ax: Any, r: AnalysisResult, labels: bool) -> None:
+    """Shade the modes and set the time range of a time plot."""
+    _shade_modes(ax, r, labels)
+    ax.set_xlim(*_flight_span(r))
+    ax.grid(True, alpha=0.3)
 
 
 def _shade_modes(ax: Any, r: AnalysisResult, labels: bool) -> None:
@@ -72,6 +98,44 @@ def _commanded(r: AnalysisResult) -> np.ndarray | None:
     return ref if np.isfinite(ref).all(axis=1).any() else None
 
 
+def _headline_mask(r: AnalysisResult) -> np.ndarray:
+    """Kept local-position samples of the headline part (all kept samples without one)."""
+    tr = r.track
+    h = r.headline
+    if h is None:
+        return tr.kept
+    return tr.kept & (tr.t_s >= h.t0_s) & (tr.t_s <= h.t1_s)
+
+
+def _direction_arrows(ax: Any, r: AnalysisResult, n: int = 8) -> None:
+    """Arrows along the flown path in the headline part, pointing the way the vehicle went."""
+    tr = r.track
+    idx = np.flatnonzero(_headline_mask(r))
+    if idx.size < 3:
+        return
+    for j, i in enumerate(idx[np.linspace(0, idx.size - 2, n).astype(int)]):
+        p, q = tr.pos_ned_m[i], tr.pos_ned_m[min(i + 5, idx[-1])]
+        if np.hypot(q[0] - p[0], q[1] - p[1]) < 1e-6:
+            continue
+        ax.annotate("", xy=(q[1], q[0]), xytext=(p[1], p[0]),
+                    arrowprops={"arrowstyle": "-|>", "color": _FLOWN, "lw": 1.2})  # fmt: skip
+
+
+def _map_view(ax: Any, r: AnalysisResult, cmd: np.ndarray | None) -> None:
+    """Limits around the headline part and the commanded path (landing drift out of view)."""
+    tr = r.track
+    pts = [tr.pos_ned_m[_headline_mask(r), :2]]
+    if cmd is not None:
+        pts.append(cmd[np.isfinite(cmd).all(axis=1), :2])
+    xy = np.vstack(pts) if any(p.size for p in pts) else np.zeros((0, 2))
+    if not xy.size:
+        return
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    pad = 0.1 * max(float(np.max(hi - lo)), 0.1)
+    ax.set_xlim(lo[1] - pad, hi[1] + pad)
+    ax.set_ylim(lo[0] - pad, hi[0] + pad)
+
+
 def path_figure(r: AnalysisResult) -> Figure:
     """Flown against commanded path: 3D and the XY (map) projection (thesis Figs. 6-7)."""
     fig = _figure(12, 5.5)
@@ -89,16 +153,18 @@ def path_figure(r: AnalysisResult) -> Figure:
     ax2.plot(pos[:, 1], pos[:, 0], color=_FLOWN, lw=1.0, label="flown")
     if pos.size:
         ax2.plot(pos[0, 1], pos[0, 0], "^", color=_FLOWN, ms=6, label="take-off")
+    _direction_arrows(ax2, r)
+    _map_view(ax2, r, cmd)
     ax3.set_xlabel("east [m]")
     ax3.set_ylabel("north [m]")
     ax3.set_zlabel("height [m]")
     ax3.set_title("3D, armed and airborne")
     ax2.set_xlabel("east [m]")
     ax2.set_ylabel("north [m]")
-    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_aspect("equal", adjustable="box")
     ax2.grid(True, alpha=0.3)
-    ax2.set_title("XY projection")
-    ax2.legend(loc="best", fontsize=8)
+    ax2.set_title("XY projection (arrows: direction of travel)")
+    _legend_outside(ax2)
     fig.suptitle(_title(r))
     return fig
 
@@ -108,7 +174,7 @@ def altitude_figure(r: AnalysisResult) -> Figure:
     fig = _figure(11, 4)
     ax = fig.add_subplot()
     tr = r.track
-    _shade_modes(ax, r, labels=True)
+    _time_axes(ax, r, labels=True)
     ax.plot(tr.t_s, height_from_down(tr.pos_ned_m[:, 2]), color=_FLOWN, lw=1.2, label="flown")
     if r.reference == "px4_setpoint":
         ax.plot(tr.t_s, height_from_down(tr.ref_pos_ned_m[:, 2]), color=_CMD, lw=1.2, ls="--",
@@ -121,8 +187,7 @@ def altitude_figure(r: AnalysisResult) -> Figure:
         ax.axvline(iv.t1_s, color="k", lw=0.6, ls=":")
     ax.set_xlabel("t [s] since log start")
     ax.set_ylabel("height [m] (up)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    _legend_outside(ax)
     ax.set_title(f"Altitude - {_title(r)}  (dotted: airborne while armed)")
     return fig
 
@@ -132,24 +197,22 @@ def tracking_error_figure(r: AnalysisResult) -> Figure:
     fig = _figure(11, 5.5)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     tr = r.track
-    xy_label = "cross-track [m]" if r.reference == "config" else "|xy error| [m]"
+    xy_label = "cross-track [m] (+ out/left)" if r.reference == "config" else "|xy error| [m]"
     z_label = "altitude error [m]" if r.reference == "config" else "z error [m] (down)"
     for ax, e, label, rms in (
         (ax1, tr.err_xy_m, xy_label, r.tracking.rms_xy_m),
         (ax2, tr.err_z_m, z_label, r.tracking.rms_z_m),
     ):
-        _shade_modes(ax, r, labels=ax is ax1)
+        _time_axes(ax, r, labels=ax is ax1)
         ax.plot(tr.t_s, e, color=_FLOWN, lw=1.0)
         if np.isfinite(rms):
             ax.axhline(rms, color=_CMD, lw=0.8, ls="--", label=f"RMS {rms:.3f} m")
-            if ax is ax2:
+            if ax is ax2 or r.reference == "config":
                 ax.axhline(-rms, color=_CMD, lw=0.8, ls="--")
         ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8, ncol=5)
+        _legend_outside(ax)
     if not tr.kept.any():
         ax1.text(0.5, 0.5, "no kept samples", transform=ax1.transAxes, ha="center")
-    ax1.set_xlim(*_flight_span(r))
     ax2.set_xlabel("t [s] since log start")
     ax1.set_title(f"Tracking error - {_title(r)}")
     return fig
@@ -173,6 +236,7 @@ def attitude_figure(r: AnalysisResult) -> Figure:
     act[:, 2] = np.unwrap(act[:, 2])
     sp = act + att.err_rad[sel]
     for k, ax in enumerate(axes):
+        _time_axes(ax, r, labels=k == 0)
         ax.plot(t, deg_from_rad(sp[:, k]), color=_CMD, lw=1.0, ls="--", label="setpoint")
         ax.plot(t, deg_from_rad(act[:, k]), color=_FLOWN, lw=0.9, label="actual")
         for h in r.hover:
@@ -192,8 +256,7 @@ def attitude_figure(r: AnalysisResult) -> Figure:
                 color="#2d6a3e",
             )
         ax.set_ylabel(f"{EULER_AXES[k]} [deg]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="lower left", fontsize=8, ncol=2)
+    _legend_outside(axes[0])
     axes[-1].set_xlabel("t [s] since log start (green: hover segments, E = mean setpoint - actual)")
     axes[0].set_title(f"Attitude - {_title(r)}")
     return fig
@@ -205,5 +268,156 @@ def figures(r: AnalysisResult) -> dict[str, Figure]:
         "path_3d_xy": path_figure(r),
         "altitude": altitude_figure(r),
         "tracking_error": tracking_error_figure(r),
+        "speed_error": speed_error_figure(r),
         "attitude": attitude_figure(r),
+        "rates": rates_figure(r),
+        "thrust_motors": thrust_motors_figure(r),
     }
+
+
+#: Each figure's title in the report, by file stem.
+TITLES = {
+    "path_3d_xy": "Flown and commanded path",
+    "altitude": "Altitude",
+    "tracking_error": "Tracking error",
+    "speed_error": "Speed error",
+    "attitude": "Attitude setpoint and actual",
+    "rates": "Rate-loop tracking",
+    "thrust_motors": "Thrust and motors, saturation marked",
+    "comparison": "Comparison of the two flights",
+}
+
+
+def comparison_figure(c: Comparison) -> Figure:
+    """Both flights overlaid: XY paths and the horizontal error against time since each
+    headline part's start."""
+    fig = _figure(12, 5)
+    ax1 = fig.add_subplot(1, 2, 1)
+    ax2 = fig.add_subplot(1, 2, 2)
+    for r, name, color in ((c.a, "A", _FLOWN), (c.b, "B", "#dd8452")):
+        tr = r.track
+        sel = _headline_mask(r)
+        label = f"{name}: {r.log.path.name}"
+        ax1.plot(tr.pos_ned_m[sel, 1], tr.pos_ned_m[sel, 0], color=color, lw=1.0, label=label)
+        t0 = r.headline.t0_s if r.headline is not None else 0.0
+        ax2.plot(tr.t_s[sel] - t0, tr.err_xy_m[sel], color=color, lw=0.9, label=label)
+    cmd = c.a.commanded_path_ned_m
+    if cmd is not None:
+        ax1.plot(cmd[:, 1], cmd[:, 0], color=_CMD, lw=1.4, ls="--", label="commanded (A)")
+    ax1.set_xlabel("east [m]")
+    ax1.set_ylabel("north [m]")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.grid(True, alpha=0.3)
+    ax1.set_title("XY, headline parts")
+    ax2.set_xlabel("t [s] since the headline part's start")
+    ax2.set_ylabel("cross-track [m]" if c.a.reference == "config" else "|xy error| [m]")
+    ax2.grid(True, alpha=0.3)
+    ax2.set_title("Horizontal error")
+    _legend_outside(ax2)
+    fig.suptitle(f"A {c.a.log.path.name} against B {c.b.log.path.name}")
+    return fig
+
+
+#: A motor command at or above this (of its maximum), or at or below 1 - this, is saturated.
+MOTOR_SATURATION = 0.98
+
+
+def speed_error_figure(r: AnalysisResult) -> Figure:
+    """Speed error against time: tangential speed - v_ref (config), or |v_xy| - |v_sp,xy| (PX4)."""
+    fig = _figure(11, 3.8)
+    ax = fig.add_subplot()
+    tr = r.track
+    _time_axes(ax, r, labels=True)
+    if tr.err_speed_m_s is not None:
+        e, label = tr.err_speed_m_s, "speed error [m/s]: tangential - v_ref"
+    else:
+        vel = np.gradient(tr.ref_pos_ned_m, tr.t_s, axis=0) if tr.t_s.size > 1 else tr.ref_pos_ned_m
+        flown = (
+            np.hypot(*np.gradient(tr.pos_ned_m, tr.t_s, axis=0)[:, :2].T)
+            if tr.t_s.size > 1
+            else vel[:, 0]
+        )
+        e = np.where(tr.kept, flown - np.hypot(vel[:, 0], vel[:, 1]), np.nan)
+        label = "speed error [m/s]: |v_xy| - |v_sp,xy|"
+    ax.plot(tr.t_s, e, color=_FLOWN, lw=1.0, label="speed error")
+    h = r.headline
+    if h is not None and np.isfinite(h.tracking.rms_speed_m_s):
+        ax.axhline(h.tracking.rms_speed_m_s, color=_CMD, lw=0.8, ls="--", label="RMS (headline)")
+        ax.axhline(-h.tracking.rms_speed_m_s, color=_CMD, lw=0.8, ls="--")
+    ax.set_ylabel(label)
+    ax.set_xlabel("t [s] since log start")
+    ax.set_title(f"Speed error - {_title(r)}")
+    _legend_outside(ax)
+    return fig
+
+
+def rates_figure(r: AnalysisResult) -> Figure:
+    """Rate-loop tracking: vehicle_rates_setpoint against vehicle_angular_velocity [deg/s]."""
+    fig = _figure(11, 7)
+    axes = fig.subplots(3, 1, sharex=True)
+    log = r.log
+    sp, om = log.rates_sp_frd_rad_s, log.omega_frd_rad_s
+    for k, ax in enumerate(axes):
+        _time_axes(ax, r, labels=k == 0)
+        if sp is not None:
+            ax.plot(
+                sp.t_s, deg_from_rad(sp.values[:, k]), color=_CMD, lw=0.9, ls="--", label="setpoint"
+            )
+        if om is not None:
+            ax.plot(om.t_s, deg_from_rad(om.values[:, k]), color=_FLOWN, lw=0.8, label="measured")
+        ax.set_ylabel(f"{('roll', 'pitch', 'yaw')[k]} rate [deg/s]")
+    if sp is None:
+        axes[0].text(
+            0.5,
+            0.5,
+            "no vehicle_rates_setpoint in the log",
+            transform=axes[0].transAxes,
+            ha="center",
+        )
+    _legend_outside(axes[0])
+    axes[-1].set_xlabel("t [s] since log start")
+    axes[0].set_title(f"Rate loop (FRD body rates) - {_title(r)}")
+    return fig
+
+
+def saturation_episodes(t_s: np.ndarray, motors: np.ndarray) -> list[tuple[float, float]]:
+    """[t0, t1] of each run of samples with any motor at or beyond MOTOR_SATURATION of its range."""
+    with np.errstate(invalid="ignore"):
+        sat = ((motors >= MOTOR_SATURATION) | (motors <= 1 - MOTOR_SATURATION)).any(axis=1)
+    return [(float(t_s[i0]), float(t_s[min(i1, t_s.size - 1)])) for i0, i1 in seg.runs(sat)]
+
+
+def thrust_motors_figure(r: AnalysisResult) -> Figure:
+    """Normalised thrust setpoint and actuator_motors, saturation episodes marked in red."""
+    fig = _figure(11, 6)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    log = r.log
+    _time_axes(ax1, r, labels=True)
+    _time_axes(ax2, r, labels=False)
+    if log.thrust_sp_norm is not None:
+        th = log.thrust_sp_norm
+        ax1.plot(th.t_s, -th.values, color=_FLOWN, lw=0.9, label="thrust setpoint (up)")
+    ax1.set_ylabel("thrust [normalised]")
+    m = log.motors_norm
+    if m is not None and len(m):
+        air = seg.flight_mask(log, m.t_s)
+        for k in range(m.values.shape[1]):
+            ax2.plot(
+                m.t_s,
+                m.values[:, k],
+                lw=0.7,
+                color=_PALETTE[k % len(_PALETTE)],
+                label=f"motor {k + 1}",
+            )
+        for n, (t0, t1) in enumerate(saturation_episodes(m.t_s[air], m.values[air])):
+            for ax in (ax1, ax2):
+                ax.axvspan(t0, max(t1, t0 + 0.05), color="#d62728", alpha=0.35, lw=0,
+                           label="saturated" if n == 0 and ax is ax2 else None)  # fmt: skip
+    else:
+        ax2.text(0.5, 0.5, "no actuator_motors in the log", transform=ax2.transAxes, ha="center")
+    ax2.set_ylabel("motor command [0..1]")
+    ax2.set_xlabel("t [s] since log start")
+    _legend_outside(ax1)
+    _legend_outside(ax2)
+    ax1.set_title(f"Thrust and motors - {_title(r)}")
+    return fig

@@ -6,12 +6,9 @@ reading and are deterministic (no timings, no absolute paths beyond what the use
 
 from __future__ import annotations
 
-import base64
-import html
 import io
 import math
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -28,10 +25,9 @@ from quadtune.commands.analyze import (
 from quadtune.commands.flown import Guarantee, Lap, Part
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import finite_or_none
-from quadtune.fileio import atomic_write_bytes
 from quadtune.ulog.segments import HoverCandidate
 
-__all__ = ["result_to_json", "render_text", "text_renderables", "write_html", "TEXT_WIDTH"]
+__all__ = ["result_to_json", "render_text", "text_renderables", "TEXT_WIDTH"]
 
 #: Columns of the analyze tables when stdout is not a terminal, and of the golden files.
 TEXT_WIDTH = 100
@@ -441,36 +437,3 @@ def render_text(r: AnalysisResult, width: int = TEXT_WIDTH) -> str:
     for w in r.warnings:
         console.print(f"warning: {w}", markup=False, highlight=False)
     return buf.getvalue()
-
-
-# --- files ---------------------------------------------------------------------------------------
-
-
-_CSS = """
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
-pre { background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 12px; }
-img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
-.warn { color: #a15c00; }
-"""
-
-
-def write_html(r: AnalysisResult, pngs: Mapping[str, bytes], path: Path) -> Path:
-    """One self-contained HTML file: the summary tables and every PNG embedded as base64."""
-    title = f"quadtune analyze: {r.log.path.name}"
-    parts = [
-        "<!doctype html><html><head><meta charset='utf-8'>",
-        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
-        f"<h1>{html.escape(title)}</h1>",
-        f"<pre>{html.escape(render_text(r, width=110))}</pre>",
-    ]
-    for w in r.warnings:
-        parts.append(f"<p class='warn'>warning: {html.escape(w)}</p>")
-    for name, png in pngs.items():
-        b64 = base64.b64encode(png).decode("ascii")
-        parts.append(f"<h2>{html.escape(name.replace('_', ' '))}</h2>")
-        parts.append(f"<img alt='{html.escape(name)}' src='data:image/png;base64,{b64}'>")
-    parts.append("</body></html>\n")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, "\n".join(parts).encode("utf-8"))
-    return path

@@ -19,6 +19,8 @@ Signal conventions (all float64, cast exactly from the logged float32):
   ``vehicle_attitude_setpoint.thrust_body[2]``, else ``-vehicle_attitude_setpoint.thrust``.
 - ``setpoint_pos_ned_m``: ``trajectory_setpoint`` position[0..2] (new) or x, y, z (old); if that
   topic is absent or never finite, ``vehicle_local_position_setpoint`` x, y, z.
+- ``rates_sp_frd_rad_s``: ``vehicle_rates_setpoint`` roll, pitch, yaw (FRD body rates).
+- ``motors_norm``: ``actuator_motors.control[0..3]``, each motor's thrust command in [0, 1].
 - ``arming_state``, ``nav_state`` (``vehicle_status``) and ``landed``
   (``vehicle_land_detected``) are states held until their next message.
 """
@@ -54,6 +56,8 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "vehicle_local_position_setpoint",
     "vehicle_status",
     "vehicle_land_detected",
+    "vehicle_rates_setpoint",
+    "actuator_motors",
 )
 
 #: Samples further than this outside the bulk of the log are absurd [s] (at least).
@@ -97,6 +101,8 @@ class FlightLog:
     truncated: bool
     corrupt: bool
     warnings: tuple[str, ...] = field(default=())
+    rates_sp_frd_rad_s: Series | None = None
+    motors_norm: Series | None = None
 
     @property
     def sources(self) -> dict[str, str]:
@@ -122,6 +128,8 @@ _SIGNALS = (
     "arming_state",
     "nav_state",
     "landed",
+    "rates_sp_frd_rad_s",
+    "motors_norm",
 )
 
 
@@ -322,6 +330,8 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "arming_state": (_Variant("vehicle_status", ("arming_state",)),),
     "nav_state": (_Variant("vehicle_status", ("nav_state",)),),
     "landed": (_Variant("vehicle_land_detected", ("landed",)),),
+    "rates_sp_frd_rad_s": (_Variant("vehicle_rates_setpoint", ("roll", "pitch", "yaw")),),
+    "motors_norm": (_Variant("actuator_motors", tuple(f"control[{i}]" for i in range(4))),),
 }
 
 #: Signals kept as integer states rather than floats.
