@@ -113,7 +113,7 @@ def _direction_arrows(ax: Any, r: AnalysisResult, n: int = 8) -> None:
     idx = np.flatnonzero(_headline_mask(r))
     if idx.size < 3:
         return
-    for j, i in enumerate(idx[np.linspace(0, idx.size - 2, n).astype(int)]):
+    for i in idx[np.linspace(0, idx.size - 2, n).astype(int)]:
         p, q = tr.pos_ned_m[i], tr.pos_ned_m[min(i + 5, idx[-1])]
         if np.hypot(q[0] - p[0], q[1] - p[1]) < 1e-6:
             continue
@@ -383,7 +383,9 @@ def rates_figure(r: AnalysisResult) -> Figure:
 def saturation_episodes(t_s: np.ndarray, motors: np.ndarray) -> list[tuple[float, float]]:
     """[t0, t1] of each run of samples with any motor at or beyond MOTOR_SATURATION of its range."""
     with np.errstate(invalid="ignore"):
-        sat = ((motors >= MOTOR_SATURATION) | (motors <= 1 - MOTOR_SATURATION)).any(axis=1)
+        sat = np.asarray(
+            ((motors >= MOTOR_SATURATION) | (motors <= 1 - MOTOR_SATURATION)).any(axis=1)
+        )
     return [(float(t_s[i0]), float(t_s[min(i1, t_s.size - 1)])) for i0, i1 in seg.runs(sat)]
 
 

@@ -292,34 +292,68 @@ def write_px4_circle_flight(
     ground = t_land + CIRCLE_HEIGHT_M / 0.3 + 0.5
     landed = ((t_slow < 2.2) | (t_slow >= ground)).astype(np.uint8)
     topics = [
-        topic("vehicle_local_position", {
-            "timestamp": ts_pos, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
-            "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2],
-            "xy_valid": np.ones(t_pos.size), "z_valid": np.ones(t_pos.size),
-        }),
+        topic(
+            "vehicle_local_position",
+            {
+                "timestamp": ts_pos,
+                "x": pos[:, 0],
+                "y": pos[:, 1],
+                "z": pos[:, 2],
+                "vx": vel[:, 0],
+                "vy": vel[:, 1],
+                "vz": vel[:, 2],
+                "xy_valid": np.ones(t_pos.size),
+                "z_valid": np.ones(t_pos.size),
+            },
+        ),
         topic("trajectory_setpoint", {"timestamp": ts_sp, "position": sp}),
         topic("vehicle_attitude", {"timestamp": ts_att, "q": quat_from_euler(eul)}),
-        topic("vehicle_attitude_setpoint", {
-            "timestamp": ts_att, "q_d": quat_from_euler(eul + 0.002),
-            "thrust_body": np.tile([0, 0, -0.49], (t_att.size, 1)),
-        }),
+        topic(
+            "vehicle_attitude_setpoint",
+            {
+                "timestamp": ts_att,
+                "q_d": quat_from_euler(eul + 0.002),
+                "thrust_body": np.tile([0, 0, -0.49], (t_att.size, 1)),
+            },
+        ),
         topic("vehicle_angular_velocity", {"timestamp": ts_fast, "xyz": omega_b}),
-        topic("vehicle_rates_setpoint", {
-            "timestamp": ts_fast, "roll": omega_b[:, 0] + 0.01, "pitch": omega_b[:, 1],
-            "yaw": omega_b[:, 2], "thrust_body": np.tile([0, 0, -0.49], (t_fast.size, 1)),
-        }),
-        topic("vehicle_thrust_setpoint", {
-            "timestamp": ts_fast,
-            "xyz": np.column_stack([np.zeros(t_fast.size), np.zeros(t_fast.size),
-                                    -0.49 + rng.normal(0, 0.005, t_fast.size)]),
-        }),
-        topic("vehicle_torque_setpoint", {"timestamp": ts_fast, "xyz": rng.normal(0, 0.001, (t_fast.size, 3))}),
-        topic("actuator_motors", {
-            "timestamp": ts_fast, "control": np.hstack([motors, np.full((t_fast.size, 8), np.nan)]),
-        }),
+        topic(
+            "vehicle_rates_setpoint",
+            {
+                "timestamp": ts_fast,
+                "roll": omega_b[:, 0] + 0.01,
+                "pitch": omega_b[:, 1],
+                "yaw": omega_b[:, 2],
+                "thrust_body": np.tile([0, 0, -0.49], (t_fast.size, 1)),
+            },
+        ),
+        topic(
+            "vehicle_thrust_setpoint",
+            {
+                "timestamp": ts_fast,
+                "xyz": np.column_stack(
+                    [
+                        np.zeros(t_fast.size),
+                        np.zeros(t_fast.size),
+                        -0.49 + rng.normal(0, 0.005, t_fast.size),
+                    ]
+                ),
+            },
+        ),
+        topic(
+            "vehicle_torque_setpoint",
+            {"timestamp": ts_fast, "xyz": rng.normal(0, 0.001, (t_fast.size, 3))},
+        ),
+        topic(
+            "actuator_motors",
+            {
+                "timestamp": ts_fast,
+                "control": np.hstack([motors, np.full((t_fast.size, 8), np.nan)]),
+            },
+        ),
         topic("vehicle_status", {"timestamp": ts_slow, "arming_state": arm, "nav_state": nav}),
         topic("vehicle_land_detected", {"timestamp": ts_slow, "landed": landed}),
-    ]  # fmt: skip
+    ]
     write_ulog(
         path,
         topics,
