@@ -23,6 +23,7 @@ autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -219,20 +220,35 @@ class _ConfigRef:
     path: np.ndarray
 
 
+def _mtime_ns(path: Path) -> int:
+    """The config file's modification time (0 for a bundled scenario's name)."""
+    try:
+        return Path(path).stat().st_mtime_ns
+    except OSError:
+        return 0
+
+
+@functools.lru_cache(maxsize=8)
+def _reference(path: Path, overrides: tuple[str, ...], mtime_ns: int) -> tuple[Any, Any]:
+    """The config and its traced curve, cached per process (many logs share one config)."""
+    from quadtune.config import load_config
+    from quadtune.core.trajectory import build_curve
+
+    cfg = load_config(path, overrides)
+    p0 = cfg.initial.pos_ned_m
+    return cfg, build_curve(cfg.trajectory, (p0[0], p0[1]))
+
+
 def _config_errors(
     log: FlightLog, options: AnalyzeOptions
 ) -> tuple[np.ndarray, np.ndarray, _ConfigRef]:
     """Signed cross-track / altitude / speed errors against the config's curve, and the curve."""
-    from quadtune.config import load_config
     from quadtune.core.metrics import tracking_errors
     from quadtune.core.movement import MovementField
-    from quadtune.core.trajectory import build_curve
 
     if options.config is None:
         raise ConfigError("a config reference needs --config CONFIG")
-    cfg = load_config(options.config, options.overrides)
-    p0 = cfg.initial.pos_ned_m
-    curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
+    cfg, curve = _reference(options.config, options.overrides, _mtime_ns(options.config))
     pos, vel = log.pos_ned_m.values, log.vel_ned_m_s.values
     te = tracking_errors(log.pos_ned_m.t_s, pos, vel, curve, cfg.movement)
     err = np.column_stack([te.cross_track_signed_m, np.full(pos.shape[0], np.nan), te.alt_err_m])

@@ -353,20 +353,21 @@ def _nearest_on_polyline(poly: F64, p: F64) -> F64:
 
 def _polyline_foot(poly: F64, p: F64) -> tuple[F64, F64]:
     """Nearest points on a polyline (M, 2) to points (N, 2) and their arc length along it [m]."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
-    cum = np.concatenate([[0.0], np.cumsum(np.sqrt((ab * ab).sum(axis=1)))])
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    abx, aby = poly[1:, 0] - ax, poly[1:, 1] - ay
+    ab2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    cum = np.concatenate([[0.0], np.cumsum(np.sqrt(abx * abx + aby * aby))])
     out = np.empty_like(p)
     arc = np.empty(len(p))
-    chunk = max(1, 2_000_000 // max(len(a), 1))
+    chunk = max(1, 2_000_000 // max(len(ax), 1))
     for s in range(0, len(p), chunk):
-        q = p[s : s + chunk, None, :]
-        t = np.clip(((q - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
-        foot = a + t[..., None] * ab
-        d2 = ((q - foot) ** 2).sum(axis=2)
-        k = np.argmin(d2, axis=1)
-        rows = np.arange(len(k))
-        out[s : s + chunk] = foot[rows, k]
-        arc[s : s + chunk] = cum[k] + t[rows, k] * (cum[k + 1] - cum[k])
+        qx, qy = p[s : s + chunk, 0:1], p[s : s + chunk, 1:2]
+        t = np.clip(((qx - ax) * abx + (qy - ay) * aby) / ab2, 0.0, 1.0)
+        dx = qx - ax - t * abx
+        dy = qy - ay - t * aby
+        k = np.argmin(dx * dx + dy * dy, axis=1)
+        tk = t[np.arange(len(k)), k]
+        out[s : s + chunk, 0] = ax[k] + tk * abx[k]
+        out[s : s + chunk, 1] = ay[k] + tk * aby[k]
+        arc[s : s + chunk] = cum[k] + tk * (cum[k + 1] - cum[k])
     return out, arc

@@ -29,7 +29,7 @@ _CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 13px; }
 th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
+th:first-child, td:first-child, table.text td, table.text th { text-align: left; }
 caption { text-align: left; font-weight: 600; padding: 4px 0; }
 pre { background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 12px; }
 img { max-width: 100%; border: 1px solid #ddd; }
@@ -46,9 +46,12 @@ def _f(x: float | int | None, digits: int = 4) -> str:
     return str(x) if isinstance(x, int) else f"{x:.{digits}f}"
 
 
-def _table(caption: str, head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """A real HTML table; ``rows`` are already-formatted cell strings."""
-    out = [f"<table><caption>{_e(caption)}</caption><thead><tr>"]
+def _table(
+    caption: str, head: Sequence[str], rows: Sequence[Sequence[str]], text: bool = False
+) -> str:
+    """A real HTML table; ``rows`` are already-formatted cell strings (``text``: left-aligned)."""
+    cls = " class='text'" if text else ""
+    out = [f"<table{cls}><caption>{_e(caption)}</caption><thead><tr>"]
     out += [f"<th scope='col'>{_e(h)}</th>" for h in head]
     out.append("</tr></thead><tbody>")
     for row in rows:
@@ -82,7 +85,7 @@ def _header(r: AnalysisResult, command_line: str) -> list[str]:
     parts = [
         "<header>",
         f"<h1>quadtune analyze: {_e(log.path.name)}</h1>",
-        _table("Run", ("item", "value"), info),
+        _table("Run", ("item", "value"), info, text=True),
     ]
     params = sorted((k, v) for k, v in log.parameters.items() if k.startswith(KEY_PARAM_PREFIXES))
     if params:
@@ -93,7 +96,7 @@ def _header(r: AnalysisResult, command_line: str) -> list[str]:
     else:
         parts.append("<p>The log holds no MPC_*, MC_* or TRJ_* parameter.</p>")
     if r.config_yaml is not None:
-        parts.append("<details open><summary>Config (resolved)</summary>")
+        parts.append("<details><summary>Config (resolved)</summary>")
         parts.append(f"<pre>{_e(r.config_yaml)}</pre></details>")
     parts.append("</header>")
     return parts

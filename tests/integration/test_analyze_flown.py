@@ -50,7 +50,7 @@ def test_circle_flight_finds_its_laps_and_a_steady_headline(px4_circle, px4_circ
     assert doc["headline"]["part"] == "steady"
     t0, t1 = doc["steady"]["window_s"]
     t_land = lap_window[1] + 1.0  # AUTO_LAND starts 1 s after the laps
-    assert 6.0 <= t0 and t1 < t_land + 0.2  # vehicle_status at 5 Hz
+    assert t0 >= 6.0 and t1 < t_land + 0.2  # vehicle_status at 5 Hz
     assert doc["tracking_interval"]["mode"] == "OFFBOARD"
     assert doc["max_z_m"] > 0.5 > doc["steady"]["max_z_m"]
     assert doc["direction"]["flown"] == "as_configured"
@@ -110,7 +110,9 @@ def test_simulated_flight_matches_its_metrics(tmp_path) -> None:
 
 def test_real_logs_keep_take_off_and_return_out_of_the_headline(ulog_samples) -> None:
     """v1.15 SITL: AUTO_TAKEOFF -> AUTO_LOITER -> AUTO_RTL; v1.16 real: POSCTL then OFFBOARD."""
-    sitl = result_to_json(analyze_log(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"))
+    sitl = result_to_json(
+        analyze_log(ulog_samples / "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg")
+    )
     loiter = [s for s in sitl["segments"] if s["mode"] == "AUTO_LOITER"]
     assert sitl["headline"]["n_samples"] == sum(s["n_samples"] for s in loiter) > 0
     t0, t1 = sitl["headline"]["window_s"]
