@@ -234,10 +234,11 @@ def _config_errors(
     from quadtune.core.metrics import tracking_errors
     from quadtune.core.movement import MovementField
     from quadtune.core.trajectory import build_curve
+    from quadtune.resources import scenario_path
 
     if options.config is None:
         raise ConfigError("a config reference needs --config CONFIG")
-    cfg = load_config(options.config, options.overrides)
+    cfg = load_config(scenario_path(options.config), options.overrides)
     p0 = cfg.initial.pos_ned_m
     curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
     pos, vel = log.pos_ned_m.values, log.vel_ned_m_s.values

@@ -12,6 +12,7 @@ the log has no torque setpoint; otherwise **B**.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -43,13 +44,32 @@ __all__ = [
     "trim_log",
     "store_trim",
     "choose_method",
-    "STRUCTURAL_MARKER",
+    "structural_marker",
 ]
 
-#: A log parameter that only a vehicle (or simulation) flying the structural law carries.
-STRUCTURAL_MARKER = "TRJ_K_ROLL"
-#: Log parameters holding the trim the flight had (FRD, N*m), as ``upload`` pushes them.
-TRIM_PARAMS = ("TRJ_TRIM_X", "TRJ_TRIM_Y", "TRJ_TRIM_Z")
+#: The config field whose parameter only a vehicle (or simulation) flying the structural law has.
+STRUCTURAL_FIELD = "gains.k_roll"
+#: The config fields of the trim the flight had (FRD, N*m), logged as the parameters upload sets.
+TRIM_FIELDS = ("trim.torque_frd_nm[0]", "trim.torque_frd_nm[1]", "trim.torque_frd_nm[2]")
+
+
+@functools.cache
+def _param_names() -> dict[str, str]:
+    """Config field -> PX4 parameter name, from the bundled map (the one source of the names)."""
+    from quadtune.mavlink.parammap import load_param_map
+
+    return {e.field: e.name for e in load_param_map()}
+
+
+def structural_marker() -> str:
+    """The log parameter that marks a flight by the structural law (``TRJ_K_ROLL``)."""
+    return _param_names()[STRUCTURAL_FIELD]
+
+
+def trim_params() -> tuple[str, ...]:
+    """The log parameters holding the flown trim (``TRJ_TRIM_X/Y/Z``)."""
+    names = _param_names()
+    return tuple(names[f] for f in TRIM_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -112,14 +132,15 @@ def choose_method(
 ) -> tuple[str, str]:
     """The method to use and why (see the module docstring)."""
     has_sp = log.torque_sp_norm is not None and len(log.torque_sp_norm) > 0
-    structural = STRUCTURAL_MARKER in log.parameters
+    marker = structural_marker()
+    structural = marker in log.parameters
     if requested is not None:
         method = requested.upper()
         if method not in ("A", "B"):
             raise ConfigError(f"--method {requested!r}: expected A or B")
         return method, "given by --method"
     if scenario is not None and structural:
-        return "A", f"the log was flown by the structural law (parameter {STRUCTURAL_MARKER})"
+        return "A", f"the log was flown by the structural law (parameter {marker})"
     if has_sp and log.torque_sp_norm is not None:
         return "B", f"the log holds the torque setpoint ({log.torque_sp_norm.source})"
     return "A", "the log holds no torque setpoint (vehicle_torque_setpoint, actuator_controls_0)"
@@ -211,8 +232,9 @@ def _need(n: int, path: Path, what: str, window: tuple[float, float]) -> None:
 
 def _trim_flown(log: FlightLog, scenario: Scenario) -> tuple[np.ndarray, str]:
     """The trim the flight had: the log's TRJ_TRIM_* parameters, else the config's."""
-    if all(p in log.parameters for p in TRIM_PARAMS):
-        return np.array([float(log.parameters[p]) for p in TRIM_PARAMS]), "log parameters"
+    names = trim_params()
+    if all(p in log.parameters for p in names):
+        return np.array([float(log.parameters[p]) for p in names]), "log parameters"
     return np.asarray(scenario.trim.torque_frd_nm, dtype=float), "config trim.torque_frd_nm"
 
 
@@ -355,12 +377,15 @@ def run_trim(
 ) -> TrimResult:
     """Estimate the torque offsets and the hover thrust from the hover log at ``log_path``."""
     from quadtune.config import load_config
+    from quadtune.resources import scenario_path
 
     options = options or TrimOptions()
     log_path = Path(log_path)
     if overrides and config_path is None:
         raise ConfigError("--set needs --config CONFIG (the scenario whose values it overrides)")
-    scenario = None if config_path is None else load_config(config_path, overrides)
+    scenario = None
+    if config_path is not None:
+        scenario = load_config(scenario_path(Path(config_path)), overrides)
     log = load_flight(log_path)
     warnings = list(log.warnings)
     method, reason = choose_method(log, options.method, scenario)

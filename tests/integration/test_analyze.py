@@ -423,3 +423,14 @@ def test_figures_show_what_they_claim(ulog_samples):
     assert {ln.get_label() for ln in xy.get_lines()} >= {"flown", "commanded"}
     err = figs["tracking_error"].get_axes()
     assert any(f"RMS {r.tracking.rms_xy_m:.3f} m" == ln.get_label() for ln in err[0].get_lines())
+
+
+def test_config_by_bundled_name_equals_the_path(ulog_samples, tmp_path, monkeypatch):
+    """``--config thesis_circle`` (a bundled scenario) reads the same file as its path."""
+    monkeypatch.chdir(tmp_path)
+    log = ulog_samples / V116
+    by_path = analyze_log(log, AnalyzeOptions(config=REPO / "configs" / "thesis_circle.yaml"))
+    by_name = analyze_log(log, AnalyzeOptions(config=Path("thesis_circle")))
+    a, b = by_name.tracking, by_path.tracking
+    assert a.n_samples == b.n_samples > 0
+    assert (a.rms_xy_m, a.rms_z_m, a.rms_speed_m_s) == (b.rms_xy_m, b.rms_z_m, b.rms_speed_m_s)
