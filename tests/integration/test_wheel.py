@@ -44,6 +44,9 @@ def installed(tmp_path_factory) -> Path:
     names = zipfile.ZipFile(wheel).namelist()
     assert "quadtune/scenarios/px4_params.yaml" in names
     assert "quadtune/scenarios/thesis_circle.yaml" in names
+    # pyproject lists the packages by hand (find cannot see configs/): none may be forgotten
+    modules = {str(p.relative_to(ROOT)) for p in (ROOT / "quadtune").rglob("*.py")}
+    assert modules - set(names) == set()
     env = tmp / "venv"
     venv.EnvBuilder(with_pip=False).create(env)
     py = env / "bin" / "python"
