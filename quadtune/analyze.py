@@ -18,7 +18,7 @@ Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.e
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
 over the segment's armed, airborne samples, with a 95 % confidence interval from the integrated
-autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
+autocorrelation time (:func:`quadtune.estimate.stats.mean_ci`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import numpy as np
 
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError
-from quadtune.core.stats import MeanCI, mean_ci
+from quadtune.estimate.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import FlightLog, load_flight
 

@@ -2,7 +2,7 @@
 
 The log is read by :func:`quadtune.ulog.reader.load_flight` and the hover found by
 :func:`quadtune.ulog.segments.hover_candidates` (the same code ``analyze`` uses); the estimators
-are in :mod:`quadtune.core.trim`. The README defines every number reported.
+are in :mod:`quadtune.estimate.trim`. The README defines every number reported.
 
 Method choice (``method=None``): **A** when a config is given and the log was flown by the
 structural law (its parameters hold ``TRJ_K_ROLL``, which ``upload`` and ``simulate`` set), or when
@@ -19,10 +19,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from quadtune.core import trim as core_trim
 from quadtune.core.errors import ConfigError, MissingTopicError, NoFlightError
 from quadtune.core.frames import deg_from_rad, euler_from_quat
 from quadtune.core.params import Scenario
+from quadtune.estimate import trim as core_trim
 from quadtune.ulog.reader import FlightLog, load_flight
 from quadtune.ulog.segments import (
     HoverCandidate,
@@ -265,7 +265,7 @@ def _in_window(t_s: np.ndarray, window: tuple[float, float]) -> np.ndarray:
 
 
 def _need(n: int, path: Path, what: str, window: tuple[float, float]) -> None:
-    """At least :data:`quadtune.core.trim.MIN_SAMPLES` samples of ``what`` in the window."""
+    """At least :data:`quadtune.estimate.stats.MIN_SAMPLES` samples of ``what`` in the window."""
     if n < core_trim.MIN_SAMPLES:
         raise NoFlightError(
             f"{path}: {what}: expected at least {core_trim.MIN_SAMPLES} samples in the window"

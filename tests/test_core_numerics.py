@@ -289,9 +289,11 @@ def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
 
 
 def test_core_imports_only_numpy() -> None:
+    # every module of core/, found by walking the package, so a new one is covered too
     code = (
-        "import sys, quadtune.core, quadtune.core.controller, quadtune.core.trajectory, "
-        "quadtune.core.mixer, quadtune.core.metrics, quadtune.core.transient, quadtune.core.stats\n"
+        "import importlib, pkgutil, sys, quadtune.core\n"
+        "for m in pkgutil.iter_modules(quadtune.core.__path__):\n"
+        "    importlib.import_module('quadtune.core.' + m.name)\n"
         "heavy = ('scipy', 'pandas', 'pymavlink', 'matplotlib', 'pyulog', 'numba')\n"
         "bad = [m for m in heavy if m in sys.modules]\n"
         "print(','.join(bad))"

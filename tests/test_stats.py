@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from quadtune.core.stats import integrated_autocorr_time, mean_ci, student_t_quantile
+from quadtune.estimate.stats import integrated_autocorr_time, mean_ci, t_quantile
 
 
 def ar1(rng: np.random.Generator, n: int, rho: float) -> np.ndarray:
@@ -66,8 +66,8 @@ def test_student_t_quantiles():
     table = [(1, 12.706), (2, 4.303), (3, 3.182), (5, 2.571), (10, 2.228), (29, 2.045),
              (30, 2.042), (120, 1.980)]  # fmt: skip
     for nu, want in table:
-        assert student_t_quantile(0.975, nu) == pytest.approx(want, abs=1e-3)
-        assert student_t_quantile(0.025, nu) == pytest.approx(-want, abs=1e-3)
+        assert t_quantile(0.975, nu) == pytest.approx(want, abs=1e-3)
+        assert t_quantile(0.025, nu) == pytest.approx(-want, abs=1e-3)
 
 
 def test_edge_cases():

@@ -1,4 +1,4 @@
-"""The trim estimators on arrays (quadtune.core.trim): signs, scales, CIs, window terms."""
+"""The trim estimators on arrays (quadtune.estimate.trim): signs, scales, CIs, window terms."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from quadtune.core import trim as ct
 from quadtune.core.errors import LogError
 from quadtune.core.frames import quat_from_euler, wrap_pi
 from quadtune.core.params import Gains, Vehicle
+from quadtune.estimate import trim as ct
 
 VEHICLE = Vehicle()
 GAINS = Gains()

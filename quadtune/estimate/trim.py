@@ -18,8 +18,8 @@ with a constant offset ``delta = -d`` added to the torque commands. From a stead
   ``thrust_z_ned = -MPC_THR_HOVER`` at zero acceleration and divides by the same tilt factor to get
   the collective (body) thrust, so this inverts exactly what PX4 does.
 
-Every mean comes with a 95 % confidence interval from :func:`quadtune.core.stats.mean_ci`, which
-accounts for the autocorrelation of the samples. Pure numpy; raises, never prints.
+Every mean comes with a 95 % confidence interval from :func:`quadtune.estimate.stats.mean_ci`, which
+accounts for the autocorrelation of the samples. numpy and scipy, no IO; raises, never prints.
 """
 
 from __future__ import annotations
@@ -29,15 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadtune.core import stats
 from quadtune.core.errors import LogError
 from quadtune.core.frames import dcm_from_quat, euler_from_quat, wrap_pi
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import Gains, Vehicle
+from quadtune.estimate.stats import MIN_SAMPLES, MeanCI, mean_ci_columns
 
 F64 = NDArray[np.float64]
 
 __all__ = [
+    "MIN_SAMPLES",
     "MeanCI",
     "TorqueEstimate",
     "attitude_error_rad",
@@ -53,36 +54,8 @@ __all__ = [
     "mean_rate",
 ]
 
-#: Minimum number of samples behind any estimate.
-MIN_SAMPLES = 10
 #: Method A's window terms average the signals over this long at each end of the window [s].
 END_SPAN_S = 0.2
-
-
-@dataclass(frozen=True)
-class MeanCI:
-    """Per-axis mean of a sampled signal with its 95 % confidence interval.
-
-    ``mean``, ``ci_low``, ``ci_high``, ``n_eff`` have shape ``(k,)`` (``k`` = 1 for a scalar
-    signal); ``n`` is the number of samples used.
-    """
-
-    mean: F64
-    ci_low: F64
-    ci_high: F64
-    n: int
-    n_eff: F64
-
-    def scaled(self, factor: ArrayLike) -> MeanCI:
-        """The same estimate times ``factor`` per axis; a negative factor swaps the bounds."""
-        f = np.asarray(factor, dtype=float)
-        lo, hi = self.ci_low * f, self.ci_high * f
-        return MeanCI(self.mean * f, np.minimum(lo, hi), np.maximum(lo, hi), self.n, self.n_eff)
-
-    def shifted(self, offset: ArrayLike) -> MeanCI:
-        """The same estimate plus a known constant per axis."""
-        o = np.asarray(offset, dtype=float)
-        return MeanCI(self.mean + o, self.ci_low + o, self.ci_high + o, self.n, self.n_eff)
 
 
 @dataclass(frozen=True)
@@ -95,30 +68,11 @@ class TorqueEstimate:
     """
 
     method: str
-    offset_frd_nm: MeanCI
-    correction_frd_nm: MeanCI
+    offset_frd_nm: MeanCI[F64]
+    correction_frd_nm: MeanCI[F64]
     trim_flown_frd_nm: F64
-    offset_norm: MeanCI | None
+    offset_norm: MeanCI[F64] | None
     torque_scale_frd_nm: F64 | None
-
-
-def mean_ci_columns(x: ArrayLike) -> MeanCI:
-    """Mean and autocorrelation-aware 95 % CI of each column of ``x`` (N,) or (N, k)."""
-    a = np.asarray(x, dtype=float)
-    cols = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
-    n = cols.shape[0]
-    if n < MIN_SAMPLES:
-        raise LogError(f"expected at least {MIN_SAMPLES} samples for a mean, got {n}")
-    if not np.isfinite(cols).all():
-        raise LogError(f"expected finite samples, got {int((~np.isfinite(cols)).sum())} NaN/inf")
-    means, lows, highs, neffs = [], [], [], []
-    for j in range(cols.shape[1]):
-        r = stats.mean_ci(cols[:, j])
-        means.append(r.mean)
-        lows.append(r.ci_low)
-        highs.append(r.ci_high)
-        neffs.append(r.n_eff)
-    return MeanCI(np.array(means), np.array(lows), np.array(highs), n, np.array(neffs))
 
 
 # --- signal preparation ---------------------------------------------------------------------------
@@ -265,7 +219,7 @@ def estimate_setpoint(torque_sp_norm: ArrayLike, torque_scale_nm: ArrayLike) -> 
     return TorqueEstimate("B", nm, nm, np.zeros(3), norm, scale)
 
 
-def estimate_hover_thrust(thrust_z_norm: ArrayLike, tilt: ArrayLike | None = None) -> MeanCI:
+def estimate_hover_thrust(thrust_z_norm: ArrayLike, tilt: ArrayLike | None = None) -> MeanCI[F64]:
     """``MPC_THR_HOVER`` estimate: mean of ``-T_z * R33`` (tilt factor 1 when ``tilt`` is None)."""
     tz = np.asarray(thrust_z_norm, dtype=float).reshape(-1)
     r33 = np.ones_like(tz) if tilt is None else np.asarray(tilt, dtype=float).reshape(-1)

@@ -1,4 +1,4 @@
-"""Means with confidence intervals that account for autocorrelation (numpy only, no IO).
+"""Means with confidence intervals that account for autocorrelation (numpy and scipy, no IO).
 
 Samples of a steady flight are strongly autocorrelated, so the iid standard error ``s/sqrt(n)``
 is far too small. Two estimators of the variance of the mean are offered:
@@ -8,88 +8,80 @@ is far too small. Two estimators of the variance of the mean are offered:
 - ``"batch"``: non-overlapping batch means, ``floor(sqrt(n))`` samples per batch.
 
 The interval is ``mean -/+ t_{nu, (1+level)/2} * s / sqrt(n_eff)``, with Student-t degrees of
-freedom ``nu = n_eff - 1`` (iat) or ``batches - 1`` (batch).
+freedom ``nu = n_eff - 1`` (iat) or ``batches - 1`` (batch), the quantile from
+``scipy.stats.t``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from statistics import NormalDist
+from dataclasses import dataclass, replace
+from typing import Any, Generic, TypeVar
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["MeanCI", "mean_ci", "integrated_autocorr_time", "student_t_quantile"]
+from quadtune.core.errors import LogError
+
+F64 = NDArray[np.float64]
+
+__all__ = [
+    "MIN_SAMPLES",
+    "MeanCI",
+    "integrated_autocorr_time",
+    "mean_ci",
+    "mean_ci_columns",
+    "t_quantile",
+]
+
+#: Minimum number of samples behind a per-column estimate (:func:`mean_ci_columns`).
+MIN_SAMPLES = 10
+
+
+V = TypeVar("V", float, F64)
 
 
 @dataclass(frozen=True)
-class MeanCI:
-    """A sample mean with its confidence interval, in the samples' unit."""
+class MeanCI(Generic[V]):
+    """A sample mean with its confidence interval, in the samples' unit.
 
-    mean: float
-    ci_low: float
-    ci_high: float
+    ``V`` is ``float`` for one signal (:func:`mean_ci`) or a float array of shape ``(k,)``, one
+    entry per column (:func:`mean_ci_columns`); ``n`` is the number of samples used.
+    """
+
+    mean: V
+    ci_low: V
+    ci_high: V
     n: int
-    n_eff: float
-    method: str
+    n_eff: V
+    method: str = "iat"
     level: float = 0.95
 
     @property
-    def half_width(self) -> float:
+    def half_width(self) -> V:
         return 0.5 * (self.ci_high - self.ci_low)
 
-    def scaled(self, factor: float) -> MeanCI:
-        """The same estimate in another unit (``factor`` > 0, e.g. rad -> deg)."""
-        return MeanCI(
-            self.mean * factor,
-            self.ci_low * factor,
-            self.ci_high * factor,
-            self.n,
-            self.n_eff,
-            self.method,
-            self.level,
-        )
+    def scaled(self, factor: float | ArrayLike) -> MeanCI[V]:
+        """The same estimate times ``factor`` (per column); a negative factor swaps the bounds."""
+        f = np.asarray(factor, dtype=float)
+        lo, hi = self.ci_low * f, self.ci_high * f
+        return self._with(self.mean * f, np.minimum(lo, hi), np.maximum(lo, hi))
+
+    def shifted(self, offset: float | ArrayLike) -> MeanCI[V]:
+        """The same estimate plus a known constant (per column)."""
+        o = np.asarray(offset, dtype=float)
+        return self._with(self.mean + o, self.ci_low + o, self.ci_high + o)
+
+    def _with(self, mean: Any, low: Any, high: Any) -> MeanCI[V]:
+        conv = float if isinstance(self.mean, float) else np.asarray
+        return replace(self, mean=conv(mean), ci_low=conv(low), ci_high=conv(high))
 
 
-def _t_cdf_upper_half(t: float, nu: float) -> float:
-    """P(0 < T < t) for Student's t, by Simpson's rule on 2001 points (error < 1e-7 here)."""
-    x = np.linspace(0.0, t, 2001)
-    log_c = math.lgamma((nu + 1) / 2) - math.lgamma(nu / 2) - 0.5 * math.log(nu * math.pi)
-    pdf = np.exp(log_c - (nu + 1) / 2 * np.log1p(x * x / nu))
-    h = t / 2000
-    return float(h / 3 * (pdf[0] + pdf[-1] + 4 * pdf[1:-1:2].sum() + 2 * pdf[2:-1:2].sum()))
+def t_quantile(p: float, nu: float) -> float:
+    """Quantile ``p`` of Student's t with ``nu`` (real) degrees of freedom; ``nu < 1`` gives inf."""
+    from scipy.stats import t
 
-
-def student_t_quantile(p: float, nu: float) -> float:
-    """Quantile of Student's t with ``nu`` (real, >= 1) degrees of freedom; ``nu < 1`` gives inf.
-
-    Closed forms for nu = 1, 2; bisection on the numerically integrated CDF below 30; a
-    Cornish-Fisher expansion in 1/nu (error < 1e-4) from 30 on.
-    """
-    if nu < 1:
-        return math.inf
-    if p < 0.5:
-        return -student_t_quantile(1 - p, nu)
-    if nu == 1:
-        return math.tan(math.pi * (p - 0.5))
-    if nu == 2:
-        return 2 * (p - 0.5) * math.sqrt(2 / (4 * p * (1 - p)))
-    z = NormalDist().inv_cdf(p)
-    if nu < 30:
-        lo, hi = z, z * 10 + 10
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if _t_cdf_upper_half(mid, nu) < p - 0.5 else (lo, mid)
-        return 0.5 * (lo + hi)
-    z3, z5, z7, z9 = z**3, z**5, z**7, z**9
-    return (
-        z
-        + (z3 + z) / (4 * nu)
-        + (5 * z5 + 16 * z3 + 3 * z) / (96 * nu**2)
-        + (3 * z7 + 19 * z5 + 17 * z3 - 15 * z) / (384 * nu**3)
-        + (79 * z9 + 776 * z7 + 1482 * z5 - 1920 * z3 - 945 * z) / (92160 * nu**4)
-    )
+    return math.inf if nu < 1 else float(t.ppf(p, nu))
 
 
 def _autocorr(x: np.ndarray) -> np.ndarray:
@@ -159,5 +151,24 @@ def mean_ci(x: ArrayLike, *, level: float = 0.95, method: str = "iat") -> MeanCI
         nu = batches - 1.0
     else:
         raise ValueError(f"method must be 'iat', 'batch' or 'iid', got {method!r}")
-    half = student_t_quantile(0.5 + level / 2, nu) * math.sqrt(var / n_eff) if var > 0 else 0.0
+    half = t_quantile(0.5 + level / 2, nu) * math.sqrt(var / n_eff) if var > 0 else 0.0
     return MeanCI(mean, mean - half, mean + half, n, n_eff, method, level)
+
+
+def mean_ci_columns(x: ArrayLike) -> MeanCI[F64]:
+    """Mean and autocorrelation-aware 95 % CI of each column of ``x`` (N,) or (N, k)."""
+    a = np.asarray(x, dtype=float)
+    cols = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
+    n = cols.shape[0]
+    if n < MIN_SAMPLES:
+        raise LogError(f"expected at least {MIN_SAMPLES} samples for a mean, got {n}")
+    if not np.isfinite(cols).all():
+        raise LogError(f"expected finite samples, got {int((~np.isfinite(cols)).sum())} NaN/inf")
+    per = [mean_ci(cols[:, j]) for j in range(cols.shape[1])]
+    return MeanCI(
+        np.array([r.mean for r in per]),
+        np.array([r.ci_low for r in per]),
+        np.array([r.ci_high for r in per]),
+        n,
+        np.array([r.n_eff for r in per]),
+    )
