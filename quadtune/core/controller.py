@@ -21,7 +21,7 @@ from quadtune.core.frames import dcm_from_quat, euler_from_quat, euler_from_quat
 from quadtune.core.limits import LimitCounter
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.position import PositionController
-from quadtune.core.trajectory import Curve
+from quadtune.core.trajectory import Curve, level_curvature
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -92,6 +92,7 @@ class Se3Controller:
         self.movement = s.movement
         self.max_thrust_n = 4.0 * s.vehicle.motor_max_thrust_n
         self.tan_tilt = math.tan(math.radians(s.controller.tilt_max_deg))
+        self.min_vertical_n = s.controller.min_vertical_thrust_fraction * self.m * G_M_S2
         self.limits = {n: LimitCounter(n) for n in ("tilt", "thrust", "vertical")}
         self.dt_s = control_period_s
         self._pos = np.zeros(3)
@@ -121,7 +122,7 @@ class Se3Controller:
         sig = self.position.sigma
         tx, ty = -sig * fy / gn, sig * fx / gn
         z_ref, v_ref = self.position.field.refs_s(qx, qy)
-        kappa_signed = (fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
+        kappa_signed = level_curvature(fx, fy, fxx, fxy, fyy)
         # centripetal acceleration points against grad f where the level set bends away from it
         nx, ny = fx / gn, fy / gn
         acc = -kappa_signed * v_ref * v_ref
@@ -157,9 +158,9 @@ class Se3Controller:
 
     def _limit(self, a_vec: np.ndarray) -> np.ndarray:
         t, dt = self._t_s, self.dt_s
-        vertical = a_vec[2] > -0.1 * self.m * G_M_S2
+        vertical = a_vec[2] > -self.min_vertical_n
         if vertical:
-            a_vec[2] = -0.1 * self.m * G_M_S2
+            a_vec[2] = -self.min_vertical_n
         h = math.hypot(a_vec[0], a_vec[1])
         h_max = -a_vec[2] * self.tan_tilt
         tilt = h > h_max

@@ -19,15 +19,24 @@ PX4's pseudo-inverse allocation with its roll/pitch/yaw normalisation
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from quadtune.core.params import Vehicle
+from quadtune.core.params import Vec3, Vehicle
 
 F64 = NDArray[np.float64]
 ROTOR_SIGNS_XY = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))  # PX4 quad-X, FRD
 ROTOR_CCW = (True, True, False, False)
+
+
+def com_torque_frd_nm(com_offset_frd_m: Sequence[float], thrust_n: float) -> Vec3:
+    """Torque (N m, FRD) of a thrust T along -z at a CoM offset r (m): (r_y T, -r_x T, 0).
+
+    Plain float code, so the simulator's numba kernels compile this same function.
+    """
+    return (com_offset_frd_m[1] * thrust_n, -com_offset_frd_m[0] * thrust_n, 0.0)
 
 
 def rotor_positions_frd_m(vehicle: Vehicle) -> F64:

@@ -23,7 +23,7 @@ from quadtune.core.errors import TrajectoryError
 from quadtune.core.limits import LimitCounter
 from quadtune.core.movement import MovementField
 from quadtune.core.params import G_M_S2, Controller, Gains, Movement, Vehicle
-from quadtune.core.trajectory import Curve
+from quadtune.core.trajectory import Curve, level_curvature
 
 
 class PositionOutput(NamedTuple):
@@ -137,7 +137,7 @@ class PositionController:
         dtx, dty = -s * dny, s * dnx
         z_ref, v_ref = self.field.refs_s(x, y)
         if self.movement.adaptive_speed:
-            kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
+            kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
             if kappa > 0.0:
                 v_ref = min(v_ref, math.sqrt(self.a_lat_max / kappa))
         speed_t = tx * vx + ty * vy

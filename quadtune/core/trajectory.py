@@ -17,6 +17,7 @@ Newton iterations onto f = 0.
 from __future__ import annotations
 
 import math
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,8 @@ from quadtune.core.params import Trajectory
 
 F64 = NDArray[np.float64]
 _GRID = 181  # zero-crossing search grid per axis
+T = TypeVar("T", float, F64)
+
 _TURN_PER_STEP_RAD = 0.005  # tracing step bounded by curvature: at most this turn per step
 
 
@@ -55,6 +58,15 @@ def shape_formula(spec: Trajectory) -> str:
         return f"{scale!r} * (sqrt(({u} / {a!r})**2 + ({v} / {b!r})**2) - 1)"
     n = spec.exponent
     return f"{scale!r} * ((abs({u} / {a!r})**{n!r} + abs({v} / {b!r})**{n!r})**{1 / n!r} - 1)"
+
+
+def level_curvature(fx: T, fy: T, fxx: T, fxy: T, fyy: T) -> T:
+    """Signed curvature (1/m) of the level curve of f, from its first and second derivatives.
+
+    ``(fy^2 fxx - 2 fx fy fxy + fx^2 fyy) / |grad f|^3``: positive where the curve bends away
+    from ``grad f`` (docs/control-law.md section 8). Floats or arrays alike.
+    """
+    return (fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / (fx * fx + fy * fy) ** 1.5
 
 
 class Curve:
@@ -107,9 +119,8 @@ class Curve:
     def curvature(self, x: F64, y: F64) -> F64:
         """Curvature (1/m) of the level curve of f through each point (design section 8)."""
         f, fx, fy, fxx, fxy, fyy = self.eval(x, y)
-        g2 = fx * fx + fy * fy
         with np.errstate(all="ignore"):
-            return np.abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / g2**1.5
+            return np.abs(level_curvature(fx, fy, fxx, fxy, fyy))
 
     def sigma(self, direction: str) -> float:
         """Sign of the tangent J grad f / |grad f| that travels ``direction``.
@@ -276,7 +287,7 @@ def _march(curve: Curve, start: F64, sign: float, h_max: float) -> tuple[F64, bo
                 f"{curve.where}: the gradient of f vanishes on the path near "
                 f"x={p[0]:.4g}, y={p[1]:.4g} m; the law needs grad f != 0 on f = 0"
             )
-        kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / g**3
+        kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
         h = min(h_max, _TURN_PER_STEP_RAD / kappa) if kappa > 0 else h_max
         h = max(h, 1e-6)
         t = np.array([-fy, fx]) * (sign / g)

@@ -1,8 +1,7 @@
 """Inner-loop kernels of the rigid body: written once in plain float code, compiled by numba.
 
-numba (when importable) compiles these functions on first use and caches the machine code next
-to this file; without it the same code runs as plain Python, only slower. ``warm_up()`` forces the
-compilation so it is not counted as simulation time.
+numba compiles these functions on first use and caches the machine code next to this file.
+``warm_up()`` forces the compilation so it is not counted as simulation time.
 """
 
 from __future__ import annotations
@@ -10,19 +9,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-try:  # pragma: no cover - exercised by whichever environment runs the tests
-    from numba import njit
+from quadtune.core.mixer import com_torque_frd_nm
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-untyped-def]
-        def wrap(f):  # type: ignore[no-untyped-def]
-            return f
-
-        return wrap
+_com_torque = njit(cache=True)(com_torque_frd_nm)
 
 
 # parameter vector layout of the rigid body (see RigidBody.params)
@@ -53,9 +44,10 @@ def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # p
     thrust = f1 + f2 + f3 + f4
     rx0, rx1, rx2, rx3 = p[5], p[6], p[7], p[8]
     ry0, ry1, ry2, ry3 = p[9], p[10], p[11], p[12]
-    tx = -(ry0 * f1 + ry1 * f2 + ry2 * f3 + ry3 * f4) + p[18] * thrust
-    ty = rx0 * f1 + rx1 * f2 + rx2 * f3 + rx3 * f4 - p[17] * thrust
-    tz = p[13] * f1 + p[14] * f2 + p[15] * f3 + p[16] * f4
+    dx, dy, dz = _com_torque(p[P_COM : P_COM + 3], thrust)
+    tx = -(ry0 * f1 + ry1 * f2 + ry2 * f3 + ry3 * f4) + dx
+    ty = rx0 * f1 + rx1 * f2 + rx2 * f3 + rx3 * f4 + dy
+    tz = p[13] * f1 + p[14] * f2 + p[15] * f3 + p[16] * f4 + dz
     b3x = 2.0 * (qx * qz + qw * qy)
     b3y = 2.0 * (qy * qz - qw * qx)
     b3z = 1.0 - 2.0 * (qx * qx + qy * qy)

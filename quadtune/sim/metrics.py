@@ -14,6 +14,7 @@ import numpy as np
 
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
+from quadtune.core.mixer import com_torque_frd_nm
 from quadtune.core.params import G_M_S2
 from quadtune.sim.run import SimResult
 
@@ -123,7 +124,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
             "vertical": lim["vertical"],
             "motors": result.motor_saturation,
         },
-        "disturbance_torque_nm": [com[1] * weight + 0.0, -com[0] * weight + 0.0, 0.0],
+        "disturbance_torque_nm": [c + 0.0 for c in com_torque_frd_nm(com, weight)],
         "sim_wall_s": result.sim_wall_s,
     }
 

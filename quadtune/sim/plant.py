@@ -21,7 +21,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from quadtune.core import frames
-from quadtune.core.mixer import ROTOR_CCW, rotor_positions_frd_m
+from quadtune.core.mixer import ROTOR_CCW, com_torque_frd_nm, rotor_positions_frd_m
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.sim import kernels
 
@@ -74,8 +74,8 @@ def rk4_step(
 class RigidBody:
     """Quaternion rigid body with four lagged, saturating motors (NED/FRD).
 
-    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled when numba is
-    available); this class holds the parameters and converts states at the boundary.
+    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled by numba); this class
+    holds the parameters and converts states at the boundary.
     """
 
     layout = RigidBodyLayout()
@@ -122,7 +122,7 @@ class RigidBody:
 
     def disturbance_torque_frd_nm(self, thrust_n: float) -> Vec3:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
-        return (self.com[1] * thrust_n, -self.com[0] * thrust_n, 0.0)
+        return com_torque_frd_nm(self.com, thrust_n)
 
     def set_wind(self, wind_ned_m_s: Sequence[float]) -> None:
         """The air's velocity (NED, m/s) the drag acts against, until the next call."""
@@ -183,7 +183,7 @@ class ThesisModel:
     def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
         """Hold torques (given in FRD, converted to FLU) and thrust until the next call."""
         tx, ty, tz = frames.flu_from_frd(torque_frd_nm)
-        d = frames.flu_from_frd((self.com_frd[1] * thrust_n, -self.com_frd[0] * thrust_n, 0.0))
+        d = frames.flu_from_frd(com_torque_frd_nm(self.com_frd, thrust_n))
         self.u = [float(tx + d[0]), float(ty + d[1]), float(tz + d[2]), float(thrust_n)]
 
     def _rhs(self, t: float, x: list[float]) -> list[float]:
