@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from typer.core import TyperGroup
@@ -102,23 +102,28 @@ def simulate(
     set_: SetOpt = None,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
-    import json
-
+    from quadtune.core.errors import SimulationDiverged
     from quadtune.simulate import run_simulation
 
-    with _progress(enabled=not json_out) as progress:
-        result = run_simulation(config, out, set_ or (), plots=not no_plots, progress=progress)
-    m = result.metrics
+    try:
+        with _progress(enabled=not json_out) as progress:
+            result = run_simulation(config, out, set_ or (), plots=not no_plots, progress=progress)
+    except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
+        _show_simulation(exc.partial, json_out)
+        raise
+    _show_simulation(result, json_out)
+
+
+def _show_simulation(result: Any, json_out: bool) -> None:
+    """metrics.json on stdout (``--json``) or the terminal table of a simulation output."""
+    import json
+
     if json_out:
-        typer.echo(json.dumps(m, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2))
     else:
         from quadtune.tables import print_renderables, simulate_renderables
 
-        print_renderables(simulate_renderables(m, result.out_dir))
-    if m["diverged"]:
-        msg = f"error: {config}: simulation stopped {m['diverged']}; partial log kept"
-        typer.echo(msg, err=True)
-        raise typer.Exit(8)
+        print_renderables(simulate_renderables(result.metrics, result.out_dir))
 
 
 def _progress(enabled: bool):  # type: ignore[no-untyped-def]

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadtune.config import load_config
+from quadtune.core.errors import SimulationDiverged
 from quadtune.fileio import atomic_write_text
 
 
@@ -33,7 +34,10 @@ def run_simulation(
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationOutput:
-    """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
+    """Simulate ``config``; the ULog and metrics are written even when the run diverged.
+
+    A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
+    """
     from quadtune.sim.metrics import compute_metrics, deviations, guaranteed
     from quadtune.sim.run import simulate
     from quadtune.sim.ulog_out import write_sim_ulog
@@ -53,7 +57,11 @@ def run_simulation(
         files += save_all(
             result, {"actual": actual, "guaranteed": guaranteed(result, actual["t_s"])}, out
         )
-    return SimulationOutput(out, metrics, files)
+    output = SimulationOutput(out, metrics, files)
+    if metrics["diverged"]:
+        msg = f"{config}: simulation stopped {metrics['diverged']}; partial log kept"
+        raise SimulationDiverged(msg, partial=output)
+    return output
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

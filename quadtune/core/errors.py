@@ -72,9 +72,17 @@ class NoFlightError(LogError):
 
 
 class SimulationDiverged(QuadtuneError, RuntimeError):
-    """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box)."""
+    """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box).
+
+    Raised after the partial outputs are written; ``partial`` is what the run produced up to
+    the stop (the command's result), so a caller can still show it.
+    """
 
     exit_code = 8
+
+    def __init__(self, message: str, partial: object = None) -> None:
+        super().__init__(message)
+        self.partial = partial
 
 
 class LinkError(QuadtuneError, OSError):

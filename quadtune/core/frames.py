@@ -118,26 +118,18 @@ def quat_normalize(q: ArrayLike) -> F64:
     return np.where(u[..., :1] < 0.0, -u, u)
 
 
-def quat_multiply(a: ArrayLike, b: ArrayLike) -> F64:
-    """Hamilton product a*b of scalar-first quaternions."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
+def quat_multiply_s(
+    a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """Hamilton product a*b of two scalar-first quaternions (plain floats, for inner loops)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
     )
-
-
-def quat_conjugate(q: ArrayLike) -> F64:
-    """Conjugate (inverse for unit quaternions)."""
-    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def quat_from_euler(euler_rad: ArrayLike) -> F64:

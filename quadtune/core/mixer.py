@@ -81,10 +81,6 @@ class Mixer:
         self.torque_scale_frd_nm = px4_torque_scale(self.B * self.f_max_n)
         self._cols = [tuple(float(v) for v in self.B_inv[i]) for i in range(4)]
 
-    def allocate(self, torque_frd_nm: F64, thrust_n: float) -> F64:
-        """Unsaturated motor thrusts B^-1 [tau; T] (N)."""
-        return self.B_inv @ np.array([*torque_frd_nm, thrust_n])
-
     def mix(
         self, tx: float, ty: float, tz: float, thrust_n: float
     ) -> tuple[tuple[float, float, float, float], bool]:
@@ -142,7 +138,3 @@ class Mixer:
     def normalise_torque(self, torque_frd_nm: F64) -> F64:
         """Torque over the per-axis maximum, as PX4's vehicle_torque_setpoint."""
         return np.asarray(torque_frd_nm, dtype=float) / self.torque_scale_frd_nm
-
-    def torque_from_normalised(self, torque_norm: F64) -> F64:
-        """Normalised torque setpoint back to N m."""
-        return np.asarray(torque_norm, dtype=float) * self.torque_scale_frd_nm

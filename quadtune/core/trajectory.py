@@ -200,11 +200,6 @@ class Curve:
                 f"(|grad f| = {g[i]:.3g}); the law needs grad f != 0 on f = 0"
             )
 
-    def gradient_norm(self, x: float, y: float) -> float:
-        """|grad f| at a point."""
-        _, fx, fy = self._tape1(x, y)
-        return math.hypot(fx, fy)
-
 
 def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = None) -> Curve:
     """The Curve of a configured trajectory; raises TrajectoryError on a broken constraint."""

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,19 +39,16 @@ class VehicleState:
     motor_thrust_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class RigidBodyLayout:
-    """Slices of the rigid body's flat state vector; the size derives from the fields."""
+Quat = tuple[float, float, float, float]
 
-    pos: tuple[int, int] = (0, 3)
-    vel: tuple[int, int] = (3, 6)
-    q: tuple[int, int] = (6, 10)
-    omega: tuple[int, int] = (10, 13)
-    motors: tuple[int, int] = (13, 17)
 
-    @property
-    def size(self) -> int:
-        return max(getattr(self, f.name)[1] for f in fields(self))
+def rigid_parts(v: Sequence[float]) -> tuple[Vec3, Vec3, Quat, Vec3]:
+    """(pos_ned_m, vel_ned_m_s, q_ned_frd, omega_frd_rad_s) of a flat rigid-body state.
+
+    The flat state is [pos(3), vel(3), q(4), omega(3), motor thrust(4)], as the kernels'; plain
+    indexing, since the loop calls this every step.
+    """
+    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8], v[9]), (v[10], v[11], v[12])
 
 
 def rk4_step(
@@ -77,8 +74,6 @@ class RigidBody:
     The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled by numba); this class
     holds the parameters and converts states at the boundary.
     """
-
-    layout = RigidBodyLayout()
 
     def __init__(self, scenario: Scenario) -> None:
         v = scenario.vehicle
@@ -112,13 +107,7 @@ class RigidBody:
     def state(self, x: Sequence[float]) -> VehicleState:
         """VehicleState from the flat state."""
         v = [float(a) for a in x]
-        return VehicleState(
-            (v[0], v[1], v[2]),
-            (v[3], v[4], v[5]),
-            (v[6], v[7], v[8], v[9]),
-            (v[10], v[11], v[12]),
-            (v[13], v[14], v[15], v[16]),
-        )
+        return VehicleState(*rigid_parts(v), (v[13], v[14], v[15], v[16]))
 
     def disturbance_torque_frd_nm(self, thrust_n: float) -> Vec3:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
@@ -127,13 +116,6 @@ class RigidBody:
     def set_wind(self, wind_ned_m_s: Sequence[float]) -> None:
         """The air's velocity (NED, m/s) the drag acts against, until the next call."""
         self.params[kernels.P_WIND : kernels.P_WIND + 3] = wind_ned_m_s
-
-    def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> np.ndarray:
-        """State derivative for motor thrust commands (N), checked."""
-        if len(x) != self.layout.size or len(motor_cmd_n) != 4:
-            raise ValueError(f"expected {self.layout.size} states and 4 commands")
-        cmd = np.clip(np.asarray(motor_cmd_n, dtype=float), 0.0, self.f_max)
-        return kernels.rigid_rhs(np.asarray(x, dtype=float), cmd, self.params)
 
     def step(self, t: float, x: np.ndarray, motor_cmd_n: Sequence[float], h: float) -> np.ndarray:
         """Advance by h with the commands (N, clipped to [0, F_max]) held."""

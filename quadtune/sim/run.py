@@ -26,7 +26,13 @@ from quadtune.core.controller import Controller, TrajectoryController, build_con
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve, build_curve
-from quadtune.sim.plant import IdealInnerLoop, RigidBody, ThesisModel, VehicleState
+from quadtune.sim.plant import (
+    IdealInnerLoop,
+    RigidBody,
+    ThesisModel,
+    VehicleState,
+    rigid_parts,
+)
 
 LOG_FIELDS = (
     "t_s",
@@ -136,12 +142,8 @@ class _Sensors:
 
 def _noisy_quat(q: tuple[float, ...], n: np.ndarray) -> tuple[float, float, float, float]:
     """q * dq(n) for a small rotation vector n (rad), renormalised."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    a, b, c = float(n[0]) * 0.5, float(n[1]) * 0.5, float(n[2]) * 0.5
-    qw = w - x * a - y * b - z * c
-    qx = w * a + x + y * c - z * b
-    qy = w * b - x * c + y + z * a
-    qz = w * c + x * b - y * a + z
+    dq = (1.0, float(n[0]) * 0.5, float(n[1]) * 0.5, float(n[2]) * 0.5)
+    qw, qx, qy, qz = frames.quat_multiply_s((q[0], q[1], q[2], q[3]), dq)
     norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     return qw / norm, qx / norm, qy / norm, qz / norm
 
@@ -234,13 +236,7 @@ class _RigidPlant:
         self.x0 = self.body.initial(start)
 
     def read(self, x: np.ndarray) -> tuple:
-        v = x.tolist()
-        return (
-            (v[0], v[1], v[2]),
-            (v[3], v[4], v[5]),
-            (v[6], v[7], v[8], v[9]),
-            (v[10], v[11], v[12]),
-        )
+        return rigid_parts(x.tolist())
 
     def actuate(self, controls: tuple[float, float, float, float]) -> bool:
         self.cmds, saturated = self.mixer.mix(*controls)
@@ -384,14 +380,7 @@ def _ideal_loop(
     return rows, run
 
 
-def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tuple:
-    if isinstance(plant, RigidBody):
-        return (
-            (x[0], x[1], x[2]),
-            (x[3], x[4], x[5]),
-            (x[6], x[7], x[8], x[9]),
-            (x[10], x[11], x[12]),
-        )
+def _read(plant: IdealInnerLoop, x: list[float]) -> tuple:
     st = plant.state(x)
     return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
