@@ -31,7 +31,7 @@ ROTOR_SIGNS_XY = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))  # PX4 qua
 ROTOR_CCW = (True, True, False, False)
 
 
-def com_torque_frd_nm(com_offset_frd_m: Sequence[float], thrust_n: float) -> Vec3:
+def com_torque_frd_nm(com_offset_frd_m: Sequence[float] | F64, thrust_n: float) -> Vec3:
     """Torque (N m, FRD) of a thrust T along -z at a CoM offset r (m): (r_y T, -r_x T, 0).
 
     Plain float code, so the simulator's numba kernels compile this same function.

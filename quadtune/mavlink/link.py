@@ -19,7 +19,7 @@ import struct
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, cast
 
 from quadtune.core.errors import LinkError
 
@@ -136,7 +136,7 @@ class MavutilLink:
         msg = common.MAVLink_param_set_message(system, component, name.encode(), 0.0, param_type)
         payload = raw + struct.pack("<BB16sB", system, component, name.encode(), param_type)
         # Pack the raw bytes ourselves: pymavlink's pack() goes through a Python float.
-        msg.pack = lambda mav, force_mavlink1=False: msg._pack(  # type: ignore[method-assign]
+        msg.pack = lambda mav, force_mavlink1=False: msg._pack(
             mav, msg.crc_extra, payload, force_mavlink1=force_mavlink1
         )
         self._mav.send(msg)
@@ -251,7 +251,7 @@ class FakeVehicle:
             if name not in self.params or self.params[name].param_type != ptype:
                 return []
             self.sets_received.append(name)
-            self.params[name] = FakeParam(bytes(raw), int(ptype))  # type: ignore[arg-type]
+            self.params[name] = FakeParam(bytes(cast(bytes, raw)), int(cast(int, ptype)))
             return [] if self.cut else [self.value_msg(name)]
         return []
 

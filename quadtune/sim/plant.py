@@ -51,6 +51,10 @@ def rigid_parts(v: Sequence[float]) -> tuple[Vec3, Vec3, Quat, Vec3]:
     return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8], v[9]), (v[10], v[11], v[12])
 
 
+def _vec3(a: Sequence[float] | np.ndarray) -> Vec3:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
 def rk4_step(
     rhs: Callable[[float, list[float]], list[float]], t: float, x: list[float], h: float
 ) -> list[float]:
@@ -113,7 +117,7 @@ class RigidBody:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
         return com_torque_frd_nm(self.com, thrust_n)
 
-    def set_wind(self, wind_ned_m_s: Sequence[float]) -> None:
+    def set_wind(self, wind_ned_m_s: Sequence[float] | np.ndarray) -> None:
         """The air's velocity (NED, m/s) the drag acts against, until the next call."""
         self.params[kernels.P_WIND : kernels.P_WIND + 3] = wind_ned_m_s
 
@@ -157,10 +161,12 @@ class ThesisModel:
         e_ned = frames.euler_ned_from_nwu(np.array(x[6:9]))
         q = frames.quat_from_euler(e_ned)
         omega_frd = frames.frd_from_flu(np.array(x[9:12]))  # angle rates stand in for body rates
-        t = lambda a: tuple(float(v) for v in a)  # noqa: E731
         return VehicleState(
-            t(frames.ned_from_nwu(x[0:3])), t(frames.ned_from_nwu(x[3:6])), t(q), t(omega_frd)
-        )  # type: ignore[arg-type]
+            _vec3(frames.ned_from_nwu(x[0:3])),
+            _vec3(frames.ned_from_nwu(x[3:6])),
+            (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+            _vec3(omega_frd),
+        )
 
     def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
         """Hold torques (given in FRD, converted to FLU) and thrust until the next call."""

@@ -18,6 +18,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -292,7 +293,7 @@ def _flight_loop(
     plant: _RigidPlant | _ThesisPlant
     plant = _ThesisPlant(s, start) if sim.model == "thesis" else _RigidPlant(s, mixer, start)
     read, actuate, advance = plant.read, plant.actuate, plant.advance
-    x = plant.x0
+    x: Any = plant.x0  # the plant's own state vector: an array (rigid) or a list (thesis)
     log_every = _every(sim.log_rate_hz, dt)
     report_every = max(1, n_steps // 50)
     bound = sim.bound_m

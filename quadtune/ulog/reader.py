@@ -32,6 +32,7 @@ import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ _SIGNALS = (
 _TAIL_BYTES = 4 << 20
 
 
-def _last_record_offset(tail: bytes, d, unpack_types: dict) -> int:
+def _last_record_offset(tail: bytes, d: Any, unpack_types: dict[str, Any]) -> int:
     """Offset in ``tail`` of dataset ``d``'s last 'D' message, or -1 if not found."""
     ts = d.data.get("timestamp")
     if ts is None or ts.size == 0:
@@ -154,7 +155,7 @@ def _last_record_offset(tail: bytes, d, unpack_types: dict) -> int:
         end = pos + len(key) - 1
 
 
-def _tail_truncated(path: Path, ulog) -> bool:
+def _tail_truncated(path: Path, ulog: Any) -> bool:
     """True when the file ends inside a message.
 
     pyulog stops silently at a cut. From the last parsed data message (found by its header and
@@ -179,7 +180,7 @@ def _tail_truncated(path: Path, ulog) -> bool:
     return pos != n
 
 
-def _parse(path: Path, topics: Sequence[str]):
+def _parse(path: Path, topics: Sequence[str]) -> tuple[Any, bool, list[str]]:
     """Run pyulog on ``path``; returns (ULog, truncated, pyulog's printed lines)."""
     from pyulog import ULog
     from pyulog.core import ULogException
@@ -210,7 +211,13 @@ def _parse(path: Path, topics: Sequence[str]):
     return ulog, _tail_truncated(path, ulog), lines
 
 
-def _pick(path: Path, datasets, name: str, want: int | None, instances: dict) -> object | None:
+def _pick(
+    path: Path,
+    datasets: list[Any],
+    name: str,
+    want: int | None,
+    instances: dict[str, tuple[int, tuple[int, ...]]],
+) -> Any | None:
     """The dataset of topic ``name`` with multi_id ``want``; by default 0, else the lowest."""
     found = sorted((d for d in datasets if d.name == name), key=lambda d: d.multi_id)
     if not found:
@@ -228,7 +235,7 @@ def _pick(path: Path, datasets, name: str, want: int | None, instances: dict) ->
     return chosen
 
 
-def _bulk_range(datasets, start_us: int) -> tuple[float, float]:
+def _bulk_range(datasets: list[Any], start_us: int) -> tuple[float, float]:
     """Robust [begin, end] of the log [s]: medians over topics of their 1st/99th percentile."""
     lo, hi = [], []
     for d in datasets:
@@ -260,7 +267,7 @@ def _clean_mask(t_s: np.ndarray, begin: float, end: float) -> tuple[np.ndarray, 
     return keep, n_absurd, 0
 
 
-def _columns(d, names: Sequence[str]) -> np.ndarray | None:
+def _columns(d: Any, names: Sequence[str]) -> np.ndarray | None:
     """Columns of dataset ``d`` as float64 (N, k), or None if one is missing."""
     if not all(n in d.data for n in names):
         return None
@@ -283,14 +290,14 @@ def _q(prefix: str) -> tuple[str, ...]:
     return tuple(f"{prefix}[{i}]" for i in range(4))
 
 
-def _q_d_valid(values: np.ndarray, d) -> np.ndarray:
+def _q_d_valid(values: np.ndarray, d: Any) -> np.ndarray:
     if "q_d_valid" in d.data:
         values = values.copy()
         values[d.data["q_d_valid"] == 0] = np.nan
     return values
 
 
-def _neg(values: np.ndarray, d) -> np.ndarray:
+def _neg(values: np.ndarray, d: Any) -> np.ndarray:
     return -values
 
 
@@ -362,7 +369,7 @@ def _signal(name: str, datasets: Mapping[str, tuple], topics: Sequence[str]) -> 
     return None
 
 
-def _version(ulog) -> str | None:
+def _version(ulog: Any) -> str | None:
     """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded."""
     with contextlib.suppress(Exception):
         v = ulog.get_version_info_str()
@@ -389,10 +396,7 @@ def load_flight(
     topic is absent); damage that leaves data is reported in ``warnings``.
     """
     path = Path(path)
-    if not path.is_file():
-        raise LogError(f"{path}: no such file")
-    if os.path.getsize(path) < 16:
-        raise NotAULogError(f"{path}: not a ULog file (only {os.path.getsize(path)} bytes)")
+    _check_file(path)
     topics = tuple(ANALYSIS_TOPICS if topics is None else topics)
     ulog, truncated, printed = _parse(path, topics)
     if not ulog.data_list:
@@ -401,11 +405,51 @@ def load_flight(
             " definitions only?)"
         )
     start = int(ulog.start_timestamp)
-    warnings: list[str] = []
+    warnings = _read_warnings(path, ulog, truncated, printed)
     data_list = [d for d in ulog.data_list if "timestamp" in d.data]
-    for d in ulog.data_list:
-        if "timestamp" not in d.data:
-            warnings.append(f"{path}: topic {d.name!r} has no timestamp field; ignored")
+    chosen: dict[str, tuple[int, tuple[int, ...]]] = {}
+    datasets = _datasets(path, data_list, topics, dict(instances or {}), start, chosen, warnings)
+    _require(path, datasets, required)
+    for name, (multi, ids) in chosen.items():
+        if len(ids) > 1:
+            warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
+    signals = {name: _signal(name, datasets, topics) for name in _SIGNALS}
+    pos, vel = signals.pop("pos_ned_m"), signals.pop("vel_ned_m_s")
+    if pos is None or vel is None:
+        fields = "x, y, z" if pos is None else "vx, vy, vz"
+        raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no {fields} fields")
+    ends = [s.t_s[-1] for s in (pos, vel, *signals.values()) if s is not None and len(s)]
+    return FlightLog(
+        path=path,
+        px4_version=_version(ulog),
+        start_timestamp_us=start,
+        duration_s=float(max(ends)) if ends else 0.0,
+        pos_ned_m=pos,
+        vel_ned_m_s=vel,
+        instances=chosen,
+        parameters=dict(ulog.initial_parameters),
+        truncated=truncated,
+        corrupt=bool(ulog.file_corruption),
+        warnings=tuple(warnings),
+        **signals,  # the optional signals, by field name
+    )
+
+
+def _check_file(path: Path) -> None:
+    """A file of at least the 16-byte ULog header, or a :class:`LogError`."""
+    if not path.is_file():
+        raise LogError(f"{path}: no such file")
+    if os.path.getsize(path) < 16:
+        raise NotAULogError(f"{path}: not a ULog file (only {os.path.getsize(path)} bytes)")
+
+
+def _read_warnings(path: Path, ulog: Any, truncated: bool, printed: list[str]) -> list[str]:
+    """What went wrong while reading that still left data: one line each."""
+    warnings = [
+        f"{path}: topic {d.name!r} has no timestamp field; ignored"
+        for d in ulog.data_list
+        if "timestamp" not in d.data
+    ]
     if truncated:
         warnings.append(f"{path}: the file ends in the middle of a message (truncated)")
     if ulog.file_corruption:
@@ -416,16 +460,26 @@ def load_flight(
     if ulog.dropouts:
         lost = sum(d.duration for d in ulog.dropouts)
         warnings.append(f"{path}: {len(ulog.dropouts)} logging dropouts, {lost} ms lost in all")
+    return warnings
 
-    chosen: dict[str, tuple[int, tuple[int, ...]]] = {}
-    want = dict(instances or {})
-    begin, end = _bulk_range(data_list, start)
-    datasets: dict[str, tuple] = {}
+
+def _datasets(
+    path: Path,
+    data_list: list[Any],
+    topics: Sequence[str],
+    want: dict[str, int],
+    start_us: int,
+    chosen: dict[str, tuple[int, tuple[int, ...]]],
+    warnings: list[str],
+) -> dict[str, tuple[Any, np.ndarray, np.ndarray, int]]:
+    """Per topic: (dataset, t_s, keep-mask, multi_id), with dropped samples counted in warnings."""
+    begin, end = _bulk_range(data_list, start_us)
+    datasets: dict[str, tuple[Any, np.ndarray, np.ndarray, int]] = {}
     for name in topics:
         d = _pick(path, data_list, name, want.get(name), chosen)
         if d is None:
             continue
-        t_s = (d.data["timestamp"].astype(np.int64) - start) / 1e6
+        t_s = (d.data["timestamp"].astype(np.int64) - start_us) / 1e6
         keep, n_absurd, n_order = _clean_mask(t_s, begin, end)
         if n_absurd:
             warnings.append(
@@ -435,6 +489,11 @@ def load_flight(
         if n_order:
             warnings.append(f"{path}: {name}: dropped {n_order} non-monotonic sample(s)")
         datasets[name] = (d, t_s, keep, d.multi_id)
+    return datasets
+
+
+def _require(path: Path, datasets: Mapping[str, tuple], required: Sequence[str]) -> None:
+    """A :class:`MissingTopicError` for the first required topic without samples."""
     for name in required:
         if name not in datasets or not datasets[name][2].any():
             raise MissingTopicError(
@@ -443,24 +502,3 @@ def load_flight(
                 if name == POSITION_TOPIC
                 else f"{path}: topic {name!r} is missing"
             )
-    for name, (multi, ids) in chosen.items():
-        if len(ids) > 1:
-            warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
-
-    signals = {name: _signal(name, datasets, topics) for name in _SIGNALS}
-    for name, fields in (("pos_ned_m", "x, y, z"), ("vel_ned_m_s", "vx, vy, vz")):
-        if signals[name] is None:
-            raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no {fields} fields")
-    ends = [s.t_s[-1] for s in signals.values() if s is not None and len(s)]
-    return FlightLog(
-        path=path,
-        px4_version=_version(ulog),
-        start_timestamp_us=start,
-        duration_s=float(max(ends)) if ends else 0.0,
-        instances=chosen,
-        parameters=dict(ulog.initial_parameters),
-        truncated=truncated,
-        corrupt=bool(ulog.file_corruption),
-        warnings=tuple(warnings),
-        **signals,
-    )

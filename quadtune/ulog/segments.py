@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,9 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def _held(state: Series | None, t_end_s: float, pred) -> list[Interval]:
+def _held(
+    state: Series | None, t_end_s: float, pred: Callable[[np.ndarray], np.ndarray]
+) -> list[Interval]:
     """Intervals where ``pred(value)`` holds for a held state, the last one until ``t_end_s``."""
     if state is None or len(state) == 0:
         return []
@@ -259,7 +262,7 @@ def _ok(values: np.ndarray, limit: float) -> np.ndarray:
 
 
 def _stats(sig: _HoverSignals, sel: np.ndarray) -> dict[str, float]:
-    def agg(fn, x):
+    def agg(fn: Callable[[np.ndarray], Any], x: np.ndarray) -> float:
         x = x[sel]
         x = x[np.isfinite(x)]
         return float(fn(x)) if x.size else float("nan")

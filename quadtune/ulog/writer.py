@@ -281,7 +281,7 @@ def write_ulog(
         fh.write(head)
         pos = 0
         for offset, msg in logs:
-            fh.write(memoryview(data[pos:offset]))
+            fh.write(data[pos:offset].data)
             fh.write(msg)
             pos = offset
-        fh.write(memoryview(data[pos:]))
+        fh.write(data[pos:].data)
