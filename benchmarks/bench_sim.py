@@ -88,7 +88,7 @@ def run_quadtune(overrides: tuple[str, ...] = ()) -> dict[str, Any]:
         "sim_wall_s": result.sim_wall_s,
         "rms_xy_m": circle_rms_m(
             log["t_s"],
-            log["pos"][:, :2],
+            log["pos_ned_m"][:, :2],
             tr.center_m,
             tr.radius_m,
             scenario.simulation.duration_s / 2,

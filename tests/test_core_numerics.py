@@ -276,11 +276,11 @@ def test_thesis_model_agrees_with_rigid_body_near_hover() -> None:
     for model in ("thesis", "rigid_body"):
         base["simulation"]["model"] = model
         runs[model] = simulate(build_scenario(base)).log
-    diff = np.abs(runs["thesis"]["pos"] - runs["rigid_body"]["pos"])
+    diff = np.abs(runs["thesis"]["pos_ned_m"] - runs["rigid_body"]["pos_ned_m"])
     assert diff.max() < 5e-3
     att = np.abs(
-        frames.euler_from_quat(runs["thesis"]["q"])
-        - frames.euler_from_quat(runs["rigid_body"]["q"])
+        frames.euler_from_quat(runs["thesis"]["q_ned_frd"])
+        - frames.euler_from_quat(runs["rigid_body"]["q_ned_frd"])
     )
     assert math.degrees(att[:, :2].max()) < 0.5
 
@@ -340,7 +340,7 @@ def test_tilt_limit_is_counted_with_its_times() -> None:
     assert tilt["steps"] > 0 and tilt["episodes"] >= 1
     assert 0.0 <= tilt["first_t_s"] <= tilt["last_t_s"] <= 4.0
     # the cap holds: the reference tilt never exceeds 5 deg (plus float slack)
-    ref = r.log["ref"]
+    ref = r.log["euler_ref_rad"]
     tilt_ref = np.degrees(np.arccos(np.cos(ref[:, 0]) * np.cos(ref[:, 1])))
     assert tilt_ref.max() <= 5.0 + 1e-6
 
@@ -349,8 +349,8 @@ def test_tangent_yaw_points_along_the_direction_of_travel() -> None:
     s = build_scenario({"movement": {"yaw_mode": "tangent"}, "simulation": {"duration_s": 15.0}})
     r = simulate(s)
     late = r.log["t_s"] > 10.0
-    yaw = frames.euler_from_quat(r.log["q"][late])[:, 2]
-    vel = r.log["vel"][late]
+    yaw = frames.euler_from_quat(r.log["q_ned_frd"][late])[:, 2]
+    vel = r.log["vel_ned_m_s"][late]
     course = np.arctan2(vel[:, 1], vel[:, 0])
     assert np.degrees(np.abs(frames.wrap_pi(yaw - course))).max() < 5.0
 

@@ -20,7 +20,7 @@ def result():
 def closed_forms(result):
     g = result.scenario.gains
     actual = plots.transient_series(result)
-    p0, v0 = result.log["pos"][0], result.log["vel"][0]
+    p0, v0 = result.log["pos_ned_m"][0], result.log["vel_ned_m_s"][0]
     _, fx, fy = result.curve.eval(p0[:1], p0[1:2])[:3]
     t = np.linspace(0.0, result.scenario.simulation.duration_s, 301)
     f_dot0 = float(fx[0] * v0[0] + fy[0] * v0[1])
@@ -47,8 +47,8 @@ def test_xy_reference_is_the_curve_in_a_map_view(result):
     np.testing.assert_array_equal(ref.get_xdata(), pts[:, 1])
     np.testing.assert_array_equal(ref.get_ydata(), pts[:, 0])
     flown = _line(ax, "flown")
-    np.testing.assert_array_equal(flown.get_xdata(), result.log["pos"][:, 1])
-    np.testing.assert_array_equal(flown.get_ydata(), result.log["pos"][:, 0])
+    np.testing.assert_array_equal(flown.get_xdata(), result.log["pos_ned_m"][:, 1])
+    np.testing.assert_array_equal(flown.get_ydata(), result.log["pos_ned_m"][:, 0])
     assert ax.get_xlabel() == "y east [m]"
     assert ax.get_ylabel() == "x north [m]"
     assert ax.get_aspect() == 1.0
@@ -76,7 +76,7 @@ def test_3d_reference_sits_at_z_ref_with_floor_projections(result):
     np.testing.assert_array_equal(ys, pts[:, 0])
     np.testing.assert_allclose(zs, result.scenario.movement.z_ref_m)
     fx, fy, fz = _line(ax, "flown").get_data_3d()
-    np.testing.assert_allclose(fz, -result.log["pos"][:, 2])  # height positive up
+    np.testing.assert_allclose(fz, -result.log["pos_ned_m"][:, 2])  # height positive up
     _, _, floor = _line(ax, "floor_flown").get_data_3d()
     assert np.all(floor == 0.0)
     assert ax.get_zlabel() == "height [m]"
@@ -86,13 +86,13 @@ def test_3d_reference_sits_at_z_ref_with_floor_projections(result):
 def test_attitude_axes_are_degrees_of_the_log(result):
     fig = plots.attitude_figure(result)
     assert len(fig.axes) == 3
-    euler = frames.euler_from_quat(result.log["q"])
+    euler = frames.euler_from_quat(result.log["q_ned_frd"])
     for i, ax in enumerate(fig.axes):
         assert ax.get_ylabel().endswith("[deg]")
         angle = np.unwrap(euler[:, i]) if i == 2 else euler[:, i]
         np.testing.assert_allclose(_line(ax, "actual").get_ydata(), np.degrees(angle))
     roll_ref = _line(fig.axes[0], "reference").get_ydata()
-    np.testing.assert_allclose(roll_ref, np.degrees(result.log["ref"][:, 0]), atol=1e-9)
+    np.testing.assert_allclose(roll_ref, np.degrees(result.log["euler_ref_rad"][:, 0]), atol=1e-9)
     # the run tilts: a plot of zeros or of radians would not reach a degree
     assert np.max(np.abs(roll_ref)) > 1.0
     assert fig.axes[-1].get_xlabel() == "time [s]"
@@ -101,7 +101,7 @@ def test_attitude_axes_are_degrees_of_the_log(result):
 def test_transient_series_are_f_z_v():
     res = simulate(build_scenario({"simulation": {"duration_s": 1.0}}))
     s = plots.transient_series(res)
-    pos = res.log["pos"]
+    pos = res.log["pos_ned_m"]
     c, r = res.scenario.trajectory.center_m, res.scenario.trajectory.radius_m
     np.testing.assert_allclose(s["F"], np.hypot(pos[:, 0] - c[0], pos[:, 1] - c[1]) - r,
                                atol=1e-12)  # fmt: skip

@@ -96,7 +96,7 @@ def path_3d_figure(result: SimResult) -> Figure:
     fig = _new_figure((8.0, 7.0))
     ax = fig.add_subplot(projection="3d")
     ref = _reference_enu(result)
-    flown = frames.enu_from_ned(result.log["pos"])
+    flown = frames.enu_from_ned(result.log["pos_ned_m"])
     floor = min(0.0, float(np.nanmin(flown[:, 2])) if len(flown) else 0.0)
 
     # flown first, reference on top: a good track hides one under the other
@@ -127,7 +127,7 @@ def xy_figure(result: SimResult) -> Figure:
     fig = _new_figure((7.0, 6.5))
     ax = fig.add_subplot()
     pts = result.curve.points_m
-    pos = result.log["pos"]
+    pos = result.log["pos_ned_m"]
 
     (line,) = ax.plot(pos[:, 1], pos[:, 0], label="flown", **_FLOWN_STYLE)
     line.set_gid("flown")
@@ -169,8 +169,8 @@ def attitude_figure(result: SimResult) -> Figure:
     fig = _new_figure((9.0, 7.0))
     axes = fig.subplots(3, 1, sharex=True)
     t = result.log["t_s"]
-    actual = frames.euler_from_quat(result.log["q"]) if len(t) else np.zeros((0, 3))
-    ref = result.log["ref"].reshape(-1, 3)
+    actual = frames.euler_from_quat(result.log["q_ned_frd"]) if len(t) else np.zeros((0, 3))
+    ref = result.log["euler_ref_rad"].reshape(-1, 3)
     for i, ax in enumerate(axes):
         a = np.unwrap(actual[:, i]) if i == 2 and len(t) else actual[:, i]
         # the reference drawn on the same branch as the actual angle (yaw wraps at +-180 deg)
@@ -251,8 +251,10 @@ def transient_series(result: SimResult) -> dict[str, np.ndarray]:
     as in :mod:`quadtune.core.metrics`.
     """
     log = result.log
-    pos = log["pos"].reshape(-1, 3)
-    err = tracking_errors(log["t_s"], pos, log["vel"], result.curve, result.scenario.movement)
+    pos = log["pos_ned_m"].reshape(-1, 3)
+    err = tracking_errors(
+        log["t_s"], pos, log["vel_ned_m_s"], result.curve, result.scenario.movement
+    )
     return {
         "t_s": np.asarray(log["t_s"], dtype=float),
         "F": result.curve.value(pos[:, 0], pos[:, 1]),

@@ -32,8 +32,8 @@ def tracking(result: SimResult) -> TrackingErrors:
     log = result.log
     return tracking_errors(
         log["t_s"],
-        logged_float32(log["pos"]),
-        logged_float32(log["vel"]),
+        logged_float32(log["pos_ned_m"]),
+        logged_float32(log["vel_ned_m_s"]),
         result.curve,
         result.scenario.movement,
     )
@@ -43,7 +43,7 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
     """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
     log = result.log
     err = tracking(result)
-    pos = logged_float32(log["pos"])
+    pos = logged_float32(log["pos_ned_m"])
     return {
         "t_s": log["t_s"],
         "F": result.curve.value(pos[:, 0], pos[:, 1]),

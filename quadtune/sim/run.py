@@ -35,23 +35,27 @@ from quadtune.sim.plant import (
     rigid_parts,
 )
 
+#: The keys of :attr:`SimResult.log`, in the order of a loop's log rows: time; true position,
+#: velocity (NED), attitude (FRD in NED, scalar first) and body rates (FRD); the reference
+#: (roll, pitch, yaw); the commanded total thrust and torque (FRD); the motor thrust commands
+#: (PX4 order); the attitude error E of the structural law (zeros for other controllers).
 LOG_FIELDS = (
     "t_s",
-    "pos",
-    "vel",
-    "q",
-    "omega",
-    "ref",
+    "pos_ned_m",
+    "vel_ned_m_s",
+    "q_ned_frd",
+    "omega_frd_rad_s",
+    "euler_ref_rad",
     "thrust_n",
-    "torque_nm",
-    "motors_n",
-    "att_err",
+    "torque_frd_nm",
+    "motor_thrust_n",
+    "att_err_rad",
 )
 
 
 @dataclass
 class SimResult:
-    """What a run produced; ``log`` arrays are sampled at the log rate (true state)."""
+    """What a run produced; ``log`` arrays (keys :data:`LOG_FIELDS`) at the log rate, true state."""
 
     scenario: Scenario
     curve: Curve

@@ -51,7 +51,7 @@ def build_topics(result: SimResult) -> list[TopicData]:
     log = result.log
     ts = timestamps_us(log["t_s"])
     n = len(ts)
-    pos, vel, q = log["pos"], log["vel"], log["q"]
+    pos, vel, q = log["pos_ned_m"], log["vel_ned_m_s"], log["q_ned_frd"]
     acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
     euler = frames.euler_from_quat(q) if n else np.zeros((0, 3))
     ones = np.ones(n, dtype=np.uint8)
@@ -86,21 +86,23 @@ def build_topics(result: SimResult) -> list[TopicData]:
             "vehicle_attitude_setpoint",
             {
                 "timestamp": ts,
-                "q_d": frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4)),
+                "q_d": frames.quat_from_euler(log["euler_ref_rad"]) if n else np.zeros((0, 4)),
                 "thrust_body": thrust_body,
             },
         ),
-        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
+        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega_frd_rad_s"]}),
         topic(
             "vehicle_torque_setpoint",
-            {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
+            {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_frd_nm"])},
         ),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
         topic(
             "actuator_motors",
             {
                 "timestamp": ts,
-                "control": np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]),
+                "control": np.hstack(
+                    [log["motor_thrust_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]
+                ),
             },
         ),
         _trajectory_setpoint(result, ts),
@@ -131,7 +133,7 @@ def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:
     n = len(ts)
     if n == 0:
         return topic("trajectory_setpoint", {"timestamp": ts})
-    foot = result.curve.project(log["pos"][:, :2])
+    foot = result.curve.project(log["pos_ned_m"][:, :2])
     z_ref, v_ref = MovementField(s.movement).refs(foot[:, 0], foot[:, 1])
     tangent = result.curve.tangent(foot, result.curve.sigma(s.movement.direction))
     yaw = (
