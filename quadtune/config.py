@@ -10,6 +10,10 @@ the key path, what was expected and what was found:
 ``--set key.path=value`` overrides are applied to the raw mapping before validation, so they get
 the same checks; the value is parsed as YAML (``--set gains.k_f=2.5``,
 ``--set initial.pos_ned_m=[0,0,-1]``).
+
+YAML is read with ruamel.yaml's safe loader (YAML 1.2: ``1e-3`` is a number, ``yes`` a string).
+:func:`validate` is the one validator: any frozen dataclass whose fields are the YAML keys (the
+scenario, the parameter map) goes through it.
 """
 
 from __future__ import annotations
@@ -22,8 +26,6 @@ import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin
-
-import yaml
 
 from quadtune.core import params as P
 from quadtune.core.errors import ConfigError
@@ -40,21 +42,38 @@ def load_config(path: Path | str, overrides: Sequence[str] = ()) -> P.Scenario:
     return build_scenario(raw, source=str(path))
 
 
-def read_yaml(path: Path) -> dict[str, Any]:
-    """The YAML mapping at ``path``, or a ConfigError naming the file."""
+def _yaml() -> Any:
+    """ruamel.yaml's safe loader and dumper (pure Python: the same YAML 1.2 everywhere)."""
+    from ruamel.yaml import YAML
+
+    y = YAML(typ="safe", pure=True)
+    y.default_flow_style = False
+    y.representer.sort_base_mapping_type_on_output = False  # keep the dataclasses' field order
+    return y
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """The data of a YAML text, or a ConfigError naming ``source`` and the line."""
+    from ruamel.yaml.error import YAMLError
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: config file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
+        return _yaml().load(text)
+    except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise ConfigError(f"{path}: YAML syntax error{where}: {problem}") from None
+        raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
+
+
+def read_yaml(path: Path, what: str = "config file") -> dict[str, Any]:
+    """The YAML mapping at ``path``, or a ConfigError naming the file (``what`` it is)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    data = parse_yaml(text, str(path))
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -69,8 +88,8 @@ def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set")
     if not sep or not key:
         raise ConfigError(f"--set {item!r}: expected key.path=value")
     try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError:
+        value = parse_yaml(text, "--set") if text.strip() else None
+    except ConfigError:
         raise ConfigError(f"--set {key}: cannot parse value {text!r}") from None
     parts = key.split(".")
     node: Any = raw
@@ -89,6 +108,14 @@ def build_scenario(raw: Mapping[str, Any], source: str = "<config>") -> P.Scenar
     return _build(P.Scenario, raw, "", source)
 
 
+def validate(cls: type[T], raw: Any, source: str) -> T:
+    """Validate a raw mapping into the frozen dataclass ``cls`` (fields = YAML keys).
+
+    Errors name ``source``, the key path, what was expected and what was found.
+    """
+    return _build(cls, raw, "", source)
+
+
 def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
     """Plain-data form of a scenario (tuples as lists), for logs and JSON."""
 
@@ -104,14 +131,18 @@ def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
 
 def scenario_to_yaml(scenario: P.Scenario) -> str:
     """The full, resolved scenario as YAML text."""
-    return yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
+    import io
+
+    out = io.StringIO()
+    _yaml().dump(scenario_to_dict(scenario), out)
+    return out.getvalue()
 
 
 # --- the generic validator ----------------------------------------------------------------
 
 
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls, vars(P))
+    return typing.get_type_hints(cls)
 
 
 def _field_type(cls: Any, name: str, keypath: str, source: Path | str) -> Any:
@@ -158,6 +189,10 @@ def _build(cls: type[T], raw: Any, keypath: str, source: str) -> T:
             raise ConfigError(
                 f"{source}: {_join(keypath, str(key))}: unknown key{_suggest(str(key), fields)}"
             )
+    for name, f in fields.items():
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and name not in raw:
+            raise ConfigError(f"{source}: {_join(keypath, name)}: expected a value, found none")
     values = {}
     for name, value in raw.items():
         sub = _join(keypath, name)
@@ -192,6 +227,15 @@ def _convert(tp: Any, value: Any, keypath: str, source: str) -> Any:
         return value
     if origin is tuple:
         return _convert_tuple(args, value, keypath, source)
+    if origin in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{source}: {keypath}: expected a mapping, got {_show(value)}")
+        return {
+            _convert(args[0], k, keypath, source): _convert(
+                args[1], v, _join(keypath, str(k)), source
+            )
+            for k, v in value.items()
+        }
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{source}: {keypath}: expected a number, got {_show(value)}")

@@ -194,15 +194,13 @@ def _check_loads(path: Path) -> None:
 
 
 def _validate(text: str, path: Path) -> None:
-    """Read the new text as the config loader would (PyYAML, then the typed build)."""
-    import yaml
-
-    from quadtune.config import build_scenario
+    """Read the new text as the config loader would (its YAML reader, then the typed build)."""
+    from quadtune.config import build_scenario, parse_yaml
 
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:  # pragma: no cover - ruamel wrote it
-        raise ConfigError(f"{path}: the new text does not parse ({exc}); left unchanged") from None
+        raw = parse_yaml(text, str(path))
+    except ConfigError as exc:  # pragma: no cover - ruamel wrote it
+        raise ConfigError(f"{exc}; {path} left unchanged") from None
     try:
         build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:

@@ -72,7 +72,10 @@ def test_map_rejects_long_names_and_bad_types(tmp_path):
     with pytest.raises(ConfigError, match=r"m\.yaml: params\[0\].*19 characters, expected 1..16"):
         load_param_map(p)
     p.write_text("params:\n  - {name: TRJ_K_F, field: gains.k_f, type: DOUBLE}\n")
-    with pytest.raises(ConfigError, match="expected type in"):
+    with pytest.raises(
+        ConfigError,
+        match=r"m\.yaml: params\[0\]\.type: expected one of .REAL32., .INT32., got .DOUBLE.",
+    ):
         load_param_map(p)
 
 

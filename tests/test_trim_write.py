@@ -112,8 +112,8 @@ def test_unreadable_configs_are_refused_with_the_file_named(tmp_path):
 
 
 def test_tiny_values_are_written_so_that_the_loader_reads_numbers(tmp_path):
-    # ruamel would write 1e-06, which YAML 1.1 readers (PyYAML, the config loader) read as a
-    # string; the writer uses fixed-point text instead
+    # ruamel would write 1e-06, which YAML 1.1 readers (PyYAML) read as a string; the writer
+    # uses fixed-point text instead, a number to every YAML reader
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
         "trim:\n  torque_frd_nm: [0.0, 0.0, 0.0]\n"

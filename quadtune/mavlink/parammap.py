@@ -2,9 +2,10 @@
 
 ``configs/px4_params.yaml`` is data, not code: each entry names a config field path
 (``gains.k_f``, ``trim.torque_frd_nm[0]``), a parameter (at most 16 characters), its MAVLink type
-(REAL32/INT32), unit, min/max and an optional enum mapping. :func:`plan_from_config` turns a
-config into the values to write; :func:`check_against_vehicle` and :func:`diff` compare them with
-the vehicle's list.
+(REAL32/INT32), unit, min/max and an optional enum mapping. The config's validator
+(:func:`quadtune.config.validate`) checks it into a :class:`ParamMap`. :func:`plan_from_config`
+turns a config into the values to write; :func:`check_against_vehicle` and :func:`diff` compare
+them with the vehicle's list.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from quadtune.core.errors import ConfigError, VehicleStateError
 from quadtune.mavlink.params import (
@@ -38,69 +39,56 @@ _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
 @dataclass(frozen=True)
 class MapEntry:
-    """Config field ``field`` goes to parameter ``name`` of ``param_type``, within [lo, hi]."""
+    """Config ``field`` goes to PX4 parameter ``name`` of ``type``, within [``min``, ``max``].
+
+    The fields are the map's YAML keys; ``values`` turns a config choice into the stored number.
+    """
 
     name: str
     field: str
-    param_type: int
+    type: Literal["REAL32", "INT32"]
     unit: str = ""
-    lo: float | None = None
-    hi: float | None = None
-    values: Mapping[str, int | float] | None = None  # config choice -> stored number
+    min: float | None = None
+    max: float | None = None
+    values: dict[str, float] | None = None
+
+    @property
+    def param_type(self) -> int:
+        """The MAVLink parameter type (MAV_PARAM_TYPE_*)."""
+        return TYPE_BY_NAME[self.type]
+
+    def check(self) -> None:
+        if not self.name.isascii() or not 0 < len(self.name) <= NAME_MAX:
+            raise ConfigError(
+                f"name: {self.name!r} has {len(self.name)} characters, expected 1..{NAME_MAX} ASCII"
+            )
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ConfigError(f"min: expected <= max ({self.max:g}), found {self.min:g}")
+
+
+@dataclass(frozen=True)
+class ParamMap:
+    """A parameter map file: the ``params`` list, each name mapped once."""
+
+    params: tuple[MapEntry, ...]
+
+    def check(self) -> None:
+        first: dict[str, int] = {}
+        for i, e in enumerate(self.params):
+            if e.name in first:
+                raise ConfigError(
+                    f"params[{i}].name: expected a name not mapped before, "
+                    f"found {e.name} again (first at params[{first[e.name]}])"
+                )
+            first[e.name] = i
 
 
 def load_param_map(path: Path | str | None = None) -> tuple[MapEntry, ...]:
     """Read and check a parameter map (default ``configs/px4_params.yaml``)."""
-    import yaml
+    from quadtune.config import read_yaml, validate
 
     path = Path(path) if path is not None else DEFAULT_MAP
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: parameter map not found") from None
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read the parameter map ({exc})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("params"), list):
-        raise ConfigError(f"{path}: expected a mapping with a 'params' list, found {type(data)}")
-    entries: list[MapEntry] = []
-    seen: set[str] = set()
-    known = {"name", "field", "type", "unit", "min", "max", "values"}
-    for i, item in enumerate(data["params"]):
-        at = f"{path}: params[{i}]"
-        if not isinstance(item, dict) or not {"name", "field", "type"} <= item.keys():
-            raise ConfigError(f"{at}: expected a mapping with name, field and type, found {item!r}")
-        if extra := sorted(set(item) - known):
-            raise ConfigError(f"{at}: unknown keys {extra}; expected some of {sorted(known)}")
-        name = str(item["name"])
-        if not name.isascii() or not 0 < len(name) <= NAME_MAX:
-            raise ConfigError(
-                f"{at}: parameter name {name!r} has {len(name)} characters, "
-                f"expected 1..{NAME_MAX} ASCII"
-            )
-        if name in seen:
-            raise ConfigError(f"{at}: {name} is mapped twice")
-        seen.add(name)
-        ptype = TYPE_BY_NAME.get(str(item["type"]).upper())
-        if ptype is None:
-            raise ConfigError(
-                f"{at}: {name}: expected type in {sorted(TYPE_BY_NAME)}, found {item['type']!r}"
-            )
-        values = item.get("values")
-        if values is not None and not isinstance(values, dict):
-            raise ConfigError(f"{at}: {name}: expected 'values' as a mapping, found {values!r}")
-        lo, hi = _num(item.get("min"), f"{at}: min"), _num(item.get("max"), f"{at}: max")
-        vals = {str(k): v for k, v in values.items()} if values else None
-        entries.append(MapEntry(name, str(item["field"]), ptype, str(item.get("unit", "")), lo, hi,
-                                vals))  # fmt: skip
-    return tuple(entries)
-
-
-def _num(v: Any, at: str) -> float | None:
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ConfigError(f"{at}: expected a number, found {v!r}")
-    return float(v)
+    return validate(ParamMap, read_yaml(path, "parameter map"), str(path)).params
 
 
 def resolve_field(obj: Any, path: str) -> Any:
@@ -190,8 +178,8 @@ def plan_from_config(
         if e.param_type != REAL32 and not float(raw).is_integer():
             problems.append(f"{e.field} ({e.name}): expected an integer, found {raw!r}")
             continue
-        if (e.lo is not None and raw < e.lo) or (e.hi is not None and raw > e.hi):
-            lo, hi = -math.inf if e.lo is None else e.lo, math.inf if e.hi is None else e.hi
+        if (e.min is not None and raw < e.min) or (e.max is not None and raw > e.max):
+            lo, hi = -math.inf if e.min is None else e.min, math.inf if e.max is None else e.max
             problems.append(
                 f"{e.field} ({e.name}) = {raw!r}: out of range, expected {lo:g}..{hi:g}"
             )
