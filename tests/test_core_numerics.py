@@ -59,7 +59,10 @@ def test_closed_form_rate_is_the_derivative() -> None:
 
 @pytest.mark.parametrize("gains", [{}, {"k_f": 2.0, "alpha_f": 2.0, "k_z": 1.5, "alpha_z": 1.5}])
 def test_ideal_inner_loop_reproduces_the_closed_forms(gains: dict) -> None:
-    """With the commanded acceleration applied exactly, F, Z, V follow design section 5."""
+    """With the commanded acceleration applied exactly, F, Z, V follow the closed forms.
+
+    docs/control-law.md section 5.
+    """
     s = build_scenario(
         {
             "gains": gains,

@@ -69,3 +69,13 @@ def test_every_config_section_and_key_is_in_the_readme() -> None:
             if f"`{g.name}`" not in config_section:
                 missing.append(f"{f.name}.{g.name}")
     assert missing == []
+
+
+def test_control_law_references_point_at_existing_sections() -> None:
+    doc = (ROOT / "docs" / "control-law.md").read_text(encoding="utf-8")
+    sections = {int(n) for n in re.findall(r"^## (\d+)\. ", doc, flags=re.M)}
+    assert sections == set(range(1, 10))
+    texts = [README] + [p.read_text(encoding="utf-8") for p in (ROOT / "quadtune").rglob("*.py")]
+    refs = {int(n) for t in texts for n in re.findall(r"control-law\.md section (\d+)", t)}
+    assert refs and refs <= sections
+    assert not any("design section" in t for t in texts)

@@ -1,4 +1,4 @@
-"""The structural-synthesis attitude controller (thesis 3.2.2, design section 4).
+"""The structural-synthesis attitude controller (thesis 3.2.2, docs/control-law.md section 4).
 
 For each Euler angle with error ``E = eta - eta_ref`` (yaw wrapped), ``S = E' + k E`` and
 ``S' = -alpha S`` give

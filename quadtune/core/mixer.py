@@ -1,4 +1,4 @@
-"""Quad-X motor mixing with PX4's numbering and signs (design section 6).
+"""Quad-X motor mixing with PX4's numbering and signs (docs/control-law.md section 6).
 
 Rotors in FRD, at ``(x_i, y_i) = (+-a, +-a)`` with ``a = l / sqrt(2)``:
 

@@ -1,4 +1,4 @@
-"""The structural-synthesis position controller (thesis 3.2.1, design section 3), in NED.
+"""The structural-synthesis position controller, in NED (docs/control-law.md section 3).
 
 Given the horizontal position and velocity, it imposes ``S' = -alpha S`` on
 

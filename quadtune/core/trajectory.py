@@ -5,7 +5,7 @@ go through the same symbolic machinery as user expressions (:mod:`quadtune.core.
 shape has exact first and second derivatives.
 
 At build time the curve is traced by predictor-corrector continuation into a dense, ordered
-polyline, and the thesis's constraints (design section 2) are checked on it:
+polyline, and the thesis's constraints (docs/control-law.md section 2) are checked on it:
 
 - the gradient must not vanish on the path;
 - a closed curve must not cross itself (segment intersections of the dense sampling).
@@ -117,7 +117,7 @@ class Curve:
             return np.asarray(self._vtape0(x, y)[0], dtype=float) + np.zeros(np.shape(x))
 
     def curvature(self, x: F64, y: F64) -> F64:
-        """Curvature (1/m) of the level curve of f through each point (design section 8)."""
+        """Curvature (1/m) of the level curve of f at each point (docs/control-law.md section 8)."""
         f, fx, fy, fxx, fxy, fyy = self.eval(x, y)
         with np.errstate(all="ignore"):
             return np.abs(level_curvature(fx, fy, fxx, fxy, fyy))

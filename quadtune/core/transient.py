@@ -1,4 +1,4 @@
-"""Closed-form guaranteed transients of the structural law (design section 5).
+"""Closed-form guaranteed transients of the structural law (docs/control-law.md section 5).
 
 For S = X' + k X with S' = -alpha S, from X(0) = X0 and S0 = X'(0) + k X0:
 

@@ -1,13 +1,15 @@
-"""Preflight trim estimators on arrays (design section 7): torque offsets and hover thrust.
+"""Preflight trim estimators on arrays: torque offsets and hover thrust.
+
+The equations are in docs/control-law.md section 7.
 
 An imperfect centre of mass adds a constant body torque ``d`` (FRD, N*m). The thesis cancels it
 with a constant offset ``delta = -d`` added to the torque commands. From a steady hover:
 
-- **A, under the structural law** (design section 4, no integral term): the hover settles where
-  ``0 = u + d`` with ``u = -I k alpha E``, ``E = eta - eta_ref`` (actual minus reference, yaw
-  wrapped). So ``delta_hat = -I_i k_i alpha_i * mean(E_i)`` per axis, plus two finite-window
-  terms that vanish in a perfectly steady hover (:func:`window_terms_frd_nm`). That is the
-  correction on top of the trim the flight already had: the trim to apply is
+- **A, under the structural law** (docs/control-law.md section 4, no integral term): the hover
+  settles where ``0 = u + d`` with ``u = -I k alpha E``, ``E = eta - eta_ref`` (actual minus
+  reference, yaw wrapped). So ``delta_hat = -I_i k_i alpha_i * mean(E_i)`` per axis, plus two
+  finite-window terms that vanish in a perfectly steady hover (:func:`window_terms_frd_nm`). That
+  is the correction on top of the trim the flight already had: the trim to apply is
   ``trim_flown + delta_hat``.
 - **B, under an integrating controller** (stock PX4): the commanded torque settles at ``-d``, so
   ``delta_hat = mean(torque setpoint)``. PX4 logs it normalised; :func:`torque_scale_frd_nm` (the
@@ -120,7 +122,10 @@ def torque_scale_frd_nm(vehicle: Vehicle) -> F64:
 
 
 def structural_gain(vehicle: Vehicle, gains: Gains) -> F64:
-    """``I_i k_i alpha_i`` per axis (N*m per rad): the static stiffness of the law (section 4)."""
+    """``I_i k_i alpha_i`` per axis (N*m per rad): the law's static stiffness.
+
+    docs/control-law.md section 4.
+    """
     inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
     k = np.array([gains.k_roll, gains.k_pitch, gains.k_yaw])
     alpha = np.array([gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw])
@@ -162,7 +167,7 @@ def window_terms_frd_nm(
     """The finite-window terms of method A (N*m, FRD), zero in a perfectly steady hover.
 
     Averaging ``I omega_dot = u + d`` over the window with the law's torque
-    ``u = -I [k alpha E + (k + alpha)(eta_dot - eta_dot_ref)]`` (design section 4; the
+    ``u = -I [k alpha E + (k + alpha)(eta_dot - eta_dot_ref)]`` (docs/control-law.md section 4; the
     gyroscopic and Euler-rate coupling terms vanish in hover) gives exactly
 
         -d = -I k alpha mean(E) - I (k + alpha) mean(eta_dot - eta_dot_ref) - I mean(omega_dot)
@@ -196,8 +201,8 @@ def estimate_structural(
     """Method A: ``delta_hat = trim_flown - I k alpha mean(E) + window terms``.
 
     ``E`` (N, 3) are the attitude errors; ``window_terms_nm`` comes from
-    :func:`window_terms_frd_nm` (zeros: the plain design-section-7 estimator). The CI is that of
-    ``mean(E)``, scaled; the window terms are taken as exact.
+    :func:`window_terms_frd_nm` (zeros: the plain estimator of docs/control-law.md section 7).
+    The CI is that of ``mean(E)``, scaled; the window terms are taken as exact.
     """
     e = np.asarray(error_rad, dtype=float)
     if e.ndim != 2 or e.shape[1] != 3:

@@ -53,7 +53,7 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
 
 
 def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
-    """The closed-form F, Z, V (design section 5) from the initial state."""
+    """The closed-form F, Z, V (docs/control-law.md section 5) from the initial state."""
     s = result.scenario
     g = s.gains
     p0 = result.initial.pos_ned_m

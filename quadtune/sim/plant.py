@@ -1,4 +1,4 @@
-"""Plant models (design section 1) with a fixed-step RK4 integrator.
+"""Plant models (docs/control-law.md section 1) with a fixed-step RK4 integrator.
 
 - :class:`RigidBody`: NED/FRD, quaternion attitude, Euler's equations ``I w' = tau - w x I w``,
   per-motor first-order lag with saturation, centre-of-mass offset torque, wind drag.
