@@ -73,9 +73,23 @@ def test_map_rejects_long_names_and_bad_types(tmp_path):
         load_param_map(p)
     p.write_text("params:\n  - {name: TRJ_K_F, field: gains.k_f, type: DOUBLE}\n")
     with pytest.raises(
-        ConfigError,
-        match=r"m\.yaml: params\[0\]\.type: expected one of .REAL32., .INT32., got .DOUBLE.",
+        ConfigError, match=r"m\.yaml: params\[0\]\.type: expected one of .*'DOUBLE'"
     ):
+        load_param_map(p)
+    # the config's validator: unknown and missing keys, wrong types, duplicates, by key path
+    head = "name: TRJ_K_F, field: gains.k_f"
+    cases = {
+        f"{{{head}, type: REAL32, maxi: 2}}": r"\.maxi: unknown key",
+        "{name: TRJ_K_F, type: REAL32}": r"\.field: expected a value, found none",
+        f"{{{head}, type: REAL32, min: low}}": r"\.min: expected a number, got 'low'",
+        f"{{{head}, type: int32, values: {{a: b}}}}": r"\.values\.a: expected a number",
+    }
+    for item, want in cases.items():
+        p.write_text(f"params:\n  - {item}\n")
+        with pytest.raises(ConfigError, match=r"m\.yaml: params\[0\]" + want):
+            load_param_map(p)
+    p.write_text("params:\n" + "  - {name: TRJ_K_F, field: gains.k_f, type: REAL32}\n" * 2)
+    with pytest.raises(ConfigError, match=r"m\.yaml: params\[1\]\.name: .*again"):
         load_param_map(p)
 
 

@@ -15,7 +15,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from quadtune.core.errors import ConfigError, VehicleStateError
 from quadtune.mavlink.params import (
@@ -46,7 +46,7 @@ class MapEntry:
 
     name: str
     field: str
-    type: Literal["REAL32", "INT32"]
+    type: str  # a MAVLink parameter type name: REAL32, INT32, ... (any case)
     unit: str = ""
     min: float | None = None
     max: float | None = None
@@ -55,9 +55,11 @@ class MapEntry:
     @property
     def param_type(self) -> int:
         """The MAVLink parameter type (MAV_PARAM_TYPE_*)."""
-        return TYPE_BY_NAME[self.type]
+        return TYPE_BY_NAME[self.type.upper()]
 
     def check(self) -> None:
+        if self.type.upper() not in TYPE_BY_NAME:
+            raise ConfigError(f"type: expected one of {sorted(TYPE_BY_NAME)}, found {self.type!r}")
         if not self.name.isascii() or not 0 < len(self.name) <= NAME_MAX:
             raise ConfigError(
                 f"name: {self.name!r} has {len(self.name)} characters, expected 1..{NAME_MAX} ASCII"
