@@ -405,3 +405,21 @@ def test_thesis_and_enu_frames_both_ways_on_a_real_flight(ulog_samples) -> None:
         frames.ned_from_nwu(thesis), -frames.dcm_from_quat(q)[:, :, 2], atol=1e-9
     )
     np.testing.assert_allclose(frames.euler_ned_from_nwu(frames.euler_nwu_from_ned(e_ned)), e_ned)
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.4])
+def test_se3_vertical_floor_is_the_configured_fraction_of_the_weight(fraction: float) -> None:
+    from quadtune.core.controller import Se3Controller
+    from quadtune.core.params import G_M_S2
+
+    s = build_scenario({"controller": {"type": "se3", "min_vertical_thrust_fraction": fraction}})
+    curve = build_curve(s.trajectory)
+    ctrl = Se3Controller(s, curve, 0.004)
+    # level, at rest, 20 m above the reference height: the law asks for less than the floor,
+    # so the commanded force is held at the floor; level, the thrust is exactly that force
+    x, y = curve.points_m[0]
+    ctrl.linear_update((float(x), float(y), -(s.movement.z_ref_m + 20.0)), (0.0, 0.0, 0.0), 0.0)
+    ctrl.angular_update((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    thrust = ctrl.get_controls()[3]
+    assert thrust == pytest.approx(fraction * s.vehicle.mass_kg * G_M_S2, rel=1e-12)
+    assert ctrl.limits["vertical"].as_dict()["steps"] == 1
