@@ -15,7 +15,7 @@ from quadtune.commands.trim import TrimResult, TrimRun
 from quadtune.configedit import WriteSummary
 from quadtune.core.frames import EULER_AXES, deg_from_rad
 from quadtune.core.numbers import finite_list, finite_or_none
-from quadtune.core.trim import MeanCI
+from quadtune.estimate.stats import MeanCI
 from quadtune.ulog.segments import HoverCandidate
 
 _f = finite_or_none
