@@ -18,7 +18,7 @@ Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.e
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
 over the segment's armed, airborne samples, with a 95 % confidence interval from the integrated
-autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
+autocorrelation time (:func:`quadtune.estimate.stats.mean_ci`).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from quadtune.commands.flown import (
 )
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError, LogError
-from quadtune.core.stats import MeanCI, mean_ci
+from quadtune.estimate.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import FlightLog, load_flight
 
@@ -222,8 +222,10 @@ class _ConfigRef:
 
 def _mtime_ns(path: Path) -> int:
     """The config file's modification time (0 for a bundled scenario's name)."""
+    from quadtune.resources import scenario_path
+
     try:
-        return Path(path).stat().st_mtime_ns
+        return scenario_path(Path(path)).stat().st_mtime_ns
     except OSError:
         return 0
 
@@ -233,8 +235,9 @@ def _reference(path: Path, overrides: tuple[str, ...], mtime_ns: int) -> tuple[A
     """The config and its traced curve, cached per process (many logs share one config)."""
     from quadtune.config import load_config
     from quadtune.core.trajectory import build_curve
+    from quadtune.resources import scenario_path
 
-    cfg = load_config(path, overrides)
+    cfg = load_config(scenario_path(Path(path)), overrides)
     p0 = cfg.initial.pos_ned_m
     return cfg, build_curve(cfg.trajectory, (p0[0], p0[1]))
 

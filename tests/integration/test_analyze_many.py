@@ -77,7 +77,7 @@ def test_compare_prints_metric_deltas(flights, tmp_path) -> None:
     assert "Compared (headline)" in text.stdout and "RMS speed" in text.stdout
 
 
-# --- Flight Review ---------------------------------------------------------------------------------
+# --- Flight Review ---------------------------------------------------------------------------
 
 
 class _Review(http.server.BaseHTTPRequestHandler):
@@ -148,7 +148,7 @@ def test_review_failures_name_the_url(review_server, tmp_path, log_id, code, wor
     assert via_flag.exit_code == code
 
 
-# --- errors before work ----------------------------------------------------------------------------
+# --- errors before work -----------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
