@@ -12,7 +12,7 @@ Definitions (the README's "The flown part" gives them for users):
 - **Laps** (closed curves): the tracking interval split where the distance travelled along the
   curve (:func:`quadtune.core.metrics.lap_progress_m`) from its first kept sample crosses a
   multiple of the curve length; a lap is steady when it starts inside the steady part.
-- **Guarantee**: the closed forms of F, Z, V (design section 5) from the deviations at the
+- **Guarantee**: the closed forms of F, Z, V (docs/control-law.md section 5) from the deviations at the
   tracking interval's first kept sample, with the config's gains, against the measured ones.
 """
 

@@ -241,12 +241,20 @@ def test_cli_plots_and_html(ulog_samples, tmp_path):
     )
     assert res.exit_code == 0, res.output
     pngs = sorted(p.name for p in out.glob("*.png"))
-    assert pngs == ["altitude.png", "attitude.png", "path_3d_xy.png", "tracking_error.png"]
+    assert pngs == [
+        "altitude.png",
+        "attitude.png",
+        "path_3d_xy.png",
+        "rates.png",
+        "speed_error.png",
+        "thrust_motors.png",
+        "tracking_error.png",
+    ]
     for p in out.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     page = html.read_text()
     images = re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", page)
-    assert len(images) == 4
+    assert len(images) == 7
     assert base64.b64decode(images[0])[:4] == b"\x89PNG"
     assert not re.search(r"(src|href)=['\"](?!data:)", page)  # nothing loaded from outside
     assert "Tracking error" in page
