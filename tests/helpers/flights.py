@@ -217,7 +217,7 @@ def write_px4_circle_flight(
     OFFBOARD at 6 s holding the west point (a 5 cm offset that decays); laps commanded from
     8 s (counter-clockwise seen from above, clockwise with ``reverse``) at 0.3 m/s, flown
     ``inside_m`` inside the circle with a 1 cm ripple; then AUTO_LAND, whose z setpoint runs on
-    to 2.3 m below the ground while the vehicle drifts 0.3 m east and lands. Position at 50 Hz,
+    to 2.3 m below the ground while the vehicle drifts 1.5 m east and lands. Position at 50 Hz,
     setpoints 10 Hz, attitude 100 Hz, rates and motors 200 Hz (motor 1 saturated 12-12.5 s).
     """
     import numpy as np
@@ -267,7 +267,7 @@ def write_px4_circle_flight(
         land = t >= t_land
         drop = np.clip(0.3 * (t[land] - t_land), 0.0, CIRCLE_HEIGHT_M)
         pos[land, 2] = -CIRCLE_HEIGHT_M + drop
-        pos[land, 1] += 0.3 * drop / CIRCLE_HEIGHT_M
+        pos[land, 1] += 1.5 * drop / CIRCLE_HEIGHT_M
         return pos
 
     t_pos, ts_pos = stamps(50.0)

@@ -149,3 +149,26 @@ def test_signed_cross_track_signs() -> None:
     left = signed_cross_track(line, np.array([[0.0, -0.5]]), "ccw")
     right = signed_cross_track(line, np.array([[0.0, 0.5]]), "ccw")
     assert left[0] == pytest.approx(0.5) and right[0] == pytest.approx(-0.5)
+
+
+def test_time_plots_shade_modes_keep_the_window_and_legends_off_the_data(px4_circle) -> None:
+    from quadtune.plots.analyze import figures
+
+    window = (10.0, 20.0)
+    r = analyze_log(px4_circle, AnalyzeOptions(config=CIRCLE, window_s=window))
+    figs = figures(r)
+    for name in ("altitude", "tracking_error", "speed_error", "attitude", "rates", "thrust_motors"):
+        fig = figs[name]
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+        for ax in fig.axes:
+            assert ax.get_xlim() == pytest.approx(window), name
+            spans = [p for p in ax.patches if p.get_alpha() == pytest.approx(0.12)]
+            assert len(spans) >= 3, name  # AUTO_TAKEOFF, OFFBOARD, AUTO_LAND shaded
+            legend = ax.get_legend()
+            if legend is not None:
+                box, inner = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+                assert box.x0 >= inner.x1 - 1, f"{name}: legend over the data"
+    # the map view leaves the landing drift (to 1.7 m east, the circle ends at 1.0) out
+    ax_map = figs["path_3d_xy"].axes[1]
+    assert ax_map.get_xlim()[1] < 0.6 + 0.4 + 0.15
