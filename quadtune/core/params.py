@@ -231,6 +231,82 @@ class Sensors:
     attitude: AttitudeSensor = AttitudeSensor()
 
 
+def _ge0(default: float) -> float:
+    return field(default=default, metadata={"ge": 0.0})
+
+
+@dataclass(frozen=True)
+class Px4:
+    """The PX4 parameters the sitl models, named and scaled as PX4 names them (v1.14 defaults).
+
+    Angles and rates in degrees (``*_MAX`` deg/s, ``MPC_TILTMAX_AIR`` deg), as PX4 stores them;
+    thrusts normalised 0..1; times in s; gains in PX4's units (``MC_*RATE_*`` per rad/s of error
+    in normalised torque, ``MPC_*_ACC`` in m/s^2 per m/s).
+    """
+
+    MC_ROLL_P: float = _pos(6.5)
+    MC_PITCH_P: float = _pos(6.5)
+    MC_YAW_P: float = _pos(2.8)
+    MC_YAW_WEIGHT: float = field(default=0.4, metadata={"ge": 0.0, "le": 1.0})
+    MC_ROLLRATE_P: float = _ge0(0.15)
+    MC_ROLLRATE_I: float = _ge0(0.2)
+    MC_ROLLRATE_D: float = _ge0(0.003)
+    MC_RR_INT_LIM: float = _ge0(0.3)
+    MC_PITCHRATE_P: float = _ge0(0.15)
+    MC_PITCHRATE_I: float = _ge0(0.2)
+    MC_PITCHRATE_D: float = _ge0(0.003)
+    MC_PR_INT_LIM: float = _ge0(0.3)
+    MC_YAWRATE_P: float = _ge0(0.2)
+    MC_YAWRATE_I: float = _ge0(0.1)
+    MC_YAWRATE_D: float = _ge0(0.0)
+    MC_YR_INT_LIM: float = _ge0(0.3)
+    MC_ROLLRATE_MAX: float = _pos(220.0)
+    MC_PITCHRATE_MAX: float = _pos(220.0)
+    MC_YAWRATE_MAX: float = _pos(200.0)
+    MPC_XY_P: float = _pos(0.95)
+    MPC_XY_VEL_P_ACC: float = _pos(1.8)
+    MPC_XY_VEL_I_ACC: float = _ge0(0.4)
+    MPC_XY_VEL_D_ACC: float = _ge0(0.2)
+    MPC_Z_P: float = _pos(1.0)
+    MPC_Z_VEL_P_ACC: float = _pos(4.0)
+    MPC_Z_VEL_I_ACC: float = _ge0(2.0)
+    MPC_Z_VEL_D_ACC: float = _ge0(0.0)
+    MPC_THR_HOVER: float = field(default=0.5, metadata={"ge": 0.1, "le": 0.8})
+    MPC_THR_MIN: float = field(default=0.12, metadata={"ge": 0.05, "le": 1.0})
+    MPC_THR_MAX: float = field(default=1.0, metadata={"gt": 0.0, "le": 1.0})
+    MPC_THR_XY_MARG: float = field(default=0.3, metadata={"ge": 0.0, "le": 0.5})
+    MPC_TILTMAX_AIR: float = field(default=45.0, metadata={"gt": 0.0, "le": 89.0})
+    MPC_XY_VEL_MAX: float = _pos(12.0)
+    MPC_Z_VEL_MAX_UP: float = _pos(3.0)
+    MPC_Z_VEL_MAX_DN: float = _pos(1.5)
+    MPC_TKO_SPEED: float = _pos(1.5)
+    MPC_LAND_SPEED: float = _pos(0.7)
+    MIS_TAKEOFF_ALT: float = _pos(2.5)
+    COM_OF_LOSS_T: float = _pos(1.0)
+    COM_DISARM_LAND: float = _ge0(2.0)
+    COM_DISARM_PRFLT: float = _ge0(10.0)
+    LNDMC_TRIG_TIME: float = _pos(1.0)
+    LNDMC_Z_VEL_MAX: float = _pos(0.5)
+    MAV_SYS_ID: int = field(default=1, metadata={"ge": 1, "le": 250})
+
+    def check(self) -> None:
+        if not self.MPC_THR_MIN < self.MPC_THR_HOVER < self.MPC_THR_MAX:
+            raise ConfigError(
+                "MPC_THR_HOVER: expected MPC_THR_MIN < MPC_THR_HOVER < MPC_THR_MAX, got "
+                f"{self.MPC_THR_MIN:g} / {self.MPC_THR_HOVER:g} / {self.MPC_THR_MAX:g}"
+            )
+
+
+@dataclass(frozen=True)
+class Sitl:
+    """``quadtune sitl``: the PX4 stand-in's parameters and loop rates (Hz)."""
+
+    px4: Px4 = Px4()
+    rate_loop_hz: float = _pos(250.0)  # attitude and rate controllers, as PX4's gyro loop
+    position_loop_hz: float = _pos(50.0)  # position/velocity controller, as the estimate rate
+    offboard_warmup_s: float = _ge0(1.0)  # setpoints must stream this long before OFFBOARD
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A whole scenario: what `simulate` flies and what `upload` pushes."""
@@ -245,3 +321,4 @@ class Scenario:
     simulation: Simulation = Simulation()
     disturbances: Disturbances = Disturbances()
     sensors: Sensors = Sensors()
+    sitl: Sitl = Sitl()
