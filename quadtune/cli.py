@@ -397,6 +397,91 @@ def upload(
         raise typer.Exit(1)
 
 
+@app.command()
+def sitl(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. configs/sih_circle.yaml.")],
+    out: Annotated[Path, typer.Option(help="Directory for the flight's ULog.")] = Path("logs/sitl"),
+    speed: Annotated[float, typer.Option(help="Simulated seconds per wall second.")] = 1.0,
+    duration: Annotated[
+        float | None, typer.Option(help="Stop after this many simulated seconds.")
+    ] = None,
+    set_: SetOpt = None,
+    offboard_remote: Annotated[
+        str, typer.Option(help="Where the off-board link sends (fly: udpin:HOST:PORT).")
+    ] = "127.0.0.1:14540",
+    offboard_local: Annotated[
+        str, typer.Option(help="The off-board link's own HOST:PORT (0: any free port).")
+    ] = "127.0.0.1:14580",
+    gcs_remote: Annotated[
+        str, typer.Option(help="Where the ground-station link sends.")
+    ] = "127.0.0.1:14550",
+    gcs_local: Annotated[
+        str, typer.Option(help="The GCS link's own HOST:PORT.")
+    ] = "127.0.0.1:18570",
+    takeover_at: Annotated[
+        float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")
+    ] = None,
+    drop_position: Annotated[
+        list[str] | None,
+        typer.Option(help="T0:T1 (s): send no LOCAL_POSITION_NED/ODOMETRY then. Repeatable."),
+    ] = None,
+    latency_ms: Annotated[
+        float, typer.Option(help="Hold every datagram, in and out, this long.")
+    ] = 0.0,
+    odometry_hz: Annotated[
+        float, typer.Option(help="ODOMETRY rate on the off-board link (0: off).")
+    ] = 0.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
+
+    Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
+    config or output directory; 8 the simulated vehicle diverged (ULog written); 9 a UDP port
+    cannot be bound.
+    """
+    import json
+    import signal
+    import threading
+
+    from quadtune.commands import sitl as cmd
+
+    opts = cmd.SitlOptions(
+        out_dir=out,
+        speed=speed,
+        duration_s=duration,
+        offboard_local=cmd.parse_address(offboard_local, "--offboard-local"),
+        offboard_remote=cmd.parse_address(offboard_remote, "--offboard-remote"),
+        gcs_local=cmd.parse_address(gcs_local, "--gcs-local"),
+        gcs_remote=cmd.parse_address(gcs_remote, "--gcs-remote"),
+        takeover_at_s=takeover_at,
+        drop_position_s=cmd.parse_window_list(drop_position or [], "--drop-position"),
+        latency_s=latency_ms / 1000.0,
+        odometry_hz=odometry_hz,
+    )
+    stop = threading.Event()
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+
+    def say(msg: str) -> None:
+        typer.echo(f"sitl: {msg}", err=True)
+
+    try:
+        res = cmd.run_sitl(config, tuple(set_ or ()), opts, stop, say)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if json_out:
+        typer.echo(json.dumps(res.to_json(), indent=2, allow_nan=False))
+    say(
+        f"stopped ({res.stop_reason}) at t={res.sim_s:.3f} s after {res.wall_s:.1f} s wall "
+        f"({res.speed_achieved:.2f}x); wrote {res.ulog_path}"
+    )
+    if res.diverged:
+        typer.echo(f"error: {config}: simulated vehicle diverged {res.diverged}", err=True)
+        raise typer.Exit(res.exit_code)
+
+
 def main() -> None:
     """Console-script entry point; usage errors are typer's, quadtune errors :class:`_Commands`'."""
     app()

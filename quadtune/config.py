@@ -89,6 +89,11 @@ def build_scenario(raw: Mapping[str, Any], source: str = "<config>") -> P.Scenar
     return _build(P.Scenario, raw, "", source)
 
 
+def build_section(cls: type[T], raw: Mapping[str, Any], keypath: str, source: str) -> T:
+    """Validate a raw mapping into one config section ``cls`` found at ``keypath``."""
+    return _build(cls, raw, keypath, source)
+
+
 def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
     """Plain-data form of a scenario (tuples as lists), for logs and JSON."""
 

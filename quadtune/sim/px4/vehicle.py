@@ -19,7 +19,7 @@ import numpy as np
 
 from quadtune.core import frames
 from quadtune.core.mixer import Mixer
-from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.params import G_M_S2, Px4, Scenario
 from quadtune.sim.plant import RigidBody, VehicleState
 from quadtune.sim.px4 import commander as cm
 from quadtune.sim.px4.attitude import AttitudeControl, RateControl
@@ -119,6 +119,15 @@ class Px4Vehicle:
         """The normalised thrust that really balances gravity."""
         return self.scenario.vehicle.mass_kg * G_M_S2 / self.mixer.max_thrust_n
 
+    def apply_params(self, p: Px4) -> None:
+        """New PX4 parameters, live: gains change, integrators and state carry over."""
+        rate_int, vel_int = self.rate.integral.copy(), self.pos_ctl.vel_int.copy()
+        self.p = p
+        self.att, self.rate, self.pos_ctl = AttitudeControl(p), RateControl(p), PositionControl(p)
+        self.rate.integral = np.clip(rate_int, -self.rate.int_lim, self.rate.int_lim)
+        self.pos_ctl.vel_int = vel_int
+        self.cmd.p = p
+
     # --- inputs ------------------------------------------------------------------------------
 
     def takeoff(self, height_m: float | None, source: str) -> int:
@@ -204,6 +213,7 @@ class Px4Vehicle:
     def _outer_loop(self, dt_s: float) -> None:
         sp = self._mode_setpoint()
         if sp is None:  # OFFBOARD attitude: the client's setpoint, applied in _inner_loop
+            self.traj_sp = Setpoint()  # no trajectory setpoint, as in PX4
             return
         self.traj_sp = sp
         if self.cmd.landed and not self._wants_takeoff(sp):

@@ -1,0 +1,1 @@
+"""One module per subcommand: inputs in, a frozen result out; never prints or plots."""

@@ -1,0 +1,435 @@
+"""``quadtune sitl CONFIG``: the simulator behind MAVLink, standing in for PX4 SITL.
+
+:func:`run_sitl` flies a :class:`~quadtune.sim.px4.vehicle.Px4Vehicle` in (scaled) real time
+and serves two PX4-like UDP links (:mod:`quadtune.mavlink.sitl_link`) plus the PX4
+parameters (:class:`~quadtune.mavlink.param_server.ParamServer`, component 1). It runs until
+``stop`` is set (SIGINT/SIGTERM in the CLI) or ``duration_s`` of simulated time, then writes
+the ULog atomically and returns a :class:`SitlResult`.
+
+Simulated time runs at ``speed`` x wall time; MAVLink timestamps, stream rates, COM_OF_LOSS_T
+and the fault times are simulated. When the machine cannot keep up, the simulation slows down
+rather than skipping steps (``SitlResult.speed_achieved`` says by how much).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadtune.config import build_section, load_config
+from quadtune.core.errors import ConfigError, SimulationDiverged
+from quadtune.core.params import Px4, Scenario
+from quadtune.mavlink import px4_modes
+from quadtune.mavlink import sitl_link as sl
+from quadtune.mavlink.param_server import ListRequest, ParamServer, decode_request
+from quadtune.mavlink.param_server import param_value_message as pv_message
+from quadtune.mavlink.params import INT32, REAL32
+from quadtune.sim.px4 import commander as cm
+from quadtune.sim.px4.position import Setpoint
+from quadtune.sim.px4.vehicle import AttitudeTarget, Px4Vehicle
+
+Address = tuple[str, int]
+OnEvent = Callable[[str], None]
+MAX_CATCH_UP_TICKS = 50  # ticks run back to back before the clock is allowed to slip
+POSITION_STREAMS = frozenset({sl.MSG_LOCAL_POSITION_NED, sl.MSG_ODOMETRY})
+
+
+@dataclass(frozen=True)
+class SitlOptions:
+    """How ``quadtune sitl`` runs; times in simulated seconds unless named ``_wall``."""
+
+    out_dir: Path = Path("logs/sitl")
+    speed: float = 1.0
+    duration_s: float | None = None
+    offboard_local: Address = ("127.0.0.1", 14580)
+    offboard_remote: Address = ("127.0.0.1", 14540)
+    gcs_local: Address = ("127.0.0.1", 18570)
+    gcs_remote: Address = ("127.0.0.1", 14550)
+    takeover_at_s: float | None = None
+    drop_position_s: tuple[tuple[float, float], ...] = ()
+    latency_s: float = 0.0
+    odometry_hz: float = 0.0
+
+    def check(self) -> None:
+        if not 0.01 <= self.speed <= 100.0:
+            raise ConfigError(f"--speed: expected 0.01..100, got {self.speed:g}")
+        if self.duration_s is not None and self.duration_s <= 0:
+            raise ConfigError(f"--duration: expected > 0 s, got {self.duration_s:g}")
+        if not 0.0 <= self.latency_s <= 5.0:
+            raise ConfigError(f"--latency-ms: expected 0..5000, got {self.latency_s * 1e3:g}")
+        for t0, t1 in self.drop_position_s:
+            if not 0.0 <= t0 < t1:
+                raise ConfigError(f"--drop-position {t0:g}:{t1:g}: expected 0 <= T0 < T1")
+        if self.odometry_hz < 0:
+            raise ConfigError(f"--odometry-hz: expected >= 0, got {self.odometry_hz:g}")
+
+
+@dataclass(frozen=True)
+class ParamChange:
+    """An accepted PARAM_SET: simulated time, name, old and new value, link."""
+
+    t_s: float
+    name: str
+    old: float
+    new: float
+    link: str
+
+
+@dataclass(frozen=True)
+class SitlResult:
+    """What ``quadtune sitl`` did; ``to_json`` is its ``--json`` document."""
+
+    ulog_path: Path
+    stop_reason: str  # "interrupted", "duration" or "diverged"
+    sim_s: float
+    wall_s: float
+    speed: float
+    events: tuple[cm.Event, ...]
+    param_changes: tuple[ParamChange, ...]
+    links: dict[str, dict[str, Any]] = field(default_factory=dict)
+    diverged: str | None = None
+
+    @property
+    def speed_achieved(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else math.nan
+
+    @property
+    def exit_code(self) -> int:
+        return SimulationDiverged.exit_code if self.diverged else 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "ulog": str(self.ulog_path),
+            "stop_reason": self.stop_reason,
+            "diverged": self.diverged,
+            "sim_s": round(self.sim_s, 4),
+            "wall_s": round(self.wall_s, 4),
+            "speed": self.speed,
+            "speed_achieved": round(self.speed_achieved, 4),
+            "events": [
+                {"t_s": round(e.t_s, 4), "text": e.text, "level": e.level} for e in self.events
+            ],  # fmt: skip
+            "param_changes": [dataclasses.asdict(c) for c in self.param_changes],
+            "links": self.links,
+            "exit_code": self.exit_code,
+        }
+
+
+# --- parameters ------------------------------------------------------------------------------
+
+
+def param_table(p: Px4) -> dict[str, tuple[int, float | int]]:
+    """The PX4 parameters served: each field of ``sitl.px4``, INT32 for ints, REAL32 else."""
+    return {
+        f.name: (INT32 if isinstance(getattr(p, f.name), int) else REAL32, getattr(p, f.name))
+        for f in dataclasses.fields(p)
+    }
+
+
+def _validator(get: Callable[[], Px4]) -> Callable[[str, float, float], str | None]:
+    """PARAM_SET check: the new value must pass the config validator of ``sitl.px4``."""
+
+    def check(name: str, new: float, old: float) -> str | None:
+        raw = dataclasses.asdict(get())
+        raw[name] = new
+        try:
+            build_section(Px4, raw, "sitl.px4", "PARAM_SET")
+        except ConfigError as exc:
+            return str(exc)
+        return None
+
+    return check
+
+
+# --- the running stand-in --------------------------------------------------------------------
+
+
+class _Sitl:
+    """The vehicle, its links and parameters, stepped one rate-loop tick at a time."""
+
+    def __init__(self, scenario: Scenario, opts: SitlOptions, say: OnEvent) -> None:
+        self.s, self.opts, self.say = scenario, opts, say
+        self.v = Px4Vehicle(scenario)
+        self.sysid = scenario.sitl.px4.MAV_SYS_ID
+        self.changes: list[ParamChange] = []
+        self._link_name = ""
+        self.server = ParamServer(
+            param_table(scenario.sitl.px4),
+            system=self.sysid,
+            component=1,
+            validate=_validator(lambda: self.v.p),
+            on_change=self._param_changed,
+        )
+        onboard = dict(sl.ONBOARD_RATES_HZ)
+        onboard[sl.MSG_ODOMETRY] = opts.odometry_hz
+        self.links: list[sl.UdpEndpoint] = []
+        for name, local, remote, rates in (
+            ("offboard", opts.offboard_local, opts.offboard_remote, onboard),
+            ("gcs", opts.gcs_local, opts.gcs_remote, sl.NORMAL_RATES_HZ),
+        ):
+            self.links.append(
+                sl.UdpEndpoint(name, local, remote, rates, self.sysid, 1, opts.latency_s)
+            )
+        self.list_link: sl.UdpEndpoint | None = None
+        self.took_over = False
+        self._told = 0
+
+    def close(self) -> None:
+        for ep in self.links:
+            ep.close()
+
+    def _param_changed(self, name: str, old: float, new: float) -> None:
+        self.v.apply_params(dataclasses.replace(self.v.p, **{name: new}))
+        self.changes.append(ParamChange(self.v.t_s, name, old, new, self._link_name))
+        self.v.cmd.say(
+            self.v.t_s, f"param {name}: {old:g} -> {new:g} (from {self._link_name} link)"
+        )
+
+    def telemetry(self) -> sl.Telemetry:
+        v = self.v
+        nav = v.cmd.nav_state
+        mode = px4_modes.custom_mode_of(nav)
+        return sl.Telemetry(
+            v.t_s, tuple(v.pos_ned_m), tuple(v.vel_ned_m_s), tuple(v.q_ned_frd),  # type: ignore[arg-type]
+            tuple(v.omega_frd_rad_s), v.cmd.armed, mode, px4_modes.split_custom_mode(mode)[0],  # type: ignore[arg-type]
+            v.landed_state,
+        )  # fmt: skip
+
+    # --- one tick ----------------------------------------------------------------------------
+
+    def step(self) -> None:
+        for ep in self.links:
+            for msg in ep.receive():
+                self._handle(ep, msg)
+        self._faults()
+        self.v.tick()
+        tel = self.telemetry()
+        skip = POSITION_STREAMS if self._dropping(tel.t_s) else frozenset()
+        for ep in self.links:
+            ep.send_due(tel, skip)
+        if self.list_link is not None:
+            for pv in self.server.due(self.v.t_s):
+                self.list_link.mav.send(pv_message(pv))
+        for ep in self.links:
+            ep.flush()
+        events = self.v.cmd.events
+        while self._told < len(events):
+            e = events[self._told]
+            self.say(f"t={e.t_s:.3f} s: {e.text}")
+            self._told += 1
+
+    def _dropping(self, t_s: float) -> bool:
+        return any(t0 <= t_s < t1 for t0, t1 in self.opts.drop_position_s)
+
+    def _faults(self) -> None:
+        t = self.v.t_s
+        if (
+            self.opts.takeover_at_s is not None
+            and not self.took_over
+            and t >= self.opts.takeover_at_s
+        ):
+            self.took_over = True
+            self.v.cmd.set_mode(t, cm.NAV_POSCTL, "RC switch (pilot takeover)")
+
+    def _handle(self, ep: sl.UdpEndpoint, msg: Any) -> None:
+        self._link_name = ep.name
+        req = decode_request(msg)
+        if req is not None:
+            for pv in self.server.handle(req, self.v.t_s):
+                ep.mav.send(pv_message(pv))
+            if isinstance(req, ListRequest) and self.server.listing:
+                self.list_link = ep
+            return
+        rec = sl.decode(msg)
+        if isinstance(rec, sl.Command):
+            self._command(ep, rec)
+        elif isinstance(rec, sl.AttitudeTargetMsg) and rec.target_system in (0, self.sysid):
+            self._attitude_target(rec)
+        elif (
+            isinstance(rec, sl.PositionTargetMsg)
+            and rec.target_system in (0, self.sysid)
+            and rec.frame == sl.MAV_FRAME_LOCAL_NED
+        ):
+            sp = Setpoint(np.array(rec.pos_ned_m), np.array(rec.vel_ned_m_s),
+                          np.array(rec.acc_ned_m_s2), rec.yaw_rad, rec.yaw_rate_rad_s)  # fmt: skip
+            self.v.set_position_target(sp)
+
+    def _attitude_target(self, rec: sl.AttitudeTargetMsg) -> None:
+        q = rec.q
+        if q is not None:
+            n = math.sqrt(sum(c * c for c in q))
+            if not math.isfinite(n) or n < 1e-6:
+                return  # PX4 drops a setpoint without a usable quaternion
+            q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+        self.v.set_attitude_target(AttitudeTarget(q, rec.body_rates_rad_s, rec.thrust))
+
+    def _command(self, ep: sl.UdpEndpoint, c: sl.Command) -> None:
+        if c.target_system not in (0, self.sysid) or c.target_component not in (0, 1):
+            return
+        result = self._run_command(ep, c)
+        if c.ack:
+            ep.mav.command_ack_send(c.command, result, 0, 0, c.system, c.component)
+
+    def _run_command(self, ep: sl.UdpEndpoint, c: sl.Command) -> int:
+        v, t, p = self.v, self.v.t_s, c.params
+        src = f"{ep.name} link"
+        if c.command == sl.CMD_COMPONENT_ARM_DISARM:
+            return v.cmd.arm(t, p[0] >= 0.5, p[1] == sl.ARM_FORCE_MAGIC, src)
+        if c.command == sl.CMD_DO_SET_MODE:
+            nav = px4_modes.nav_state_of(int(p[1]), int(p[2]))
+            if nav is None or not int(p[0]) & sl.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                v.cmd.say(t, f"mode {int(p[1])}/{int(p[2])} not supported (from {src})", 4)
+                return sl.RESULT_UNSUPPORTED
+            if nav == cm.NAV_AUTO_TAKEOFF:
+                return v.takeoff(None, src)
+            return v.cmd.set_mode(t, nav, src)
+        if c.command == sl.CMD_NAV_TAKEOFF:
+            return v.takeoff(p[6] if math.isfinite(p[6]) and p[6] > 0 else None, src)
+        if c.command == sl.CMD_NAV_LAND:
+            return v.cmd.set_mode(t, cm.NAV_AUTO_LAND, src)
+        if c.command == sl.CMD_SET_MESSAGE_INTERVAL:
+            return ep.set_interval(int(p[0]), p[1], t)
+        if c.command == sl.CMD_REQUEST_MESSAGE:
+            return (
+                sl.RESULT_ACCEPTED
+                if ep.send_now(int(p[0]), self.telemetry())
+                else sl.RESULT_UNSUPPORTED
+            )
+        return sl.RESULT_UNSUPPORTED
+
+    def diverged(self) -> str | None:
+        x = self.v.x
+        if not np.all(np.isfinite(x)):
+            return f"at t = {self.v.t_s:.3f} s: non-finite state"
+        bound = self.s.simulation.bound_m
+        if float(np.max(np.abs(x[0:3]))) > bound:
+            return f"at t = {self.v.t_s:.3f} s: left the {bound:g} m box"
+        return None
+
+
+# --- the command -----------------------------------------------------------------------------
+
+
+def ulog_path_for(out_dir: Path, config: Path) -> Path:
+    """``DIR/sitl-<config stem>-<UTC time>.ulg``."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
+    return out_dir / f"sitl-{config.stem}-{stamp}.ulg"
+
+
+def _check_out_dir(out_dir: Path) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            f"--out {out_dir}: cannot create the directory ({exc.strerror})"
+        ) from None
+    probe = out_dir / ".quadtune-write-test"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"--out {out_dir}: not writable ({exc.strerror})") from None
+
+
+def _run_loop(sim: _Sitl, opts: SitlOptions, stop: threading.Event) -> tuple[str, str | None]:
+    """Step in scaled real time until stopped; (stop reason, divergence or None)."""
+    dt = sim.v.dt_s
+    wall0 = time.monotonic()
+    while True:
+        if stop.is_set():
+            return "interrupted", None
+        target = (time.monotonic() - wall0) * opts.speed
+        ticks = 0
+        while sim.v.t_s + dt <= target and ticks < MAX_CATCH_UP_TICKS:
+            sim.step()
+            ticks += 1
+            if (why := sim.diverged()) is not None:
+                return "diverged", why
+            if opts.duration_s is not None and sim.v.t_s >= opts.duration_s - 1e-9:
+                return "duration", None
+        if ticks == MAX_CATCH_UP_TICKS:  # behind: let the clock slip instead of racing
+            wall0 = time.monotonic() - sim.v.t_s / opts.speed
+        wait = (sim.v.t_s + dt) / opts.speed - (time.monotonic() - wall0)
+        sl.wait_readable(sim.links, min(wait, 0.05))
+
+
+def run_sitl(
+    config: Path,
+    overrides: Sequence[str] = (),
+    opts: SitlOptions = SitlOptions(),
+    stop: threading.Event | None = None,
+    on_event: OnEvent | None = None,
+) -> SitlResult:
+    """Run the stand-in until ``stop`` or ``opts.duration_s``; write its ULog; the result."""
+    say = on_event or (lambda _m: None)
+    opts.check()
+    scenario = load_config(config, overrides)
+    _check_out_dir(opts.out_dir)
+    path = ulog_path_for(opts.out_dir, config)
+    stop = stop or threading.Event()
+    sim = _Sitl(scenario, opts, say)
+    params0 = {k: v for k, (_t, v) in param_table(scenario.sitl.px4).items()}
+    off, gcs = sim.links
+    say(
+        f"ready: offboard link {off.local[0]}:{off.local[1]} -> {off.remote[0]}:{off.remote[1]}, "
+        f"gcs link {gcs.local[0]}:{gcs.local[1]} -> {gcs.remote[0]}:{gcs.remote[1]}, "
+        f"speed {opts.speed:g}x"
+    )
+    wall0 = time.monotonic()
+    reason, why = "interrupted", None
+    try:
+        reason, why = _run_loop(sim, opts, stop)
+    except KeyboardInterrupt:
+        reason = "interrupted"
+    finally:
+        wall = time.monotonic() - wall0
+        sim.close()
+        events = tuple(sim.v.cmd.events)
+        messages = [(e.t_s, e.level, e.text) for e in events]
+        if why is not None:
+            messages.append((sim.v.t_s, 3, f"simulation stopped {why}"))
+        from quadtune.commands.sitl_ulog import write_sitl_ulog
+
+        write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+    links = {ep.name: {"local": list(ep.local), "remote": list(ep.remote), "sent": ep.sent,
+                       "received": ep.received} for ep in sim.links}  # fmt: skip
+    return SitlResult(path, reason, sim.v.t_s, wall, opts.speed, events, tuple(sim.changes),
+                      links, why)  # fmt: skip
+
+
+def parse_window_list(items: Sequence[str], option: str) -> tuple[tuple[float, float], ...]:
+    """``T0:T1`` strings (simulated seconds) to pairs; ConfigError naming ``option``."""
+    out = []
+    for item in items:
+        a, sep, b = item.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            out.append((float(a), float(b)))
+        except ValueError:
+            raise ConfigError(f"{option} {item!r}: expected T0:T1 in seconds") from None
+    return tuple(out)
+
+
+def parse_address(text: str, option: str) -> Address:
+    """``HOST:PORT`` (or just ``PORT``, on 127.0.0.1) to an address; ConfigError otherwise."""
+    host, sep, port = text.rpartition(":")
+    try:
+        n = int(port)
+        if not 0 <= n <= 65535:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"{option} {text!r}: expected HOST:PORT with a port 0..65535") from None
+    return (host if sep and host else "127.0.0.1", n)
+
+
+__all__ = ["SitlOptions", "SitlResult", "ParamChange", "run_sitl", "param_table"]
