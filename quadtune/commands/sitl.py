@@ -33,6 +33,7 @@ from quadtune.mavlink import sitl_link as sl
 from quadtune.mavlink.param_server import ListRequest, ParamServer, decode_request
 from quadtune.mavlink.param_server import param_value_message as pv_message
 from quadtune.mavlink.params import INT32, REAL32
+from quadtune.resources import scenario_path
 from quadtune.sim.px4 import commander as cm
 from quadtune.sim.px4.position import Setpoint
 from quadtune.sim.px4.vehicle import AttitudeTarget, Px4Vehicle
@@ -86,7 +87,7 @@ class ParamChange:
 
 @dataclass(frozen=True)
 class SitlResult:
-    """What ``quadtune sitl`` did; ``to_json`` is its ``--json`` document."""
+    """What ``quadtune sitl`` did (:func:`quadtune.render.sitl.sitl_json` is its ``--json``)."""
 
     ulog_path: Path
     stop_reason: str  # "interrupted", "duration" or "diverged"
@@ -105,23 +106,6 @@ class SitlResult:
     @property
     def exit_code(self) -> int:
         return SimulationDiverged.exit_code if self.diverged else 0
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "ulog": str(self.ulog_path),
-            "stop_reason": self.stop_reason,
-            "diverged": self.diverged,
-            "sim_s": round(self.sim_s, 4),
-            "wall_s": round(self.wall_s, 4),
-            "speed": self.speed,
-            "speed_achieved": round(self.speed_achieved, 4),
-            "events": [
-                {"t_s": round(e.t_s, 4), "text": e.text, "level": e.level} for e in self.events
-            ],  # fmt: skip
-            "param_changes": [dataclasses.asdict(c) for c in self.param_changes],
-            "links": self.links,
-            "exit_code": self.exit_code,
-        }
 
 
 # --- parameters ------------------------------------------------------------------------------
@@ -188,7 +172,8 @@ class _Sitl:
             ep.close()
 
     def _param_changed(self, name: str, old: float, new: float) -> None:
-        self.v.apply_params(dataclasses.replace(self.v.p, **{name: new}))
+        change: dict[str, Any] = {name: new}
+        self.v.apply_params(dataclasses.replace(self.v.p, **change))
         self.changes.append(ParamChange(self.v.t_s, name, old, new, self._link_name))
         self.v.cmd.say(
             self.v.t_s, f"param {name}: {old:g} -> {new:g} (from {self._link_name} link)"
@@ -199,8 +184,8 @@ class _Sitl:
         nav = v.cmd.nav_state
         mode = px4_modes.custom_mode_of(nav)
         return sl.Telemetry(
-            v.t_s, tuple(v.pos_ned_m), tuple(v.vel_ned_m_s), tuple(v.q_ned_frd),  # type: ignore[arg-type]
-            tuple(v.omega_frd_rad_s), v.cmd.armed, mode, px4_modes.split_custom_mode(mode)[0],  # type: ignore[arg-type]
+            v.t_s, tuple(v.pos_ned_m), tuple(v.vel_ned_m_s), tuple(v.q_ned_frd),
+            tuple(v.omega_frd_rad_s), v.cmd.armed, mode, px4_modes.split_custom_mode(mode)[0],
             v.landed_state,
         )  # fmt: skip
 
@@ -372,6 +357,7 @@ def run_sitl(
     """Run the stand-in until ``stop`` or ``opts.duration_s``; write its ULog; the result."""
     say = on_event or (lambda _m: None)
     opts.check()
+    config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
     _check_out_dir(opts.out_dir)
     path = ulog_path_for(opts.out_dir, config)

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from quadtune import __version__
+from quadtune.commands.sim_ulog import START_US, timestamps_us
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.params import Scenario
-from quadtune.sim.ulog_out import START_US, timestamps_us
 from quadtune.ulog.px4_msgs import topic
 from quadtune.ulog.writer import TopicData, write_ulog
 

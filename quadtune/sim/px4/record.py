@@ -8,12 +8,9 @@ Columns (NED/FRD, SI; setpoints NaN where not given): ``t_s``, ``pos``, ``vel``,
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from quadtune.sim.px4.vehicle import Px4Vehicle
 
 _VECTORS = {
     "pos": 3, "vel": 3, "acc": 3, "q": 4, "omega": 3, "q_sp": 4, "rate_sp": 3, "torque_norm": 3,
@@ -29,7 +26,8 @@ class FlightRecord:
         self.every = every
         self.rows: list[tuple[Any, ...]] = []
 
-    def maybe_add(self, v: Px4Vehicle) -> None:
+    def maybe_add(self, v: Any) -> None:
+        """Append the state of ``v`` (a Px4Vehicle) if this tick is one to keep."""
         if v.ticks % self.every:
             return
         sp = v.traj_sp

@@ -65,7 +65,7 @@ class Px4Vehicle:
         yaw0 = math.radians(s.initial.euler_deg[2])
         q0 = frames.quat_from_euler([0.0, 0.0, yaw0])
         x0, y0 = s.initial.pos_ned_m[0], s.initial.pos_ned_m[1]
-        start = VehicleState((x0, y0, 0.0), (0.0, 0.0, 0.0), tuple(q0), (0.0, 0.0, 0.0))  # type: ignore[arg-type]
+        start = VehicleState((x0, y0, 0.0), (0.0, 0.0, 0.0), tuple(q0), (0.0, 0.0, 0.0))
         self.x = self.body.initial(start)
         self.t_s = 0.0
         self.ticks = 0
@@ -157,7 +157,7 @@ class Px4Vehicle:
     def tick(self) -> None:
         """Advance by one rate-loop period."""
         height = -float(self.x[2])
-        self.cmd.update(self.t_s, height, tuple(self.x[3:6]), self.thrust_sp)  # type: ignore[arg-type]
+        self.cmd.update(self.t_s, height, tuple(self.x[3:6]), self.thrust_sp)
         if self.cmd.nav_state != self._mode_seen:
             self._enter_mode(self.cmd.nav_state)
         if self.ticks % self.pos_every == 0:
@@ -170,8 +170,9 @@ class Px4Vehicle:
             self.motors_n[:] = 0.0
             self.rate.reset()
             self.pos_ctl.reset_integral()
+        motors = self.motors_n.tolist()
         for _ in range(self.substeps):
-            self.x = self.body.step(self.t_s, self.x, self.motors_n, self.h_s)
+            self.x = self.body.step(self.t_s, self.x, motors, self.h_s)
             self._ground()
         self._estimate()
         self.ticks += 1
