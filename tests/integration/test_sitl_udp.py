@@ -1,0 +1,160 @@
+"""``quadtune sitl`` over real UDP, with plain pymavlink clients on the off-board and GCS ports.
+
+One long run walks through what an off-board client meets on PX4: heartbeat, parameters,
+message intervals, arm, takeoff, hold, OFFBOARD refused without a stream and accepted with one,
+offboard loss -> HOLD after COM_OF_LOSS_T, a takeover from the GCS link, land, disarm; then
+SIGINT, and ``quadtune analyze`` reads the ULog. A second, short run checks the command-line
+faults (position dropout, pilot takeover, latency) and ``--duration``.
+
+Time: about 25 s (two subprocess starts of ~3 s each, ~60 s of flight at 4x).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import time
+
+import pytest
+from helpers.sitl_client import SitlProcess, Streamer, hold_setpoint, wait_sim
+from typer.testing import CliRunner
+
+from quadtune.cli import app
+
+SPEED = 4.0
+ARM, TAKEOFF, LAND, SET_INTERVAL = 400, 22, 21, 511
+POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
+ACCEPTED, DENIED = 0, 2
+
+
+def read_param(c, name: str) -> float:
+    c.latest.pop("PARAM_VALUE", None)
+    c.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+    c.wait(lambda k: getattr(k.latest.get("PARAM_VALUE"), "param_id", "") == name, 3.0, name)
+    return float(c.latest["PARAM_VALUE"].param_value)
+
+
+@pytest.fixture
+def sitl(tmp_path):
+    procs: list[SitlProcess] = []
+
+    def start(*args: str) -> SitlProcess:
+        procs.append(SitlProcess(tmp_path, "--speed", f"{SPEED:g}", *args))
+        return procs[-1]
+
+    yield start
+    for p in procs:
+        p.kill()
+
+
+def _takeoff_and_hold(off) -> None:
+    assert off.command(ARM, 1) == ACCEPTED
+    assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
+    off.wait(lambda c: c.mode() == (AUTO, LOITER), 20.0, "HOLD after the takeoff")
+    z = off.latest["LOCAL_POSITION_NED"].z
+    assert abs(z + 1.0) < 0.15  # 1 m up, within the takeoff's overshoot
+    off.wait(lambda c: c.latest["EXTENDED_SYS_STATE"].landed_state == 2, 3.0, "in air")
+
+
+def _engage(off) -> Streamer:
+    lp = off.latest["LOCAL_POSITION_NED"]
+    s = Streamer(lambda: hold_setpoint(off, lp.x, lp.y, lp.z), 0.01)
+    wait_sim(1.6, SPEED)  # PX4: stream for more than a second before asking
+    assert off.set_mode(OFFBOARD) == ACCEPTED
+    off.wait(lambda c: c.mode() == (OFFBOARD, 0), 3.0, "OFFBOARD in the heartbeat")
+    return s
+
+
+def test_a_flight_through_every_mode_rule(sitl, tmp_path):
+    p = sitl()
+    off, gcs = p.offboard, p.gcs
+    off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
+    gcs.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat on the GCS link")
+    hb = off.latest["HEARTBEAT"]
+    assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
+    assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
+    assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
+
+    # HEARTBEAT honours SET_MESSAGE_INTERVAL: 10 Hz simulated = 40 Hz of wall time here
+    assert off.command(SET_INTERVAL, 0, 100_000) == ACCEPTED
+    off.recording = {"HEARTBEAT"}
+    time.sleep(0.5)
+    off.pump()
+    assert len(off.seen) >= 10  # 20 expected; 1 Hz would give 2
+    # simulated timestamps: time_boot_ms advances SPEED times faster than the wall clock
+    t0, ms0 = time.monotonic(), off.latest["LOCAL_POSITION_NED"].time_boot_ms
+    time.sleep(0.5)
+    off.pump()
+    rate = (off.latest["LOCAL_POSITION_NED"].time_boot_ms - ms0) / 1e3 / (time.monotonic() - t0)
+    assert 0.5 * SPEED < rate < 1.5 * SPEED  # generous: the machine is shared
+
+    _takeoff_and_hold(off)
+    assert off.set_mode(OFFBOARD) == DENIED  # no setpoints yet
+    stream = _engage(off)
+    stream.stop()
+    t_stop = time.monotonic()
+    off.wait(lambda c: c.mode() == (AUTO, LOITER), 5.0, "HOLD after offboard loss")
+    assert (time.monotonic() - t_stop) * SPEED >= 1.0 * 0.9  # not before COM_OF_LOSS_T
+
+    stream = _engage(off)  # once more, then the pilot takes over from the ground station
+    assert gcs.set_mode(POSCTL) == ACCEPTED
+    off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
+    stream.stop()
+
+    assert off.command(LAND) == ACCEPTED
+    off.wait(lambda c: c.mode() == (AUTO, LAND_SUB), 3.0, "AUTO_LAND")
+    off.wait(lambda c: not c.armed(), 20.0, "disarmed after landing")
+    assert off.latest["EXTENDED_SYS_STATE"].landed_state == 1
+
+    code, doc = p.stop()
+    assert code == 0 and doc["stop_reason"] == "interrupted" and doc["exit_code"] == 0
+    texts = [e["text"] for e in doc["events"]]
+    lost = next(e for e in doc["events"] if e["text"].startswith("offboard setpoints lost"))
+    assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
+    assert "mode OFFBOARD -> POSCTL (from gcs link)" in texts
+    assert lost and "disarmed after landing" in texts
+
+    r = CliRunner().invoke(app, ["analyze", doc["ulog"], "--json"])
+    assert r.exit_code == 0, r.output
+    modes = [s["mode"] for s in json.loads(r.stdout)["segments"]]
+    for m in ("AUTO_TAKEOFF", "AUTO_LOITER", "OFFBOARD", "POSCTL", "AUTO_LAND"):
+        assert m in modes
+
+
+def test_command_line_faults_and_duration(sitl):
+    p = sitl("--drop-position", "3:4", "--takeover-at", "5", "--latency-ms", "40",
+             "--duration", "7", "--set", "sitl.px4.MC_ROLL_P=4")  # fmt: skip
+    off = p.offboard
+    off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
+    assert read_param(off, "MC_ROLL_P") == pytest.approx(4.0)  # --set reaches the parameters
+    t0 = time.monotonic()
+    assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
+    assert time.monotonic() - t0 >= 0.08  # 40 ms each way
+    assert off.command(ARM, 1) == ACCEPTED
+    off.recording = {"LOCAL_POSITION_NED", "ATTITUDE_QUATERNION"}
+    off.wait(lambda c: p.proc.poll() is not None, 30.0, "the end of --duration")
+    code, doc = p.wait_exit(10.0)
+    assert (
+        code == 0
+        and doc["stop_reason"] == "duration"
+        and doc["sim_s"] == pytest.approx(7, abs=0.01)
+    )
+    pos_ms = [m.time_boot_ms for _, m in off.seen if m.get_type() == "LOCAL_POSITION_NED"]
+    att_ms = [m.time_boot_ms for _, m in off.seen if m.get_type() == "ATTITUDE_QUATERNION"]
+    assert not any(3000 <= t < 4000 for t in pos_ms) and any(t >= 4000 for t in pos_ms)
+    assert any(3000 <= t < 4000 for t in att_ms)  # only the position stream drops
+    takeover = [e for e in doc["events"] if "pilot takeover" in e["text"]]
+    assert takeover and takeover[0]["t_s"] == pytest.approx(5.0, abs=0.01)
+
+
+def test_bad_options_are_one_error_line(tmp_path):
+    r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(tmp_path), "--speed", "0"])
+    assert r.exit_code == 2 and r.stderr.startswith("error: --speed")
+    r = CliRunner().invoke(app, ["sitl", "sih_circle", "--drop-position", "5"])
+    assert r.exit_code == 2 and "--drop-position" in r.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(blocker / "x")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: --out")
+    assert struct.calcsize("<f") == 4
