@@ -151,8 +151,11 @@ def test_hover_thrust_mismatch_and_drag_appear_as_on_sih():
     vel = Setpoint(np.array([np.nan, np.nan, v2.x[2]]), np.array([1.0, 0.0, np.nan]))
     run(v2, 1.2, lambda v: v.set_position_target(vel))
     assert v2.cmd.set_mode(v2.t_s, cm.NAV_OFFBOARD, "test") == cm.ACCEPTED
-    run(v2, 6.0, lambda v: v.set_position_target(vel))
-    assert v2.vel_ned_m_s[0] == pytest.approx(1.0, abs=0.05)
+    run(v2, 4.0, lambda v: v.set_position_target(vel))
+    assert 0.7 < v2.vel_ned_m_s[0] < 0.95  # P alone: 1.8 / (1.8 + 1) of it; I is slow (0.4)
+    run(v2, 16.0, lambda v: v.set_position_target(vel))
+    # s^2 + (1.8 + 1) s + 0.4: the slow pole is 0.15/s, so 20 s leave about 5 % of the gap
+    assert 0.93 < v2.vel_ned_m_s[0] < 1.0
 
 
 def test_land_and_disarm_by_itself():
