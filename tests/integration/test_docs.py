@@ -14,7 +14,7 @@ from quadtune.cli import app
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 runner = CliRunner()
-COMMANDS = ("simulate", "trim", "analyze", "upload")
+COMMANDS = ("simulate", "trim", "analyze", "upload", "sitl")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
