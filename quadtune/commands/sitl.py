@@ -227,6 +227,13 @@ class _Sitl:
 
     def _handle(self, ep: sl.UdpEndpoint, msg: Any) -> None:
         self._link_name = ep.name
+        forward, mine = sl.routing(msg, self.sysid, 1)
+        if forward:  # PX4 SITL starts both links with forwarding (-f)
+            for other in self.links:
+                if other is not ep:
+                    other.forward(bytes(msg.get_msgbuf()))
+        if not mine:
+            return
         req = decode_request(msg)
         if req is not None:
             for pv in self.server.handle(req, self.v.t_s):

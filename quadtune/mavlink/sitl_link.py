@@ -145,6 +145,25 @@ def decode(msg: Any) -> Incoming | None:
     return None
 
 
+def routing(msg: Any, system: int, component: int) -> tuple[bool, bool]:
+    """(forward to the other links, handle here) for a received message, as PX4 routes.
+
+    Broadcasts and messages for other systems or components are forwarded; those for
+    (``system``, ``component``) only handled; a target component of 0 is both.
+    """
+    target_sys = getattr(msg, "target_system", None)
+    if target_sys is None:
+        return True, True
+    target_comp = getattr(msg, "target_component", 0)
+    if target_sys == 0:
+        return True, True
+    if target_sys != system:
+        return True, False
+    if target_comp == 0:
+        return True, True
+    return target_comp != component, target_comp == component
+
+
 # --- outgoing telemetry ----------------------------------------------------------------------
 
 
@@ -286,6 +305,10 @@ class UdpEndpoint:
             self._out.append((self.clock() + self.latency_s, bytes(buf)))
         else:
             self._sendto(bytes(buf))
+
+    def forward(self, frame: bytes) -> None:
+        """Send a frame received on another link, unchanged (latency applies)."""
+        self.write(frame)
 
     def _sendto(self, buf: bytes) -> None:
         try:

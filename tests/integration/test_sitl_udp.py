@@ -6,7 +6,7 @@ offboard loss -> HOLD after COM_OF_LOSS_T, a takeover from the GCS link, land, d
 SIGINT, and ``quadtune analyze`` reads the ULog. A second, short run checks the command-line
 faults (position dropout, pilot takeover, latency) and ``--duration``.
 
-Time: about 25 s (two subprocess starts of ~3 s each, ~60 s of flight at 4x).
+Time: about 15 s (two subprocess starts of ~3 s each, ~45 s of flight at 4x).
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ import struct
 import time
 
 import pytest
-from helpers.sitl_client import SitlProcess, Streamer, hold_setpoint, wait_sim
+from helpers.sitl_client import ROOT, SitlProcess, Streamer, hold_setpoint, wait_sim
 from typer.testing import CliRunner
 
 from quadtune.cli import app
 
 SPEED = 4.0
+SIH = ROOT / "configs" / "sih_circle.yaml"
 ARM, TAKEOFF, LAND, SET_INTERVAL = 400, 22, 21, 511
 POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
 ACCEPTED, DENIED = 0, 2
@@ -75,6 +76,9 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
     assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
     assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
+    gcs.conn.mav.statustext_send(6, b"hello from the ground")  # forwarded, as PX4 SITL does
+    off.wait(lambda c: "STATUSTEXT" in c.latest, 3.0, "the forwarded STATUSTEXT")
+    assert off.latest["STATUSTEXT"].get_srcSystem() == 255
 
     # HEARTBEAT honours SET_MESSAGE_INTERVAL: 10 Hz simulated = 40 Hz of wall time here
     assert off.command(SET_INTERVAL, 0, 100_000) == ACCEPTED
@@ -101,6 +105,7 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert gcs.set_mode(POSCTL) == ACCEPTED
     off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
     stream.stop()
+    wait_sim(8.0, SPEED)  # a hover long enough for trim's detector (5 s and more)
 
     assert off.command(LAND) == ACCEPTED
     off.wait(lambda c: c.mode() == (AUTO, LAND_SUB), 3.0, "AUTO_LAND")
@@ -120,6 +125,11 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     modes = [s["mode"] for s in json.loads(r.stdout)["segments"]]
     for m in ("AUTO_TAKEOFF", "AUTO_LOITER", "OFFBOARD", "POSCTL", "AUTO_LAND"):
         assert m in modes
+    # trim finds the true hover thrust, 9.80665 N of 4 x 5 N: steady hover holds exactly
+    # weight / max thrust; 0.003 leaves room for the window catching the end of a transient
+    r = CliRunner().invoke(app, ["trim", doc["ulog"], "--config", str(SIH), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["hover_thrust"] == pytest.approx(9.80665 / 20.0, abs=0.003)
 
 
 def test_command_line_faults_and_duration(sitl):

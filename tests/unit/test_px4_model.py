@@ -166,3 +166,16 @@ def test_land_and_disarm_by_itself():
     assert v.cmd.landed and not v.cmd.armed and v.x[2] == 0.0
     texts = [e.text for e in v.cmd.events]
     assert texts[-2:] == ["landing detected", "disarmed after landing"]
+
+
+def test_message_routing_between_links_is_px4s():
+    from types import SimpleNamespace as Msg
+
+    from quadtune.mavlink.sitl_link import routing
+
+    assert routing(Msg(), 1, 1) == (True, True)  # broadcast (HEARTBEAT, STATUSTEXT)
+    assert routing(Msg(target_system=0, target_component=0), 1, 1) == (True, True)
+    assert routing(Msg(target_system=1, target_component=1), 1, 1) == (False, True)
+    assert routing(Msg(target_system=1, target_component=0), 1, 1) == (True, True)
+    assert routing(Msg(target_system=1, target_component=191), 1, 1) == (True, False)
+    assert routing(Msg(target_system=2, target_component=1), 1, 1) == (True, False)
