@@ -61,6 +61,7 @@ class Client:
     def command(self, command: int, *params: float, timeout_s: float = 3.0) -> int:
         """COMMAND_LONG to system 1, component 1; the COMMAND_ACK result."""
         p = [*params, *([0.0] * (7 - len(params)))]
+        self.pump()  # drain first: a socket buffer left full would drop the ACK
         self.latest.pop("COMMAND_ACK", None)
         self.conn.mav.command_long_send(1, 1, command, 0, *p)
         self.wait(
@@ -164,6 +165,7 @@ class SitlProcess:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+            print("\n".join(self.err_lines))  # shown by pytest when the test failed
         self.close()
 
 

@@ -30,6 +30,7 @@ ACCEPTED, DENIED = 0, 2
 
 
 def read_param(c, name: str) -> float:
+    c.pump()
     c.latest.pop("PARAM_VALUE", None)
     c.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
     c.wait(lambda k: getattr(k.latest.get("PARAM_VALUE"), "param_id", "") == name, 3.0, name)
@@ -134,7 +135,7 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
 
 def test_command_line_faults_and_duration(sitl):
     p = sitl("--drop-position", "3:4", "--takeover-at", "5", "--latency-ms", "40",
-             "--duration", "7", "--set", "sitl.px4.MC_ROLL_P=4")  # fmt: skip
+             "--duration", "7", "--set", "sitl.px4.MC_ROLL_P=4", "--odometry-hz", "20")  # fmt: skip
     off = p.offboard
     off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
     assert read_param(off, "MC_ROLL_P") == pytest.approx(4.0)  # --set reaches the parameters
@@ -142,7 +143,7 @@ def test_command_line_faults_and_duration(sitl):
     assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
     assert time.monotonic() - t0 >= 0.08  # 40 ms each way
     assert off.command(ARM, 1) == ACCEPTED
-    off.recording = {"LOCAL_POSITION_NED", "ATTITUDE_QUATERNION"}
+    off.recording = {"LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "ODOMETRY"}
     off.wait(lambda c: p.proc.poll() is not None, 30.0, "the end of --duration")
     code, doc = p.wait_exit(10.0)
     assert (
@@ -154,6 +155,8 @@ def test_command_line_faults_and_duration(sitl):
     att_ms = [m.time_boot_ms for _, m in off.seen if m.get_type() == "ATTITUDE_QUATERNION"]
     assert not any(3000 <= t < 4000 for t in pos_ms) and any(t >= 4000 for t in pos_ms)
     assert any(3000 <= t < 4000 for t in att_ms)  # only the position stream drops
+    odo_us = [m.time_usec for _, m in off.seen if m.get_type() == "ODOMETRY"]
+    assert len(odo_us) > 50 and not any(3e6 <= t < 4e6 for t in odo_us)
     takeover = [e for e in doc["events"] if "pilot takeover" in e["text"]]
     assert takeover and takeover[0]["t_s"] == pytest.approx(5.0, abs=0.01)
 
