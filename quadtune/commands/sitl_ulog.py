@@ -84,15 +84,12 @@ def _status_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray, sysid: int) -
     return [status, land]
 
 
-def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicData]:
-    """The PX4 topics of a sitl flight record (:class:`~quadtune.sim.px4.record.FlightRecord`)."""
-    ts = timestamps_us(cols["t_s"])
+def _state_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[TopicData]:
+    """What the vehicle did: position, attitude, body rates, motors."""
     n = len(ts)
     q, pos, vel, acc = cols["q"], cols["pos"], cols["vel"], cols["acc"]
     heading = frames.euler_from_quat(q)[:, 2] if n else np.zeros(0)
     ones = np.ones(n, dtype=np.uint8)
-    thrust_body = np.column_stack([np.zeros(n), np.zeros(n), -cols["thrust_sp"]])
-    rate_sp = cols["rate_sp"]
     return [
         topic(
             "vehicle_local_position",
@@ -117,6 +114,20 @@ def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicDa
             },
         ),  # fmt: skip
         topic("vehicle_attitude", {"timestamp": ts, "q": q}),
+        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": cols["omega"]}),
+        topic(
+            "actuator_motors",
+            {"timestamp": ts, "control": np.hstack([cols["motors"], np.full((n, 8), np.nan)])},
+        ),
+    ]
+
+
+def _setpoint_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[TopicData]:
+    """What the controllers asked for, loop by loop."""
+    n = len(ts)
+    thrust_body = np.column_stack([np.zeros(n), np.zeros(n), -cols["thrust_sp"]])
+    rate_sp = cols["rate_sp"]
+    return [
         topic(
             "vehicle_attitude_setpoint",
             {"timestamp": ts, "q_d": cols["q_sp"], "thrust_body": thrust_body},
@@ -131,13 +142,8 @@ def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicDa
                 "thrust_body": thrust_body,
             },
         ),  # fmt: skip
-        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": cols["omega"]}),
         topic("vehicle_torque_setpoint", {"timestamp": ts, "xyz": cols["torque_norm"]}),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
-        topic(
-            "actuator_motors",
-            {"timestamp": ts, "control": np.hstack([cols["motors"], np.full((n, 8), np.nan)])},
-        ),
         topic(
             "trajectory_setpoint",
             {
@@ -147,6 +153,15 @@ def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicDa
                 "yaw": cols["traj_yaw"],
             },
         ),  # fmt: skip
+    ]
+
+
+def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicData]:
+    """The PX4 topics of a sitl flight record (:class:`~quadtune.sim.px4.record.FlightRecord`)."""
+    ts = timestamps_us(cols["t_s"])
+    return [
+        *_state_topics(cols, ts),
+        *_setpoint_topics(cols, ts),
         *_status_topics(cols, ts, sysid),
     ]
 
