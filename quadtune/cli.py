@@ -473,8 +473,8 @@ def sitl(
     """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
 
     Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
-    config or output directory; 8 the simulated vehicle diverged (ULog written); 9 a UDP port
-    cannot be bound.
+    config or output directory; 3 the ULog could not be written; 8 the simulated vehicle
+    diverged (ULog written); 9 a UDP port cannot be bound.
     """
     import json
     import signal

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from quadtune.config import build_section, load_config
-from quadtune.core.errors import ConfigError, SimulationDiverged
+from quadtune.core.errors import ConfigError, LogError, SimulationDiverged
 from quadtune.core.params import Px4, Scenario
 from quadtune.mavlink import px4_modes
 from quadtune.mavlink import sitl_link as sl
@@ -392,7 +392,10 @@ def run_sitl(
             messages.append((sim.v.t_s, 3, f"simulation stopped {why}"))
         from quadtune.commands.sitl_ulog import write_sitl_ulog
 
-        write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+        try:
+            write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+        except OSError as exc:  # the directory was checked at the start; the disk may be full
+            raise LogError(f"{path}: cannot write the ULog ({exc.strerror or exc})") from None
     links = {ep.name: {"local": list(ep.local), "remote": list(ep.remote), "sent": ep.sent,
                        "received": ep.received} for ep in sim.links}  # fmt: skip
     return SitlResult(path, reason, sim.v.t_s, wall, opts.speed, events, tuple(sim.changes),
