@@ -29,6 +29,15 @@ POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
 ACCEPTED, DENIED = 0, 2
 
 
+def set_param(c, name: str, value: float) -> float:
+    """PARAM_SET (REAL32); the value the vehicle echoes."""
+    c.pump()
+    c.latest.pop("PARAM_VALUE", None)
+    c.conn.mav.param_set_send(1, 1, name.encode(), value, 9)
+    c.wait(lambda k: getattr(k.latest.get("PARAM_VALUE"), "param_id", "") == name, 3.0, name)
+    return float(c.latest["PARAM_VALUE"].param_value)
+
+
 def read_param(c, name: str) -> float:
     c.pump()
     c.latest.pop("PARAM_VALUE", None)
@@ -77,6 +86,8 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
     assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
     assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
+    assert set_param(gcs, "MC_ROLL_P", 5.0) == 5.0  # accepted: applies at once
+    assert set_param(gcs, "MPC_THR_HOVER", 0.95) == pytest.approx(0.5)  # refused: > 0.8
     gcs.conn.mav.statustext_send(6, b"hello from the ground")  # forwarded, as PX4 SITL does
     off.wait(lambda c: "STATUSTEXT" in c.latest, 3.0, "the forwarded STATUSTEXT")
     assert off.latest["STATUSTEXT"].get_srcSystem() == 255
@@ -120,6 +131,8 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
     assert "mode OFFBOARD -> POSCTL (from gcs link)" in texts
     assert lost and "disarmed after landing" in texts
+    changes = [(c["name"], c["old"], c["new"], c["link"]) for c in doc["param_changes"]]
+    assert changes == [("MC_ROLL_P", 6.5, 5.0, "gcs")]
 
     r = CliRunner().invoke(app, ["analyze", doc["ulog"], "--json"])
     assert r.exit_code == 0, r.output
