@@ -169,6 +169,15 @@ class SitlProcess:
         self.close()
 
 
-def wait_sim(seconds: float, speed: float) -> None:
-    """Sleep for ``seconds`` of simulated time."""
-    time.sleep(seconds / speed)
+def sim_time_s(client: Client) -> float:
+    """The vehicle's simulated time, from the newest LOCAL_POSITION_NED (ATTITUDE_QUATERNION)."""
+    stamps = [client.latest[k].time_boot_ms for k in ("LOCAL_POSITION_NED", "ATTITUDE_QUATERNION")
+              if k in client.latest]  # fmt: skip
+    return max(stamps) / 1e3 if stamps else 0.0
+
+
+def wait_sim(client: Client, seconds: float, timeout_s: float = 30.0) -> None:
+    """Wait for ``seconds`` of the vehicle's simulated time, however fast it runs."""
+    client.pump()
+    end = sim_time_s(client) + seconds
+    client.wait(lambda c: sim_time_s(c) >= end, timeout_s, f"{seconds:g} s of simulated time")

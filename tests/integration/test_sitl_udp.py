@@ -17,7 +17,7 @@ import struct
 import time
 
 import pytest
-from helpers.sitl_client import ROOT, SitlProcess, Streamer, hold_setpoint, wait_sim
+from helpers.sitl_client import ROOT, SitlProcess, Streamer, hold_setpoint, sim_time_s, wait_sim
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -71,7 +71,7 @@ def _takeoff_and_hold(off) -> None:
 def _engage(off) -> Streamer:
     lp = off.latest["LOCAL_POSITION_NED"]
     s = Streamer(lambda: hold_setpoint(off, lp.x, lp.y, lp.z), 0.01)
-    wait_sim(1.6, SPEED)  # PX4: stream for more than a second before asking
+    wait_sim(off, 1.5)  # PX4: stream for more than a second before asking
     assert off.set_mode(OFFBOARD) == ACCEPTED
     off.wait(lambda c: c.mode() == (OFFBOARD, 0), 3.0, "OFFBOARD in the heartbeat")
     return s
@@ -92,32 +92,33 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     off.wait(lambda c: "STATUSTEXT" in c.latest, 3.0, "the forwarded STATUSTEXT")
     assert off.latest["STATUSTEXT"].get_srcSystem() == 255
 
-    # HEARTBEAT honours SET_MESSAGE_INTERVAL: 10 Hz simulated = 40 Hz of wall time here
+    # HEARTBEAT honours SET_MESSAGE_INTERVAL (10 Hz of simulated time; the default is 1 Hz)
     assert off.command(SET_INTERVAL, 0, 100_000) == ACCEPTED
+    off.pump()
+    t0, wall0 = sim_time_s(off), time.monotonic()
     off.recording = {"HEARTBEAT"}
-    time.sleep(0.5)
-    off.pump()
-    assert len(off.seen) >= 10  # 20 expected; 1 Hz would give 2
-    # simulated timestamps: time_boot_ms advances SPEED times faster than the wall clock
-    t0, ms0 = time.monotonic(), off.latest["LOCAL_POSITION_NED"].time_boot_ms
-    time.sleep(0.5)
-    off.pump()
-    rate = (off.latest["LOCAL_POSITION_NED"].time_boot_ms - ms0) / 1e3 / (time.monotonic() - t0)
-    assert 0.5 * SPEED < rate < 1.5 * SPEED  # generous: the machine is shared
+    wait_sim(off, 2.0)
+    assert len(off.seen) / (sim_time_s(off) - t0) > 6.0  # 10 expected, ~20 % slack for jitter
+    # simulated timestamps: time_boot_ms runs faster than the wall clock (4x if the machine
+    # keeps up; a shared, busy machine may not, hence the low bound)
+    assert 1.3 < (sim_time_s(off) - t0) / (time.monotonic() - wall0) < 1.5 * SPEED
 
     _takeoff_and_hold(off)
     assert off.set_mode(OFFBOARD) == DENIED  # no setpoints yet
     stream = _engage(off)
     stream.stop()
-    t_stop = time.monotonic()
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 5.0, "HOLD after offboard loss")
-    assert (time.monotonic() - t_stop) * SPEED >= 1.0 * 0.9  # not before COM_OF_LOSS_T
+    off.pump()
+    t_stop = sim_time_s(off)
+    off.wait(lambda c: c.mode() == (AUTO, LOITER), 10.0, "HOLD after offboard loss")
+    # COM_OF_LOSS_T = 1 s after the last setpoint; the client's clock is the newest telemetry
+    # (30-50 Hz) and HOLD shows in the next HEARTBEAT (10 Hz, as asked for above)
+    assert 0.9 <= sim_time_s(off) - t_stop <= 1.6
 
     stream = _engage(off)  # once more, then the pilot takes over from the ground station
     assert gcs.set_mode(POSCTL) == ACCEPTED
     off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
     stream.stop()
-    wait_sim(8.0, SPEED)  # a hover long enough for trim's detector (5 s and more)
+    wait_sim(off, 8.0)  # a hover long enough for trim's detector (5 s and more)
 
     assert off.command(LAND) == ACCEPTED
     off.wait(lambda c: c.mode() == (AUTO, LAND_SUB), 3.0, "AUTO_LAND")
