@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.config import build_section, load_config
+from quadtune.config import load_config, validate
 from quadtune.core.errors import ConfigError, LogError, SimulationDiverged
 from quadtune.core.params import Px4, Scenario
 from quadtune.mavlink import px4_modes
@@ -126,7 +126,7 @@ def _validator(get: Callable[[], Px4]) -> Callable[[str, float, float], str | No
         raw = dataclasses.asdict(get())
         raw[name] = new
         try:
-            build_section(Px4, raw, "sitl.px4", "PARAM_SET")
+            validate(Px4, raw, "PARAM_SET sitl.px4")
         except ConfigError as exc:
             return str(exc)
         return None

@@ -1,4 +1,4 @@
-"""Quad-X motor mixing with PX4's numbering and signs (design section 6).
+"""Quad-X motor mixing with PX4's numbering and signs (docs/control-law.md section 6).
 
 Rotors in FRD, at ``(x_i, y_i) = (+-a, +-a)`` with ``a = l / sqrt(2)``:
 
@@ -19,15 +19,24 @@ PX4's pseudo-inverse allocation with its roll/pitch/yaw normalisation
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from quadtune.core.params import Vehicle
+from quadtune.core.params import Vec3, Vehicle
 
 F64 = NDArray[np.float64]
 ROTOR_SIGNS_XY = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))  # PX4 quad-X, FRD
 ROTOR_CCW = (True, True, False, False)
+
+
+def com_torque_frd_nm(com_offset_frd_m: Sequence[float] | F64, thrust_n: float) -> Vec3:
+    """Torque (N m, FRD) of a thrust T along -z at a CoM offset r (m): (r_y T, -r_x T, 0).
+
+    Plain float code, so the simulator's numba kernels compile this same function.
+    """
+    return (com_offset_frd_m[1] * thrust_n, -com_offset_frd_m[0] * thrust_n, 0.0)
 
 
 def rotor_positions_frd_m(vehicle: Vehicle) -> F64:
@@ -71,10 +80,6 @@ class Mixer:
         self.max_thrust_n = 4.0 * vehicle.motor_max_thrust_n
         self.torque_scale_frd_nm = px4_torque_scale(self.B * self.f_max_n)
         self._cols = [tuple(float(v) for v in self.B_inv[i]) for i in range(4)]
-
-    def allocate(self, torque_frd_nm: F64, thrust_n: float) -> F64:
-        """Unsaturated motor thrusts B^-1 [tau; T] (N)."""
-        return self.B_inv @ np.array([*torque_frd_nm, thrust_n])
 
     def mix(
         self, tx: float, ty: float, tz: float, thrust_n: float
@@ -133,7 +138,3 @@ class Mixer:
     def normalise_torque(self, torque_frd_nm: F64) -> F64:
         """Torque over the per-axis maximum, as PX4's vehicle_torque_setpoint."""
         return np.asarray(torque_frd_nm, dtype=float) / self.torque_scale_frd_nm
-
-    def torque_from_normalised(self, torque_norm: F64) -> F64:
-        """Normalised torque setpoint back to N m."""
-        return np.asarray(torque_norm, dtype=float) * self.torque_scale_frd_nm

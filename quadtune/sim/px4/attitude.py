@@ -44,6 +44,16 @@ def dcm_z(q: F64) -> F64:
     return np.array([2.0 * (w * y + x * z), 2.0 * (y * z - w * x), w * w - x * x - y * y + z * z])
 
 
+def _mul(a: F64, b: F64) -> F64:
+    """Hamilton product of two scalar-first quaternions."""
+    return np.array(frames.quat_multiply_s(tuple(a), tuple(b)))
+
+
+def _inv(q: F64) -> F64:
+    """Inverse of a unit quaternion (its conjugate)."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
 def canonical(q: F64) -> F64:
     """The quaternion with w >= 0 (same rotation)."""
     return -q if q[0] < 0.0 else q
@@ -67,18 +77,18 @@ class AttitudeControl:
         if abs(qd_red[1]) > 1.0 - 1e-5 or abs(qd_red[2]) > 1.0 - 1e-5:
             qd_red = q_sp  # tilted by 180 deg: the reduced attitude is meaningless
         else:
-            qd_red = frames.quat_multiply(qd_red, q)
-        q_mix = canonical(frames.quat_multiply(frames.quat_conjugate(qd_red), q_sp))
+            qd_red = _mul(qd_red, q)
+        q_mix = canonical(_mul(_inv(qd_red), q_sp))
         w = min(1.0, max(-1.0, float(q_mix[0])))
         zq = min(1.0, max(-1.0, float(q_mix[3])))
         yaw_part = np.array(
             [math.cos(self.yaw_w * math.acos(w)), 0.0, 0.0, math.sin(self.yaw_w * math.asin(zq))]
         )
-        qd = frames.quat_multiply(qd_red, yaw_part)
-        qe = canonical(frames.quat_multiply(frames.quat_conjugate(q), qd))
+        qd = _mul(qd_red, yaw_part)
+        qe = canonical(_mul(_inv(q), qd))
         rate_sp = 2.0 * qe[1:] * self.gain
         if math.isfinite(yawspeed_sp_rad_s):  # world yaw rate expressed in the body frame
-            rate_sp = rate_sp + dcm_z(frames.quat_conjugate(q)) * yawspeed_sp_rad_s
+            rate_sp = rate_sp + dcm_z(_inv(q)) * yawspeed_sp_rad_s
         return np.clip(rate_sp, -self.rate_limit_rad_s, self.rate_limit_rad_s)
 
 

@@ -253,7 +253,7 @@ class Px4Vehicle:
             self.omega_frd_rad_s, self.rate_sp, self._ang_acc, self.dt_s, self.cmd.landed
         )
         self.torque_norm = np.clip(torque, -1.0, 1.0)
-        tq = self.mixer.torque_from_normalised(self.torque_norm)
+        tq = self.torque_norm * self.mixer.torque_scale_frd_nm
         motors, saturated = self.mixer.mix(float(tq[0]), float(tq[1]), float(tq[2]),
                                            self.thrust_sp * self.mixer.max_thrust_n)  # fmt: skip
         self.rate.set_saturation(self.torque_norm, saturated or bool(np.any(np.abs(torque) >= 1.0)))
