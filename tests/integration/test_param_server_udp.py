@@ -110,7 +110,7 @@ def test_full_list_read_and_set_through_the_client(udp_server):
 
 def test_quadtune_upload_against_the_server(udp_server, tmp_path):
     entries = [e for e in load_param_map() if e.name != "MPC_THR_HOVER"]
-    ranges = {e.name: (e.lo, e.hi) for e in entries}
+    ranges = {e.name: (e.min, e.max) for e in entries}
     table = {e.name: (e.param_type, 0 if e.param_type == INT32 else 1.0) for e in entries}
     table["MPC_THR_HOVER"] = (REAL32, 0.5)
     changes: list[tuple[str, float]] = []
