@@ -12,8 +12,9 @@ Definitions (the README's "The flown part" gives them for users):
 - **Laps** (closed curves): the tracking interval split where the distance travelled along the
   curve (:func:`quadtune.core.metrics.lap_progress_m`) from its first kept sample crosses a
   multiple of the curve length; a lap is steady when it starts inside the steady part.
-- **Guarantee**: the closed forms of F, Z, V (docs/control-law.md section 5) from the deviations at the
-  tracking interval's first kept sample, with the config's gains, against the measured ones.
+- **Guarantee**: the closed forms of F, Z, V (docs/control-law.md section 5) from the
+  deviations at the tracking interval's first kept sample, with the config's gains, against the
+  measured ones.
 """
 
 from __future__ import annotations
@@ -64,8 +65,10 @@ NOT_TRACKING = frozenset(
 PICK_BAND_M = 0.25
 #: The automatic band: this many times the RMS error of the interval's second half ...
 AUTO_BAND_FACTOR = 3.0
-#: ... and at least this [m].
+#: ... at least this [m] ...
 AUTO_BAND_FLOOR_M = 0.01
+#: ... and at most this [m]: a vehicle further off than that is not following the curve.
+AUTO_BAND_MAX_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -215,12 +218,16 @@ def _in_band(err: np.ndarray, band_xy_m: float, band_z_m: float) -> np.ndarray:
 
 def _bands(err: np.ndarray, sel: np.ndarray, opts: FlownOptions) -> tuple[float, float]:
     """(cross-track, altitude) band [m]: ``--band``, or AUTO_BAND_FACTOR x the RMS of each error
-    over the second half (in samples) of the interval's kept samples, at least AUTO_BAND_FLOOR_M."""
+    over the second half (in samples) of the interval's kept samples, clipped to
+    [AUTO_BAND_FLOOR_M, AUTO_BAND_MAX_M]."""
     if opts.band_m is not None:
         return opts.band_m, opts.band_m
     idx = np.flatnonzero(sel)
     late = idx[idx.size // 2 :]
-    xy, z = (max(AUTO_BAND_FLOOR_M, AUTO_BAND_FACTOR * _rms(err[late, k])) for k in (0, 2))
+    xy, z = (
+        min(AUTO_BAND_MAX_M, max(AUTO_BAND_FLOOR_M, AUTO_BAND_FACTOR * _rms(err[late, k])))
+        for k in (0, 2)
+    )
     return xy, z
 
 

@@ -97,14 +97,6 @@ PX4_TOPICS: dict[str, F] = {
     ),
     "vehicle_angular_velocity": _TS + (("float[3]", "xyz"), ("float[3]", "xyz_derivative")),
     "vehicle_torque_setpoint": _TS + (("float[3]", "xyz"),),
-    "vehicle_rates_setpoint": (
-        ("uint64_t", "timestamp"),
-        ("float", "roll"),
-        ("float", "pitch"),
-        ("float", "yaw"),
-        ("float[3]", "thrust_body"),
-        ("bool", "reset_integral"),
-    ),
     "vehicle_thrust_setpoint": _TS + (("float[3]", "xyz"),),
     "actuator_motors": _TS + (("uint16_t", "reversible_flags"), ("float[12]", "control")),
     "vehicle_status": (
