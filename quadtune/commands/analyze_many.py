@@ -43,6 +43,7 @@ COLUMNS = (
     "laps",
     "px4_version",
     "duration_s",
+    "damaged",
     "error",
 )
 
@@ -75,7 +76,12 @@ def _stats_row(s: TrackingStats) -> dict[str, Any]:
 
 
 def _result_rows(path: Path, r: AnalysisResult) -> list[dict[str, Any]]:
-    common = {"file": str(path), "px4_version": r.log.px4_version, "duration_s": r.log.duration_s}
+    common = {
+        "file": str(path),
+        "px4_version": r.log.px4_version,
+        "duration_s": r.log.duration_s,
+        "damaged": r.damaged,
+    }
     h = r.headline
     laps = sum(1 for lap in r.flown.laps if lap.complete) if r.flown is not None else 0
     head: dict[str, Any] = {**common, "is_segment": False, "laps": laps, "error": None}

@@ -34,45 +34,41 @@ def table_json(res: ManyResult) -> dict[str, Any]:
     return {"schema": SCHEMA, "n_logs": res.n_logs, "n_failed": res.n_failed, "rows": rows}
 
 
+def _f(x: Any, d: int = 4) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{d}f}"
+
+
 def table_renderable(res: ManyResult) -> RenderableType:
-    """One rich table: a bold row per log (its headline), a row per mode segment under it."""
+    """Rich tables: a bold row per log (its headline) with a row per mode segment under it, then
+    the logs that failed with their errors."""
+    from rich.console import Group
     from rich.markup import escape
     from rich.table import Table
 
     t = Table(
         title=escape(f"{res.n_logs} logs, {res.n_failed} failed [m, m/s]"), title_justify="left"
     )
-    for col in (
-        "file / segment",
-        "t [s]",
-        "n",
-        "RMS xy",
-        "max xy",
-        "RMS z",
-        "max z",
-        "RMS v",
-        "laps",
-    ):
-        t.add_column(escape(col), justify="left" if col in ("file / segment", "t [s]") else "right")
-
-    def f(x: Any, d: int = 4) -> str:
-        return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{d}f}"
-
+    cols = ("file / segment", "t [s]", "n", "RMS xy", "max xy", "RMS z", "max z", "RMS v", "laps")
+    for col in cols:
+        t.add_column(escape(col), justify="left" if col in cols[:2] else "right")
+    failed = Table(title="Logs that could not be analysed", title_justify="left")
+    failed.add_column("file")
+    failed.add_column("error")
     for r in res.table.to_dict("records"):
-        if r["error"] is not None and isinstance(r["error"], str):
-            t.add_row(escape(Path(r["file"]).name), "", "", escape(r["error"]), style="red")
+        if isinstance(r["error"], str):
+            failed.add_row(escape(Path(r["file"]).name), escape(r["error"]))
             continue
-        name = (
-            f"  {r['segment']}" if r["is_segment"] else f"{Path(r['file']).name} ({r['segment']})"
-        )
+        part = r["segment"] if isinstance(r["segment"], str) else "no kept sample"
+        damaged = ", damaged" if r["damaged"] is True else ""
+        name = f"  {part}" if r["is_segment"] else f"{Path(r['file']).name} ({part}{damaged})"
         span = f"{r['t0_s']:.1f}..{r['t1_s']:.1f}" if math.isfinite(r["t0_s"]) else "-"
         laps = "" if r["is_segment"] else str(int(r["laps"]))
         t.add_row(
-            escape(name), span, str(int(r["n_samples"])), f(r["rms_xy_m"]), f(r["max_xy_m"]),
-            f(r["rms_z_m"]), f(r["max_z_m"]), f(r["rms_speed_m_s"]), laps,
+            escape(name), span, str(int(r["n_samples"])), _f(r["rms_xy_m"]), _f(r["max_xy_m"]),
+            _f(r["rms_z_m"]), _f(r["max_z_m"]), _f(r["rms_speed_m_s"]), laps,
             style=None if r["is_segment"] else "bold",
         )  # fmt: skip
-    return t
+    return Group(t, failed) if res.n_failed else t
 
 
 def _export(table: pd.DataFrame, kind: str) -> bytes:
