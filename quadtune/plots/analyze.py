@@ -199,14 +199,20 @@ def tracking_error_figure(r: AnalysisResult) -> Figure:
     tr = r.track
     xy_label = "cross-track [m] (+ out/left)" if r.reference == "config" else "|xy error| [m]"
     z_label = "altitude error [m]" if r.reference == "config" else "z error [m] (down)"
+    h = r.headline
+    stats = h.tracking if h is not None else r.tracking
+    part = "steady" if h is not None and h.name == "steady" else "headline"
     for ax, e, label, rms in (
-        (ax1, tr.err_xy_m, xy_label, r.tracking.rms_xy_m),
-        (ax2, tr.err_z_m, z_label, r.tracking.rms_z_m),
+        (ax1, tr.err_xy_m, xy_label, stats.rms_xy_m),
+        (ax2, tr.err_z_m, z_label, stats.rms_z_m),
     ):
         _time_axes(ax, r, labels=ax is ax1)
         ax.plot(tr.t_s, e, color=_FLOWN, lw=1.0)
+        if h is not None:
+            ax.axvline(h.t0_s, color="k", lw=0.8, ls=":", label=f"{part} from / to")
+            ax.axvline(h.t1_s, color="k", lw=0.8, ls=":")
         if np.isfinite(rms):
-            ax.axhline(rms, color=_CMD, lw=0.8, ls="--", label=f"RMS {rms:.3f} m")
+            ax.axhline(rms, color=_CMD, lw=0.8, ls="--", label=f"RMS {part} {rms:.3f} m")
             if ax is ax2 or r.reference == "config":
                 ax.axhline(-rms, color=_CMD, lw=0.8, ls="--")
         ax.set_ylabel(label)
