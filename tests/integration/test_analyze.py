@@ -430,7 +430,9 @@ def test_figures_show_what_they_claim(ulog_samples):
     xy = path.get_axes()[1]
     assert {ln.get_label() for ln in xy.get_lines()} >= {"flown", "commanded"}
     err = figs["tracking_error"].get_axes()
-    assert any(f"RMS {r.tracking.rms_xy_m:.3f} m" == ln.get_label() for ln in err[0].get_lines())
+    assert r.headline is not None
+    label = f"RMS headline {r.headline.tracking.rms_xy_m:.3f} m"
+    assert any(label == ln.get_label() for ln in err[0].get_lines())
 
 
 def test_config_by_bundled_name_equals_the_path(ulog_samples, tmp_path, monkeypatch):
