@@ -9,8 +9,9 @@ For each Euler angle with error ``E = eta - eta_ref`` (yaw wrapped), ``S = E' + 
     u_z = I_zz psi''
 
 (the same form holds in FRD/NED as in the thesis's FLU/NWU). Euler rates come from body rates
-through W. The reference derivatives are zero (``"zero"``, the PD form) or first-order filtered
-numerical derivatives (``"filtered"``, time constant ``ref_filter_tau_s``). Trim offsets
+through W. The reference derivatives are zero (``"zero"``, the PD form), first-order filtered
+numerical derivatives (``"filtered"``, time constant ``ref_filter_tau_s``), or given by the
+caller (``"analytic"``: :mod:`quadtune.core.refderiv`, from the position law). Trim offsets
 (N m, FRD) are added to the torques. The law has no integral term, so a constant disturbance
 torque d leaves a static error ``E = d / (I k alpha)`` (thesis 4.2.2).
 """
@@ -49,9 +50,18 @@ class AttitudeController:
         self.tau_s = controller.ref_filter_tau_s
         self._u = None
 
-    def set_reference(self, euler_ref_rad: Vec3, dt_s: float = 0.0) -> None:
-        """New reference angles; with the filtered option, dt_s drives the derivative filter."""
-        if self.filtered and dt_s > 0.0:
+    def set_reference(
+        self,
+        euler_ref_rad: Vec3,
+        dt_s: float = 0.0,
+        derivatives: tuple[float, float, float, float, float, float] | None = None,
+    ) -> None:
+        """New reference angles; with the filtered option, dt_s drives the derivative filter.
+        ``derivatives`` (rad/s, rad/s^2: three first, then three second) replace the filter's."""
+        if derivatives is not None:
+            self._ref_d = list(derivatives[:3])
+            self._ref_dd = list(derivatives[3:])
+        elif self.filtered and dt_s > 0.0:
             self._filter_derivatives(euler_ref_rad, dt_s)
         self._ref = euler_ref_rad
         self._u = None

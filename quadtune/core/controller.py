@@ -47,6 +47,9 @@ class TrajectoryController:
         self.attitude = AttitudeController(s.vehicle, s.gains, s.controller, s.trim)
         self.dt_s = control_period_s
         self.limits = self.position.limits
+        self.analytic = s.controller.ref_derivatives == "analytic"
+        self._q: Quat = (1.0, 0.0, 0.0, 0.0)
+        self._omega: Vec3 = (0.0, 0.0, 0.0)
         self._t_s = 0.0
 
     def linear_update(self, pos_ned_m: Vec3, vel_ned_m_s: Vec3, t_s: float) -> None:
@@ -56,12 +59,18 @@ class TrajectoryController:
 
     def angular_update(self, q_ned_frd: Quat, omega_frd_rad_s: Vec3) -> None:
         """New attitude quaternion and body rates."""
+        self._q, self._omega = q_ned_frd, omega_frd_rad_s
         self.attitude.update(euler_from_quat_s(*q_ned_frd), omega_frd_rad_s)
 
     def get_controls(self) -> tuple[float, float, float, float]:
         """(u_x, u_y, u_z) N m in FRD and total thrust u (N)."""
         o = self.position.output()
-        self.attitude.set_reference((o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad), self.dt_s)
+        derivs = None
+        if self.analytic:
+            derivs = self.position.reference_derivatives(self._q, self._omega)
+        self.attitude.set_reference(
+            (o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad), self.dt_s, derivs
+        )
         ux, uy, uz = self.attitude.get_u_values()
         return ux, uy, uz, o.thrust_n
 

@@ -133,7 +133,7 @@ class Controller:
     type: Literal["structural", "se3"] = "structural"
     tilt_max_deg: float = field(default=35.0, metadata={"gt": 0.0, "lt": 90.0})
     min_vertical_thrust_fraction: float = field(default=0.1, metadata={"gt": 0.0, "lt": 1.0})
-    ref_derivatives: Literal["zero", "filtered"] = "filtered"
+    ref_derivatives: Literal["zero", "filtered", "analytic"] = "filtered"
     ref_filter_tau_s: float = _pos(0.05)
     se3: Se3Gains = Se3Gains()
 

@@ -17,8 +17,9 @@ first ``get_*`` after it recomputes.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
+from quadtune.core import refderiv
 from quadtune.core.errors import TrajectoryError
 from quadtune.core.limits import LimitCounter
 from quadtune.core.movement import MovementField
@@ -100,6 +101,49 @@ class PositionController:
         """(roll, pitch, yaw) references in rad."""
         o = self.output()
         return o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad
+
+    def law_arguments(
+        self,
+    ) -> tuple[
+        refderiv.Derivs4, refderiv.Refs, refderiv.LawGains, refderiv.LawVehicle, refderiv.Yaw
+    ]:
+        """The arguments :mod:`quadtune.core.refderiv` takes for the latest update:
+        (4th-order derivatives of f, refs, gains, vehicle, yaw)."""
+        x, y, _ = self._pos
+        g = self.gains
+        z_ref, v_ref = self.field.refs_s(x, y)
+        a_lat = self.a_lat_max if self.movement.adaptive_speed else 0.0
+        return (
+            cast(refderiv.Derivs4, self.curve.derivatives4_s(x, y)),
+            (z_ref, v_ref, self.sigma, a_lat),
+            (g.k_f, g.alpha_f, g.alpha_v, g.k_z, g.alpha_z),
+            (self.mass_kg, self.tan_tilt_max, self.min_vertical_n, self.max_thrust_n),
+            (self.movement.yaw_mode == "tangent", self._yaw_fixed),
+        )
+
+    def reference_derivatives(
+        self,
+        q_ned_frd: tuple[float, float, float, float] | None = None,
+        omega_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> tuple[float, float, float, float, float, float]:
+        """(roll', pitch', yaw', roll'', pitch'', yaw'') of the references (rad/s, rad/s^2) for
+        the latest update, analytic (:mod:`quadtune.core.refderiv`): along the motion the
+        vehicle's attitude and rates give with the commanded thrust, or, without an attitude,
+        along the motion that flies the law exactly."""
+        d, refs, gains, vehicle, yaw = self.law_arguments()
+        pos, vel = self._pos, self._vel
+        if q_ned_frd is None:
+            acc, jerk = refderiv.commanded_motion(d, pos, vel, refs, gains, vehicle)
+        else:
+            thrust = self.output().thrust_n
+            acc, _ = refderiv.thrust_motion(q_ned_frd, omega_frd_rad_s, thrust, 0.0, self.mass_kg)
+            rate = refderiv.thrust_rate(d, pos, vel, acc, refs, gains, vehicle)
+            acc, jerk = refderiv.thrust_motion(
+                q_ned_frd, omega_frd_rad_s, thrust, rate, self.mass_kg
+            )
+        return refderiv.reference_angle_derivatives(
+            d, pos, vel, acc, jerk, refs, gains, vehicle, yaw
+        )
 
     def get_thrust(self) -> float:
         """Total thrust reference (N)."""

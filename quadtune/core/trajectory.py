@@ -17,6 +17,8 @@ Newton iterations onto f = 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +77,8 @@ class Curve:
         nodes = (node, fx, fy, expr.diff(fx, "x"), expr.diff(fx, "y"), expr.diff(fy, "y"))
         self._tape = expr.compile_tape(nodes)
         self._tape1 = expr.compile_tape(nodes[:3])
+        self._node = node
+        self._tape4: Callable[[Any, Any], tuple[Any, ...]] | None = None
         self._vtape = expr.compile_tape(nodes, vectorised=True)
         self._vtape0 = expr.compile_tape(nodes[:1], vectorised=True)
         self.points_m, self.closed = _trace(self, start_hint_m)
@@ -90,6 +94,14 @@ class Curve:
         """(f, f_x, f_y, f_xx, f_xy, f_yy) at one point (floats)."""
         f, fx, fy, fxx, fxy, fyy = self._tape(x, y)
         return f, fx, fy, fxx, fxy, fyy
+
+    def derivatives4_s(self, x: float, y: float) -> tuple[float, ...]:
+        """f and its partial derivatives up to 4th order at one point, in the order
+        f, fx, fy, fxx, fxy, fyy, fxxx, fxxy, fxyy, fyyy, fxxxx, fxxxy, fxxyy, fxyyy, fyyyy
+        (exact, symbolic; compiled on first use)."""
+        if self._tape4 is None:
+            self._tape4 = expr.compile_tape(derivative_nodes(self._node, 4))
+        return tuple(float(v) for v in self._tape4(x, y))
 
     def eval(self, x: F64, y: F64) -> F64:
         """Stacked (6, N) array of f and its derivatives at many points."""
@@ -193,6 +205,17 @@ class Curve:
         """|grad f| at a point."""
         _, fx, fy = self._tape1(x, y)
         return math.hypot(fx, fy)
+
+
+def derivative_nodes(node: expr.Node, order: int) -> tuple[expr.Node, ...]:
+    """f and all its partial derivatives up to ``order``: per order, x-derivatives first
+    (order 2: fxx, fxy, fyy), so the order-k block is d^k f / dx^(k-j) dy^j for j = 0..k."""
+    out = [node]
+    block = [node]
+    for _ in range(order):
+        block = [expr.diff(block[0], "x")] + [expr.diff(n, "y") for n in block]
+        out += block
+    return tuple(out)
 
 
 def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = None) -> Curve:
