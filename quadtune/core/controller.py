@@ -21,6 +21,7 @@ from quadtune.core.frames import dcm_from_quat, euler_from_quat, euler_from_quat
 from quadtune.core.limits import LimitCounter
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.position import PositionController
+from quadtune.core.refderiv import predict_motion, thrust_motion
 from quadtune.core.trajectory import Curve
 
 Vec3 = tuple[float, float, float]
@@ -48,13 +49,20 @@ class TrajectoryController:
         self.dt_s = control_period_s
         self.limits = self.position.limits
         self.analytic = s.controller.ref_derivatives == "analytic"
+        self.delay_s = s.controller.position_delay_s
+        self.mass_kg = s.vehicle.mass_kg
+        self._thrust_n = s.vehicle.mass_kg * G_M_S2
         self._q: Quat = (1.0, 0.0, 0.0, 0.0)
         self._omega: Vec3 = (0.0, 0.0, 0.0)
         self._t_s = 0.0
 
     def linear_update(self, pos_ned_m: Vec3, vel_ned_m_s: Vec3, t_s: float) -> None:
-        """New position and velocity (NED)."""
+        """New position and velocity (NED); with ``controller.position_delay_s`` they are first
+        predicted forward by that age, with the acceleration of the latest attitude and thrust."""
         self._t_s = t_s
+        if self.delay_s > 0.0:
+            acc, _ = thrust_motion(self._q, self._omega, self._thrust_n, 0.0, self.mass_kg)
+            pos_ned_m, vel_ned_m_s = predict_motion(pos_ned_m, vel_ned_m_s, acc, self.delay_s)
         self.position.update(pos_ned_m, vel_ned_m_s, t_s, self.dt_s)
 
     def angular_update(self, q_ned_frd: Quat, omega_frd_rad_s: Vec3) -> None:
@@ -72,6 +80,7 @@ class TrajectoryController:
             (o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad), self.dt_s, derivs
         )
         ux, uy, uz = self.attitude.get_u_values()
+        self._thrust_n = o.thrust_n
         return ux, uy, uz, o.thrust_n
 
     def reference(self) -> Vec3:

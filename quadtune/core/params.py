@@ -135,6 +135,9 @@ class Controller:
     min_vertical_thrust_fraction: float = field(default=0.1, metadata={"gt": 0.0, "lt": 1.0})
     ref_derivatives: Literal["zero", "filtered", "analytic"] = "filtered"
     ref_filter_tau_s: float = _pos(0.05)
+    # age of the position/velocity measurements the law gets (s); the law first predicts the
+    # state forward by it with the acceleration the attitude and thrust give (0: no prediction)
+    position_delay_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 0.5})
     se3: Se3Gains = Se3Gains()
 
 

@@ -297,6 +297,28 @@ def thrust_motion(
     return acc, jerk
 
 
+def predict_motion(
+    pos_ned_m: tuple[float, float, float],
+    vel_ned_m_s: tuple[float, float, float],
+    acc_ned_m_s2: tuple[float, float, float],
+    dt_s: float,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Position and velocity dt_s ahead at constant acceleration (a measurement's age made up)."""
+    h = 0.5 * dt_s * dt_s
+    return (
+        (
+            pos_ned_m[0] + vel_ned_m_s[0] * dt_s + acc_ned_m_s2[0] * h,
+            pos_ned_m[1] + vel_ned_m_s[1] * dt_s + acc_ned_m_s2[1] * h,
+            pos_ned_m[2] + vel_ned_m_s[2] * dt_s + acc_ned_m_s2[2] * h,
+        ),
+        (
+            vel_ned_m_s[0] + acc_ned_m_s2[0] * dt_s,
+            vel_ned_m_s[1] + acc_ned_m_s2[1] * dt_s,
+            vel_ned_m_s[2] + acc_ned_m_s2[2] * dt_s,
+        ),
+    )
+
+
 def thrust_rate(
     d: Derivs4,
     pos_ned_m: tuple[float, float, float],
@@ -370,6 +392,7 @@ SCALAR_FUNCTIONS = (
     _state_jets,
     commanded_motion,
     thrust_motion,
+    predict_motion,
     thrust_rate,
     reference_angle_derivatives,
 )
