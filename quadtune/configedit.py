@@ -1,6 +1,7 @@
-"""Store trim values in a scenario YAML without disturbing the rest of it.
+"""Store values (trim, designed gains) in a scenario YAML without disturbing the rest of it.
 
-:func:`write_trim` sets ``trim.torque_frd_nm`` and ``trim.hover_thrust`` with a ruamel.yaml
+:func:`write_values` sets dotted keys (:func:`write_trim`: ``trim.torque_frd_nm`` and
+``trim.hover_thrust``; ``design --write``: gains and controller options) with a ruamel.yaml
 round trip, so comments, key order, quoting and every other value stay as they were. The write
 is safe against crashes and bad values:
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import io
 import stat
+from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -25,7 +27,7 @@ from typing import Any
 from quadtune.core.errors import ConfigError
 from quadtune.fileio import atomic_write_bytes, atomic_write_text
 
-__all__ = ["TrimChange", "WriteSummary", "write_trim", "backup_path_for"]
+__all__ = ["TrimChange", "WriteSummary", "write_trim", "write_values", "backup_path_for"]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
 TORQUE_DECIMALS = 6
@@ -34,11 +36,17 @@ THRUST_DECIMALS = 4
 
 @dataclass(frozen=True)
 class TrimChange:
-    """One key of the trim section, before and after."""
+    """One key of a section (``trim``, ``gains``, ...), before and after."""
 
-    key: str
+    key: str  # within the section: ``torque_frd_nm``, ``k_f``
     old: Any
     new: Any
+    section: str = ""
+
+    @property
+    def keypath(self) -> str:
+        """The dotted key path (``gains.k_f``)."""
+        return f"{self.section}.{self.key}" if self.section else self.key
 
 
 @dataclass(frozen=True)
@@ -98,7 +106,8 @@ def _yaml() -> Any:
     return y
 
 
-def _load(path: Path, text: str) -> Any:
+def _load(path: Path, text: str, what: str) -> Any:
+    from ruamel.yaml.comments import CommentedMap
     from ruamel.yaml.error import YAMLError
 
     try:
@@ -106,7 +115,11 @@ def _load(path: Path, text: str) -> Any:
     except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: YAML syntax error{where}; the trim was not written") from None
+        raise ConfigError(f"{path}: YAML syntax error{where}; the {what} was not written") from None
+    if data is None:
+        return CommentedMap()
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
     return data
 
 
@@ -122,8 +135,32 @@ def write_trim(
     Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a readable
     YAML mapping or the new values would not load.
     """
-    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+    values: dict[str, Any] = {}
+    if torque_frd_nm is not None:
+        new = [round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
+        if len(new) != 3:
+            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(new)}")
+        values["trim.torque_frd_nm"] = new
+    if hover_thrust is not None:
+        values["trim.hover_thrust"] = round(float(hover_thrust), THRUST_DECIMALS)
+    return write_values(path, values, "trim", backup_path=backup_path)
 
+
+def write_values(
+    path: Path | str,
+    values: Mapping[str, Any],
+    what: str,
+    *,
+    backup_path: Path | None = None,
+) -> WriteSummary:
+    """Set dotted keys (``gains.k_f``, ``trim.torque_frd_nm``) in a config, comments kept.
+
+    Sections are created when missing; a list replaces an existing list of the same length in
+    place (its flow style and comments stay). ``what`` names the values in messages ("trim",
+    "design"). Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a
+    readable YAML mapping or the new values would not load; otherwise the backup is written
+    first, then the config.
+    """
     path = Path(path)
     try:
         original = path.read_bytes()
@@ -133,60 +170,66 @@ def write_trim(
         ) from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
-    _check_loads(path)
-    data = _load(path, original.decode("utf-8"))
-    if data is None:
-        data = CommentedMap()
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
-    section = data.get("trim")
-    if section is None:
-        section = CommentedMap()
-        data["trim"] = section
-    elif not isinstance(section, dict):
-        raise ConfigError(f"{path}: trim: expected a mapping, got {type(section).__name__}")
-
-    changes = []
-    if torque_frd_nm is not None:
-        new = [round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
-        if len(new) != 3:
-            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(new)}")
-        old = section.get("torque_frd_nm")
-        changes.append(TrimChange("torque_frd_nm", _plain(old), new))
-        if isinstance(old, CommentedSeq) and len(old) == 3:
-            for i, v in enumerate(new):  # in place: keeps the sequence's style and comments
-                old[i] = v
-        else:
-            seq = CommentedSeq(new)
-            seq.fa.set_flow_style()
-            section["torque_frd_nm"] = seq
-    if hover_thrust is not None:
-        new_h = round(float(hover_thrust), THRUST_DECIMALS)
-        changes.append(TrimChange("hover_thrust", _plain(section.get("hover_thrust")), new_h))
-        section["hover_thrust"] = new_h
-
+    _check_loads(path, what)
+    data = _load(path, original.decode("utf-8"), what)
+    changes = tuple(_set(data, path, key, value) for key, value in values.items())
     buf = io.StringIO()
     _yaml().dump(data, buf)
     text = buf.getvalue()
-    _validate(text, path)
+    _validate(text, path, what)
     mode = stat.S_IMODE(path.stat().st_mode)
     backup = backup_path or backup_path_for(path)
     atomic_write_bytes(backup, original, mode)  # the backup first, complete
     atomic_write_text(path, text, mode)  # then the config, in one os.replace
-    return WriteSummary(path, backup, tuple(changes))
+    return WriteSummary(path, backup, changes)
 
 
-def _check_loads(path: Path) -> None:
+def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
+    """Set one dotted key in the round-trip tree; the change, before and after."""
+    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+
+    *sections, name = key.split(".")
+    node = data
+    for depth, part in enumerate(sections):
+        child = node.get(part)
+        if child is None:
+            child = CommentedMap()
+            node[part] = child
+        elif not isinstance(child, dict):
+            where = ".".join(sections[: depth + 1])
+            raise ConfigError(f"{path}: {where}: expected a mapping, got {type(child).__name__}")
+        node = child
+    old = node.get(name)
+    section, _, rest = key.partition(".")
+    change = (
+        TrimChange(rest, _plain(old), value, section)
+        if sections
+        else TrimChange(key, _plain(old), value)
+    )
+    if isinstance(value, list | tuple):
+        if isinstance(old, CommentedSeq) and len(old) == len(value):
+            for i, v in enumerate(value):  # in place: keeps the sequence's style and comments
+                old[i] = v
+        else:
+            seq = CommentedSeq(list(value))
+            seq.fa.set_flow_style()
+            node[name] = seq
+    else:
+        node[name] = value
+    return change
+
+
+def _check_loads(path: Path, what: str) -> None:
     """The config as it is must load; otherwise its own error, and nothing is written."""
     from quadtune.config import load_config
 
     try:
         load_config(path)
     except ConfigError as exc:
-        raise ConfigError(f"{exc} (fix the config first; the trim was not written)") from None
+        raise ConfigError(f"{exc} (fix the config first; the {what} was not written)") from None
 
 
-def _validate(text: str, path: Path) -> None:
+def _validate(text: str, path: Path, what: str) -> None:
     """Read the new text as the config loader would (PyYAML, then the typed build)."""
     import yaml
 
@@ -199,4 +242,4 @@ def _validate(text: str, path: Path) -> None:
     try:
         build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:
-        raise ConfigError(f"{exc} (new trim values rejected; {path} left unchanged)") from None
+        raise ConfigError(f"{exc} (new {what} values rejected; {path} left unchanged)") from None

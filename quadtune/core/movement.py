@@ -54,3 +54,11 @@ class MovementField:
         pairs = [self.refs_s(float(a), float(b)) for a, b in zip(x.ravel(), y.ravel(), strict=True)]
         out = np.array(pairs, dtype=float).reshape(x.shape + (2,))
         return out[..., 0], out[..., 1]
+
+
+def region_index_s(regions: tuple[Region, ...], x: float, y: float) -> int:
+    """Index of the first region containing (x, y) (north, east, m), or -1 for the default."""
+    for i, r in enumerate(regions):
+        if _inside_s(r, x, y):
+            return i
+    return -1
