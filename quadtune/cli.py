@@ -158,6 +158,66 @@ def _progress(enabled: bool):  # type: ignore[no-untyped-def]
 
 
 @app.command()
+def design(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (thesis_circle).")
+    ],
+    settle_time: Annotated[
+        float | None,
+        typer.Option(
+            "--settle-time", min=0.0, help="Settle time of the path and altitude errors, s."
+        ),
+    ] = None,
+    speed: Annotated[
+        float | None,
+        typer.Option("--speed", min=0.0, help="Reference speed v_ref, m/s [default: config's]."),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the gains in this config (comments kept, backup)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    verify: Annotated[
+        bool, typer.Option("--verify", help="Simulate the result: predicted vs simulated.")
+    ] = False,
+    optimize: Annotated[
+        bool,
+        typer.Option("--optimize", help="Refine the poles over short simulated flights (scipy)."),
+    ] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Gains and limits from a settle time and a speed; the speed envelope of the curve.
+
+    Exit codes: 0 feasible; 2 bad option or config; 12 infeasible request (refused: the binding
+    constraint and the largest feasible value are printed, also with --json).
+    """
+    import json
+
+    from quadtune.commands.design import INFEASIBLE_EXIT, DesignOptions, run_design
+    from quadtune.render.design import design_json, design_renderables, written_lines
+
+    opts = DesignOptions(
+        settle_time_s=settle_time,
+        speed_m_s=speed,
+        verify=verify,
+        optimize=optimize,
+        write_path=write,
+    )
+    result = run_design(config, tuple(set_ or ()), opts)
+    if json_out:
+        typer.echo(json.dumps(design_json(result), indent=2, allow_nan=False))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(design_renderables(result))
+    for line in written_lines(result):
+        typer.echo(line, err=json_out)
+    if not result.feasible:
+        typer.echo(f"error: {result.config}: {result.refusal}", err=True)
+        raise typer.Exit(INFEASIBLE_EXIT)
+
+
+@app.command()
 def trim(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog with a steady hover.")],
     config: Annotated[

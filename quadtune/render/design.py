@@ -1,0 +1,152 @@
+"""``quadtune design`` as JSON and terminal text (the README's "design" section: every key)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from rich.console import RenderableType
+from rich.table import Table
+
+from quadtune.commands.design import DesignResult, RegionEnvelope
+from quadtune.core.design import Budget
+from quadtune.core.numbers import finite_or_none
+
+
+def _budget_json(b: Budget) -> dict[str, Any]:
+    return {
+        "value": b.value,
+        "limit": b.limit,
+        "unit": b.unit,
+        "ratio": b.ratio,
+        "where_m": list(b.where_m),
+    }
+
+
+def _region_json(r: RegionEnvelope) -> dict[str, Any]:
+    return {
+        "region": r.region,
+        "v_ref_m_s": r.v_ref_m_s,
+        "feasible": r.feasible,
+        "max_speed_m_s": r.max_speed_m_s,
+        "binding_constraint": r.binding_constraint,
+        "budgets": {k: _budget_json(b) for k, b in r.budgets.items()},
+    }
+
+
+def design_json(r: DesignResult) -> dict[str, Any]:
+    """The ``--json`` document."""
+    lim = r.pole_limits
+    return {
+        "config": str(r.config),
+        "feasible": r.feasible,
+        "refusal": r.refusal,
+        "max_speed_m_s": r.max_speed_m_s,
+        "binding_constraint": r.binding_constraint,
+        "gains": dataclasses.asdict(r.gains),
+        "controller": {"ref_derivatives": "analytic", "position_delay_s": r.position_delay_s},
+        "settle_time_s": r.settle_time_s,
+        "min_settle_time_s": r.min_settle_time_s,
+        "attitude_pole_1_s": r.attitude_pole_1_s,
+        "position_pole_1_s": r.position_pole_1_s,
+        "pole_limits_1_s": {
+            "motors": finite_or_none(lim.motors_1_s),
+            "control_rate": lim.control_rate_1_s,
+            "attitude_sensor": lim.attitude_sensor_1_s,
+        },
+        "torque_noise_std_nm": list(r.torque_noise_std_nm),
+        "regions": [_region_json(x) for x in r.regions],
+        "predicted": r.predicted,
+        "verify": r.verify,
+        "optimize": r.optimize,
+        "written": None
+        if r.written is None
+        else {
+            "path": str(r.written.path),
+            "backup": str(r.written.backup_path),
+            "changes": [{"key": c.keypath, "old": c.old, "new": c.new} for c in r.written.changes],
+        },
+    }
+
+
+def _reasons(r: DesignResult) -> list[str]:
+    lim = r.pole_limits
+    name, value = lim.binding()
+    return [
+        f"attitude poles k = alpha = {r.attitude_pole_1_s:.3g}/s: the {name} bound "
+        f"({value:.3g}/s; motors {lim.motors_1_s:.3g}, control rate {lim.control_rate_1_s:.3g}, "
+        f"attitude sensor {lim.attitude_sensor_1_s:.3g})",
+        f"position poles k = alpha = {r.position_pole_1_s:.3g}/s: settle time "
+        f"{r.settle_time_s:.3g} s (fastest allowed {r.min_settle_time_s:.3g} s by the time-scale "
+        "separation)",
+        f"ref_derivatives: analytic; position_delay_s {r.position_delay_s:.3g} s "
+        "(the position sensor's delay plus half its period)",
+    ]
+
+
+def _envelope_table(r: DesignResult) -> Table:
+    t = Table(title="budgets at v_ref along the path (ratio <= 1 is feasible)")
+    for col in ("region", "v_ref m/s", "tilt", "thrust", "torque", "tracking", "max speed m/s"):
+        t.add_column(col, justify="left" if col == "region" else "right")
+    for x in r.regions:
+        b = x.budgets
+        t.add_row(
+            x.region,
+            f"{x.v_ref_m_s:.3g}",
+            *(f"{b[k].ratio:.3f}" for k in ("tilt", "thrust", "torque", "tracking")),
+            f"{x.max_speed_m_s:.3f} ({x.binding_constraint})",
+        )
+    return t
+
+
+def _verify_table(v: dict[str, Any]) -> Table:
+    t = Table(title="verify: predicted against simulated (steady window "
+              f"{v['steady_window_s'][0]:g}-{v['steady_window_s'][1]:g} s)")  # fmt: skip
+    for col in ("quantity", "predicted", "simulated"):
+        t.add_column(col, justify="left" if col == "quantity" else "right")
+    for key in ("rms_xy_m", "peak_tilt_deg", "settle_time_s", "tilt_limit_s", "motors_saturated_s"):
+        pred, sim = v[key]["predicted"], v[key]["simulated"]
+        t.add_row(key, _num(pred), _num(sim))
+    return t
+
+
+def _num(x: object) -> str:
+    return "n/a" if x is None else f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def design_renderables(r: DesignResult) -> list[RenderableType]:
+    """Reasons, gains, budgets, envelope, and the verification when there is one."""
+    out: list[RenderableType] = list(_reasons(r))
+    g = Table(title="gains (1/s)")
+    for col in ("k_f", "alpha_f", "k_z", "alpha_z", "alpha_v", "k_att", "alpha_att"):
+        g.add_column(col, justify="right")
+    gg = r.gains
+    g.add_row(*(f"{v:.4g}" for v in (gg.k_f, gg.alpha_f, gg.k_z, gg.alpha_z, gg.alpha_v,
+                                       gg.k_roll, gg.alpha_roll)))  # fmt: skip
+    out += [g, _envelope_table(r)]
+    out.append(
+        f"speed envelope: {r.max_speed_m_s:.3f} m/s for the whole path "
+        f"({r.binding_constraint} binds)"
+    )
+    if r.optimize is not None:
+        o = r.optimize
+        out.append(
+            f"optimize: {o['evaluations']} flights of {o['flight_s']:g} s, cost "
+            f"{o['cost_start']:.4g} -> {o['cost_best']:.4g}"
+        )
+    if r.verify is not None:
+        out.append(_verify_table(r.verify))
+        ok = "within" if r.verify["within_tolerance"] else "NOT within"
+        out.append(f"verify: the simulated flight is {ok} the tolerance and saturation-free rule")
+    return out  # a refusal is the CLI's ``error:`` line
+
+
+def written_lines(r: DesignResult) -> list[str]:
+    """``key: old -> new`` per stored value, then the backup."""
+    if r.written is None:
+        return []
+    w = r.written
+    lines = [f"{w.path}: design written"]
+    lines += [f"  {c.keypath}: {c.old} -> {c.new}" for c in w.changes]
+    lines.append(f"  backup of the previous file: {w.backup_path}")
+    return lines
