@@ -316,12 +316,33 @@ def _predicted(
     v = D.speeds_per_sample(ctx.scenario, ctx.samples)
     a_lat = float(np.max(v * v * ctx.samples.kappa_1_m))
     track = max(r.budgets["tracking"].value for r in regions)
+    tail = _transient_tail_m(ctx, gains)
     return {
-        "rms_xy_m": track,
+        "rms_xy_m": math.hypot(track, tail),
+        "rms_xy_steady_m": track,
+        "rms_xy_transient_m": tail,
         "peak_tilt_deg": math.degrees(math.atan2(a_lat, 9.80665)),
         "settle_time_s": settle,
         "peak_torque_motor_n": max(r.budgets["torque"].value for r in regions),
     }
+
+
+def _transient_tail_m(ctx: _Context, gains: Gains) -> float:
+    """RMS of the guaranteed F(t) over the steady window as ``simulate`` picks it (the tail of
+    the initial transient the window still holds), on the log's sample times."""
+    from quadtune.sim.metrics import guaranteed_series, settle_times, steady_start_s
+
+    s = dataclasses.replace(ctx.scenario, gains=gains)
+    sim = s.simulation
+    p0, v0 = s.initial.pos_ned_m, s.initial.vel_ned_m_s
+    fine = np.linspace(0.0, sim.duration_s, int(sim.duration_s * 1000) + 1)
+    t0 = steady_start_s(s, settle_times(guaranteed_series(s, ctx.curve, p0, v0, fine))["max"])
+    t = np.arange(0.0, sim.duration_s + 1e-9, 1.0 / sim.log_rate_hz)
+    t = t[t >= t0]
+    f = guaranteed_series(s, ctx.curve, p0, v0, t)["F"] / max(
+        ctx.curve.gradient_norm(*p0[:2]), 1e-12
+    )
+    return float(np.sqrt(np.mean(f * f))) if len(f) else 0.0
 
 
 def _steady_saturation(sim: Any, t0: float) -> dict[str, float]:

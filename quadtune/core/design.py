@@ -17,8 +17,9 @@ The design rules (every factor is a field of :class:`DesignRules`):
   - ``torque``: the motor thrust differential for the reference angular accelerations
     (:mod:`quadtune.core.refderiv`, exact) plus ``noise_sigmas`` standard deviations of the
     torque noise, against ``torque_margin`` of the headroom ``min(u/4, F_max - u/4)``;
-  - ``tracking``: the cross-track error the inner loop's lag leaves at the path's turn rate
-    ``omega = v kappa`` (:func:`lag_cross_track_m`), against ``tolerance_m``.
+  - ``tracking``: the steady cross-track error, the inner loop's lag at the path's turn rate
+    ``omega = v kappa`` (:func:`lag_cross_track_m`) and the position noise
+    (:func:`noise_cross_track_m`) in quadrature, against ``tolerance_m``.
 
 The speed envelope (the largest feasible v_ref and the constraint that binds) is a root of the
 largest ratio; the caller finds it (scipy lives outside core).
@@ -178,6 +179,21 @@ def lag_cross_track_m(
     return np.asarray(np.abs(1.0 - g) * v * v * kap / (gains.k_f * gains.alpha_f))
 
 
+def noise_cross_track_m(scenario: Scenario, gains: Gains) -> float:
+    """RMS cross-track error (m) from the position sensor's white noise through the path loop.
+
+    The law sees F + n_p and F' + n_v, so ``F'' + (k + alpha) F' + k alpha F = -(k alpha n_p +
+    (k + alpha) n_v)``. Noise held at the sensor rate r has the two-sided density sigma^2 / r;
+    the integrals of |H|^2 over frequency are ``k alpha / (2 (k + alpha))`` for n_p and
+    ``(k + alpha) / (2 k alpha)`` for n_v. F is the signed distance for a distance-like f.
+    """
+    ps = scenario.sensors.position
+    k, a = gains.k_f, gains.alpha_f
+    var = (ps.pos_noise_std_m**2 * k * a / (2 * (k + a))
+           + ps.vel_noise_std_m_s**2 * (k + a) / (2 * k * a)) / ps.rate_hz  # fmt: skip
+    return math.sqrt(var)
+
+
 # --- budgets ------------------------------------------------------------------------------
 
 
@@ -271,7 +287,8 @@ def budgets(
     need = np.abs(tq) + rules.noise_sigmas * noise
     diff = (need[:, 0] + need[:, 1]) / (4.0 * arm) + need[:, 2] / (4.0 * veh.moment_coeff_m)
     headroom = np.minimum(u / 4.0, veh.motor_max_thrust_n - u / 4.0)
-    err = lag_cross_track_m(scenario, gains, v_m_s, kap, delay_comp_s)
+    lag = lag_cross_track_m(scenario, gains, v_m_s, kap, delay_comp_s)
+    err = np.hypot(lag, noise_cross_track_m(scenario, gains))
     out = {}
     for name, value, limit, unit in (
         ("tilt", a_lat, np.full_like(a_lat, tilt_lim), "m/s^2"),

@@ -15,7 +15,8 @@ import numpy as np
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
 from quadtune.core.numbers import finite_or_none
-from quadtune.core.params import G_M_S2
+from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.trajectory import Curve
 from quadtune.sim.run import SimResult
 
 SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
@@ -54,13 +55,23 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
 
 def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
     """The closed-form F, Z, V (design section 5) from the initial state."""
-    s = result.scenario
+    return guaranteed_series(
+        result.scenario, result.curve, result.initial.pos_ned_m, result.initial.vel_ned_m_s, t_s
+    )
+
+
+def guaranteed_series(
+    s: Scenario,
+    curve: Curve,
+    p0: tuple[float, float, float],
+    v0: tuple[float, float, float],
+    t_s: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The closed-form F, Z, V of scenario ``s`` from position p0 and velocity v0 (NED)."""
     g = s.gains
-    p0 = result.initial.pos_ned_m
-    v0 = result.initial.vel_ned_m_s
-    f, fx, fy = result.curve.eval_s(p0[0], p0[1])[:3]
+    f, fx, fy = curve.eval_s(p0[0], p0[1])[:3]
     z_ref, v_ref = s.movement.z_ref_m, s.movement.v_ref_m_s
-    tangent = result.curve.tangent(np.array([p0[:2]]), result.curve.sigma(s.movement.direction))[0]
+    tangent = curve.tangent(np.array([p0[:2]]), curve.sigma(s.movement.direction))[0]
     return {
         "t_s": t_s,
         "F": transient.second_order(t_s, f, fx * v0[0] + fy * v0[1], g.k_f, g.alpha_f),
@@ -136,9 +147,15 @@ def steady_window(result: SimResult, guaranteed_settle_s: float) -> tuple[float,
     half the run, to the last logged sample."""
     t = result.log["t_s"]
     t1 = float(t[-1]) if len(t) else 0.0
-    start = result.scenario.simulation.steady_start_s
+    return steady_start_s(result.scenario, guaranteed_settle_s), t1
+
+
+def steady_start_s(s: Scenario, guaranteed_settle_s: float) -> float:
+    """Start of the steady window (s): simulation.steady_start_s, else the guaranteed settle
+    time capped at half the run, rounded up to 0.1 s."""
+    start = s.simulation.steady_start_s
     if start is None:
-        cap = result.scenario.simulation.duration_s / 2.0
+        cap = s.simulation.duration_s / 2.0
         start = min(guaranteed_settle_s, cap) if math.isfinite(guaranteed_settle_s) else cap
         start = math.ceil(start * 10.0) / 10.0  # a round number the user can retype
-    return float(start), t1
+    return float(start)
