@@ -121,11 +121,11 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
 
     kmax = float(np.max(ctx.samples.kappa_1_m[mask]))
     v_tilt = math.sqrt(ctx.tilt_limit / kmax) if kmax > 0 else 50.0
-    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 25)[1:]
+    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 17)[1:]
     lo = 0.0
     for v in grid:
         if excess(float(v)) > 0.0:
-            root = float(brentq(excess, lo, float(v), xtol=1e-4)) if lo > 0 else 0.0
+            root = float(brentq(excess, lo, float(v), xtol=2e-4)) if lo > 0 else 0.0
             binding = _worst(_budgets_at(ctx, gains, mask, root + 2e-4)).name
             return root, binding
         lo = float(v)
@@ -232,6 +232,8 @@ def _assess(
     gains = D.gains_from_poles(p_att, p_pos, _speed_pole(settle, opts.rules.settle_fraction))
     ctx = _context(scenario, opts.rules)
     regions = _envelopes(ctx, gains)
+    if len(regions) == 1 and bool(np.all(ctx.samples.region == -1)):
+        return gains, ctx, regions, regions[0].max_speed_m_s, regions[0].binding_constraint
     v_max, binding = max_speed(ctx, gains, np.ones(len(ctx.samples.region), dtype=bool))
     return gains, ctx, regions, v_max, binding
 
