@@ -38,8 +38,9 @@ gains:                         # the thesis's flight gains (1/s)
 controller:
   type: structural             # or se3 (the Lee-Leok-McClamroch baseline)
   tilt_max_deg: 35.0
-  ref_derivatives: filtered    # filtered numerical derivatives of the references, or zero
-                               # (the PD form): RMS XY 1.4 mm against 6-12 mm here
+  ref_derivatives: filtered    # filtered numerical derivatives of the references, zero
+                               # (the PD form): RMS XY 1.4 mm against 6-12 mm here, or
+                               # analytic (exact, from the law; what `quadtune design` writes)
 
 trim:
   torque_frd_nm: [0.0, 0.0, 0.0]

@@ -126,7 +126,9 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
     for v in grid:
         if excess(float(v)) > 0.0:
             root = float(brentq(excess, lo, float(v), xtol=2e-4)) if lo > 0 else 0.0
-            binding = _worst(_budgets_at(ctx, gains, mask, root + 2e-4)).name
+            if root > 0 and excess(root) > 0.0:
+                root = max(root - 2e-4, lo)  # the feasible side of the bracket
+            binding = _worst(_budgets_at(ctx, gains, mask, root + 4e-4)).name
             return root, binding
         lo = float(v)
     return float(grid[-1]), "none within " + f"{grid[-1]:.3g} m/s"

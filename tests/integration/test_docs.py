@@ -14,7 +14,7 @@ from quadtune.cli import app
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 runner = CliRunner()
-COMMANDS = ("simulate", "trim", "analyze", "upload")
+COMMANDS = ("simulate", "design", "trim", "analyze", "upload")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -69,3 +69,15 @@ def test_every_config_section_and_key_is_in_the_readme() -> None:
             if f"`{g.name}`" not in config_section:
                 missing.append(f"{f.name}.{g.name}")
     assert missing == []
+
+
+def test_every_design_json_key_is_defined_in_the_readme() -> None:
+    res = runner.invoke(app, ["design", str(ROOT / "configs" / "thesis_circle.yaml"), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    section = README.split("## `quadtune design`", 1)[1].split("\n## ", 1)[0]
+    keys = set(doc) | set(doc["predicted"]) | set(doc["regions"][0]) | set(doc["controller"])
+    keys |= set(doc["regions"][0]["budgets"]) | set(doc["regions"][0]["budgets"]["tilt"])
+    keys |= set(doc["pole_limits_1_s"])
+    undocumented = sorted(k for k in keys if f"`{k}" not in section)
+    assert undocumented == []
