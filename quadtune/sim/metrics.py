@@ -54,7 +54,7 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
 
 
 def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
-    """The closed-form F, Z, V (design section 5) from the initial state."""
+    """The closed-form F, Z, V (docs/control-law.md section 5) from the initial state."""
     return guaranteed_series(
         result.scenario, result.curve, result.initial.pos_ned_m, result.initial.vel_ned_m_s, t_s
     )
