@@ -41,6 +41,7 @@ class DesignOptions:
     speed_m_s: float | None = None  # None: the config's movement.v_ref_m_s
     verify: bool = False
     optimize: bool = False
+    optimize_evaluations: int = 16  # simulated flights the refinement may spend
     write_path: Path | None = None
     rules: D.DesignRules = D.DesignRules()
 
@@ -463,7 +464,9 @@ def _optimize(
         return c
 
     z0 = np.log([p_att0, p_pos0])
-    res = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": 16, "xatol": 0.02})
+    res = minimize(
+        cost, z0, method="Nelder-Mead", options={"maxfev": opts.optimize_evaluations, "xatol": 0.02}
+    )
     best = min(evals, key=lambda e: e[2])
     start = evals[0]
     return {

@@ -161,3 +161,15 @@ def test_bad_write_path_is_refused_before_the_work(tmp_path: Path) -> None:
     res = runner.invoke(app, ["design", str(THESIS), "--write", str(tmp_path / "nope.yaml")])
     assert res.exit_code == 2
     assert res.stderr.strip().startswith("error:") and "nope.yaml" in res.stderr
+
+
+def test_optimize_refines_within_the_bounds_and_keeps_the_budgets() -> None:
+    over = ("simulation.duration_s=6",)
+    opts = DesignOptions(speed_m_s=1.5, optimize=True, optimize_evaluations=6)
+    r = run_design(THESIS, over, opts)
+    o = r.optimize
+    assert o is not None and 1 < o["evaluations"] <= 7  # Nelder-Mead may finish its simplex
+    assert o["cost_best"] <= o["cost_start"]
+    assert r.attitude_pole_1_s <= r.pole_limits.binding()[1] + 1e-9
+    assert r.position_pole_1_s <= r.attitude_pole_1_s / 3 + 1e-9
+    assert r.feasible and all(b.ratio <= 1 for b in r.regions[0].budgets.values())
