@@ -114,7 +114,9 @@ def _worst(b: dict[str, D.Budget]) -> D.Budget:
 
 def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str]:
     """The largest speed (m/s) at which every budget holds on the masked samples, and the
-    constraint that binds there: a scan for the first crossing, then brentq."""
+    constraint that binds there: a scan for the first crossing, then brentq. ``(inf, "none")``
+    when nothing binds up to twice the speed the tilt alone allows (a straight path, or a speed
+    the law adapts to the curvature)."""
     from scipy.optimize import brentq
 
     def excess(v: float) -> float:
@@ -132,7 +134,7 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
             binding = _worst(_budgets_at(ctx, gains, mask, root + 4e-4)).name
             return root, binding
         lo = float(v)
-    return float(grid[-1]), "none within " + f"{grid[-1]:.3g} m/s"
+    return math.inf, "none"  # no budget binds up to twice the tilt-bound speed
 
 
 @dataclass(frozen=True)

@@ -246,23 +246,48 @@ def torque_noise_std_nm(scenario: Scenario, gains: Gains) -> tuple[float, float,
 def reference_torques(
     scenario: Scenario, curve: Curve, gains: Gains, samples: PathSamples, v_m_s: F64
 ) -> tuple[F64, F64]:
-    """Torques (N, 3) the reference angular accelerations need on the path at speed v, and the
-    total thrust (N,) there, from the law and :mod:`quadtune.core.refderiv`."""
+    """Torques (N, 3) the reference angular accelerations need on the path at speed v (flown
+    at the reference height there), and the total thrust (N,) there, from the law and
+    :mod:`quadtune.core.refderiv`."""
     from dataclasses import replace
 
-    s = replace(scenario, gains=gains)
-    pc = PositionController(curve, s.movement, gains, s.vehicle, s.controller)
-    ixx, iyy, izz = s.vehicle.inertia_kg_m2
-    z_ref = s.movement.z_ref_m
+    from quadtune.core.movement import MovementField
+
+    m = scenario.movement
+    ixx, iyy, izz = scenario.vehicle.inertia_kg_m2
+    field = MovementField(m)
     tq = np.zeros((len(v_m_s), 3))
     thrust = np.zeros(len(v_m_s))
-    tangents = curve.tangent(samples.points_m, pc.sigma)
-    for i, ((x, y), (tx, ty), v) in enumerate(zip(samples.points_m, tangents, v_m_s, strict=True)):
+    controllers: dict[float, PositionController] = {}
+    for i, ((x, y), v) in enumerate(zip(samples.points_m, v_m_s, strict=True)):
+        pc = controllers.get(float(v))
+        if pc is None:  # the law with this speed everywhere: v is already the speed flown here
+            regions = tuple(replace(r, v_ref_m_s=None) for r in m.regions)
+            mv = replace(m, v_ref_m_s=float(v), regions=regions, adaptive_speed=False)
+            pc = PositionController(curve, mv, gains, scenario.vehicle, scenario.controller)
+            controllers[float(v)] = pc
+        tx, ty = curve.tangent(np.array([[x, y]]), pc.sigma)[0]
+        z_ref = field.refs_s(float(x), float(y))[0]
         pc.update((float(x), float(y), -z_ref), (float(v * tx), float(v * ty), 0.0))
         dr, dp, dy, ddr, ddp, ddy = pc.reference_derivatives()
         tq[i] = (ixx * ddr + (izz - iyy) * dp * dy, iyy * ddp + (ixx - izz) * dr * dy, izz * ddy)
         thrust[i] = pc.output().thrust_n
     return tq, thrust
+
+
+def effective_speeds(scenario: Scenario, samples: PathSamples, v_m_s: F64) -> F64:
+    """The speed flown at each sample: v_ref, or with ``movement.adaptive_speed`` the law's
+    ``min(v_ref, sqrt(a_lat_max / kappa))``, a_lat_max = lateral_accel_fraction g tan(tilt_max)."""
+    m = scenario.movement
+    v = np.asarray(v_m_s, dtype=float)
+    if not m.adaptive_speed:
+        return v
+    a_lat = (
+        m.lateral_accel_fraction * G_M_S2 * math.tan(math.radians(scenario.controller.tilt_max_deg))
+    )
+    with np.errstate(divide="ignore"):
+        cap = np.sqrt(a_lat / samples.kappa_1_m)
+    return np.minimum(v, cap)
 
 
 def budgets(
@@ -277,6 +302,7 @@ def budgets(
     """Every budget at the speeds ``v_m_s`` (one per sample) along the path."""
     veh = scenario.vehicle
     kap = samples.kappa_1_m
+    v_m_s = effective_speeds(scenario, samples, v_m_s)
     a_lat = v_m_s * v_m_s * kap
     tilt_lim = rules.tilt_margin * G_M_S2 * math.tan(math.radians(scenario.controller.tilt_max_deg))
     thrust = veh.mass_kg * np.hypot(G_M_S2, a_lat)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from rich.console import RenderableType
@@ -28,7 +29,7 @@ def _region_json(r: RegionEnvelope) -> dict[str, Any]:
         "region": r.region,
         "v_ref_m_s": r.v_ref_m_s,
         "feasible": r.feasible,
-        "max_speed_m_s": r.max_speed_m_s,
+        "max_speed_m_s": finite_or_none(r.max_speed_m_s),
         "binding_constraint": r.binding_constraint,
         "budgets": {k: _budget_json(b) for k, b in r.budgets.items()},
     }
@@ -41,7 +42,7 @@ def design_json(r: DesignResult) -> dict[str, Any]:
         "config": str(r.config),
         "feasible": r.feasible,
         "refusal": r.refusal,
-        "max_speed_m_s": r.max_speed_m_s,
+        "max_speed_m_s": finite_or_none(r.max_speed_m_s),
         "binding_constraint": r.binding_constraint,
         "gains": dataclasses.asdict(r.gains),
         "controller": {"ref_derivatives": "analytic", "position_delay_s": r.position_delay_s},
@@ -94,7 +95,7 @@ def _envelope_table(r: DesignResult) -> Table:
             x.region,
             f"{x.v_ref_m_s:.3g}",
             *(f"{b[k].ratio:.3f}" for k in ("tilt", "thrust", "torque", "tracking")),
-            f"{x.max_speed_m_s:.3f} ({x.binding_constraint})",
+            _speed(x.max_speed_m_s, x.binding_constraint),
         )
     return t
 
@@ -108,6 +109,12 @@ def _verify_table(v: dict[str, Any]) -> Table:
         pred, sim = v[key]["predicted"], v[key]["simulated"]
         t.add_row(key, _num(pred), _num(sim))
     return t
+
+
+def _speed(v: float, binding: str) -> str:
+    if math.isinf(v):
+        return "unbounded (no budget binds)"
+    return f"{v:.3f} m/s ({binding} binds)"
 
 
 def _num(x: object) -> str:
@@ -125,8 +132,7 @@ def design_renderables(r: DesignResult) -> list[RenderableType]:
                                        gg.k_roll, gg.alpha_roll)))  # fmt: skip
     out += [g, _envelope_table(r)]
     out.append(
-        f"speed envelope: {r.max_speed_m_s:.3f} m/s for the whole path "
-        f"({r.binding_constraint} binds)"
+        f"speed envelope for the whole path: {_speed(r.max_speed_m_s, r.binding_constraint)}"
     )
     if r.optimize is not None:
         o = r.optimize
