@@ -91,6 +91,11 @@ def _represent_float(representer: Any, value: float) -> Any:
     return representer.represent_scalar("tag:yaml.org,2002:float", _float_text(value))
 
 
+def _represent_none(representer: Any, value: None) -> Any:
+    """``null`` spelled out (ruamel would leave the value empty, ``key:``)."""
+    return representer.represent_scalar("tag:yaml.org,2002:null", "null")
+
+
 def _yaml() -> Any:
     from ruamel.yaml import YAML
     from ruamel.yaml.representer import RoundTripRepresenter
@@ -99,6 +104,7 @@ def _yaml() -> Any:
         pass
 
     _Representer.add_representer(float, _represent_float)
+    _Representer.add_representer(type(None), _represent_none)
     y = YAML(typ="rt")
     y.Representer = _Representer
     y.preserve_quotes = True

@@ -62,7 +62,7 @@ def steady(config: Path, *overrides: str) -> dict:
 def written_1p5(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     cfg = tmp_path_factory.mktemp("design") / "thesis_circle.yaml"
     shutil.copy(THESIS, cfg)
-    code, doc = design(THESIS, "--speed", 1.5, "--write", cfg)
+    code, doc = design(THESIS, "--speed", 1.5, "--write", cfg, "--verify")
     assert code == 0, doc
     return cfg, doc
 
@@ -75,6 +75,17 @@ def test_the_circle_at_1p5_m_s_flies_within_2_cm_from_the_written_config(written
     assert m["diverged"] is None
     assert m["rms_xy_m"] <= 0.02
     assert m["tilt_limit_steady_s"] == 0.0 and m["motors_saturated_steady_s"] == 0.0
+    # --verify flew the same thing; the linear prediction is within a factor 1.5 of it here
+    v = doc["verify"]
+    assert v["within_tolerance"] and v["rms_xy_m"]["simulated"] == pytest.approx(m["rms_xy_m"])
+    assert 1 / 1.5 < v["rms_xy_m"]["predicted"] / v["rms_xy_m"]["simulated"] < 1.5
+    assert abs(v["peak_tilt_deg"]["predicted"] - v["peak_tilt_deg"]["simulated"]) < 1.0
+
+
+def test_the_shipped_fast_scenario_is_what_design_writes(written_1p5) -> None:
+    cfg, _ = written_1p5
+    fast = load_config(ROOT / "configs" / "thesis_circle_fast.yaml")
+    assert fast == load_config(cfg)
 
 
 def test_write_keeps_comments_and_backs_up_first(written_1p5) -> None:
@@ -96,7 +107,8 @@ def test_the_envelope_is_honest_at_its_maximum_and_breaks_10_percent_above() -> 
     assert code == 0 and doc["binding_constraint"] == "tilt"
     gains = [f"gains.{k}={v!r}" for k, v in doc["gains"].items()]
     ctrl = ["controller.ref_derivatives=analytic", "controller.position_delay_s=0.03"]
-    at_max = steady(THESIS, *gains, *ctrl, f"movement.v_ref_m_s={v_max!r}")
+    short = "simulation.duration_s=15"  # ten laps after the approach
+    at_max = steady(THESIS, *gains, *ctrl, short, f"movement.v_ref_m_s={v_max!r}")
     assert at_max["rms_xy_m"] <= 0.02
     assert at_max["tilt_limit_steady_s"] == 0.0 and at_max["motors_saturated_steady_s"] == 0.0
     # 10 % above: refused, and flying it anyway puts the tilt cap on for most of the lap
@@ -104,8 +116,8 @@ def test_the_envelope_is_honest_at_its_maximum_and_breaks_10_percent_above() -> 
     assert code == 12 and not refused["feasible"]
     assert refused["binding_constraint"] == "tilt"
     assert refused["max_speed_m_s"] == pytest.approx(v_max, rel=1e-3)
-    above = steady(THESIS, *gains, *ctrl, f"movement.v_ref_m_s={1.1 * v_max!r}")
-    assert above["tilt_limit_steady_s"] > 5.0
+    above = steady(THESIS, *gains, *ctrl, short, f"movement.v_ref_m_s={1.1 * v_max!r}")
+    assert above["tilt_limit_steady_s"] > 0.5 * (15.0 - above["steady_window_s"][0])
 
 
 def test_0p3_m_s_does_not_regress(tmp_path: Path) -> None:
