@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from typer.core import TyperGroup
@@ -109,28 +109,33 @@ def simulate(
     set_: SetOpt = None,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
+    from quadtune.commands.simulate import run_simulation
+    from quadtune.core.errors import SimulationDiverged
+
+    try:
+        with _progress(enabled=not json_out) as progress:
+            result = run_simulation(config, out, set_ or (), progress=progress)
+    except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
+        _show_simulation(exc.partial, json_out, plots=not no_plots)
+        raise
+    _show_simulation(result, json_out, plots=not no_plots)
+
+
+def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
+    """Plots next to the log, then metrics.json on stdout (``--json``) or the terminal table."""
     import json
 
-    from quadtune.commands.simulate import run_simulation
-
-    with _progress(enabled=not json_out) as progress:
-        result = run_simulation(config, out, set_ or (), progress=progress)
-    if not no_plots:
+    if plots:
         from quadtune.plots.simulate import save_run
 
         save_run(result)
-    m = result.metrics
     if json_out:
-        typer.echo(json.dumps(m, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2))
     else:
         from quadtune.render import print_renderables
         from quadtune.render.simulate import simulate_renderables
 
-        print_renderables(simulate_renderables(m, result.out_dir))
-    if m["diverged"]:
-        msg = f"error: {config}: simulation stopped {m['diverged']}; partial log kept"
-        typer.echo(msg, err=True)
-        raise typer.Exit(8)
+        print_renderables(simulate_renderables(result.metrics, result.out_dir))
 
 
 def _progress(enabled: bool):  # type: ignore[no-untyped-def]

@@ -347,7 +347,7 @@ def _transient_tail_m(ctx: _Context, gains: Gains) -> float:
     t = np.arange(0.0, sim.duration_s + 1e-9, 1.0 / sim.log_rate_hz)
     t = t[t >= t0]
     f = guaranteed_series(s, ctx.curve, p0, v0, t)["F"] / max(
-        ctx.curve.gradient_norm(*p0[:2]), 1e-12
+        math.hypot(*ctx.curve.eval_s(p0[0], p0[1])[1:3]), 1e-12
     )
     return float(np.sqrt(np.mean(f * f))) if len(f) else 0.0
 
@@ -358,9 +358,9 @@ def _steady_saturation(sim: Any, t0: float) -> dict[str, float]:
     t = log["t_s"]
     sel = t >= t0
     fmax = sim.scenario.vehicle.motor_max_thrust_n
-    motors = log["motors_n"][sel]
+    motors = log["motor_thrust_n"][sel]
     sat = np.any((motors >= fmax - 1e-9) | (motors <= 1e-9), axis=1)
-    ref = log["ref"][sel]
+    ref = log["euler_ref_rad"][sel]
     tilt = np.degrees(np.arccos(np.clip(np.cos(ref[:, 0]) * np.cos(ref[:, 1]), -1, 1)))
     at_cap = tilt >= sim.scenario.controller.tilt_max_deg - 1e-6
     dt = 1.0 / sim.scenario.simulation.log_rate_hz
@@ -391,7 +391,7 @@ def _verify(
     xt = tracking(sim).cross_track_m
     band = max(opts.rules.settle_fraction * float(abs(xt[0])), opts.rules.tolerance_m)
     settled = transient.settle_time(sim.log["t_s"], xt, band)
-    q = sim.log["q"][sim.log["t_s"] >= t0]
+    q = sim.log["q_ned_frd"][sim.log["t_s"] >= t0]
     tilt = np.degrees(np.arccos(np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1, 1)))
     sat = _steady_saturation(sim, t0)
     rms = m["rms_xy_m"]

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
+from quadtune.core.errors import SimulationDiverged
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
 
@@ -40,7 +41,10 @@ def run_simulation(
     overrides: Sequence[str] = (),
     progress: Callable[[float], None] | None = None,
 ) -> SimulationOutput:
-    """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
+    """Simulate ``config``; the ULog and metrics are written even when the run diverged.
+
+    A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
+    """
     from quadtune.commands.sim_ulog import write_sim_ulog
     from quadtune.sim.metrics import compute_metrics
     from quadtune.sim.run import simulate
@@ -54,7 +58,11 @@ def run_simulation(
     files = [out / f"{config.stem}.ulg", out / "metrics.json"]
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
-    return SimulationOutput(out, metrics, tuple(files), result)
+    output = SimulationOutput(out, metrics, tuple(files), result)
+    if metrics["diverged"]:
+        msg = f"{config}: simulation stopped {metrics['diverged']}; partial log kept"
+        raise SimulationDiverged(msg, partial=output)
+    return output
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

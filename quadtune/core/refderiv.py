@@ -1,10 +1,11 @@
 """Analytic first and second time derivatives of the reference angles (`analytic` option).
 
-The position law is a known function of the state, ``a_cmd = A(p, v)`` (design section 3), and
-the reference angles are a known function of ``a_cmd``. Along the motion ``p' = v``, ``v' = a``,
-``v'' = a'``, every quantity of the law is carried as a second-order *jet* ``(q, q', q'')``: a
-value with its first and second time derivatives. Order k of a jet needs the motion only to
-order k, so a motion given as (p, v, a, a') gives exact jets in one pass. Two motions:
+The position law is a known function of the state, ``a_cmd = A(p, v)``, and the reference angles
+are a known function of ``a_cmd`` (docs/control-law.md section 3). Along the motion
+``p' = v``, ``v' = a``, ``v'' = a'``, every quantity of the law is carried as a second-order
+*jet* ``(q, q', q'')``: a value with its first and second time derivatives. Order k of a jet
+needs the motion only to order k, so a motion given as (p, v, a, a') gives exact jets in one
+pass. Two motions:
 
 - :func:`commanded_motion`: the vehicle flies the law exactly, ``a = a_cmd`` and
   ``a' = d a_cmd/dt`` (two passes: ``(p, v, 0)`` gives ``a_cmd``, ``(p, v, a_cmd)`` its rate).
@@ -129,7 +130,7 @@ def horizontal_accel_jets(
     alpha_v: float,
 ) -> tuple[Jet, Jet, Jet, Jet]:
     """Jets of the commanded (north, east) acceleration (m/s^2), equations (1) and (2) of
-    design section 3, and of the unit tangent (tx, ty) (for yaw along the path).
+    docs/control-law.md section 3, and of the unit tangent (tx, ty) (for yaw along the path).
 
     refs: (z_ref_m, v_ref_m_s, sigma, a_lat_max_m_s2); a_lat_max > 0 adapts the speed to the
     curvature of the level curve, ``min(v_ref, sqrt(a_lat_max / kappa))``, as the law does."""

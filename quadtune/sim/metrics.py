@@ -14,6 +14,7 @@ import numpy as np
 
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
+from quadtune.core.mixer import com_torque_frd_nm
 from quadtune.core.numbers import finite_or_none
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve
@@ -33,8 +34,8 @@ def tracking(result: SimResult) -> TrackingErrors:
     log = result.log
     return tracking_errors(
         log["t_s"],
-        logged_float32(log["pos"]),
-        logged_float32(log["vel"]),
+        logged_float32(log["pos_ned_m"]),
+        logged_float32(log["vel_ned_m_s"]),
         result.curve,
         result.scenario.movement,
     )
@@ -44,7 +45,7 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
     """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
     log = result.log
     err = tracking(result)
-    pos = logged_float32(log["pos"])
+    pos = logged_float32(log["pos_ned_m"])
     return {
         "t_s": log["t_s"],
         "F": result.curve.value(pos[:, 0], pos[:, 1]),
@@ -137,7 +138,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
             "vertical": lim["vertical"],
             "motors": result.motor_saturation,
         },
-        "disturbance_torque_nm": [com[1] * weight + 0.0, -com[0] * weight + 0.0, 0.0],
+        "disturbance_torque_nm": [c + 0.0 for c in com_torque_frd_nm(com, weight)],
         "sim_wall_s": result.sim_wall_s,
     }
 

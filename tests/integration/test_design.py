@@ -46,9 +46,9 @@ def steady(config: Path, *overrides: str) -> dict:
     m = compute_metrics(sim, s.controller.type)
     t = sim.log["t_s"]
     sel = t >= m["steady_window_s"][0]
-    motors = sim.log["motors_n"][sel]
+    motors = sim.log["motor_thrust_n"][sel]
     fmax = s.vehicle.motor_max_thrust_n
-    ref = sim.log["ref"][sel]
+    ref = sim.log["euler_ref_rad"][sel]
     tilt = np.degrees(np.arccos(np.cos(ref[:, 0]) * np.cos(ref[:, 1])))
     dt = 1.0 / s.simulation.log_rate_hz
     m["tilt_limit_steady_s"] = float((tilt >= s.controller.tilt_max_deg - 1e-6).sum() * dt)

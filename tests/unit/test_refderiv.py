@@ -117,7 +117,7 @@ def test_commanded_motion_matches_the_law_flown_exactly(case: str) -> None:
 
     checked, limited = 0, 0
     for i in range(0, len(flight.log["t_s"]), 10):
-        x0 = [*flight.log["pos"][i], *flight.log["vel"][i]]
+        x0 = [*flight.log["pos_ned_m"][i], *flight.log["vel_ned_m_s"][i]]
         d1, d2, same = _fd_derivatives(pc, flow, x0)
         if not same:
             continue  # a limit switches inside the stencil: the law has a kink there
@@ -151,7 +151,7 @@ def test_thrust_motion_matches_the_law_along_a_rigid_body_flight() -> None:
     log = flight.log
     checked = 0
     for i in range(5, len(log["t_s"]), 12):
-        omega = tuple(float(v) for v in log["omega"][i])
+        omega = tuple(float(v) for v in log["omega_frd_rad_s"][i])
 
         def flow(x: State, omega: tuple[float, ...] = omega) -> State:
             pc.update((x[0], x[1], x[2]), (x[3], x[4], x[5]))
@@ -166,7 +166,7 @@ def test_thrust_motion_matches_the_law_along_a_rigid_body_flight() -> None:
             )
             return [x[3], x[4], x[5], *acc, *_quat_step(q, (omega[0], omega[1], omega[2]))]
 
-        x0 = [*log["pos"][i], *log["vel"][i], *log["q"][i]]
+        x0 = [*log["pos_ned_m"][i], *log["vel_ned_m_s"][i], *log["q_ned_frd"][i]]
         d1, d2, same = _fd_derivatives(pc, flow, x0)
         if not same:
             continue
