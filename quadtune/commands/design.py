@@ -124,7 +124,7 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
 
     kmax = float(np.max(ctx.samples.kappa_1_m[mask]))
     v_tilt = math.sqrt(ctx.tilt_limit / kmax) if kmax > 0 else 50.0
-    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 17)[1:]
+    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 13)[1:]
     lo = 0.0
     for v in grid:
         if excess(float(v)) > 0.0:
@@ -153,7 +153,7 @@ def _context(scenario: Scenario, rules: D.DesignRules) -> _Context:
     return _Context(
         scenario,
         curve,
-        D.path_samples(curve, scenario, 240),
+        D.path_samples(curve, scenario, 160),
         rules,
         D.position_delay_s(scenario),
         tilt,

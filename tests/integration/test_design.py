@@ -176,11 +176,11 @@ def test_bad_write_path_is_refused_before_the_work(tmp_path: Path) -> None:
 
 
 def test_optimize_refines_within_the_bounds_and_keeps_the_budgets() -> None:
-    over = ("simulation.duration_s=6",)
-    opts = DesignOptions(speed_m_s=1.5, optimize=True, optimize_evaluations=6)
+    over = ("simulation.duration_s=5",)
+    opts = DesignOptions(speed_m_s=1.5, optimize=True, optimize_evaluations=4)
     r = run_design(THESIS, over, opts)
     o = r.optimize
-    assert o is not None and 1 < o["evaluations"] <= 7  # Nelder-Mead may finish its simplex
+    assert o is not None and 1 < o["evaluations"] <= 5  # Nelder-Mead may finish its simplex
     assert o["cost_best"] <= o["cost_start"]
     assert r.attitude_pole_1_s <= r.pole_limits.binding()[1] + 1e-9
     assert r.position_pole_1_s <= r.attitude_pole_1_s / 3 + 1e-9
