@@ -28,8 +28,6 @@ from quadtune.resources import scenario_path
 
 __all__ = ["DesignOptions", "DesignResult", "RegionEnvelope", "run_design", "design_settings"]
 
-#: Exit code of a refused (infeasible) request.
-INFEASIBLE_EXIT = 12
 GAIN_DECIMALS = 4
 
 

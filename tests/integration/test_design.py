@@ -113,7 +113,7 @@ def test_the_envelope_is_honest_at_its_maximum_and_breaks_10_percent_above() -> 
     assert at_max["tilt_limit_steady_s"] == 0.0 and at_max["motors_saturated_steady_s"] == 0.0
     # 10 % above: refused, and flying it anyway puts the tilt cap on for most of the lap
     code, refused = design(THESIS, "--speed", 1.1 * v_max)
-    assert code == 12 and not refused["feasible"]
+    assert code == 20 and not refused["feasible"]
     assert refused["binding_constraint"] == "tilt"
     assert refused["max_speed_m_s"] == pytest.approx(v_max, rel=1e-3)
     above = steady(THESIS, *gains, *ctrl, short, f"movement.v_ref_m_s={1.1 * v_max!r}")
@@ -133,16 +133,16 @@ def test_infeasible_speed_is_refused_with_the_binding_constraint(tmp_path: Path)
     shutil.copy(THESIS, cfg)
     before = cfg.read_bytes()
     res = runner.invoke(app, ["design", str(cfg), "--speed", "2.0", "--write", str(cfg)])
-    assert res.exit_code == 12
+    assert res.exit_code == 20
     assert "error:" in res.stderr and "tilt budget" in res.stderr and "1.528" in res.stderr
     assert cfg.read_bytes() == before and not list(tmp_path.glob("*.bak"))
     code, doc = design(cfg, "--speed", 2.0)
-    assert code == 12 and doc["gains"]["k_f"] > 0 and doc["binding_constraint"] == "tilt"
+    assert code == 20 and doc["gains"]["k_f"] > 0 and doc["binding_constraint"] == "tilt"
 
 
 def test_a_settle_time_faster_than_separation_allows_is_refused() -> None:
     code, doc = design(THESIS, "--settle-time", 0.5)
-    assert code == 12 and doc["binding_constraint"] == "time_scale_separation"
+    assert code == 20 and doc["binding_constraint"] == "time_scale_separation"
     assert doc["min_settle_time_s"] == pytest.approx(1.2808, abs=1e-3)
     code, slow = design(THESIS, "--settle-time", 3.0)
     assert code == 0 and slow["settle_time_s"] == 3.0
