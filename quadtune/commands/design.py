@@ -264,6 +264,11 @@ def run_design(
     if opts.write_path is not None:
         _check_write_path(opts.write_path)
     scenario = design_scenario(config, overrides, opts)
+    if scenario.controller.type != "structural":
+        raise ConfigError(
+            f"{config}: controller.type: design tunes the structural law, expected 'structural', "
+            f"got {scenario.controller.type!r}"
+        )
     p_att, p_pos, settle, min_settle, refusal = _poles(scenario, opts)
     gains, ctx, regions, v_max, binding = _assess(config, scenario, opts, p_att, p_pos)
     optimized = None

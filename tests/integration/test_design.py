@@ -169,10 +169,13 @@ def test_piecewise_speed_has_an_envelope_per_region() -> None:
         }
 
 
-def test_bad_write_path_is_refused_before_the_work(tmp_path: Path) -> None:
+def test_bad_write_path_or_another_law_is_refused_before_the_work(tmp_path: Path) -> None:
     res = runner.invoke(app, ["design", str(THESIS), "--write", str(tmp_path / "nope.yaml")])
     assert res.exit_code == 2
     assert res.stderr.strip().startswith("error:") and "nope.yaml" in res.stderr
+    res = runner.invoke(app, ["design", str(THESIS), "--set", "controller.type=se3"])
+    assert res.exit_code == 2 and "controller.type" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
 
 
 def test_optimize_refines_within_the_bounds_and_keeps_the_budgets() -> None:
