@@ -227,12 +227,17 @@ def _check_write_path(path: Path) -> None:
         raise ConfigError(f"{path}: not writable (the config and its directory, for the backup)")
 
 
+def _gains(p_att: float, p_pos: float, rules: D.DesignRules) -> Gains:
+    """Double poles for attitude and path/altitude; the speed pole for the same settle time."""
+    settle = settle_pole(1.0, rules.settle_fraction) / p_pos
+    return D.gains_from_poles(p_att, p_pos, _speed_pole(settle, rules.settle_fraction))
+
+
 def _assess(
     config: Path, scenario: Scenario, opts: DesignOptions, p_att: float, p_pos: float
 ) -> tuple[Gains, _Context, tuple[RegionEnvelope, ...], float, str]:
     """Gains from the poles, the budgets of every region and the uniform-speed envelope."""
-    settle = settle_pole(1.0, opts.rules.settle_fraction) / p_pos
-    gains = D.gains_from_poles(p_att, p_pos, _speed_pole(settle, opts.rules.settle_fraction))
+    gains = _gains(p_att, p_pos, opts.rules)
     ctx = _context(scenario, opts.rules)
     regions = _envelopes(ctx, gains)
     if len(regions) == 1 and bool(np.all(ctx.samples.region == -1)):
@@ -448,19 +453,10 @@ def _optimize(
     def cost(z: np.ndarray) -> float:
         p_att = min(math.exp(z[0]), p_att_max)
         p_pos = min(math.exp(z[1]), p_att / rules.separation)
-        settle = settle_pole(1.0, rules.settle_fraction) / p_pos
-        gains = D.gains_from_poles(p_att, p_pos, _speed_pole(settle, rules.settle_fraction))
+        gains = _gains(p_att, p_pos, rules)
         v = D.speeds_per_sample(scenario, ctx.samples)
-        excess = max(
-            0.0,
-            max(
-                b.ratio
-                for b in D.budgets(
-                    scenario, ctx.curve, gains, ctx.samples, v, rules, ctx.delay_s
-                ).values()
-            )
-            - 1.0,
-        )
+        worst = _worst(D.budgets(scenario, ctx.curve, gains, ctx.samples, v, rules, ctx.delay_s))
+        excess = max(0.0, worst.ratio - 1.0)
         sim, m = _fly(config, base, design_settings(gains, ctx.delay_s, None))
         sat = _steady_saturation(sim, m["steady_window_s"][0])
         rms = m["rms_xy_m"] if m["rms_xy_m"] is not None and m["diverged"] is None else 10.0
