@@ -24,7 +24,8 @@ METRICS = (
 
 @dataclass(frozen=True)
 class DeltaRow:
-    """One metric: A, B, B - A and (B - A) / A (NaN when A is 0 or missing)."""
+    """One metric: A, B, B - A and (B - A) / A (NaN when A is 0 or missing, and for the signed
+    mean cross-track)."""
 
     key: str
     label: str
@@ -58,6 +59,7 @@ def compare_results(a: AnalysisResult, b: AnalysisResult) -> Comparison:
     rows = []
     for key, label, attr in METRICS:
         x, y = float(getattr(sa, attr)), float(getattr(sb, attr))
-        rel = (y - x) / x if math.isfinite(x) and x != 0 else math.nan
+        signed = key == "mean_xy_m"  # a ratio of signed means near zero says nothing
+        rel = (y - x) / x if math.isfinite(x) and x != 0 and not signed else math.nan
         rows.append(DeltaRow(key, label, x, y, y - x, rel))
     return Comparison(a, b, pa, pb, tuple(rows))
