@@ -336,7 +336,8 @@ def upload(
         str | None,
         typer.Option(
             "--connect",
-            help="pymavlink URL: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
+            help="pymavlink URL: udpin:0.0.0.0:14550 for PX4 (SITL or a telemetry radio's "
+            "UDP bridge), udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
         ),
     ] = None,
     map_file: Annotated[
@@ -348,11 +349,16 @@ def upload(
     ] = False,
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
     backup: Annotated[
-        Path | None,
+        str | None,
         typer.Option(
-            "--backup", help="Backup .params path (default: next to CONFIG, timestamped)."
+            "--backup",
+            help="Backup .params FILE (default: next to CONFIG, timestamped), or 'all' to back "
+            "up every parameter of the vehicle at the default path.",
         ),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Let --backup FILE replace an existing file.")
+    ] = False,
     allow_armed: Annotated[
         bool, typer.Option("--allow-armed", help="Write even if the vehicle is armed.")
     ] = False,
@@ -363,7 +369,10 @@ def upload(
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     export: Annotated[
         Path | None,
-        typer.Option("--export", help="Write the values to upload as a QGC .params file."),
+        typer.Option(
+            "--export",
+            help="Write the values to upload as a QGC .params file (offline, or with --dry-run).",
+        ),
     ] = None,
     restore: Annotated[
         Path | None,
@@ -372,7 +381,7 @@ def upload(
     timeout: Annotated[
         float,
         typer.Option(
-            "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
+            "--timeout", help="Seconds to wait for each answer, 0.05..600 (heartbeat: >= 1.5 s)."
         ),
     ] = 5.0,
     set_: SetOpt = None,
@@ -392,16 +401,19 @@ def upload(
         for line in render_up.format_changes(changes):
             typer.echo(line, err=json_out)
 
-    def confirm(changes: list[Change]) -> bool:
+    def ask(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
-        return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+        return typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
 
+    confirm = None if yes else ask  # no prompt: no wait for a heartbeat after it either
     opts = up.UploadOptions(
         dry_run=dry_run,
         allow_armed=allow_armed,
         no_rollback=no_rollback,
-        backup_path=backup,
+        backup_path=None if backup in (None, "all") else Path(backup),
+        backup_all=backup == "all",
+        force=force,
         export_path=export,
         timeout_s=timeout,
     )
@@ -426,7 +438,7 @@ def upload(
     if json_out:
         typer.echo(json.dumps(render_up.upload_json(res), indent=2))
     else:
-        if dry_run or not res.written:
+        if res.target is not None and (dry_run or yes or not res.written):
             show_changes(res.changes)
         for line in render_up.format_summary(res):
             typer.echo(line)

@@ -14,12 +14,13 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
+import socket
 import struct
-import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
-from quadtune.core.errors import LinkError
+from quadtune.core.errors import ConfigError, LinkError
 
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
@@ -84,6 +85,56 @@ class Link(Protocol):
     def close(self) -> None: ...
 
 
+NET_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+URL_FORMS = (
+    "udpin:HOST:PORT (udpin:0.0.0.0:14550 for PX4's ground-station stream), udpout:HOST:PORT, "
+    "tcp:HOST:PORT, or a serial device such as /dev/ttyUSB0,57600"
+)
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A ``--connect`` URL taken apart: ``scheme`` is a network scheme or ``serial``."""
+
+    scheme: str
+    host: str
+    port: int
+    baud: int = 57600
+
+    def resolve(self, url: str) -> None:
+        """Raise LinkError naming the host when it has no IPv4 address."""
+        if self.scheme == "serial":
+            return
+        try:
+            socket.getaddrinfo(self.host, self.port, socket.AF_INET)
+        except (OSError, UnicodeError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc)
+            raise LinkError(f"{url}: cannot resolve host {self.host!r} ({why})") from None
+
+
+def parse_url(url: str) -> Endpoint:
+    """Check the form of a ``--connect`` URL; ConfigError (with the forms that work) if not."""
+    bad = f"--connect {url!r}: expected {URL_FORMS}"
+    if not url or len(url) > 512 or not url.isprintable():
+        raise ConfigError(bad)
+    scheme, sep, rest = url.partition(":")
+    if sep and scheme.lower() in NET_SCHEMES:
+        host, sep2, port_s = rest.rpartition(":")
+        if not sep2 or not host or not port_s.isdigit() or not 1 <= int(port_s) <= 65535:
+            raise ConfigError(
+                f"--connect {url!r}: expected {scheme}:HOST:PORT with a port in 1..65535"
+            )
+        return Endpoint(scheme.lower(), host, int(port_s))
+    if url.startswith("/") or re.fullmatch(r"(?i)com\d+(,.*)?", url):
+        device, comma, baud_s = url.partition(",")
+        if comma and (not baud_s.isdigit() or not 0 < int(baud_s) <= 10_000_000):
+            raise ConfigError(
+                f"--connect {url!r}: expected a baud rate after ',', found {baud_s!r}"
+            )
+        return Endpoint("serial", device, 0, int(baud_s) if comma else 57600)
+    raise ConfigError(bad)
+
+
 class MavutilLink:
     """A pymavlink connection to ``url``: ``udpin:``, ``udpout:``, ``tcp:``, ``/dev/ttyX,57600``."""
 
@@ -92,31 +143,25 @@ class MavutilLink:
         from pymavlink import mavutil
 
         self.url = url
-        device, baud = url, 57600
-        if "," in url and not url.startswith(("udp", "tcp")):
-            device, _, baud_s = url.partition(",")
-            try:
-                baud = int(baud_s)
-            except ValueError:
-                raise LinkError(
-                    f"{url}: expected a baud rate after ',', found {baud_s!r}"
-                ) from None
+        ep = parse_url(url)
+        ep.resolve(url)
+        device = url.partition(",")[0] if ep.scheme == "serial" else url
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # pymavlink prints its retries
                 self._conn = mavutil.mavlink_connection(
                     device,
-                    baud=baud,
+                    baud=ep.baud,
                     source_system=GCS_SYSTEM,
                     source_component=GCS_COMPONENT,
                     autoreconnect=False,
                 )
         except ModuleNotFoundError as exc:
             raise LinkError(
-                f"{url}: not a udpin:/udpout:/tcp: URL, so a serial device, which needs the "
-                f"{exc.name} module (pip install pyserial)"
+                f"{url}: a serial device needs the {exc.name} module (pip install pyserial)"
             ) from None
         except Exception as exc:  # pymavlink raises bare OSError/serial errors/ValueError
-            raise LinkError(f"{url}: cannot open the connection ({exc})") from None
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise LinkError(f"{url}: cannot open the connection ({why})") from None
         self._mav = self._conn.mav
 
     def send_heartbeat(self) -> None:
@@ -140,36 +185,42 @@ class MavutilLink:
         self._mav.send(msg)
 
     def recv(self, timeout_s: float) -> Message | None:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            left = deadline - time.monotonic()
-            # pymavlink gives up before reading when timeout is 0: poll without blocking then
-            msg = self._conn.recv_match(
-                type=["HEARTBEAT", "PARAM_VALUE"], blocking=left > 0, timeout=max(left, 0.0)
-            )
-            if msg is None:
-                return None
-            if msg.get_type() == "HEARTBEAT":
-                return Heartbeat(
-                    msg.get_srcSystem(),
-                    msg.get_srcComponent(),
-                    msg.type,
-                    msg.autopilot,
-                    msg.base_mode,
-                )
-            raw = _raw_param_value(bytes(msg.get_msgbuf()))
-            return ParamValue(
-                msg.param_id,
-                raw,
-                msg.param_type,
-                msg.param_count,
-                msg.param_index,
-                msg.get_srcSystem(),
-                msg.get_srcComponent(),
-            )
+        """The next HEARTBEAT or PARAM_VALUE, waiting up to ``timeout_s`` (wall time).
+
+        ``recv(0.0)`` returns what is already queued without waiting, or None. pymavlink's
+        ``recv_match(timeout=0)`` gives up before it reads anything, so that case goes through
+        its non-blocking form instead (``timeout=None``).
+        """
+        left = max(0.0, timeout_s)
+        kinds = ["HEARTBEAT", "PARAM_VALUE"]
+        if left > 0:
+            msg = self._conn.recv_match(type=kinds, blocking=True, timeout=left)
+        else:
+            msg = self._conn.recv_match(type=kinds, blocking=False, timeout=None)
+        if msg is None:
+            return None
+        return _message(msg)
 
     def close(self) -> None:
         self._conn.close()
+
+
+def _message(msg: Any) -> Message:
+    """Our message type for a pymavlink HEARTBEAT or PARAM_VALUE."""
+    if msg.get_type() == "HEARTBEAT":
+        return Heartbeat(
+            msg.get_srcSystem(), msg.get_srcComponent(), msg.type, msg.autopilot, msg.base_mode
+        )
+    raw = _raw_param_value(bytes(msg.get_msgbuf()))
+    return ParamValue(
+        msg.param_id,
+        raw,
+        msg.param_type,
+        msg.param_count,
+        msg.param_index,
+        msg.get_srcSystem(),
+        msg.get_srcComponent(),
+    )
 
 
 def _raw_param_value(frame: bytes) -> bytes:

@@ -7,19 +7,21 @@ The format is tab-separated, one parameter a line, ``#`` comments::
 
 Type is the MAV_PARAM_TYPE number (9 REAL32, 6 INT32). REAL32 values are written with the
 shortest decimal that round-trips through float32, integers as integers. A backup records what
-the vehicle holds, so ``nan``/``inf`` are read back as such (only a config's values must be
-finite).
+the vehicle holds, so ``nan``/``inf`` are read back as such; a restore refuses them before
+writing (:func:`~quadtune.mavlink.parammap.check_plan`). Whatever :func:`dumps` writes,
+:func:`loads` reads back to the same entries.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.core.errors import ConfigError
-from quadtune.fileio import atomic_write_text
-from quadtune.mavlink.params import NAME_MAX, REAL32, TYPE_NAMES, Value, float32_repr
+from quadtune.fileio import FileReadError, atomic_write_text, read_text_bounded
+from quadtune.mavlink.params import REAL32, TYPE_NAMES, Value, float32_repr, name_problem
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,8 @@ def format_value(value: Value, param_type: int) -> str:
 
 def dumps(entries: list[ParamEntry], header: str = "") -> str:
     """The text of a .params file holding ``entries``."""
-    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    clean = "".join(c if c.isprintable() or c == "\n" else "?" for c in header)
+    lines = [f"# {line[:200]}" if line else "#" for line in clean.splitlines()]
     lines.append("# Vehicle-Id Component-Id Name Value Type")
     for e in entries:
         v = format_value(e.value, e.param_type)
@@ -51,69 +54,101 @@ def dumps(entries: list[ParamEntry], header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(path: Path, entries: list[ParamEntry], header: str = "") -> Path:
-    """Write ``entries`` to ``path`` (atomically: a temp file, then rename); return the path."""
+def write(path: Path, entries: list[ParamEntry], header: str = "", overwrite: bool = True) -> Path:
+    """Write ``entries`` to ``path`` atomically (a temp file, then rename); return the path.
+
+    With ``overwrite`` False an existing ``path`` is never replaced (ConfigError).
+    """
     path = Path(path)
     try:
-        atomic_write_text(path, dumps(entries, header))
+        atomic_write_text(path, dumps(entries, header), exclusive=not overwrite)
+    except FileExistsError:
+        raise ConfigError(f"{path}: exists; not replaced (pass --force to replace it)") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot write the parameter file ({exc.strerror})") from None
     return path
 
 
+MAX_FILE_BYTES = 1 << 20  # 1 MiB: PX4's ~1,000 parameters take about 40 kB
+MAX_LINE_CHARS = 256  # an exported line is under 60 characters; comments may be longer
+MAX_ENTRIES = 10_000
+_INT_TEXT = re.compile(r"[-+]?\d{1,12}")
+_REAL_TEXT = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d{1,3})?|nan|inf)")
+
+
+def _parse_line(stripped: str, at: str) -> ParamEntry:
+    """One parameter line (already stripped); ConfigError naming ``at`` when malformed."""
+    fields = stripped.split("\t") if "\t" in stripped else stripped.split()
+    if len(fields) != 5:
+        raise ConfigError(
+            f"{at}: expected 5 fields 'vehicle component name value type', "
+            f"found {len(fields)}: {stripped[:60]!r}"
+        )
+    sys_s, comp_s, name, value_s, type_s = (f.strip() for f in fields)
+    ids = (sys_s, comp_s, type_s)
+    if not all(x.isascii() and x.isdigit() and len(x) <= 3 and int(x) <= 255 for x in ids):
+        raise ConfigError(
+            f"{at}: expected vehicle id, component id and type as integers 0..255, "
+            f"found {sys_s[:12]!r}, {comp_s[:12]!r}, {type_s[:12]!r}"
+        )
+    system, component, ptype = (int(x) for x in ids)
+    if ptype not in TYPE_NAMES:
+        raise ConfigError(f"{at}: expected a MAV_PARAM_TYPE in {sorted(TYPE_NAMES)}, found {ptype}")
+    problem = name_problem(name)
+    if problem is not None:
+        raise ConfigError(f"{at}: {problem}")
+    pattern, kind = (_REAL_TEXT, "a number") if ptype == REAL32 else (_INT_TEXT, "an integer")
+    if not pattern.fullmatch(value_s):
+        raise ConfigError(f"{at}: {name}: expected {kind}, found {value_s[:40]!r}")
+    value: Value = float(value_s) if ptype == REAL32 else int(value_s)
+    return ParamEntry(system, component, name, value, ptype)
+
+
 def loads(text: str, where: str = "<params>") -> list[ParamEntry]:
-    """Parse .params text; a malformed line raises ConfigError naming ``where:line``."""
+    """Parse .params text; a malformed line raises ConfigError naming ``where:line``.
+
+    Accepts what :func:`dumps` writes (and QGC's files): tab- or blank-separated fields, ``#``
+    comments, a BOM. Refuses control characters, lines over MAX_LINE_CHARS, more than
+    MAX_ENTRIES parameters, and names or numbers that :func:`dumps` could not have written.
+    """
     entries: list[ParamEntry] = []
     seen: set[str] = set()
-    for lineno, line in enumerate(text.splitlines(), 1):
+    for lineno, line in enumerate(text.removeprefix("\ufeff").split("\n"), 1):
+        at = f"{where}:{lineno}"
+        line = line.removesuffix("\r")
+        if len(line) > MAX_LINE_CHARS:
+            raise ConfigError(
+                f"{at}: line of {len(line)} characters, expected at most {MAX_LINE_CHARS}"
+            )
+        if any(ord(c) < 32 and c != "\t" for c in line):
+            raise ConfigError(f"{at}: control character in the line (a NUL or similar)")
         stripped = line.strip()
         if not stripped or stripped.startswith("#"):
             continue
-        fields = stripped.split("\t") if "\t" in stripped else stripped.split()
-        at = f"{where}:{lineno}"
-        if len(fields) != 5:
-            raise ConfigError(
-                f"{at}: expected 5 fields 'vehicle component name value type', "
-                f"found {len(fields)}: {stripped[:60]!r}"
-            )
-        sys_s, comp_s, name, value_s, type_s = (f.strip() for f in fields)
-        try:
-            system, component, ptype = int(sys_s), int(comp_s), int(type_s)
-        except ValueError:
-            raise ConfigError(
-                f"{at}: expected integer vehicle id, component id and type, "
-                f"found {sys_s!r}, {comp_s!r}, {type_s!r}"
-            ) from None
-        if ptype not in TYPE_NAMES:
-            raise ConfigError(
-                f"{at}: expected a MAV_PARAM_TYPE in {sorted(TYPE_NAMES)}, found {ptype}"
-            )
-        if not name or len(name) > NAME_MAX or not name.isascii():
-            raise ConfigError(
-                f"{at}: expected an ASCII name of 1..{NAME_MAX} chars, found {name!r}"
-            )
-        if name in seen:
-            raise ConfigError(f"{at}: {name} appears twice")
-        seen.add(name)
-        value: Value
-        try:
-            value = float(value_s) if ptype == REAL32 else int(value_s)
-        except ValueError:
-            kind = "a number" if ptype == REAL32 else "an integer"
-            raise ConfigError(f"{at}: {name}: expected {kind}, found {value_s!r}") from None
-        entries.append(ParamEntry(system, component, name, value, ptype))
+        entry = _parse_line(stripped, at)
+        if entry.name in seen:
+            raise ConfigError(f"{at}: {entry.name} appears twice")
+        seen.add(entry.name)
+        entries.append(entry)
+        if len(entries) > MAX_ENTRIES:
+            raise ConfigError(f"{at}: more than {MAX_ENTRIES} parameters")
     return entries
 
 
 def read(path: Path) -> list[ParamEntry]:
-    """Read a .params file; raise ConfigError if it is missing, empty or malformed."""
+    """Read a .params file; raise ConfigError if it is missing, empty or malformed.
+
+    Only a regular file of at most MAX_FILE_BYTES is read (a FIFO is refused, not waited on).
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text_bounded(path, MAX_FILE_BYTES)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such parameter file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read it as a QGC .params text file ({exc})") from None
+    except FileReadError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the parameter file ({exc.strerror})") from None
     entries = loads(text, str(path))
     if not entries:
         raise ConfigError(f"{path}: expected at least one parameter line, found none")

@@ -19,20 +19,27 @@ from typing import Any
 
 from quadtune.core.errors import ConfigError, VehicleStateError
 from quadtune.mavlink.params import (
-    NAME_MAX,
     REAL32,
     TYPE_BY_NAME,
     TYPE_NAMES,
     Value,
     decode,
-    encode,
     float32_repr,
+    name_problem,
     same_value,
+    value_problem,
 )
 from quadtune.resources import default_param_map
 
 DEFAULT_MAP = default_param_map()
 _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
+
+#: Published limits of stock PX4 parameters (PX4's parameter reference). PX4 does not enforce
+#: them when a value arrives over MAVLink, and the parameter protocol carries no min/max, so
+#: quadtune checks them itself, on top of the map's range, for uploads and restores alike.
+PX4_LIMITS: dict[str, tuple[float, float]] = {
+    "MPC_THR_HOVER": (0.1, 0.8),
+}
 
 
 # --- the map -------------------------------------------------------------------------------------
@@ -61,10 +68,9 @@ class MapEntry:
     def check(self) -> None:
         if self.type.upper() not in TYPE_BY_NAME:
             raise ConfigError(f"type: expected one of {sorted(TYPE_BY_NAME)}, found {self.type!r}")
-        if not self.name.isascii() or not 0 < len(self.name) <= NAME_MAX:
-            raise ConfigError(
-                f"name: {self.name!r} has {len(self.name)} characters, expected 1..{NAME_MAX} ASCII"
-            )
+        problem = name_problem(self.name)
+        if problem is not None:
+            raise ConfigError(f"name: {problem}")
         if self.min is not None and self.max is not None and self.min > self.max:
             raise ConfigError(f"min: expected <= max ({self.max:g}), found {self.min:g}")
 
@@ -188,15 +194,47 @@ def plan_from_config(
             )
             continue
         value: Value = float(raw) if e.param_type == REAL32 else int(raw)
-        try:
-            encode(value, e.param_type)
-        except ConfigError as exc:
-            problems.append(f"{e.field} ({e.name}): {exc}")
+        problem = value_problem(value, e.param_type) or _limit_problem(e.name, value)
+        if problem is not None:
+            problems.append(f"{e.field} ({e.name}): {problem}")
             continue
         planned.append(Planned(e.name, value, e.param_type, e.field))
     if problems:
         raise ConfigError(f"{where}: " + "; ".join(problems))
     return planned, skipped
+
+
+def _limit_problem(name: str, value: Value) -> str | None:
+    lim = PX4_LIMITS.get(name)
+    if lim is None or lim[0] <= value <= lim[1]:
+        return None
+    return f"{value:g} is outside PX4's published range {lim[0]:g}..{lim[1]:g}"
+
+
+def check_plan(planned: Sequence[Planned], where: str = "plan", limits: bool = True) -> None:
+    """Refuse a plan with any unwritable value, before the first write: names (1..16 printable
+    ASCII), types, integer fit, finite float32, no name twice, and (``limits``) PX4's
+    published limits.
+
+    Every problem is listed in one ConfigError naming ``where`` and each value's source.
+    """
+    problems: list[str] = []
+    seen: set[str] = set()
+    for p in planned:
+        shown = str(p.name)[:20]
+        at = f"{p.source} ({shown})" if p.source else shown
+        problem = (
+            name_problem(p.name)
+            or value_problem(p.value, p.param_type)
+            or (_limit_problem(p.name, p.value) if limits else None)
+            or (f"{p.name} planned twice" if p.name in seen else None)
+        )
+        seen.add(p.name)
+        if problem is not None:
+            problems.append(f"{at}: {problem}")
+    if problems:
+        listed = problems[:10] + ([f"and {len(problems) - 10} more"] if len(problems) > 10 else [])
+        raise ConfigError(f"{where}: " + "; ".join(listed) + " (nothing written)")
 
 
 def check_against_vehicle(planned: Sequence[Planned], current: Mapping[str, Any]) -> None:

@@ -1,8 +1,11 @@
 """The MAVLink parameter protocol over a :class:`~quadtune.mavlink.link.Link`.
 
 - :func:`wait_heartbeat` picks the autopilot's system and component IDs.
+- :func:`fetch_named` reads the given names with PARAM_REQUEST_READ (a few round trips, whatever
+  the size of the vehicle's list).
 - :func:`fetch_all` reads the full list, skips PX4's ``_HASH_CHECK``, tolerates duplicates and
   out-of-order replies, and re-requests missing indices by index.
+- :func:`fresh_heartbeat` waits for a HEARTBEAT sent after a given moment (the armed check).
 - :func:`set_param` sends PARAM_SET and accepts only a PARAM_VALUE with the same name *and* the
   same wire bytes as confirmation, retrying until a deadline.
 
@@ -13,13 +16,14 @@ Values are encoded as PX4 expects: REAL32 as an IEEE float32, every integer type
 from __future__ import annotations
 
 import math
+import re
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from quadtune.core.errors import ConfigError, LinkError, LinkTimeout
-from quadtune.mavlink.link import Heartbeat, Link, ParamValue
+from quadtune.mavlink.link import Heartbeat, Link, Message, ParamValue
 
 UINT8, INT8, UINT16, INT16, UINT32, INT32, REAL32 = 1, 2, 3, 4, 5, 6, 9
 TYPE_NAMES = {
@@ -37,6 +41,48 @@ HASH_CHECK = "_HASH_CHECK"
 NAME_MAX = 16  # param_id is char[16], not NUL-terminated when full
 
 Value = int | float
+FLOAT32_MAX = 3.4028234663852886e38
+_NAME = re.compile(r"[\x21-\x7e]{1,16}")  # printable ASCII, no blanks: what a .params line holds
+
+
+def name_problem(name: object) -> str | None:
+    """Why ``name`` cannot be a parameter name (1..16 printable ASCII, no blanks), or None."""
+    if isinstance(name, str) and _NAME.fullmatch(name):
+        return None
+    shown = repr(name)[:40]
+    if isinstance(name, str) and not 0 < len(name) <= NAME_MAX:
+        return f"{shown} has {len(name)} characters, expected 1..{NAME_MAX}"
+    return f"expected printable ASCII without blanks (no tab, newline or NUL), found {shown}"
+
+
+def value_problem(value: object, param_type: int) -> str | None:
+    """Why ``value`` cannot be stored as ``param_type``, or None (finite float32, integer fit)."""
+    if param_type not in TYPE_NAMES:
+        return f"expected a MAV_PARAM_TYPE in {sorted(TYPE_NAMES)}, found {param_type!r}"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"expected a number, found {value!r}"[:120]
+    if param_type == REAL32:
+        try:
+            fits = math.isfinite(value) and math.isfinite(decode(encode(value, REAL32), REAL32))
+        except (ConfigError, OverflowError):
+            fits = False
+        if not fits:
+            return f"expected a finite REAL32 (|x| <= {FLOAT32_MAX:.8g}), found {_short(value)}"
+        return None
+    if isinstance(value, float) and not value.is_integer():
+        return f"expected an integer for {TYPE_NAMES[param_type]}, found {value!r}"
+    try:
+        struct.pack(_INT_FORMATS[param_type], int(value))
+    except (struct.error, OverflowError):
+        bits = struct.calcsize(_INT_FORMATS[param_type]) * 8
+        return f"{_short(value)} does not fit in {TYPE_NAMES[param_type]} ({bits} bits)"
+    return None
+
+
+def _short(value: Value) -> str:
+    if isinstance(value, float):
+        return f"{value:.7g}"
+    return str(value) if abs(value) < 10**30 else f"an integer of {value.bit_length()} bits"
 
 
 def encode(value: Value, param_type: int) -> bytes:
@@ -121,26 +167,35 @@ class Session:
         if not self.retry_fixed:
             self.retry_s = min(1.0, max(0.02, 4.0 * max(self.rtt_s[-8:])))
 
-    def recv(self, timeout_s: float) -> ParamValue | None:
-        """Next PARAM_VALUE from the target; heartbeats update :attr:`heartbeat` on the way.
-
-        Also sends our own 1 Hz ground-station heartbeat, as a GCS should while it talks.
-        """
-        deadline = time.monotonic() + timeout_s
+    def ping(self) -> None:
+        """Send our own 1 Hz ground-station heartbeat, as a GCS should while it talks."""
         if time.monotonic() - self._last_ping >= 1.0:
             self.link.send_heartbeat()
             self._last_ping = time.monotonic()
+
+    def take(self, msg: Message) -> ParamValue | None:
+        """Note a target heartbeat (:attr:`heartbeat`); the message if it is the target's value."""
+        mine = (msg.system, msg.component) == (self.target.system, self.target.component)
+        if isinstance(msg, Heartbeat):
+            if mine:
+                self.heartbeat = msg
+            return None
+        if mine:
+            return msg
+        self.stats["ignored"] += 1
+        return None
+
+    def recv(self, timeout_s: float) -> ParamValue | None:
+        """Next PARAM_VALUE from the target; heartbeats update :attr:`heartbeat` on the way."""
+        deadline = time.monotonic() + timeout_s
+        self.ping()
         while True:
             msg = self.link.recv(max(0.0, deadline - time.monotonic()))
             if msg is None:
                 return None
-            if isinstance(msg, Heartbeat):
-                if (msg.system, msg.component) == (self.target.system, self.target.component):
-                    self.heartbeat = msg
-                continue
-            if (msg.system, msg.component) == (self.target.system, self.target.component):
-                return msg
-            self.stats["ignored"] += 1
+            pv = self.take(msg)
+            if pv is not None:
+                return pv
 
 
 def wait_heartbeat(link: Link, timeout_s: float, where: str = "the link") -> Heartbeat:
@@ -162,6 +217,79 @@ def connect(link: Link, timeout_s: float = 5.0, where: str = "the link") -> Sess
     """Wait for the autopilot's heartbeat and return a session aimed at it."""
     hb = wait_heartbeat(link, timeout_s, where)
     return Session(link, Target(hb.system, hb.component), hb, timeout_s=timeout_s)
+
+
+DRAIN_MAX = 4096  # messages read without waiting before the fresh-heartbeat wait begins
+
+
+def fresh_heartbeat(s: Session, timeout_s: float) -> Heartbeat:
+    """The target's state as of now: a HEARTBEAT it sent after this call began.
+
+    First reads what is already queued (PX4 keeps sending while a prompt waits); a queued
+    heartbeat that says *armed* is returned at once. Then waits for the next heartbeat to
+    arrive, which was sent after the queue was empty. Raises LinkTimeout without one.
+    """
+    for _ in range(DRAIN_MAX):
+        msg = s.link.recv(0.0)
+        if msg is None:
+            break
+        s.take(msg)
+        if isinstance(msg, Heartbeat) and msg is s.heartbeat and msg.armed:
+            return msg
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        s.ping()
+        msg = s.link.recv(min(left, 0.25))
+        if msg is not None:
+            s.take(msg)
+            if isinstance(msg, Heartbeat) and msg is s.heartbeat:
+                return msg
+    raise LinkTimeout(f"no HEARTBEAT from system {s.target.system} within {timeout_s:g} s")
+
+
+def fetch_named(s: Session, names: Sequence[str], quiet_rounds: int = 4) -> dict[str, ParamValue]:
+    """The target's values of ``names`` (those it has), by PARAM_REQUEST_READ by name.
+
+    Every name is requested at once; the unanswered ones are re-requested each retry interval.
+    A vehicle does not answer for a name it lacks, so after ``quiet_rounds`` intervals without
+    a new answer the full list (:func:`fetch_all`) decides what exists. Raises LinkTimeout
+    after ``s.timeout_s`` without progress.
+    """
+    want = list(dict.fromkeys(names))
+    got: dict[str, ParamValue] = {}
+    t0 = sent_at = last_progress = time.monotonic()
+    resent0, quiet = s.stats["resent"], 0
+    _request_names(s, want)
+    while len(got) < len(want):
+        msg = s.recv(max(0.0, sent_at + s.retry_s - time.monotonic()))
+        now = time.monotonic()
+        if msg is not None:
+            if msg.name in want and msg.name not in got:
+                if not got and s.stats["resent"] == resent0:  # Karn: never time a re-send
+                    s.note_rtt(now - t0)
+                got[msg.name] = msg
+                last_progress, quiet = now, 0
+            if now < sent_at + s.retry_s:
+                continue
+        if now - last_progress > s.timeout_s:
+            raise LinkTimeout(
+                f"read {len(want)} parameter(s) from system {s.target.system}: "
+                f"got {len(got)} within {s.timeout_s:g} s"
+            )
+        quiet += now - last_progress >= s.retry_s
+        if quiet >= quiet_rounds:
+            full = fetch_all(s)
+            return {n: full[n] for n in want if n in full}
+        _request_names(s, [n for n in want if n not in got][:64])
+        s.stats["resent"] += 1
+        sent_at = time.monotonic()
+    return got
+
+
+def _request_names(s: Session, names: Sequence[str]) -> None:
+    for name in names:
+        s.link.request_read(s.target.system, s.target.component, name=name)
+    s.stats["sent"] += len(names)
 
 
 def fetch_all(s: Session) -> dict[str, ParamValue]:

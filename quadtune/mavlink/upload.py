@@ -2,14 +2,16 @@
 
 The procedure (:func:`apply_plan`), for a plan of ``(name, value, type)``:
 
-1. fetch the vehicle's full parameter list;
+0. check every value of the plan (:func:`~quadtune.mavlink.parammap.check_plan`);
+1. read the planned names (PARAM_REQUEST_READ; the full list for ``backup_all`` or big plans);
 2. check every name exists with the planned type (all problems listed at once);
 3. diff, float32-aware; ``dry_run`` stops here;
 4. refuse if the vehicle is armed (HEARTBEAT base_mode), unless ``allow_armed``;
-5. ask ``confirm(changes)``;
-6. back up the current values of every planned name (QGC .params);
-7. write each changed value, confirmed by an echo of the same name and bytes;
-8. re-read the whole list and verify every planned value;
+5. ask ``confirm(changes)``, then decide again on a heartbeat sent after the answer;
+6. back up the current values of every planned name (or of all, ``backup_all``) as QGC .params;
+7. write each changed value, confirmed by an echo of the same name and bytes; stop if a
+   heartbeat says the vehicle armed meanwhile (unless ``allow_armed``);
+8. read the planned names again and verify every value (and the armed state once more);
 9. on a failure in 7 or 8, write the backup values back and verify them, unless ``no_rollback``.
 
 Plans come from a config and a parameter map or from a backup file
@@ -26,21 +28,24 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadtune.core.errors import LinkError, QuadtuneError, VehicleStateError
+from quadtune.core.errors import LinkError, LinkTimeout, QuadtuneError, VehicleStateError
 from quadtune.mavlink import paramfile
 from quadtune.mavlink.link import Link, ParamValue
-from quadtune.mavlink.parammap import Change, Planned, check_against_vehicle, diff
+from quadtune.mavlink.parammap import Change, Planned, check_against_vehicle, check_plan, diff
 from quadtune.mavlink.params import (
     Session,
     connect,
     decode,
     fetch_all,
+    fetch_named,
     float32_repr,
+    fresh_heartbeat,
     same_value,
     set_param,
 )
 
 HEARTBEAT_WAIT_MIN_S = 1.5  # autopilots send HEARTBEAT at 1 Hz: wait at least 1.5 periods
+NAMED_MAX = 64  # plans up to this size are read by name; bigger ones (a full backup) by list
 
 Confirm = Callable[[list["Change"]], bool]
 OnEvent = Callable[[str], None]
@@ -57,6 +62,8 @@ class UploadOptions:
     allow_armed: bool = False
     no_rollback: bool = False
     backup_path: Path | None = None
+    backup_all: bool = False  # back up every parameter of the vehicle, not only the planned ones
+    force: bool = False  # an explicit backup_path may replace an existing file
     export_path: Path | None = None
     timeout_s: float = 5.0
     retry_s: float | None = None  # None: adapt to the measured round trip
@@ -66,13 +73,14 @@ class UploadOptions:
 class UploadResult:
     """Everything ``--json`` prints; ``error`` is the failure to raise after reporting."""
 
-    mode: str = "upload"
+    mode: str = "upload"  # "upload", "restore", or "export" (offline: no vehicle)
     url: str | None = None
     target: dict[str, int] | None = None
     changes: list[Change] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     backup_path: Path | None = None
     export_path: Path | None = None
+    n_exported: int = 0
     written: list[str] = field(default_factory=list)
     unconfirmed: list[str] = field(default_factory=list)
     verified: bool = False
@@ -95,9 +103,16 @@ class UploadResult:
 # --- the procedure -------------------------------------------------------------------------------
 
 
+def _fetch(s: Session, names: Sequence[str], everything: bool = False) -> dict[str, ParamValue]:
+    """The vehicle's values of ``names`` (read by name), or its whole list."""
+    if everything or len(names) > NAMED_MAX:
+        return fetch_all(s)
+    return fetch_named(s, names)
+
+
 def _verify(s: Session, expected: Sequence[Planned]) -> list[str]:
-    """Re-read the whole list; the names whose value differs from ``expected``."""
-    now = fetch_all(s)
+    """Read ``expected``'s names again; the names whose value differs."""
+    now = _fetch(s, [p.name for p in expected])
     bad = []
     for p in expected:
         pv = now.get(p.name)
@@ -106,12 +121,24 @@ def _verify(s: Session, expected: Sequence[Planned]) -> list[str]:
     return bad
 
 
+def _refuse_armed(s: Session, opts: UploadOptions | None, when: str) -> None:
+    """Raise VehicleStateError if the newest heartbeat says armed (and that is not allowed)."""
+    if opts is not None and s.heartbeat.armed and not opts.allow_armed:
+        raise VehicleStateError(f"system {s.target.system} {when}")
+
+
 def _write_all(
-    s: Session, items: Sequence[Planned], res: UploadResult | None, say: OnEvent
+    s: Session,
+    items: Sequence[Planned],
+    res: UploadResult | None,
+    say: OnEvent,
+    watch: UploadOptions | None = None,
 ) -> list[str]:
-    """Write ``items`` in order; the names confirmed. Raises LinkError at the first failure."""
+    """Write ``items`` in order; the names confirmed. Raises LinkError at the first failure,
+    and VehicleStateError when ``watch`` is given and a heartbeat says the vehicle armed."""
     done: list[str] = []
     for p in items:
+        _refuse_armed(s, watch, f"armed during the write (before {p.name})")
         if res is not None:
             res.unconfirmed = [p.name]
         t0 = time.monotonic()
@@ -125,13 +152,6 @@ def _write_all(
     return done
 
 
-def _drain(s: Session) -> None:
-    """Read what is queued so that :attr:`Session.heartbeat` is fresh (bounded)."""
-    for _ in range(256):
-        if s.recv(0.0) is None:
-            return
-
-
 def _ready_to_write(
     s: Session,
     planned: Sequence[Planned],
@@ -143,7 +163,7 @@ def _ready_to_write(
     when there is nothing (more) to do."""
     t0 = time.monotonic()
     res.target = {"system": s.target.system, "component": s.target.component}
-    current = fetch_all(s)
+    current = _fetch(s, [p.name for p in planned], opts.backup_all)
     res.timings_s["fetch"] = time.monotonic() - t0
     check_against_vehicle(planned, current)
     res.changes = diff(planned, current)
@@ -151,21 +171,30 @@ def _ready_to_write(
     if opts.dry_run or not res.to_write:
         res.verified = not res.to_write  # every value already reads back equal
         return None
-    if s.heartbeat.armed and not opts.allow_armed:
-        raise VehicleStateError(
-            f"system {s.target.system} is armed (HEARTBEAT base_mode has SAFETY_ARMED); "
-            "disarm it or pass --allow-armed (nothing written)"
-        )
-    if confirm is not None and not confirm(res.to_write):
+    _refuse_armed(
+        s,
+        opts,
+        "is armed (HEARTBEAT base_mode has SAFETY_ARMED); disarm it or pass --allow-armed "
+        "(nothing written)",
+    )
+    if confirm is None:
+        return current
+    if not confirm(res.to_write):
         res.cancelled = True
         res.errors.append("cancelled at the confirmation prompt; nothing written")
         return None
-    _drain(s)  # time may have passed at the prompt: look at the newest heartbeat again
-    if s.heartbeat.armed and not opts.allow_armed:
-        raise VehicleStateError(
-            f"system {s.target.system} armed while waiting for confirmation (nothing written)"
-        )
+    _recheck_after_prompt(s, res, opts)
     return current
+
+
+def _recheck_after_prompt(s: Session, res: UploadResult, opts: UploadOptions) -> None:
+    """Decide on a heartbeat sent after the prompt returned: the vehicle may have armed."""
+    try:
+        hb = fresh_heartbeat(s, max(HEARTBEAT_WAIT_MIN_S, s.timeout_s))
+    except LinkTimeout as exc:
+        raise LinkTimeout(f"{exc} after the confirmation prompt (nothing written)") from None
+    res.armed = hb.armed
+    _refuse_armed(s, opts, "armed while waiting for confirmation (nothing written)")
 
 
 def _write_backup(
@@ -175,37 +204,47 @@ def _write_backup(
     res: UploadResult,
     path: Path,
     label: str,
+    opts: UploadOptions,
 ) -> list[paramfile.ParamEntry]:
-    """Step 6: the vehicle's values of every planned name, before anything changes."""
+    """Step 6: the vehicle's values of every planned name (or of all), before anything changes.
+
+    Never replaces an existing file unless ``opts.force`` (checked again when writing).
+    """
     sysid, compid = s.target.system, s.target.component
+    names = list(current) if opts.backup_all else [p.name for p in planned]
     backup = [
-        paramfile.ParamEntry(sysid, compid, p.name, decode(current[p.name].raw, p.param_type),
-                             p.param_type)
-        for p in planned
+        paramfile.ParamEntry(sysid, compid, n, decode(current[n].raw, current[n].param_type),
+                             current[n].param_type)
+        for n in names
     ]  # fmt: skip
+    what = "every parameter" if opts.backup_all else "the planned parameters"
     res.backup_path = paramfile.write(
-        path, backup, header=f"quadtune {res.mode} {label}: values before writing\n"
+        path,
+        backup,
+        header=f"quadtune {res.mode} {label}: {what}, values before writing\n",
+        overwrite=opts.force,
     )
     return backup
 
 
 def _write_and_verify(
-    s: Session, planned: Sequence[Planned], res: UploadResult, say: OnEvent
+    s: Session, planned: Sequence[Planned], res: UploadResult, opts: UploadOptions, say: OnEvent
 ) -> QuadtuneError | None:
     """Steps 7-8; the first failure (not raised), or None when every value verified."""
     new_by_name = {p.name: p for p in planned}
     t1 = time.monotonic()
     try:
-        _write_all(s, [new_by_name[c.name] for c in res.to_write], res, say)
+        _write_all(s, [new_by_name[c.name] for c in res.to_write], res, say, watch=opts)
         res.timings_s["write"] = time.monotonic() - t1
         t2 = time.monotonic()
         bad = _verify(s, planned)
         res.timings_s["verify"] = time.monotonic() - t2
         if bad:
             raise VehicleStateError(f"read back differs from what was written: {', '.join(bad)}")
+        _refuse_armed(s, opts, "armed during the write (seen while verifying)")
         res.verified = True
         return None
-    except LinkError as exc:
+    except QuadtuneError as exc:
         res.errors.append(str(exc))
         return exc
     except KeyboardInterrupt:  # Ctrl-C mid-write: undo like any other failure (again: give up)
@@ -234,12 +273,16 @@ def _rollback(
             if u.name not in res.written:
                 with contextlib.suppress(LinkError):
                     _write_all(patient, [u], None, say)
-        bad = _verify(patient, [Planned(b.name, b.value, b.param_type) for b in backup])
+        planned_names = {c.name for c in res.changes}
+        bad = _verify(
+            patient,
+            [Planned(b.name, b.value, b.param_type) for b in backup if b.name in planned_names],
+        )
         if bad:
             raise VehicleStateError(f"after rollback, still differs from backup: {', '.join(bad)}")
         res.rolled_back = True
         res.error = type(first_error)(f"{first_error}; {summary}; rolled back from the backup")
-    except LinkError as exc:
+    except QuadtuneError as exc:
         res.errors.append(f"rollback failed: {exc}")
         res.error = type(first_error)(
             f"{first_error}; {summary}; rollback failed ({exc}): restore with "
@@ -259,13 +302,14 @@ def apply_plan(
 ) -> UploadResult:
     """Run steps 1–9 of the module docstring on session ``s``, filling ``res``."""
     say = on_event or (lambda _msg: None)
+    check_plan(planned, limits=False)  # the map's and PX4's limits: checked when planning
     current = _ready_to_write(s, planned, res, opts, confirm)
     if current is None:
         return res
     path = opts.backup_path or paramfile.backup_path(backup_next_to, backup_label)
-    backup = _write_backup(s, planned, current, res, path, backup_label)
+    backup = _write_backup(s, planned, current, res, path, backup_label, opts)
     say(f"backup written to {res.backup_path}")
-    first_error = _write_and_verify(s, planned, res, say)
+    first_error = _write_and_verify(s, planned, res, opts, say)
     if first_error is None:
         return res
     summary = f"wrote {len(res.written)} of {len(res.to_write)}" + (

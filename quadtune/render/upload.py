@@ -55,13 +55,12 @@ def format_changes(changes: Sequence[Change]) -> list[str]:
 def format_summary(res: UploadResult) -> list[str]:
     """A few lines saying what happened."""
     t = res.target
-    where = f"system {t['system']} component {t['component']}" if t else "no vehicle"
-    lines = [f"{res.mode}: {where}"]
-    lines += [f"skipped {note}" for note in res.skipped]
+    lines = [f"skipped {note}" for note in res.skipped]
     if res.export_path:
-        lines.append(f"exported {res.export_path}")
-    if res.target is None:
+        lines.append(f"exported {res.n_exported} parameter(s) to {res.export_path}")
+    if t is None:
         return lines
+    lines.insert(0, f"{res.mode}: system {t['system']} component {t['component']}")
     n = len(res.to_write)
     if res.dry_run:
         lines.append(f"dry run: {n} to change, {len(res.changes) - n} unchanged; nothing written")

@@ -147,7 +147,7 @@ def test_params_file_reads_qgc_format():
         ("1\t1\tA\t1.0\n", r"f\.params:1: expected 5 fields"),
         ("1\t1\tA\tone\t9\n", r"f\.params:1: A: expected a number, found 'one'"),
         ("1\t1\tA\t1.5\t6\n", "expected an integer"),
-        ("x\t1\tA\t1.0\t9\n", "integer vehicle id"),
+        ("x\t1\tA\t1.0\t9\n", "vehicle id, component id and type as integers 0..255"),
         ("1\t1\tA\t1.0\t42\n", "MAV_PARAM_TYPE"),
         ("1\t1\tTHIS_NAME_IS_TOO_LONG\t1.0\t9\n", "1..16"),
         ("1\t1\tA\t1.0\t9\n1\t1\tA\t2.0\t9\n", r":2: A appears twice"),
@@ -173,12 +173,9 @@ def test_backup_path_is_timestamped_and_never_overwrites(tmp_path):
 
 
 def test_heartbeat_picks_the_autopilot_not_a_gcs():
-    class TwoHeartbeats(FakeLink):
-        def __init__(self, v):
-            super().__init__(v)
-            self._queue.appendleft(Heartbeat(255, 190, 6, 8, 0))  # another ground station
-
-    hb = wait_heartbeat(TwoHeartbeats(vehicle(system=42, component=1)), 0.5)
+    link = FakeLink(vehicle(system=42, component=1), first_heartbeat_s=0.05)
+    link.deliver(Heartbeat(255, 190, 6, 8, 0))  # another ground station, heard first
+    hb = wait_heartbeat(link, 0.5)
     assert (hb.system, hb.component) == (42, 1)
 
 
@@ -213,8 +210,8 @@ def test_fetch_all_rerequests_only_missing_indices():
 def test_fetch_all_out_of_order():
     class Reversed(FakeLink):
         def request_list(self, system, component):
-            super().request_list(system, component)
-            self._queue = type(self._queue)(reversed(self._queue))
+            for m in reversed(self.vehicle.handle("list", system, component)):
+                self.deliver(m)
 
     v = vehicle(10)
     assert set(fetch_all(session_of(Reversed(v)))) == set(v.params)
@@ -232,9 +229,9 @@ def test_set_param_confirmed_only_by_same_name_and_value():
 
         def send_set(self, system, component, name, raw, param_type):
             old = self.vehicle.value_msg(name)
-            self._queue.append(self.vehicle.value_msg("P00"))
-            self._queue.append(old)
-            self._queue.append(ParamValue(name, raw, param_type, 1, 0, 9, 9))  # other system
+            self.deliver(self.vehicle.value_msg("P00"))
+            self.deliver(old)
+            self.deliver(ParamValue(name, raw, param_type, 1, 0, 9, 9))  # other system
             super().send_set(system, component, name, raw, param_type)
 
     v = vehicle(5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import pytest
 
@@ -16,6 +17,7 @@ from quadtune.mavlink.upload import UploadOptions
 from quadtune.render.upload import upload_json
 
 PMAP = load_param_map()
+HEARTBEAT_S = 0.05  # the fake vehicle's heartbeat period: 20 times PX4's 1 Hz, to keep tests fast
 CONFIG = """\
 gains: {k_f: 2.5, k_z: 1.3}
 trim: {torque_frd_nm: [0.001, -0.002, 0.0], hover_thrust: 0.42}
@@ -44,7 +46,7 @@ def cfg(tmp_path):
 
 
 def run(cfg, v, **opts):
-    link = FakeLink(v)
+    link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
     o = UploadOptions(timeout_s=0.3, retry_s=0.01, **opts)  # the fake answers at once
     return upload_config(cfg, "fake:", options=o, link_factory=lambda _url: link)
 
@@ -287,18 +289,92 @@ def test_custom_map_and_interrupt_mid_write_rolls_back(cfg, tmp_path):
     assert values(v) == before
 
 
-def test_vehicle_armed_during_the_prompt_is_caught_before_writing(cfg):
-    v = fake_vehicle()
-    link = FakeLink(v)
+def confirming(v: FakeVehicle, then=None, **link_kw):
+    """upload_config on a fresh FakeLink whose prompt runs ``then(link)`` and answers yes."""
 
-    def arm_then_say_yes(_changes):
-        v.base_mode = 128  # someone arms while the user reads the diff
-        link._queue.append(v.heartbeat())
+    def say_yes(_changes):
+        if then is not None:
+            then(link)
         return True
 
+    link = FakeLink(v, **{"heartbeat_period_s": HEARTBEAT_S, **link_kw})
+    return lambda cfg, **opts: upload_config(
+        cfg, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01, **opts),
+        confirm=say_yes, link_factory=lambda _u: link,
+    )  # fmt: skip
+
+
+def test_vehicle_armed_during_the_prompt_is_caught_before_writing(cfg):
+    # Someone arms while the user reads the diff, just before the answer: every heartbeat that
+    # arrived before the prompt returned said disarmed. Only a heartbeat sent after the answer
+    # tells; the old re-check (reading what was queued, without waiting) wrote to the armed
+    # vehicle.
+    v = fake_vehicle()
+
+    def arm(_link):
+        v.base_mode = 128 | 1
+
     with pytest.raises(VehicleStateError, match="armed while waiting for confirmation"):
-        upload_config(
-            cfg, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01),
-            confirm=arm_then_say_yes, link_factory=lambda _u: link,
-        )  # fmt: skip
+        confirming(v, arm)(cfg)
     assert v.sets_received == [] and list(cfg.parent.glob("*.params")) == []
+
+
+def test_armed_heartbeat_queued_during_a_long_prompt_is_seen_at_once(cfg):
+    v = fake_vehicle()
+
+    def arm_and_wait(_link):
+        v.base_mode = 128
+        time.sleep(3 * HEARTBEAT_S)  # heartbeats saying armed pile up while the prompt waits
+        v.base_mode = 0  # and disarmed again: still refuse, the queue showed it armed
+
+    with pytest.raises(VehicleStateError, match="armed while waiting"):
+        confirming(v, arm_and_wait)(cfg)
+    assert v.sets_received == []
+
+
+def test_no_heartbeat_after_the_prompt_writes_nothing(cfg):
+    v = fake_vehicle()
+
+    def cut(_link):
+        v.cut_after_sets = 0  # the vehicle goes silent while the prompt waits
+
+    t0 = time.monotonic()
+    with pytest.raises(LinkTimeout, match="no HEARTBEAT .* after the confirmation prompt"):
+        confirming(v, cut)(cfg)
+    assert v.sets_received == []
+    assert time.monotonic() - t0 >= 1.5  # waited the whole heartbeat wait (HEARTBEAT_WAIT_MIN_S)
+
+
+def test_vehicle_arming_during_the_write_stops_and_rolls_back(cfg):
+    v = fake_vehicle()
+    before = values(v)
+
+    class ArmsAtThirdWrite(FakeVehicle):
+        def handle(self, kind, system, component, **kw):
+            if kind == "set" and len(self.sets_received) == 2:
+                self.base_mode = 128
+            return super().handle(kind, system, component, **kw)
+
+    va = ArmsAtThirdWrite(v.params)
+    # slow replies (a tenth of the heartbeat period) so that a heartbeat falls inside the write
+    res = confirming(va, latency_s=HEARTBEAT_S / 10)(cfg)
+    assert isinstance(res.error, VehicleStateError) and "armed during the write" in str(res.error)
+    assert res.rolled_back and not res.verified and "rolled back from the backup" in str(res.error)
+    assert 2 <= len(res.written) < len(res.to_write)
+    assert values(va) == before
+    va.base_mode = 0
+    ok = confirming(va, latency_s=HEARTBEAT_S / 10)(cfg, allow_armed=True)
+    assert ok.verified  # --allow-armed: the same upload goes through
+
+
+def test_fake_link_timing_matches_the_real_link():
+    """recv(t) waits up to t in wall time; recv(0.0) returns what has arrived, at once."""
+    link = FakeLink(fake_vehicle(), heartbeat_period_s=0.2, latency_s=0.0)
+    assert link.recv(0.0) is not None  # the first heartbeat has arrived
+    t0 = time.monotonic()
+    assert link.recv(0.0) is None and time.monotonic() - t0 < 0.01
+    t0 = time.monotonic()
+    assert link.recv(0.1) is None  # the next heartbeat is due 0.2 s after the first
+    assert 0.09 <= time.monotonic() - t0 < 0.15  # sleep granularity: a few ms; margin 50 ms
+    hb = link.recv(0.5)
+    assert hb is not None and 0.18 <= time.monotonic() - t0 < 0.3
