@@ -52,25 +52,94 @@ def _yaml() -> Any:
     return y
 
 
+YAML_MAX_BYTES = 1 << 20  # 1 MiB: the bundled scenarios are under 4 kB
+YAML_MAX_DEPTH = 32  # nested mappings/lists; a scenario needs 3
+YAML_MAX_NODES = 100_000  # values after expanding aliases (an alias bomb expands to billions)
+
+
 def parse_yaml(text: str, source: str) -> Any:
-    """The data of a YAML text, or a ConfigError naming ``source`` and the line."""
+    """The data of a YAML text, or a ConfigError naming ``source`` and the line.
+
+    The text's shape is bounded before anything is built (:func:`_check_yaml_shape`: depth,
+    aliases expanded), and what escapes the loader (a number with thousands of digits) is
+    turned into a ConfigError too.
+    """
     from ruamel.yaml.error import YAMLError
 
     try:
+        _check_yaml_shape(text, source)
         return _yaml().load(text)
     except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "invalid YAML"
         raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
+    except (RecursionError, ValueError, OverflowError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        why = "a number with too many digits" if "digits" in str(exc) else "nested too deeply"
+        raise ConfigError(f"{source}: cannot read the YAML ({why})") from None
+
+
+def _check_yaml_shape(text: str, source: str) -> None:
+    """Refuse YAML nested deeper than YAML_MAX_DEPTH, expanding (aliases included) to more
+    than YAML_MAX_NODES values, or with an alias inside its own anchor; from the event stream,
+    before any object is built."""
+    from ruamel.yaml import events as ev
+
+    open_: list[list[Any]] = []  # [anchor, expanded size] of each open mapping/list
+    sizes: dict[str, int] = {}
+    total = 0
+    for e in _yaml().parse(text):
+        line = e.start_mark.line + 1 if e.start_mark is not None else 0
+        n = 0
+        if isinstance(e, ev.MappingStartEvent | ev.SequenceStartEvent):
+            if len(open_) >= YAML_MAX_DEPTH:
+                raise ConfigError(f"{source}: line {line}: nested deeper than {YAML_MAX_DEPTH}")
+            open_.append([e.anchor, 1])
+            total += 1
+            continue
+        if isinstance(e, ev.MappingEndEvent | ev.SequenceEndEvent):
+            anchor, n = open_.pop()
+            if anchor:
+                sizes[anchor] = n
+        elif isinstance(e, ev.ScalarEvent):
+            n = 1
+            if e.anchor:
+                sizes[e.anchor] = 1
+            total += 1
+        elif isinstance(e, ev.AliasEvent):
+            if e.anchor not in sizes:
+                raise ConfigError(
+                    f"{source}: line {line}: alias *{e.anchor} refers to its own anchor "
+                    "(a recursive structure) or to none"
+                )
+            n = sizes[e.anchor]
+            total += n
+        else:
+            continue
+        if open_:
+            open_[-1][1] += n
+        if total > YAML_MAX_NODES:
+            raise ConfigError(
+                f"{source}: line {line}: expands to more than {YAML_MAX_NODES} values "
+                "(aliases repeat what they refer to)"
+            )
 
 
 def read_yaml(path: Path, what: str = "config file") -> dict[str, Any]:
-    """The YAML mapping at ``path``, or a ConfigError naming the file (``what`` it is)."""
+    """The YAML mapping at ``path``, or a ConfigError naming the file (``what`` it is).
+
+    Only a regular UTF-8 file (a BOM is fine) of at most YAML_MAX_BYTES is read.
+    """
+    from quadtune.fileio import FileReadError, read_text_bounded
+
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text_bounded(path, YAML_MAX_BYTES)
     except FileNotFoundError:
         raise ConfigError(f"{path}: {what} not found") from None
+    except FileReadError as exc:
+        raise ConfigError(f"{path}: the {what} {exc}") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     data = parse_yaml(text, str(path))
@@ -239,6 +308,10 @@ def _convert(tp: Any, value: Any, keypath: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{source}: {keypath}: expected a number, got {_show(value)}")
+        if isinstance(value, int) and abs(value) >= 2**1023:
+            raise ConfigError(
+                f"{source}: {keypath}: expected a number within float range, got {_show(value)}"
+            )
         if not math.isfinite(value):
             raise ConfigError(f"{source}: {keypath}: expected a finite number, got {value}")
         return float(value)
@@ -295,6 +368,8 @@ def _check_range(meta: Mapping[str, Any], value: Any, keypath: str, source: str)
 
 
 def _show(value: Any) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
+        return f"an integer of {value.bit_length()} bits"
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_show(v) for v in value) + "]"
     if isinstance(value, float):

@@ -1,7 +1,7 @@
 """A real MAVLink parameter server for the upload tests: MAVSDK's ParamServer as an autopilot.
 
 Run ``python tests/helpers/mavsdk_param_server.py PORT [--omit NAME] [--as-int NAME]
-[--value NAME=V]``.
+[--value NAME=V] [--extra N]``.
 It provides the default parameter map's 18 names plus a few unrelated ones *before* connecting
 (MAVSDK requires that), listens on ``udpin://127.0.0.1:PORT``, prints ``READY`` and then serves
 commands on stdin, one a line:
@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--omit", action="append", default=[], help="leave this name out")
     ap.add_argument("--as-int", action="append", default=[], help="provide this name as INT32")
     ap.add_argument("--value", action="append", default=[], help="NAME=VALUE start value")
+    ap.add_argument("--extra", type=int, default=0, help="add this many REAL32s X_PARAM_0000...")
     args = ap.parse_args(argv)
 
     from mavsdk import ComponentType, Configuration, LogLevel, Mavsdk, log_subscribe
@@ -70,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         params[name] = float(v)
     for name in args.omit:
         params.pop(name, None)
+    for i in range(args.extra):  # a list as long as PX4's (about 900)
+        params[f"X_PARAM_{i:04d}"] = i / 8
 
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
     server = ParamServer(mavsdk.server_component())

@@ -11,7 +11,11 @@ server's datagrams back to the last client address. Faults, per direction, all f
 - a cut: once the ``cut_at``-th client→server datagram of type ``cut_msgid`` (any type if None)
   has been forwarded, everything in both directions is dropped for ``cut_for_s`` seconds
   (None: until :meth:`heal`);
-- ``armed``: rewrite every HEARTBEAT from the server to have the SAFETY_ARMED flag set.
+- ``armed``: rewrite every HEARTBEAT from the server to have the SAFETY_ARMED flag set (an
+  attribute: a test may set it while a command runs); ``arm_after``: set ``armed`` once that
+  many client→server PARAM_SETs have been forwarded (the vehicle arms during a write);
+- ``pace_per_s``: forward server→client PARAM_VALUEs at most at this rate, queued in order
+  (PX4 SITL streams its parameters at about 1,000 per second).
 
 Use it as a context manager in tests (a thread), or run it:
 ``python tests/helpers/udp_relay.py LISTEN_PORT SERVER_PORT --drop 0.2 --seed 1``.
@@ -31,6 +35,7 @@ from dataclasses import dataclass, field
 
 HEARTBEAT_ID, HEARTBEAT_CRC_EXTRA = 0, 50
 PARAM_SET_ID = 23
+PARAM_VALUE_ID = 22
 
 
 @dataclass
@@ -104,6 +109,8 @@ class UdpRelay:
         cut_msgid: int | None = None,
         cut_for_s: float | None = None,
         armed: bool = False,
+        arm_after: int | None = None,
+        pace_per_s: float | None = None,
         listen_port: int = 0,
     ) -> None:
         self.server = ("127.0.0.1", server_port)
@@ -111,6 +118,10 @@ class UdpRelay:
         self.rng = random.Random(seed)
         self.cut_at, self.cut_msgid, self.cut_for_s = cut_at, cut_msgid, cut_for_s
         self.armed = armed
+        self.arm_after = arm_after
+        self.pace_s = 1.0 / pace_per_s if pace_per_s else 0.0
+        self._paced_until = 0.0
+        self._sets = 0
         self.stats = Stats()
         self._cut_until: float | None = None
         self._cut_count = 0
@@ -175,6 +186,8 @@ class UdpRelay:
             if direction == "down" and self.armed:
                 data = set_armed(data)
             when = now + f.delay_s
+            if direction == "down" and self.pace_s and msgid(data) == PARAM_VALUE_ID:
+                when = self._paced_until = max(when, self._paced_until + self.pace_s)
             if self.rng.random() < f.reorder:
                 self.stats.reordered[direction] += 1
                 when += f.reorder_s
@@ -185,6 +198,9 @@ class UdpRelay:
             if direction == "up":
                 mid = msgid(data)
                 self.stats.up_msgids.append(-1 if mid is None else mid)
+                self._sets += mid == PARAM_SET_ID
+                if self.arm_after is not None and self._sets >= self.arm_after:
+                    self.armed = True
                 if self.cut_at is not None and (self.cut_msgid is None or mid == self.cut_msgid):
                     self._cut_count += 1
                     if self._cut_count == self.cut_at:
