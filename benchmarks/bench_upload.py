@@ -132,7 +132,7 @@ def run_case(label: str, url: str, peer: ParamServerPeer, cfgs: list[Path], runs
     for i in range(runs):
         cfg = cfgs[i % 2]
         opts = UploadOptions(
-            timeout_s=2.0, retry_s=retry_s, backup_path=cfg.with_suffix(".bak"), force=True
+            timeout_s=3.0, retry_s=retry_s, backup_path=cfg.with_suffix(".bak"), force=True
         )
         t0 = time.perf_counter()
         res = upload_config(cfg, url, options=opts)
