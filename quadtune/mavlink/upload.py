@@ -183,7 +183,8 @@ def _ready_to_write(
         res.cancelled = True
         res.errors.append("cancelled at the confirmation prompt; nothing written")
         return None
-    _recheck_after_prompt(s, res, opts)
+    if not opts.allow_armed:
+        _recheck_after_prompt(s, res, opts)
     return current
 
 

@@ -71,18 +71,9 @@ def test_offline_export_says_what_it_wrote_and_nothing_else(cfg, tmp_path):
     out = tmp_path / "planned.params"
     code, stdout, msg = cli("upload", str(cfg), "--export", str(out))
     assert code == 0, msg
-    assert (
-        stdout.splitlines()
-        == [
-            "skipped TRJ_TRIM_X: trim.torque_frd_nm[0] is not set",
-            "skipped TRJ_TRIM_Y: trim.torque_frd_nm[1] is not set",
-            "skipped TRJ_TRIM_Z: trim.torque_frd_nm[2] is not set",
-            f"exported 15 parameter(s) to {out}",
-        ]
-        or stdout.splitlines()[-1] == f"exported 18 parameter(s) to {out}"
-    )
+    assert stdout.splitlines() == [f"exported 18 parameter(s) to {out}"]
     assert "vehicle" not in stdout and "no parameters to change" not in stdout
-    assert len(paramfile.read(out)) in (15, 18)
+    assert len(paramfile.read(out)) == 18
 
 
 def test_export_with_a_vehicle_needs_dry_run(cfg, tmp_path):
