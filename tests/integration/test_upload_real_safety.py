@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import select
+import struct
 import subprocess
 import sys
 import time
@@ -136,6 +137,14 @@ def test_only_the_planned_names_are_read_and_backup_all_reads_the_list(
     res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=2.0, backup_all=True))
     assert res.verified and PARAM_REQUEST_LIST in relay.stats.up_msgids
     assert {e.name for e in paramfile.read(res.backup_path)} == set(peer.dump())  # all 121
+    from quadtune.commands.upload import restore
+
+    full = res.backup_path  # 121 names: more than are read by name, so by the list
+    back = restore(full, relay.url, options=UploadOptions(timeout_s=2.0))
+    assert back.verified and back.error is None
+    f32 = {e.name: struct.unpack("<f", struct.pack("<f", e.value))[0] if e.param_type == 9
+           else e.value for e in paramfile.read(full)}  # fmt: skip
+    assert peer.dump() == f32  # the file holds the shortest decimals of the float32 values
 
 
 def test_existing_backup_file_is_refused_unless_forced(param_server, cfg, tmp_path):

@@ -378,3 +378,19 @@ def test_fake_link_timing_matches_the_real_link():
     assert 0.09 <= time.monotonic() - t0 < 0.15  # sleep granularity: a few ms; margin 50 ms
     hb = link.recv(0.5)
     assert hb is not None and 0.18 <= time.monotonic() - t0 < 0.3
+
+
+def test_only_the_planned_names_are_read_unless_everything_is_backed_up(cfg):
+    v = fake_vehicle()
+    link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
+    o = UploadOptions(timeout_s=0.3, retry_s=0.01)
+    res = upload_config(cfg, "fake:", options=o, link_factory=lambda _u: link)
+    kinds = [k for k, _ in link.sent if k != "heartbeat"]
+    assert res.verified and "list" not in kinds
+    assert kinds.count("read") == 2 * len(PMAP)  # once before writing, once to verify
+    cfg.write_text(CONFIG.replace("k_f: 2.5", "k_f: 2.75"))
+    link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
+    o = UploadOptions(timeout_s=0.3, retry_s=0.01, backup_all=True)
+    res = upload_config(cfg, "fake:", options=o, link_factory=lambda _u: link)
+    assert res.verified and ("list", {"system": 1, "component": 1}) in link.sent
+    assert {e.name for e in paramfile.read(res.backup_path)} == set(v.params)  # SYS_AUTOSTART too

@@ -258,3 +258,16 @@ def test_map_with_a_bom_and_a_fifo_map(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(ConfigError, match="is not a regular file"):
         load_param_map(fifo)
+
+
+@settings(
+    max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.text(max_size=200))
+def test_any_map_text_gives_entries_or_one_config_error(tmp_path, text):
+    m = tmp_path / "m.yaml"
+    m.write_text("params:\n" + text)
+    try:
+        load_param_map(m)
+    except ConfigError as exc:
+        assert str(exc).startswith(f"{m}: ") and "\n" not in str(exc)
