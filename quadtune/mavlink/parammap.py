@@ -36,7 +36,8 @@ _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
 #: Published limits of stock PX4 parameters (PX4's parameter reference). PX4 does not enforce
 #: them when a value arrives over MAVLink, and the parameter protocol carries no min/max, so
-#: quadtune checks them itself, on top of the map's range, for uploads and restores alike.
+#: quadtune checks them itself, on top of the map's range, for uploads (a restore puts back
+#: values the vehicle held, and does not).
 PX4_LIMITS: dict[str, tuple[float, float]] = {
     "MPC_THR_HOVER": (0.1, 0.8),
 }
