@@ -394,3 +394,15 @@ def test_only_the_planned_names_are_read_unless_everything_is_backed_up(cfg):
     res = upload_config(cfg, "fake:", options=o, link_factory=lambda _u: link)
     assert res.verified and ("list", {"system": 1, "component": 1}) in link.sent
     assert {e.name for e in paramfile.read(res.backup_path)} == set(v.params)  # SYS_AUTOSTART too
+
+
+def test_a_restore_that_fails_after_its_first_write_is_rolled_back(cfg, tmp_path):
+    v = refusing_vehicle()  # never takes TRJ_Z_REF
+    before = values(v)
+    plan = tmp_path / "other.params"
+    plan.write_text("1\t1\tTRJ_K_F\t3.5\t9\n1\t1\tTRJ_Z_REF\t0.7\t9\n1\t1\tTRJ_DIR\t1\t6\n")
+    link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
+    res = restore(plan, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+                  link_factory=lambda _u: link)  # fmt: skip
+    assert isinstance(res.error, LinkTimeout) and res.written == ["TRJ_K_F"]
+    assert res.rolled_back and values(v) == before
