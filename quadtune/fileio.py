@@ -1,7 +1,6 @@
-"""Atomic file writes (a temp file next to the target, then ``os.replace``) and bounded reads.
+"""Atomic file writes: a temp file next to the target, then ``os.replace``.
 
 A crash or an error mid-write leaves the previous file (or none) in place, never half a file.
-:func:`read_text_bounded` reads only regular files (a FIFO would block), up to a size.
 The new file gets the mode a plain ``open(path, "w")`` would give (0o666 minus the umask), or
 the mode asked for (e.g. an existing config's).
 """
@@ -10,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -51,44 +49,93 @@ def atomic_open(
         raise
 
 
-def atomic_write_bytes(
-    path: Path | str, data: bytes, mode: int | None = None, exclusive: bool = False
-) -> None:
-    """Write ``data`` to ``path`` atomically (``exclusive``: never replacing a file)."""
-    with atomic_open(path, mode, exclusive) as fh:
+def atomic_write_bytes(path: Path | str, data: bytes, mode: int | None = None) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_open(path, mode) as fh:
         fh.write(data)
 
 
-def atomic_write_text(
-    path: Path | str, text: str, mode: int | None = None, exclusive: bool = False
-) -> None:
-    """Write UTF-8 ``text`` to ``path`` atomically (``exclusive``: never replacing a file)."""
-    atomic_write_bytes(path, text.encode("utf-8"), mode, exclusive)
+def atomic_write_text(path: Path | str, text: str, mode: int | None = None) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"), mode)
 
 
-class FileReadError(ValueError):
-    """A file that :func:`read_text_bounded` refuses; the message says why (no path in it)."""
+def read_regular(
+    path: Path | str, what: str, max_bytes: int, error: type[Exception] = ValueError
+) -> bytes:
+    """The bytes of the regular file at ``path``, at most ``max_bytes``, or ``error``.
 
-
-def read_text_bounded(path: Path | str, max_bytes: int) -> str:
-    """The UTF-8 text of the regular file ``path`` (a BOM is dropped), at most ``max_bytes``.
-
-    Raises FileNotFoundError, OSError, or FileReadError for a non-regular file (FIFO, device,
-    directory), a bigger file, or bytes that are not UTF-8 (the message gives the offset).
+    Refuses what is not a regular file (a FIFO or a device would block or never end) before
+    opening it, opens without blocking, checks again on the open handle and never reads more
+    than ``max_bytes + 1`` bytes. Messages name the file and ``what`` it is.
     """
+    import stat
+
+    path = Path(path)
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
-    except IsADirectoryError:
-        raise FileReadError("is a directory, expected a regular file") from None
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: the {what} is not a regular file ({_kind(st.st_mode)})")
+    if st.st_size > max_bytes:
+        raise error(f"{path}: the {what} is {st.st_size} bytes; the limit is {max_bytes} bytes")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
     with os.fdopen(fd, "rb") as fh:
-        st = os.fstat(fh.fileno())
-        if not stat.S_ISREG(st.st_mode):
-            raise FileReadError("is not a regular file (a FIFO, device or socket?)")
-        data = fh.read(max_bytes + 1)
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # replaced since the stat
+            raise error(f"{path}: the {what} is not a regular file")
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
     if len(data) > max_bytes:
-        raise FileReadError(f"is larger than {max_bytes} bytes")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        bad = data[exc.start]
-        raise FileReadError(f"is not UTF-8 text (byte {exc.start} is {bad:#04x})") from None
+        raise error(f"{path}: the {what} is over the limit of {max_bytes} bytes")
+    return data
+
+
+def _kind(mode: int) -> str:
+    import stat
+
+    kinds = (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "a regular file")
+
+
+def check_writable(
+    path: Path | str, what: str, error: type[Exception] = ValueError, directory: bool = False
+) -> None:
+    """Before any work: ``path`` (a file or directory to create or replace) can be written.
+
+    The path itself, if it exists, or else its nearest existing ancestor must be a directory
+    that this user may write into (``os.access``: root's override counts, as it will at write
+    time). An existing file must be a regular, writable file.
+    """
+    import stat
+
+    path = Path(path)
+    if path.exists():
+        st = os.stat(path)
+        if directory != stat.S_ISDIR(st.st_mode) or not (
+            stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)
+        ):
+            expected = "a directory" if directory else "a regular file"
+            raise error(f"{path}: the {what} is not {expected} ({_kind(st.st_mode)})")
+        target = path if stat.S_ISDIR(st.st_mode) else path.parent
+    else:
+        target = path.parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+    if not target.is_dir():
+        raise error(f"{path}: cannot create the {what}: {target} is not a directory")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise error(f"{path}: cannot write the {what} ({target}: permission denied)")

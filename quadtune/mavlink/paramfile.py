@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.core.errors import ConfigError
-from quadtune.fileio import FileReadError, atomic_write_text, read_text_bounded
+from quadtune.fileio import atomic_open, read_regular
 from quadtune.mavlink.params import REAL32, TYPE_NAMES, Value, float32_repr, name_problem
 
 
@@ -61,7 +61,8 @@ def write(path: Path, entries: list[ParamEntry], header: str = "", overwrite: bo
     """
     path = Path(path)
     try:
-        atomic_write_text(path, dumps(entries, header), exclusive=not overwrite)
+        with atomic_open(path, exclusive=not overwrite) as fh:
+            fh.write(dumps(entries, header).encode("utf-8"))
     except FileExistsError:
         raise ConfigError(f"{path}: exists; not replaced (pass --force to replace it)") from None
     except OSError as exc:
@@ -141,14 +142,15 @@ def read(path: Path) -> list[ParamEntry]:
     Only a regular file of at most MAX_FILE_BYTES is read (a FIFO is refused, not waited on).
     """
     path = Path(path)
+    data = read_regular(path, "parameter file", MAX_FILE_BYTES, ConfigError)
     try:
-        text = read_text_bounded(path, MAX_FILE_BYTES)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such parameter file") from None
-    except FileReadError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the parameter file ({exc.strerror})") from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"{path}: the parameter file is not UTF-8 text (byte 0x{data[exc.start]:02x} at "
+            f"offset {exc.start}, line {line})"
+        ) from None
     entries = loads(text, str(path))
     if not entries:
         raise ConfigError(f"{path}: expected at least one parameter line, found none")

@@ -94,7 +94,7 @@ def test_restore_refuses_a_fifo_without_waiting_on_it(tmp_path):
     fifo = tmp_path / "backup.params"
     os.mkfifo(fifo)
     code, _o, msg = cli("upload", "--restore", str(fifo), "--connect", "udpin:127.0.0.1:9")
-    assert code == 2 and msg == f"{fifo}: is not a regular file (a FIFO, device or socket?)"
+    assert code == 2 and msg == f"{fifo}: the parameter file is not a regular file (a FIFO)"
 
 
 # --- .params files -------------------------------------------------------------------------------
@@ -125,7 +125,7 @@ def test_restore_plan_values_are_checked_before_connecting(tmp_path, text, match
         (b"1\t1\tA\tinfinity\t9\n", "expected a number"),
         (b"1\t1\tA\t0x10\t6\n", "expected an integer"),
         (b"1\t1\tA\xc3\xa9\t1.0\t9\n", "printable ASCII"),
-        (b"1\t1\tA\t1.0\t9\n\xff\n", r"not UTF-8 text \(byte 12 is 0xff\)"),
+        (b"1\t1\tA\t1.0\t9\n\xff\n", r"not UTF-8 text \(byte 0xff at offset 12, line 2\)"),
         (b"1\t999\tA\t1.0\t9\n", "integers 0..255"),
     ],
 )
@@ -139,7 +139,7 @@ def test_params_parser_refuses_what_export_cannot_write(tmp_path, data, match):
 def test_params_file_size_is_bounded(tmp_path):
     p = tmp_path / "big.params"
     p.write_bytes((b"# " + b"x" * 200 + b"\n") * (paramfile.MAX_FILE_BYTES // 200 + 10))
-    with pytest.raises(ConfigError, match="larger than 1048576 bytes"):
+    with pytest.raises(ConfigError, match="the limit is 1048576 bytes"):
         paramfile.read(p)
 
 
@@ -225,18 +225,20 @@ BOMB = (
 ENTRY = "params:\n  - {name: TRJ_K_F, field: gains.k_f, type: REAL32"
 NAMED = 'params:\n  - {name: "TRJ%sK", field: gains.k_f, type: REAL32}\n'
 KEY0 = r"params\[0\]"
+NOT_UTF8 = r"map is not UTF-8 text \(byte 0xff at offset \d+, line 2\)"
+BIG_MIN = KEY0 + r"\.min: expected a finite .*, got an integer of about 401 digits"
 
 
 @pytest.mark.parametrize(
     ("data", "match"),
     [
-        (ENTRY.encode() + b", unit: \xff}\n", r"is not UTF-8 text \(byte \d+ is 0xff\)"),
-        ((ENTRY + ", min: " + "9" * 400 + "}\n").encode(), KEY0 + r"\.min: expected a number wi"),
-        ((ENTRY + ", min: " + "9" * 5000 + "}\n").encode(), "a number with too many digits"),
-        (b"params: " + b"[" * 1000 + b"]" * 1000, "nested deeper than 32"),
-        (BOMB.encode(), "expands to more than 100000 values"),
-        (b"params: &r [*r]\n", "alias \\*r refers to its own anchor"),
-        ((ENTRY + ", min: .nan}\n").encode(), KEY0 + r"\.min: expected a finite number, got nan"),
+        (ENTRY.encode() + b", unit: \xff}\n", NOT_UTF8),
+        ((ENTRY + ", min: " + "9" * 400 + "}\n").encode(), BIG_MIN),
+        ((ENTRY + ", min: " + "9" * 5000 + "}\n").encode(), "a value cannot be read"),
+        (b"params: " + b"[" * 1000 + b"]" * 1000, "nested deeper than 50 levels"),
+        (BOMB.encode(), "more than 100000 values once aliases are expanded"),
+        (b"params: &r [*r]\n", "an alias refers to itself"),
+        ((ENTRY + ", min: .nan}\n").encode(), KEY0 + r"\.min: expected a finite .*, got nan"),
         ((NAMED % "\\t").encode(), KEY0 + r"\.name: expected printable ASCII"),
         ((NAMED % "\\n").encode(), KEY0 + r"\.name: expected printable ASCII"),
     ],
@@ -256,7 +258,7 @@ def test_map_with_a_bom_and_a_fifo_map(tmp_path):
     assert [e.name for e in load_param_map(m)] == ["TRJ_K_F"]
     fifo = tmp_path / "fifo.yaml"
     os.mkfifo(fifo)
-    with pytest.raises(ConfigError, match="is not a regular file"):
+    with pytest.raises(ConfigError, match="the parameter map is not a regular file"):
         load_param_map(fifo)
 
 
