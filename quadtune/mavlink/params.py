@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from quadtune.core.errors import ConfigError, LinkError, LinkTimeout
-from quadtune.mavlink.link import Heartbeat, Link, Message, ParamValue
+from quadtune.mavlink.link import Heartbeat, Link, ParamValue
 
 UINT8, INT8, UINT16, INT16, UINT32, INT32, REAL32 = 1, 2, 3, 4, 5, 6, 9
 TYPE_NAMES = {
@@ -173,7 +173,7 @@ class Session:
             self.link.send_heartbeat()
             self._last_ping = time.monotonic()
 
-    def take(self, msg: Message) -> ParamValue | None:
+    def take(self, msg: Heartbeat | ParamValue) -> ParamValue | None:
         """Note a target heartbeat (:attr:`heartbeat`); the message if it is the target's value."""
         mine = (msg.system, msg.component) == (self.target.system, self.target.component)
         if isinstance(msg, Heartbeat):
