@@ -24,13 +24,14 @@ def check_outputs(
     out: Path | None, html: Path | None, csv: Path | None, parquet: Path | None
 ) -> None:
     """Every output path is usable before any work (one error line otherwise)."""
-    from quadtune.fileio import check_output_dir, check_output_file
+    from quadtune.core.errors import ConfigError
+    from quadtune.fileio import check_writable
 
     if out is not None:
-        check_output_dir(out, "--out")
-    for option, path in (("--html", html), ("--csv", csv), ("--parquet", parquet)):
+        check_writable(out, "--out directory", ConfigError, directory=True)
+    for what, path in (("--html report", html), ("--csv table", csv), ("--parquet table", parquet)):
         if path is not None:
-            check_output_file(path, option)
+            check_writable(path, what, ConfigError)
 
 
 def review_fetcher(review_url: str | None, cache: Path | None, quiet: bool):  # type: ignore[no-untyped-def]

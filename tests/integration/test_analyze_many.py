@@ -154,11 +154,11 @@ def test_review_failures_name_the_url(review_server, tmp_path, log_id, code, wor
 @pytest.mark.parametrize(
     ("option", "kind", "words"),
     [
-        ("--html", "dir", "is a directory"),
-        ("--csv", "dir", "is a directory"),
-        ("--out", "file", "is an existing file"),
-        ("--html", "under_file", "is not a directory"),
-        ("--parquet", "under_file", "is not a directory"),
+        ("--html", "dir", "the --html report is not a regular file (a directory)"),
+        ("--csv", "dir", "the --csv table is not a regular file (a directory)"),
+        ("--out", "file", "the --out directory is not a directory (a regular file)"),
+        ("--html", "under_file", "cannot create the --html report"),
+        ("--parquet", "under_file", "cannot create the --parquet table"),
     ],
 )
 def test_bad_output_paths_fail_before_any_work(ulog_samples, tmp_path, option, kind, words) -> None:
@@ -167,7 +167,7 @@ def test_bad_output_paths_fail_before_any_work(ulog_samples, tmp_path, option, k
     target = {"dir": tmp_path, "file": existing, "under_file": existing / "r.html"}[kind]
     res = runner.invoke(app, ["analyze", str(ulog_samples / V116), option, str(target)])
     assert res.exit_code == 2, res.output
-    assert res.stderr.count("\n") == 1 and res.stderr.startswith(f"error: {option} {target}: ")
+    assert res.stderr.count("\n") == 1 and res.stderr.startswith(f"error: {target}: ")
     assert words in res.stderr and res.stdout == ""
 
 
