@@ -36,8 +36,8 @@ class AttitudeController:
         self._omega: Vec3 = (0.0, 0.0, 0.0)
         self._ref: Vec3 = (0.0, 0.0, 0.0)
         self._ref_prev: Vec3 | None = None
-        self._ref_d: list[float] = [0.0, 0.0, 0.0]
-        self._ref_dd: list[float] = [0.0, 0.0, 0.0]
+        self._ref_d: Vec3 = (0.0, 0.0, 0.0)
+        self._ref_dd: Vec3 = (0.0, 0.0, 0.0)
         self._u: Vec3 | None = None
         self.last_error_rad: Vec3 = (0.0, 0.0, 0.0)
 
@@ -74,35 +74,84 @@ class AttitudeController:
         if prev is None:
             return
         a = dt / (self.tau_s + dt)
-        d, dd = self._ref_d, self._ref_dd
-        raw = (ref[0] - prev[0], ref[1] - prev[1], wrap_pi_s(ref[2] - prev[2]))
-        for i in range(3):
-            d_new = d[i] + a * (raw[i] / dt - d[i])
-            dd[i] += a * ((d_new - d[i]) / dt - dd[i])
-            d[i] = d_new
+        d, dd = filter_ref_derivatives(ref, prev, self._ref_d, self._ref_dd, a, dt)
+        self._ref_d, self._ref_dd = d, dd
+
+    def gains(self) -> AttitudeGains:
+        """(k_roll, k_pitch, k_yaw, alpha_roll, alpha_pitch, alpha_yaw) for the law."""
+        return (*self.k, *self.alpha)
 
     def _compute(self) -> Vec3:
-        roll, pitch, yaw = self._euler
-        p, q, r = self._omega
-        sr, cr = math.sin(roll), math.cos(roll)
-        tp = math.tan(pitch)
-        # Euler rates from body rates: (roll', pitch', yaw') = W (p, q, r)
-        d_roll = p + sr * tp * q + cr * tp * r
-        d_pitch = cr * q - sr * r
-        d_yaw = (sr * q + cr * r) / math.cos(pitch)
-        ref, ref_d, ref_dd = self._ref, self._ref_d, self._ref_dd
-        e_roll = roll - ref[0]
-        e_pitch = pitch - ref[1]
-        e_yaw = wrap_pi_s(yaw - ref[2])
-        self.last_error_rad = (e_roll, e_pitch, e_yaw)
-        (k0, k1, k2), (a0, a1, a2) = self.k, self.alpha
-        acc_roll = ref_dd[0] - (k0 + a0) * (d_roll - ref_d[0]) - k0 * a0 * e_roll
-        acc_pitch = ref_dd[1] - (k1 + a1) * (d_pitch - ref_d[1]) - k1 * a1 * e_pitch
-        acc_yaw = ref_dd[2] - (k2 + a2) * (d_yaw - ref_d[2]) - k2 * a2 * e_yaw
-        ixx, iyy, izz = self.inertia
-        trim = self.trim_frd_nm
-        return (
-            ixx * acc_roll + (izz - iyy) * d_pitch * d_yaw + trim[0],
-            iyy * acc_pitch + (ixx - izz) * d_roll * d_yaw + trim[1],
-            izz * acc_yaw + trim[2],
+        ux, uy, uz, e_roll, e_pitch, e_yaw = attitude_torque(
+            self._euler,
+            self._omega,
+            self._ref,
+            self._ref_d,
+            self._ref_dd,
+            self.gains(),
+            self.inertia,
+            self.trim_frd_nm,
         )
+        self.last_error_rad = (e_roll, e_pitch, e_yaw)
+        return ux, uy, uz
+
+
+AttitudeGains = tuple[float, float, float, float, float, float]
+
+
+def filter_ref_derivatives(
+    ref: Vec3, prev: Vec3, d: Vec3, dd: Vec3, a: float, dt: float
+) -> tuple[Vec3, Vec3]:
+    """One step of the first-order filters on the reference's first and second derivatives.
+
+    ``a = dt / (tau + dt)``; angles in rad, dt in s (yaw difference wrapped). Plain float code.
+    """
+    raw0, raw1, raw2 = ref[0] - prev[0], ref[1] - prev[1], wrap_pi_s(ref[2] - prev[2])
+    d0 = d[0] + a * (raw0 / dt - d[0])
+    d1 = d[1] + a * (raw1 / dt - d[1])
+    d2 = d[2] + a * (raw2 / dt - d[2])
+    dd0 = dd[0] + a * ((d0 - d[0]) / dt - dd[0])
+    dd1 = dd[1] + a * ((d1 - d[1]) / dt - dd[1])
+    dd2 = dd[2] + a * ((d2 - d[2]) / dt - dd[2])
+    return (d0, d1, d2), (dd0, dd1, dd2)
+
+
+def attitude_torque(
+    euler: Vec3,
+    omega: Vec3,
+    ref: Vec3,
+    ref_d: Vec3,
+    ref_dd: Vec3,
+    gains: AttitudeGains,
+    inertia: Vec3,
+    trim: Vec3,
+) -> tuple[float, float, float, float, float, float]:
+    """Body torques (N m, FRD, trim included) and the errors (rad) of the attitude law.
+
+    ``euler``: Z-Y-X angles (rad); ``omega``: body rates (FRD, rad/s); the reference angles and
+    their first and second derivatives; inertia (kg m^2). Plain float code.
+    """
+    roll, pitch, yaw = euler
+    p, q, r = omega
+    sr, cr = math.sin(roll), math.cos(roll)
+    tp = math.tan(pitch)
+    # Euler rates from body rates: (roll', pitch', yaw') = W (p, q, r)
+    d_roll = p + sr * tp * q + cr * tp * r
+    d_pitch = cr * q - sr * r
+    d_yaw = (sr * q + cr * r) / math.cos(pitch)
+    e_roll = roll - ref[0]
+    e_pitch = pitch - ref[1]
+    e_yaw = wrap_pi_s(yaw - ref[2])
+    k0, k1, k2, a0, a1, a2 = gains
+    acc_roll = ref_dd[0] - (k0 + a0) * (d_roll - ref_d[0]) - k0 * a0 * e_roll
+    acc_pitch = ref_dd[1] - (k1 + a1) * (d_pitch - ref_d[1]) - k1 * a1 * e_pitch
+    acc_yaw = ref_dd[2] - (k2 + a2) * (d_yaw - ref_d[2]) - k2 * a2 * e_yaw
+    ixx, iyy, izz = inertia
+    return (
+        ixx * acc_roll + (izz - iyy) * d_pitch * d_yaw + trim[0],
+        iyy * acc_pitch + (ixx - izz) * d_roll * d_yaw + trim[1],
+        izz * acc_yaw + trim[2],
+        e_roll,
+        e_pitch,
+        e_yaw,
+    )

@@ -287,19 +287,19 @@ _OPS2: dict[str, Callable[[Any, Any], Any]] = {
 }
 
 
-def compile_tape(
-    nodes: tuple[Node, ...], vectorised: bool = False
-) -> Callable[[Any, Any], tuple[Any, ...]]:
-    """One function (x, y) -> values of all ``nodes``, each shared subexpression computed once.
+def _flatten(
+    nodes: tuple[Node, ...],
+) -> tuple[list[float], list[tuple[int, str, str, int, int]], tuple[int, ...]]:
+    """The DAG of ``nodes`` as a tape: (template, program, outputs).
 
-    Equal subtrees are equal tuples, so the nodes form a DAG; it is flattened into a tape of
-    (slot, function, argument slots) in topological order and run by a short loop.
+    Equal subtrees are equal tuples, so the nodes form a DAG; it is flattened in topological
+    order. ``template`` holds x, y (slots 0, 1) and the constants; each program entry is
+    (slot, kind, name, argument slot a, argument slot b) with kind one of "neg", "fn", "fn2",
+    "sq" or "op" (name: + - * / ^ or the function's name).
     """
-    f1 = _NP1 if vectorised else _MATH1
-    f2 = _NP2 if vectorised else _MATH2
     slots: dict[Node, int] = {("x",): 0, ("y",): 1}
-    template: list[Any] = [0.0, 0.0]
-    program: list[tuple[int, Callable[[Any, Any], Any], int, int]] = []
+    template: list[float] = [0.0, 0.0]
+    program: list[tuple[int, str, str, int, int]] = []
 
     def slot(n: Node) -> int:
         if n in slots:
@@ -310,24 +310,48 @@ def compile_tape(
             slots[n] = len(template) - 1
             return slots[n]
         if op == "neg":
-            a = b = slot(n[1])
-            fn: Callable[[Any, Any], Any] = _neg2
+            entry = ("neg", "", slot(n[1]), 0)
         elif op == "fn":
-            a = b = slot(n[2])
-            fn = _unary(f1[n[1]])
+            a = slot(n[2])
+            entry = ("fn", n[1], a, a)
         elif op == "fn2":
-            fn, a, b = f2[n[1]], slot(n[2]), slot(n[3])
+            entry = ("fn2", n[1], slot(n[2]), slot(n[3]))
         elif op == "^" and n[2] == ("c", 2.0):
-            a = b = slot(n[1])
-            fn = _OPS2["sq"]
+            a = slot(n[1])
+            entry = ("sq", "", a, a)
         else:
-            fn, a, b = _OPS2[op], slot(n[1]), slot(n[2])
+            entry = ("op", op, slot(n[1]), slot(n[2]))
         template.append(0.0)
         slots[n] = len(template) - 1
-        program.append((slots[n], fn, a, b))
+        program.append((slots[n], *entry))
         return slots[n]
 
     outputs = tuple(slot(n) for n in nodes)
+    return template, program, outputs
+
+
+def compile_tape(
+    nodes: tuple[Node, ...], vectorised: bool = False
+) -> Callable[[Any, Any], tuple[Any, ...]]:
+    """One function (x, y) -> values of all ``nodes``, each shared subexpression computed once.
+
+    The DAG's tape (:func:`_flatten`) is run by a short loop with ``math`` or ``numpy``.
+    """
+    f1 = _NP1 if vectorised else _MATH1
+    f2 = _NP2 if vectorised else _MATH2
+    template_f, entries, outputs = _flatten(nodes)
+    template: list[Any] = list(template_f)
+    program: list[tuple[int, Callable[[Any, Any], Any], int, int]] = []
+    for i, kind, name, a, b in entries:
+        if kind == "neg":
+            fn: Callable[[Any, Any], Any] = _neg2
+        elif kind == "fn":
+            fn = _unary(f1[name])
+        elif kind == "fn2":
+            fn = f2[name]
+        else:
+            fn = _OPS2["sq" if kind == "sq" else name]
+        program.append((i, fn, a, b))
 
     def run(x: Any, y: Any) -> tuple[Any, ...]:
         v = template.copy()
@@ -338,6 +362,52 @@ def compile_tape(
         return tuple(v[o] for o in outputs)
 
     return run
+
+
+# Source templates of the generated tape; {a} and {b} are argument names, never user text.
+_SRC_FN = {name: f"math.{name}({{a}})" for name in FUNCTIONS if name != "abs"}
+_SRC_FN["abs"] = "abs({a})"
+_SRC_FN["sign"] = "(1.0 if {a} > 0 else (-1.0 if {a} < 0 else 0.0))"
+_SRC_FN2 = {"atan2": "math.atan2({a}, {b})", "hypot": "math.hypot({a}, {b})"}
+_SRC_OP = {op: "{a} " + op + " {b}" for op in "+-*/"}
+_SRC_OP["^"] = "{a} ** {b}"
+
+
+def tape_source(nodes: tuple[Node, ...], name: str = "tape") -> tuple[str, tuple[float, ...]]:
+    """Python source of ``def name(x, y, c, out)`` writing every node's value into ``out``.
+
+    Generated from the validated tree only: names are ``x``, ``y``, ``v<slot>`` and ``c[<k>]``,
+    operators and calls come from fixed tables; constants are not written into the text but read
+    from ``c`` (returned alongside), so formulas that differ only in their numbers share one
+    source (and one compiled function). The operations and their order are those of
+    :func:`compile_tape`, so both give the same floats.
+    """
+    template, program, outputs = _flatten(nodes)
+    computed = {entry[0] for entry in program}
+    names = ["x", "y"]
+    consts: list[float] = []
+    for k in range(2, len(template)):
+        if k in computed:
+            names.append(f"v{k}")
+        else:
+            names.append(f"c[{len(consts)}]")
+            consts.append(template[k])
+    lines = [f"def {name}(x, y, c, out):"]
+    for i, kind, fname, a, b in program:
+        args = {"a": names[a], "b": names[b]}
+        if kind == "neg":
+            code = f"-{names[a]}"
+        elif kind == "fn":
+            code = _SRC_FN[fname].format(**args)
+        elif kind == "fn2":
+            code = _SRC_FN2[fname].format(**args)
+        elif kind == "sq":
+            code = f"{names[a]} * {names[a]}"
+        else:
+            code = _SRC_OP[fname].format(**args)
+        lines.append(f"    v{i} = {code}")
+    lines += [f"    out[{k}] = {names[o]}" for k, o in enumerate(outputs)]
+    return "\n".join(lines) + "\n", tuple(consts)
 
 
 def _unary(g: Callable[[Any], Any]) -> Callable[[Any, Any], Any]:

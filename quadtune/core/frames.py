@@ -59,8 +59,8 @@ def wrap_pi(angle_rad: ArrayLike) -> F64:
 
 
 def wrap_pi_s(angle_rad: float) -> float:
-    """Scalar :func:`wrap_pi`."""
-    w = math.fmod(angle_rad + math.pi, 2.0 * math.pi)
+    """Scalar :func:`wrap_pi` (plain float code: the simulator compiles it)."""
+    w = (angle_rad + math.pi) % (2.0 * math.pi)  # Python's %: fmod, then made non-negative
     if w <= 0.0:
         w += 2.0 * math.pi
     return w - math.pi
@@ -154,6 +154,19 @@ def quat_from_euler(euler_rad: ArrayLike) -> F64:
             cr * cp * sy - sr * sp * cy,
         ],
         axis=-1,
+    )
+
+
+def quat_from_euler_s(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Scalar :func:`quat_from_euler` (plain float code: the simulator compiles it)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
     )
 
 

@@ -28,6 +28,8 @@ from quadtune.core.params import Vehicle
 F64 = NDArray[np.float64]
 ROTOR_SIGNS_XY = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))  # PX4 quad-X, FRD
 ROTOR_CCW = (True, True, False, False)
+Row4 = tuple[float, float, float, float]
+Cols = tuple[Row4, Row4, Row4, Row4]  # rows of B^-1
 
 
 def rotor_positions_frd_m(vehicle: Vehicle) -> F64:
@@ -70,7 +72,8 @@ class Mixer:
         self.f_max_n = vehicle.motor_max_thrust_n
         self.max_thrust_n = 4.0 * vehicle.motor_max_thrust_n
         self.torque_scale_frd_nm = px4_torque_scale(self.B * self.f_max_n)
-        self._cols = [tuple(float(v) for v in self.B_inv[i]) for i in range(4)]
+        rows = [tuple(float(v) for v in self.B_inv[i]) for i in range(4)]
+        self.cols: Cols = (rows[0], rows[1], rows[2], rows[3])  # type: ignore[assignment]
 
     def allocate(self, torque_frd_nm: F64, thrust_n: float) -> F64:
         """Unsaturated motor thrusts B^-1 [tau; T] (N)."""
@@ -80,51 +83,8 @@ class Mixer:
         self, tx: float, ty: float, tz: float, thrust_n: float
     ) -> tuple[tuple[float, float, float, float], bool]:
         """Motor thrusts (N, PX4 order) within [0, F_max], and whether anything saturated."""
-        fmax = self.f_max_n
-        c0, c1, c2, c3 = self._cols
-        m0 = c0[0] * tx + c0[1] * ty + c0[2] * tz + c0[3] * thrust_n
-        m1 = c1[0] * tx + c1[1] * ty + c1[2] * tz + c1[3] * thrust_n
-        m2 = c2[0] * tx + c2[1] * ty + c2[2] * tz + c2[3] * thrust_n
-        m3 = c3[0] * tx + c3[1] * ty + c3[2] * tz + c3[3] * thrust_n
-        if min(m0, m1, m2, m3) >= 0.0 and max(m0, m1, m2, m3) <= fmax:
-            return (m0, m1, m2, m3), False  # the common case: nothing to saturate
-        return self._mix_saturated(tx, ty, tz, thrust_n)
-
-    def _mix_saturated(
-        self, tx: float, ty: float, tz: float, thrust_n: float
-    ) -> tuple[tuple[float, float, float, float], bool]:
-        fmax = self.f_max_n
-        c = self._cols
-        rp = [c[i][0] * tx + c[i][1] * ty for i in range(4)]
-        base = [c[i][3] * thrust_n for i in range(4)]
-        yaw = [c[i][2] * tz for i in range(4)]
-        saturated = False
-        # 1. roll/pitch must fit in [0, fmax]: scale it down only if its spread is too wide
-        spread = max(rp) - min(rp)
-        if spread > fmax:
-            k = fmax / spread
-            rp = [v * k for v in rp]
-            saturated = True
-        m = [base[i] + rp[i] for i in range(4)]
-        # 2. shift the collective thrust so that thrust and roll/pitch fit
-        lo, hi = min(m), max(m)
-        if lo < 0.0:
-            m = [v - lo for v in m]
-            saturated = True
-        elif hi > fmax:
-            m = [v - (hi - fmax) for v in m]
-            saturated = True
-        # 3. yaw last: the largest fraction of it that keeps every motor in range
-        k = 1.0
-        for i in range(4):
-            if yaw[i] > 0.0 and m[i] + yaw[i] > fmax:
-                k = min(k, max(0.0, (fmax - m[i]) / yaw[i]))
-            elif yaw[i] < 0.0 and m[i] + yaw[i] < 0.0:
-                k = min(k, max(0.0, -m[i] / yaw[i]))
-        if k < 1.0:
-            saturated = True
-        out = [min(fmax, max(0.0, m[i] + k * yaw[i])) for i in range(4)]
-        return (out[0], out[1], out[2], out[3]), saturated
+        m0, m1, m2, m3, saturated = mix_s(tx, ty, tz, thrust_n, self.cols, self.f_max_n)
+        return (m0, m1, m2, m3), saturated
 
     def wrench(self, motor_thrust_n: F64) -> F64:
         """[tau_x, tau_y, tau_z, T] (N m, N) of motor thrusts."""
@@ -137,3 +97,67 @@ class Mixer:
     def torque_from_normalised(self, torque_norm: F64) -> F64:
         """Normalised torque setpoint back to N m."""
         return np.asarray(torque_norm, dtype=float) * self.torque_scale_frd_nm
+
+
+def mix_s(
+    tx: float, ty: float, tz: float, thrust_n: float, cols: Cols, fmax: float
+) -> tuple[float, float, float, float, bool]:
+    """:meth:`Mixer.mix` as plain float code (the simulator compiles it): B^-1 rows ``cols``,
+    motor limit ``fmax`` (N); returns the four thrusts (N) and whether anything saturated."""
+    c0, c1, c2, c3 = cols
+    m0 = c0[0] * tx + c0[1] * ty + c0[2] * tz + c0[3] * thrust_n
+    m1 = c1[0] * tx + c1[1] * ty + c1[2] * tz + c1[3] * thrust_n
+    m2 = c2[0] * tx + c2[1] * ty + c2[2] * tz + c2[3] * thrust_n
+    m3 = c3[0] * tx + c3[1] * ty + c3[2] * tz + c3[3] * thrust_n
+    if min(m0, m1, m2, m3) >= 0.0 and max(m0, m1, m2, m3) <= fmax:
+        return m0, m1, m2, m3, False  # the common case: nothing to saturate
+    return _mix_saturated(tx, ty, tz, thrust_n, cols, fmax)
+
+
+def _mix_saturated(
+    tx: float, ty: float, tz: float, thrust_n: float, cols: Cols, fmax: float
+) -> tuple[float, float, float, float, bool]:
+    c0, c1, c2, c3 = cols
+    r0, r1 = c0[0] * tx + c0[1] * ty, c1[0] * tx + c1[1] * ty
+    r2, r3 = c2[0] * tx + c2[1] * ty, c3[0] * tx + c3[1] * ty
+    y0, y1, y2, y3 = c0[2] * tz, c1[2] * tz, c2[2] * tz, c3[2] * tz
+    saturated = False
+    # 1. roll/pitch must fit in [0, fmax]: scale it down only if its spread is too wide
+    spread = max(r0, r1, r2, r3) - min(r0, r1, r2, r3)
+    if spread > fmax:
+        k = fmax / spread
+        r0, r1, r2, r3 = r0 * k, r1 * k, r2 * k, r3 * k
+        saturated = True
+    m0, m1 = c0[3] * thrust_n + r0, c1[3] * thrust_n + r1
+    m2, m3 = c2[3] * thrust_n + r2, c3[3] * thrust_n + r3
+    # 2. shift the collective thrust so that thrust and roll/pitch fit
+    lo, hi = min(m0, m1, m2, m3), max(m0, m1, m2, m3)
+    if lo < 0.0:
+        m0, m1, m2, m3 = m0 - lo, m1 - lo, m2 - lo, m3 - lo
+        saturated = True
+    elif hi > fmax:
+        over = hi - fmax
+        m0, m1, m2, m3 = m0 - over, m1 - over, m2 - over, m3 - over
+        saturated = True
+    # 3. yaw last: the largest fraction of it that keeps every motor in range
+    k = _yaw_fraction(1.0, m0, y0, fmax)
+    k = _yaw_fraction(k, m1, y1, fmax)
+    k = _yaw_fraction(k, m2, y2, fmax)
+    k = _yaw_fraction(k, m3, y3, fmax)
+    if k < 1.0:
+        saturated = True
+    return (
+        min(fmax, max(0.0, m0 + k * y0)),
+        min(fmax, max(0.0, m1 + k * y1)),
+        min(fmax, max(0.0, m2 + k * y2)),
+        min(fmax, max(0.0, m3 + k * y3)),
+        saturated,
+    )
+
+
+def _yaw_fraction(k: float, m: float, yaw: float, fmax: float) -> float:
+    if yaw > 0.0 and m + yaw > fmax:
+        return min(k, max(0.0, (fmax - m) / yaw))
+    if yaw < 0.0 and m + yaw < 0.0:
+        return min(k, max(0.0, -m / yaw))
+    return k

@@ -111,45 +111,41 @@ class PositionController:
             self._out = self._compute()
         return self._out
 
+    def law(self) -> PositionLaw:
+        """The gains and options of :func:`structural_accel`, as one tuple."""
+        g = self.gains
+        adaptive = 1.0 if self.movement.adaptive_speed else 0.0
+        return (g.k_f, g.alpha_f, g.k_z, g.alpha_z, g.alpha_v, self.sigma, adaptive, self.a_lat_max)
+
+    def attitude_limits(self) -> AttitudeLimits:
+        """The limits of :func:`attitude_from_accel`, as one tuple."""
+        return (self.mass_kg, self.min_vertical_n, self.tan_tilt_max, self.max_thrust_n)
+
     def _compute(self) -> PositionOutput:
         x, y, d = self._pos
         vx, vy, vd = self._vel
-        g = self.gains
         try:
             f, fx, fy, fxx, fxy, fyy = self.curve.eval_s(x, y)
             gn = math.hypot(fx, fy)
         except (ZeroDivisionError, ValueError, OverflowError):
             gn = 0.0
-        if not gn > 1e-9:
-            raise TrajectoryError(
-                f"trajectory: the vehicle reached x={x:.3f}, y={y:.3f} m where grad f = 0 "
-                "(e.g. the centre of a squared circle); use a distance-like form such as r - R"
-            )
-        nx, ny = fx / gn, fy / gn
-        s = self.sigma
-        tx, ty = -s * ny, s * nx
-        f_dot = fx * vx + fy * vy
-        hvx, hvy = fxx * vx + fxy * vy, fxy * vx + fyy * vy
-        vhv = vx * hvx + vy * hvy
-        grad_a = -(g.alpha_f + g.k_f) * f_dot - g.alpha_f * g.k_f * f - vhv  # (1)
-        nh = nx * hvx + ny * hvy
-        dnx, dny = (hvx - nx * nh) / gn, (hvy - ny * nh) / gn
-        dtx, dty = -s * dny, s * dnx
+        if not gradient_usable(gn):
+            raise grad_error(x, y)
         z_ref, v_ref = self.field.refs_s(x, y)
-        if self.movement.adaptive_speed:
-            kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
-            if kappa > 0.0:
-                v_ref = min(v_ref, math.sqrt(self.a_lat_max / kappa))
-        speed_t = tx * vx + ty * vy
-        tan_a = -g.alpha_v * (speed_t - v_ref) - (vx * dtx + vy * dty)  # (2)
-        ax = nx * grad_a / gn + tx * tan_a
-        ay = ny * grad_a / gn + ty * tan_a
-        height, h_dot = -d, -vd
-        z_err = height - z_ref
-        a_up = -(g.alpha_z + g.k_z) * h_dot - g.alpha_z * g.k_z * z_err
-        ad = -a_up
+        law = self.law()
+        ax, ay, ad, tx, ty, f_dot, z_err, speed_t, v_ref = structural_accel(
+            x, y, d, vx, vy, vd, f, fx, fy, fxx, fxy, fyy, gn, z_ref, v_ref, law
+        )
         yaw = self._yaw_fixed if self.movement.yaw_mode == "fixed" else math.atan2(ty, tx)
-        thrust, roll, pitch, limited = self._attitude_from_accel(ax, ay, ad, yaw)
+        thrust, roll, pitch, vertical, tilt, over = attitude_from_accel(
+            ax, ay, ad, yaw, self.attitude_limits()
+        )
+        t, dt = self._t_s, self._dt_s
+        lim = self.limits
+        for name, active in (("vertical", vertical), ("tilt", tilt), ("thrust", over)):
+            counter = lim[name]
+            if active or counter.active:
+                counter.record(active, t, dt)
         return PositionOutput(
             thrust,
             roll,
@@ -162,33 +158,97 @@ class PositionController:
             speed_t - v_ref,
             v_ref,
             (tx, ty),
-            limited,
+            vertical or tilt or over,
         )
 
-    def _attitude_from_accel(
-        self, ax: float, ay: float, ad: float, yaw: float
-    ) -> tuple[float, float, float, bool]:
-        """Thrust (N) and roll/pitch (rad) for a commanded NED acceleration, with limits."""
-        m = self.mass_kg
-        t_n, t_e, t_d = m * ax, m * ay, m * (ad - G_M_S2)
-        vertical = -t_d < self.min_vertical_n
-        if vertical:
-            t_d = -self.min_vertical_n
-        h = math.hypot(t_n, t_e)
-        h_max = -t_d * self.tan_tilt_max
-        tilt = h > h_max
-        if tilt:
-            t_n, t_e = t_n * h_max / h, t_e * h_max / h
-        u = math.sqrt(t_n * t_n + t_e * t_e + t_d * t_d)
-        thrust = u > self.max_thrust_n
-        t, dt = self._t_s, self._dt_s
-        lim = self.limits
-        for name, active in (("vertical", vertical), ("tilt", tilt), ("thrust", thrust)):
-            counter = lim[name]
-            if active or counter.active:
-                counter.record(active, t, dt)
-        wn, we, wd = -t_n / u, -t_e / u, -t_d / u
-        sy, cy = math.sin(yaw), math.cos(yaw)
-        roll = math.asin(max(-1.0, min(1.0, sy * wn - cy * we)))
-        pitch = math.atan2(cy * wn + sy * we, wd)
-        return min(u, self.max_thrust_n), roll, pitch, vertical or tilt or thrust
+
+PositionLaw = tuple[float, float, float, float, float, float, float, float]
+AttitudeLimits = tuple[float, float, float, float]
+
+
+def gradient_usable(gn: float) -> bool:
+    """Whether |grad f| (at the vehicle) is large enough for the law to divide by it."""
+    return gn > 1e-9
+
+
+def grad_error(x: float, y: float) -> TrajectoryError:
+    """The error of reaching a point where grad f = 0."""
+    return TrajectoryError(
+        f"trajectory: the vehicle reached x={x:.3f}, y={y:.3f} m where grad f = 0 "
+        "(e.g. the centre of a squared circle); use a distance-like form such as r - R"
+    )
+
+
+def structural_accel(
+    x: float,
+    y: float,
+    d: float,
+    vx: float,
+    vy: float,
+    vd: float,
+    f: float,
+    fx: float,
+    fy: float,
+    fxx: float,
+    fxy: float,
+    fyy: float,
+    gn: float,
+    z_ref: float,
+    v_ref: float,
+    law: PositionLaw,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """The structural law's NED acceleration command (m/s^2), plain float code.
+
+    Inputs: position (m) and velocity (m/s) in NED, f and its derivatives at (x, y), gn =
+    |grad f| > 0, the references there; ``law`` from :meth:`PositionController.law`. Returns
+    (a_n, a_e, a_d, tangent_n, tangent_e, F', Z, tangential speed, v_ref after adaptation).
+    """
+    k_f, alpha_f, k_z, alpha_z, alpha_v, s, adaptive, a_lat_max = law
+    nx, ny = fx / gn, fy / gn
+    tx, ty = -s * ny, s * nx
+    f_dot = fx * vx + fy * vy
+    hvx, hvy = fxx * vx + fxy * vy, fxy * vx + fyy * vy
+    vhv = vx * hvx + vy * hvy
+    grad_a = -(alpha_f + k_f) * f_dot - alpha_f * k_f * f - vhv  # (1)
+    nh = nx * hvx + ny * hvy
+    dnx, dny = (hvx - nx * nh) / gn, (hvy - ny * nh) / gn
+    dtx, dty = -s * dny, s * dnx
+    if adaptive != 0.0:
+        kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
+        if kappa > 0.0:
+            v_ref = min(v_ref, math.sqrt(a_lat_max / kappa))
+    speed_t = tx * vx + ty * vy
+    tan_a = -alpha_v * (speed_t - v_ref) - (vx * dtx + vy * dty)  # (2)
+    ax = nx * grad_a / gn + tx * tan_a
+    ay = ny * grad_a / gn + ty * tan_a
+    height, h_dot = -d, -vd
+    z_err = height - z_ref
+    a_up = -(alpha_z + k_z) * h_dot - alpha_z * k_z * z_err
+    return ax, ay, -a_up, tx, ty, f_dot, z_err, speed_t, v_ref
+
+
+def attitude_from_accel(
+    ax: float, ay: float, ad: float, yaw: float, lim: AttitudeLimits
+) -> tuple[float, float, float, bool, bool, bool]:
+    """Thrust (N) and roll/pitch (rad) for a commanded NED acceleration (m/s^2), with limits.
+
+    ``lim`` from :meth:`PositionController.attitude_limits`. Returns (thrust, roll, pitch, and
+    whether the vertical floor, the tilt cap and the thrust cap were active). Plain float code.
+    """
+    m, min_vertical_n, tan_tilt_max, max_thrust_n = lim
+    t_n, t_e, t_d = m * ax, m * ay, m * (ad - G_M_S2)
+    vertical = -t_d < min_vertical_n
+    if vertical:
+        t_d = -min_vertical_n
+    h = math.hypot(t_n, t_e)
+    h_max = -t_d * tan_tilt_max
+    tilt = h > h_max
+    if tilt:
+        t_n, t_e = t_n * h_max / h, t_e * h_max / h
+    u = math.sqrt(t_n * t_n + t_e * t_e + t_d * t_d)
+    over = u > max_thrust_n
+    wn, we, wd = -t_n / u, -t_e / u, -t_d / u
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    roll = math.asin(max(-1.0, min(1.0, sy * wn - cy * we)))
+    pitch = math.atan2(cy * wn + sy * we, wd)
+    return min(u, max_thrust_n), roll, pitch, vertical, tilt, over
