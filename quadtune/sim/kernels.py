@@ -11,6 +11,10 @@ import math
 
 import numpy as np
 
+from quadtune.core.frames import quat_from_euler_s
+
+Vec3 = tuple[float, float, float]
+
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     from numba import njit
 
@@ -109,6 +113,63 @@ def rigid_rk4(
     for i in range(6, 10):
         y[i] /= n
     return y
+
+
+# parameter vector layout of the thesis model (see ThesisModel.params)
+T_M, T_IXX, T_IYY, T_IZZ, T_G = range(5)
+T_SIZE = 5
+
+
+@njit(cache=True)
+def thesis_rhs(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """d/dt of the thesis's [pos, vel (NWU), Euler angles, their rates] for u = (u_x, u_y, u_z
+    (FLU, N m), thrust (N)), exactly as printed (thesis 1.1.1)."""
+    phi, theta, psi = x[6], x[7], x[8]
+    dphi, dtheta, dpsi = x[9], x[10], x[11]
+    ux, uy, uz, thrust = u[0], u[1], u[2], u[3]
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    m, ixx, iyy, izz = p[0], p[1], p[2], p[3]
+    out = np.empty(12)
+    out[0], out[1], out[2] = x[3], x[4], x[5]
+    out[3] = (sp * sf + cp * cf * st) * thrust / m
+    out[4] = (-cp * sf + sp * cf * st) * thrust / m
+    out[5] = cf * ct * thrust / m - p[4]
+    out[6], out[7], out[8] = dphi, dtheta, dpsi
+    out[9] = (ux - (izz - iyy) * dtheta * dpsi) / ixx
+    out[10] = (uy - (ixx - izz) * dphi * dpsi) / iyy
+    out[11] = uz / izz
+    return out
+
+
+@njit(cache=True)
+def thesis_rk4(
+    x: np.ndarray, u: np.ndarray, p: np.ndarray, h: float
+) -> np.ndarray:  # pragma: no cover
+    """One classical RK4 step of size h of the thesis model with the inputs held."""
+    k1 = thesis_rhs(x, u, p)
+    k2 = thesis_rhs(x + 0.5 * h * k1, u, p)
+    k3 = thesis_rhs(x + 0.5 * h * k2, u, p)
+    k4 = thesis_rhs(x + h * k3, u, p)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def thesis_state_s(
+    x: np.ndarray,
+) -> tuple[Vec3, Vec3, tuple[float, float, float, float], Vec3]:
+    """(pos, vel (NED), q_ned_frd, omega_frd) of a thesis-model state; the Euler-angle rates
+    stand in for body rates. Plain float code (compiled by the closed loop)."""
+    q = quat_from_euler_s(x[6], -x[7], -x[8])
+    return (x[0], -x[1], -x[2]), (x[3], -x[4], -x[5]), q, (x[9], -x[10], -x[11])
+
+
+def thesis_input_s(
+    tx: float, ty: float, tz: float, thrust_n: float, com_x: float, com_y: float
+) -> tuple[float, float, float, float]:
+    """Thesis-model inputs (u_x, u_y, u_z in FLU, thrust) for FRD torques (N m) and thrust (N),
+    the CoM offset's torque (r_y T, -r_x T, 0) included. Plain float code."""
+    return (tx + com_y * thrust_n, -ty + -(-com_x * thrust_n), -tz + -0.0, thrust_n)
 
 
 def warm_up() -> None:

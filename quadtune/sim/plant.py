@@ -14,7 +14,6 @@ lists, and converts its state to the common :class:`VehicleState` only at the bo
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
@@ -158,9 +157,14 @@ class ThesisModel:
         self.ixx, self.iyy, self.izz = v.inertia_kg_m2
         com = scenario.disturbances.com_offset_frd_m
         self.com_frd = com
-        self.u = [0.0, 0.0, 0.0, 0.0]  # u_x, u_y, u_z (FLU) and thrust, zero-order hold
+        p = np.zeros(kernels.T_SIZE)
+        p[kernels.T_M] = v.mass_kg
+        p[kernels.T_IXX : kernels.T_IZZ + 1] = v.inertia_kg_m2
+        p[kernels.T_G] = G_M_S2
+        self.params = p
+        self.u = np.zeros(4)  # u_x, u_y, u_z (FLU) and thrust, zero-order hold
 
-    def initial(self, s: VehicleState) -> list[float]:
+    def initial(self, s: VehicleState) -> np.ndarray:
         e_ned = frames.euler_from_quat(np.array(s.q_ned_frd))
         rates_ned = frames.euler_rates_from_body_rates(e_ned, np.array(s.omega_frd_rad_s))
         parts = (
@@ -169,41 +173,19 @@ class ThesisModel:
             frames.euler_nwu_from_ned(e_ned),
             frames.euler_nwu_from_ned(rates_ned),
         )
-        return [float(v) for part in parts for v in part]
+        return np.array([float(v) for part in parts for v in part])
 
     def state(self, x: Sequence[float]) -> VehicleState:
-        e_ned = frames.euler_ned_from_nwu(np.array(x[6:9]))
-        q = frames.quat_from_euler(e_ned)
-        omega_frd = frames.frd_from_flu(np.array(x[9:12]))  # angle rates stand in for body rates
-        t = lambda a: tuple(float(v) for v in a)  # noqa: E731
-        return VehicleState(
-            t(frames.ned_from_nwu(x[0:3])), t(frames.ned_from_nwu(x[3:6])), t(q), t(omega_frd)
-        )  # type: ignore[arg-type]
+        pos, vel, q, omega = kernels.thesis_state_s(x)  # type: ignore[arg-type]
+        return VehicleState(pos, vel, q, omega)
 
     def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:
         """Hold torques (given in FRD, converted to FLU) and thrust until the next call."""
-        tx, ty, tz = frames.flu_from_frd(torque_frd_nm)
-        d = frames.flu_from_frd((self.com_frd[1] * thrust_n, -self.com_frd[0] * thrust_n, 0.0))
-        self.u = [float(tx + d[0]), float(ty + d[1]), float(tz + d[2]), float(thrust_n)]
+        c = self.com_frd
+        self.u[:] = kernels.thesis_input_s(*torque_frd_nm, thrust_n, c[0], c[1])
 
-    def _rhs(self, t: float, x: list[float]) -> list[float]:
-        phi, theta, psi = x[6], x[7], x[8]
-        dphi, dtheta, dpsi = x[9], x[10], x[11]
-        ux, uy, uz, u = self.u
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(theta), math.cos(theta)
-        sp, cp = math.sin(psi), math.cos(psi)
-        m = self.m
-        ddx = (sp * sf + cp * cf * st) * u / m
-        ddy = (-cp * sf + sp * cf * st) * u / m
-        ddz = cf * ct * u / m - G_M_S2
-        ddphi = (ux - (self.izz - self.iyy) * dtheta * dpsi) / self.ixx
-        ddtheta = (uy - (self.ixx - self.izz) * dphi * dpsi) / self.iyy
-        ddpsi = uz / self.izz
-        return [x[3], x[4], x[5], ddx, ddy, ddz, dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi]
-
-    def step(self, t: float, x: list[float], h: float) -> list[float]:
-        return rk4_step(self._rhs, t, x, h)
+    def step(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
+        return kernels.thesis_rk4(x, self.u, self.params, h)
 
 
 class IdealInnerLoop:
