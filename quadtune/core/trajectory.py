@@ -73,6 +73,7 @@ class Curve:
         node = expr.parse(formula, f"{where}.expression")
         fx, fy = expr.diff(node, "x"), expr.diff(node, "y")
         nodes = (node, fx, fy, expr.diff(fx, "x"), expr.diff(fx, "y"), expr.diff(fy, "y"))
+        self.nodes = nodes  # f and its derivatives f_x, f_y, f_xx, f_xy, f_yy
         self._tape = expr.compile_tape(nodes)
         self._tape1 = expr.compile_tape(nodes[:3])
         self._vtape = expr.compile_tape(nodes, vectorised=True)

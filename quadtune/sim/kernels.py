@@ -172,6 +172,41 @@ def thesis_input_s(
     return (tx + com_y * thrust_n, -ty + -(-com_x * thrust_n), -tz + -0.0, thrust_n)
 
 
+def noisy_quat_s(
+    w: float, x: float, y: float, z: float, a: float, b: float, c: float
+) -> tuple[float, float, float, float]:
+    """q * dq(n) for a small rotation vector n = (a, b, c) (rad), renormalised. Plain float code."""
+    a, b, c = a * 0.5, b * 0.5, c * 0.5
+    qw = w - x * a - y * b - z * c
+    qx = w * a + x + y * c - z * b
+    qy = w * b - x * c + y + z * a
+    qz = w * c + x * b - y * a + z
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return qw / norm, qx / norm, qy / norm, qz / norm
+
+
+DIVERGED_NAN, DIVERGED_FLIP, DIVERGED_BOX = 1, 2, 3
+
+
+def divergence_code(
+    x: float, y: float, z: float, qw: float, qx: float, qy: float, qz: float, bound: float
+) -> int:
+    """0 while the state is fine, else DIVERGED_NAN, _FLIP (past 90 deg of tilt) or _BOX
+    (|x|, |y| or |z| > bound, m). Plain float code."""
+    b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
+    # one comparison chain: NaN fails every comparison, so it lands in the slow path too
+    if abs(x) <= bound and abs(y) <= bound and abs(z) <= bound and b3z >= 0.0:
+        return 0
+    for v in (x, y, z, qw, qx, qy, qz):
+        if not math.isfinite(v):
+            return DIVERGED_NAN
+    if b3z < 0.0:
+        return DIVERGED_FLIP
+    if max(abs(x), abs(y), abs(z)) > bound:
+        return DIVERGED_BOX
+    return 0
+
+
 def warm_up() -> None:
     """Compile (or load from cache) the kernels now."""
     p = np.zeros(P_SIZE)

@@ -23,9 +23,18 @@ import numpy as np
 
 from quadtune.core import frames
 from quadtune.core.controller import Controller, TrajectoryController, build_controller
+from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.position import grad_error
 from quadtune.core.trajectory import Curve, build_curve
+from quadtune.sim.kernels import (
+    DIVERGED_BOX,
+    DIVERGED_FLIP,
+    DIVERGED_NAN,
+    divergence_code,
+    noisy_quat_s,
+)
 from quadtune.sim.plant import IdealInnerLoop, RigidBody, ThesisModel, VehicleState
 
 LOG_FIELDS = (
@@ -136,14 +145,7 @@ class _Sensors:
 
 def _noisy_quat(q: tuple[float, ...], n: np.ndarray) -> tuple[float, float, float, float]:
     """q * dq(n) for a small rotation vector n (rad), renormalised."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    a, b, c = float(n[0]) * 0.5, float(n[1]) * 0.5, float(n[2]) * 0.5
-    qw = w - x * a - y * b - z * c
-    qx = w * a + x + y * c - z * b
-    qy = w * b - x * c + y + z * a
-    qz = w * c + x * b - y * a + z
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    return qw / norm, qx / norm, qy / norm, qz / norm
+    return noisy_quat_s(q[0], q[1], q[2], q[3], float(n[0]), float(n[1]), float(n[2]))
 
 
 class _Gusts:
@@ -173,8 +175,17 @@ def _noise(rng: np.random.Generator, n: int, stds: tuple[float, ...]) -> np.ndar
     return rng.standard_normal((n, len(stds))) * np.array(stds)
 
 
-def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> SimResult:
-    """Fly the scenario; ``progress`` gets the simulated fraction now and then."""
+def simulate(
+    scenario: Scenario,
+    progress: Callable[[float], None] | None = None,
+    *,
+    compiled: bool | None = None,
+) -> SimResult:
+    """Fly the scenario; ``progress`` gets the simulated fraction now and then.
+
+    ``compiled``: fly the compiled loop (:mod:`quadtune.sim.engine`; the default wherever it
+    covers the scenario) or the Python loop (False), which gives the same flight.
+    """
     s = scenario
     sim = s.simulation
     start = initial_state(s)
@@ -184,15 +195,23 @@ def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None
     ctrl_every = int(round(1.0 / (sim.control_rate_hz * dt)))
     ctrl = build_controller(s, curve, ctrl_every * dt)
     mixer = Mixer(s.vehicle)
-    loop = _ideal_loop if sim.model == "ideal" else _flight_loop
-    rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
+    if compiled is None:
+        from quadtune.sim import engine
+
+        compiled = engine.supported(s)
+    if compiled:
+        log, run = _compiled_loop(s, start, curve, ctrl, mixer, n_steps, ctrl_every)
+    else:
+        loop = _ideal_loop if sim.model == "ideal" else _flight_loop
+        rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
+        log = _columns(rows)
     if progress is not None:
         progress(1.0)
     return SimResult(
         scenario=s,
         curve=curve,
-        log=_columns(rows),
-        limits={k: v.as_dict() for k, v in ctrl.limits.items()},
+        log=log,
+        limits={k: v.as_dict() for k, v in run.limits.items()},
         motor_saturation={
             "steps": run.sat_steps,
             "time_s": round(run.sat_steps * ctrl_every * dt, 9),
@@ -212,6 +231,7 @@ class _Run:
     wall_s: float = 0.0
     sat_steps: int = 0
     diverged: str | None = None
+    limits: dict[str, LimitCounter] = field(default_factory=dict)
 
 
 def _every(rate_hz: float, dt: float) -> int:
@@ -332,7 +352,45 @@ def _flight_loop(
         if progress is not None and i % report_every == 0:
             progress(i / n_steps)
     run.wall_s = time.perf_counter() - wall0
+    run.limits = ctrl.limits
     return rows, run
+
+
+def _compiled_loop(
+    s: Scenario,
+    start: VehicleState,
+    curve: Curve,
+    ctrl: Controller,
+    mixer: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+) -> tuple[dict[str, np.ndarray], _Run]:
+    """The same flight as :func:`_flight_loop`, in the compiled loop (same noise draws)."""
+    from quadtune.core.errors import TrajectoryError
+    from quadtune.sim import engine
+
+    if not isinstance(ctrl, TrajectoryController) or not engine.supported(s):
+        raise TrajectoryError(
+            "simulation: the compiled loop flies the structural law on the rigid_body and "
+            "thesis models"
+        )
+    dt = s.simulation.dt_s
+    rng = np.random.default_rng(s.simulation.seed)
+    sensors = _Sensors(s, rng)
+    gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
+    noise = engine.Noise(sensors.pv.noise, sensors.att.noise, sensors.angle_noise, gusts.kicks)
+    if s.simulation.model == "thesis":
+        x0, cmd0 = _ThesisPlant(s, start).x0, (0.0, 0.0, 0.0, 0.0)
+    else:
+        x0, cmd0 = RigidBody(s).initial(start), start.motor_thrust_n
+    flight = engine.fly(s, x0, cmd0, curve, ctrl, mixer, n_steps, ctrl_every, noise)
+    run = _Run(wall_s=flight.wall_s, sat_steps=flight.sat_steps, limits=flight.limits)
+    if flight.status == engine.STATUS_GRAD:
+        raise grad_error(*flight.stop_xy_m)
+    if flight.status:
+        reason = divergence_reason(flight.status, s.simulation.bound_m)
+        run.diverged = f"at t={flight.stop_t_s:.3f} s: {reason}"
+    return flight.log, run
 
 
 def _ideal_loop(
@@ -381,6 +439,7 @@ def _ideal_loop(
             break
         x = plant.step(t, x, dt)
     run.wall_s = time.perf_counter() - wall0
+    run.limits = ctrl.limits
     return rows, run
 
 
@@ -396,21 +455,21 @@ def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tu
     return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
 
-def _diverged(st: tuple, bound: float) -> str | None:
-    pos, _, q, _ = st
-    x, y, z = pos
-    b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
-    # one comparison chain: NaN fails every comparison, so it lands in the slow path too
-    if abs(x) <= bound and abs(y) <= bound and abs(z) <= bound and b3z >= 0.0:
-        return None
-    if not all(math.isfinite(v) for v in (*pos, *q)):
+def divergence_reason(code: int, bound: float) -> str | None:
+    """The message of a :func:`~quadtune.sim.kernels.divergence_code`."""
+    if code == DIVERGED_NAN:
         return "the state became NaN"
-    b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
-    if b3z < 0.0:
+    if code == DIVERGED_FLIP:
         return "the vehicle flipped past 90 deg of tilt"
-    if max(abs(pos[0]), abs(pos[1]), abs(pos[2])) > bound:
+    if code == DIVERGED_BOX:
         return f"the vehicle left the bounding box |x|, |y|, |z| <= {bound:g} m"
     return None
+
+
+def _diverged(st: tuple, bound: float) -> str | None:
+    (x, y, z), _, q, _ = st
+    code = divergence_code(x, y, z, q[0], q[1], q[2], q[3], bound)
+    return divergence_reason(code, bound) if code else None
 
 
 def _columns(rows: list[tuple]) -> dict[str, np.ndarray]:

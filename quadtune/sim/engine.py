@@ -1,0 +1,591 @@
+"""The compiled closed loop: sensors, the structural law, mixer, plant and log in one kernel.
+
+Nothing of the law is written here: the per-step functions of :mod:`quadtune.core` (position
+law, attitude law, limits, regions, mixer, frames) are plain float code, registered with numba
+below and compiled into :func:`_fly`, which runs a whole flight with no Python per step. The
+curve's tape is generated as source from the validated expression tree
+(:func:`quadtune.core.expr.tape_source`) and compiled once per formula structure; its
+constants are an argument, so a sweep over a radius compiles it once. The kernel takes the tape
+as a first-class function, so it is compiled once (and cached on disk) for every curve.
+
+Covered: the rigid-body and thesis models with the structural controller, every sensor option
+(noise, delay, rates), wind with gusts. The SE(3) baseline and the ideal inner loop fly the
+Python loop (:func:`supported` says which).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+from numba.extending import register_jitable
+
+from quadtune.core import attitude, expr, frames, limits, mixer, movement, position
+from quadtune.core.controller import TrajectoryController
+from quadtune.core.limits import LimitCounter
+from quadtune.core.mixer import Mixer
+from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.trajectory import Curve
+from quadtune.sim import kernels
+from quadtune.sim.plant import RigidBody, ThesisModel
+
+
+def _drop_stale_cache() -> None:
+    """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
+    functions are dropped from the cache whenever one of those sources changed."""
+    deps = (frames, movement, limits, position, attitude, mixer, kernels)
+    try:
+        digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
+        cache = Path(__file__).parent / "__pycache__"
+        stamp = cache / "engine.sources.sha256"
+        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+            return
+        for f in cache.glob("engine.*.nb[ic]"):
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: its sources do not change either
+        pass
+
+
+_drop_stale_cache()
+for _fn in (
+    frames.wrap_pi_s,
+    frames.euler_from_quat_s,
+    frames.quat_from_euler_s,
+    movement._inside,
+    movement.region_refs,
+    limits.limit_step,
+    position.gradient_usable,
+    position.structural_accel,
+    position.attitude_from_accel,
+    attitude.filter_ref_derivatives,
+    attitude.attitude_torque,
+    mixer.mix_s,
+    mixer._mix_saturated,
+    mixer._yaw_fraction,
+    kernels.thesis_state_s,
+    kernels.thesis_input_s,
+    kernels.noisy_quat_s,
+    kernels.divergence_code,
+):
+    register_jitable(_fn)
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+TAPE_SIG = types.void(types.float64, types.float64, types.float64[::1], types.float64[::1])
+
+# scalar parameters of a run: the vector ``p`` of _fly (index, and how many entries)
+I_DT = 0
+I_NSTEPS = 1
+I_CTRL_EVERY = 2
+I_LOG_EVERY = 3
+I_BOUND = 4
+I_CTRL_DT = 5
+I_THESIS = 6
+I_LAW = 7  # 8: PositionController.law()
+I_ATT_LIM = 15  # 4: PositionController.attitude_limits()
+I_YAW_TANGENT = 19
+I_YAW_FIXED = 20
+I_Z_REF = 21
+I_V_REF = 22
+I_ATT_GAINS = 23  # 6: AttitudeController.gains()
+I_INERTIA = 29  # 3
+I_TRIM = 32  # 3
+I_FILTERED = 35
+I_TAU = 36
+I_COLS = 37  # 16: the mixer's rows of B^-1
+I_FMAX = 53
+I_PV_PERIOD = 54
+I_PV_DELAY = 55
+I_ATT_PERIOD = 56
+I_ATT_DELAY = 57
+I_GUST_DECAY = 58
+I_WIND_MEAN = 59  # 3
+I_COM = 62  # 2: CoM offset x, y (thesis model)
+I_HOVER_N = 64
+I_CMD0 = 65  # 4: initial motor thrusts
+P_SIZE = 69
+
+# integer state (``ist``)
+S_PV_K, S_PV_HEAD, S_PV_COUNT, S_ATT_K, S_ATT_HEAD, S_ATT_COUNT = range(6)
+S_GUST_K, S_HAS_PREV, S_ROWS, S_SAT, S_STATUS = range(6, 11)
+S_SIZE = 11
+# float state (``fst``)
+F_PV_NEXT, F_ATT_NEXT = 0, 1
+F_PV = 2  # 6: held position/velocity measurement
+F_ATT = 8  # 7: held attitude measurement (q, omega)
+F_GUST = 15  # 3
+F_PREV, F_D, F_DD = 18, 21, 24  # 3 each: the reference filter
+F_CTRL = 27  # 4: (u_x, u_y, u_z, thrust)
+F_REF = 31  # 3
+F_CMD = 34  # 4
+F_ERR = 38  # 3
+F_STOP_T, F_STOP_X, F_STOP_Y = 41, 42, 43
+F_SIZE = 44
+STATUS_GRAD = 10  # the vehicle reached grad f = 0 (else a divergence code, or 0)
+# log columns: t, pos 3, vel 3, q 4, omega 3, ref 3, thrust, torque 3, motors 4, att_err 3
+LOG_WIDTH = 28
+LOG_SLICES = {
+    "t_s": (0, 1),
+    "pos": (1, 4),
+    "vel": (4, 7),
+    "q": (7, 11),
+    "omega": (11, 14),
+    "ref": (14, 17),
+    "thrust_n": (17, 18),
+    "torque_nm": (18, 21),
+    "motors_n": (21, 25),
+    "att_err": (25, 28),
+}
+
+_A1 = types.float64[::1]
+_A2 = types.float64[:, ::1]
+_FLY_SIG = types.void(
+    _A1,  # p
+    _A1,  # body: rigid-body parameters (wind updated in place)
+    _A1,  # thesis-model parameters
+    types.FunctionType(TAPE_SIG),
+    _A1,  # tape constants
+    _A2,  # region rows
+    _A2,  # region vertices
+    _A1,  # initial state
+    _A2,  # position noise (n, 6) or (0, 6)
+    _A2,  # attitude noise (n, 7)
+    _A2,  # angle noise (n, 3)
+    _A2,  # gust kicks (n, 3)
+    _A2,  # position history (delay)
+    _A2,  # attitude history (delay)
+    _A2,  # log (rows, LOG_WIDTH)
+    _A2,  # limits (3, 6): steps, time_s, episodes, first_t_s, last_t_s, active
+    types.int64[::1],  # integer state
+    _A1,  # float state
+)
+LIMIT_NAMES = ("vertical", "tilt", "thrust")
+
+
+@njit(**_JIT)
+def _sample(t, true, period, delay, hist, noise, ist, k_i, head_i, count_i, fst, next_i, out):
+    """One sample of a sensor: the true value at t (delayed, noisy) into ``fst[out:]``."""
+    n = true.shape[0]
+    k = ist[k_i]
+    m = noise.shape[0]
+    if delay > 0.0:
+        c = ist[count_i]
+        hist[c, 0] = t
+        for j in range(n):
+            hist[c, 1 + j] = true[j]
+        ist[count_i] = c + 1
+        h = ist[head_i]
+        while c + 1 - h > 1 and hist[h + 1, 0] <= t - delay + 1e-12:
+            h += 1
+        ist[head_i] = h
+        for j in range(n):
+            fst[out + j] = hist[h, 1 + j] + noise[k % m, j] if m > 0 else hist[h, 1 + j]
+    else:
+        for j in range(n):
+            fst[out + j] = true[j] + noise[k % m, j] if m > 0 else true[j]
+    ist[k_i] = k + 1
+    fst[next_i] += period
+
+
+@njit(**_JIT)
+def _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst):
+    """Sample whichever sensor is due at t (s) from the true state."""
+    if t + 1e-12 >= fst[F_PV_NEXT]:
+        _sample(
+            t,
+            truth[0:6],
+            p[I_PV_PERIOD],
+            p[I_PV_DELAY],
+            pv_hist,
+            pv_noise,
+            ist,
+            S_PV_K,
+            S_PV_HEAD,
+            S_PV_COUNT,
+            fst,
+            F_PV_NEXT,
+            F_PV,
+        )
+    if t + 1e-12 >= fst[F_ATT_NEXT]:
+        k = ist[S_ATT_K]
+        _sample(
+            t,
+            truth[6:13],
+            p[I_ATT_PERIOD],
+            p[I_ATT_DELAY],
+            att_hist,
+            att_noise,
+            ist,
+            S_ATT_K,
+            S_ATT_HEAD,
+            S_ATT_COUNT,
+            fst,
+            F_ATT_NEXT,
+            F_ATT,
+        )
+        m = ang_noise.shape[0]
+        if m > 0:
+            a = ang_noise[k % m]
+            q = kernels.noisy_quat_s(
+                fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3], a[0], a[1], a[2]
+            )
+            for j in range(4):
+                fst[F_ATT + j] = q[j]
+
+
+@njit(**_JIT)
+def _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+    """The position law on the held measurement: False where grad f = 0."""
+    x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
+    vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
+    tape(x, y, tc, fout)
+    f, fx, fy, fxx, fxy, fyy = fout[0], fout[1], fout[2], fout[3], fout[4], fout[5]
+    gn = math.hypot(fx, fy)
+    if not position.gradient_usable(gn):
+        fst[F_STOP_X], fst[F_STOP_Y] = x, y
+        return False
+    z_ref, v_ref = movement.region_refs(x, y, rows, verts, p[I_Z_REF], p[I_V_REF])
+    i = I_LAW
+    law = (p[i], p[i + 1], p[i + 2], p[i + 3], p[i + 4], p[i + 5], p[i + 6], p[i + 7])
+    ax, ay, ad, tx, ty, _, _, _, _ = position.structural_accel(
+        x, y, d, vx, vy, vd, f, fx, fy, fxx, fxy, fyy, gn, z_ref, v_ref, law
+    )
+    yaw = math.atan2(ty, tx) if p[I_YAW_TANGENT] != 0.0 else p[I_YAW_FIXED]
+    i = I_ATT_LIM
+    thrust, roll, pitch, vertical, tilt, over = position.attitude_from_accel(
+        ax, ay, ad, yaw, (p[i], p[i + 1], p[i + 2], p[i + 3])
+    )
+    _record(lim, 0, vertical, t, p[I_CTRL_DT])
+    _record(lim, 1, tilt, t, p[I_CTRL_DT])
+    _record(lim, 2, over, t, p[I_CTRL_DT])
+    fst[F_CTRL + 3] = thrust
+    fst[F_REF], fst[F_REF + 1], fst[F_REF + 2] = roll, pitch, yaw
+    return True
+
+
+@njit(**_JIT)
+def _record(lim, k, active, t, dt):
+    was = lim[k, 5] != 0.0
+    if active or was:
+        r = limits.limit_step(
+            lim[k, 0], lim[k, 1], lim[k, 2], lim[k, 3], lim[k, 4], was, active, t, dt
+        )
+        lim[k, 0], lim[k, 1], lim[k, 2], lim[k, 3], lim[k, 4] = r
+        lim[k, 5] = 1.0 if active else 0.0
+
+
+@njit(**_JIT)
+def _attitude(p, ist, fst):
+    """The attitude law on the held measurement and the latest reference: torques in F_CTRL."""
+    euler = frames.euler_from_quat_s(fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3])
+    omega = (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6])
+    ref = (fst[F_REF], fst[F_REF + 1], fst[F_REF + 2])
+    dt = p[I_CTRL_DT]
+    if p[I_FILTERED] != 0.0 and dt > 0.0:
+        if ist[S_HAS_PREV] != 0:
+            prev = (fst[F_PREV], fst[F_PREV + 1], fst[F_PREV + 2])
+            d = (fst[F_D], fst[F_D + 1], fst[F_D + 2])
+            dd = (fst[F_DD], fst[F_DD + 1], fst[F_DD + 2])
+            a = dt / (p[I_TAU] + dt)
+            d, dd = attitude.filter_ref_derivatives(ref, prev, d, dd, a, dt)
+            fst[F_D], fst[F_D + 1], fst[F_D + 2] = d
+            fst[F_DD], fst[F_DD + 1], fst[F_DD + 2] = dd
+        ist[S_HAS_PREV] = 1
+        fst[F_PREV], fst[F_PREV + 1], fst[F_PREV + 2] = ref
+    i = I_ATT_GAINS
+    gains = (p[i], p[i + 1], p[i + 2], p[i + 3], p[i + 4], p[i + 5])
+    r = attitude.attitude_torque(
+        euler,
+        omega,
+        ref,
+        (fst[F_D], fst[F_D + 1], fst[F_D + 2]),
+        (fst[F_DD], fst[F_DD + 1], fst[F_DD + 2]),
+        gains,
+        (p[I_INERTIA], p[I_INERTIA + 1], p[I_INERTIA + 2]),
+        (p[I_TRIM], p[I_TRIM + 1], p[I_TRIM + 2]),
+    )
+    fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2] = r[0], r[1], r[2]
+    fst[F_ERR], fst[F_ERR + 1], fst[F_ERR + 2] = r[3], r[4], r[5]
+
+
+@njit(**_JIT)
+def _actuate(p, u, ist, fst):
+    """Controls to motor thrusts (rigid body: the mixer) or to the thesis model's inputs."""
+    tx, ty, tz, thrust = fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2], fst[F_CTRL + 3]
+    if p[I_THESIS] != 0.0:
+        u[0], u[1], u[2], u[3] = kernels.thesis_input_s(tx, ty, tz, thrust, p[I_COM], p[I_COM + 1])
+        return
+    c = I_COLS
+    cols = (
+        (p[c], p[c + 1], p[c + 2], p[c + 3]),
+        (p[c + 4], p[c + 5], p[c + 6], p[c + 7]),
+        (p[c + 8], p[c + 9], p[c + 10], p[c + 11]),
+        (p[c + 12], p[c + 13], p[c + 14], p[c + 15]),
+    )
+    m0, m1, m2, m3, sat = mixer.mix_s(tx, ty, tz, thrust, cols, p[I_FMAX])
+    fst[F_CMD], fst[F_CMD + 1], fst[F_CMD + 2], fst[F_CMD + 3] = m0, m1, m2, m3
+    if sat:
+        ist[S_SAT] += 1
+
+
+@njit(**_JIT)
+def _gust(p, body, kicks, ist, fst):
+    """Step the gusts by one control period; the wind (NED, m/s) into the body's parameters."""
+    m = kicks.shape[0]
+    if m == 0:
+        return
+    k = min(ist[S_GUST_K], m - 1)
+    for j in range(3):
+        fst[F_GUST + j] = fst[F_GUST + j] * p[I_GUST_DECAY] + kicks[k, j]
+        body[kernels.P_WIND + j] = p[I_WIND_MEAN + j] + fst[F_GUST + j]
+    ist[S_GUST_K] += 1
+
+
+@njit(**_JIT)
+def _read(x, thesis, truth):
+    """The true (pos, vel, q, omega) of the plant's state into truth[0:13]."""
+    if thesis:
+        pos, vel, q, om = kernels.thesis_state_s(x)
+        truth[0], truth[1], truth[2] = pos
+        truth[3], truth[4], truth[5] = vel
+        truth[6], truth[7], truth[8], truth[9] = q
+        truth[10], truth[11], truth[12] = om
+    else:
+        for j in range(13):
+            truth[j] = x[j]
+
+
+@njit(**_JIT)
+def _log_row(t, truth, log, ist, fst):
+    r = ist[S_ROWS]
+    log[r, 0] = t
+    for j in range(13):
+        log[r, 1 + j] = truth[j]
+    for j in range(3):
+        log[r, 14 + j] = fst[F_REF + j]
+    log[r, 17] = fst[F_CTRL + 3]
+    for j in range(3):
+        log[r, 18 + j] = fst[F_CTRL + j]
+    for j in range(4):
+        log[r, 21 + j] = fst[F_CMD + j]
+    for j in range(3):
+        log[r, 25 + j] = fst[F_ERR + j]
+    ist[S_ROWS] = r + 1
+
+
+@njit(**_JIT)
+def _advance(x, p, body, tp, u, cmd, fst):
+    """The plant's state after one step dt with the commands held."""
+    if p[I_THESIS] != 0.0:
+        return kernels.thesis_rk4(x, u, tp, p[I_DT])
+    f = p[I_FMAX]
+    for j in range(4):
+        v = fst[F_CMD + j]
+        cmd[j] = 0.0 if v < 0.0 else (f if v > f else v)
+    return kernels.rigid_rk4(x, cmd, body, p[I_DT])
+
+
+@njit(_FLY_SIG, **_JIT)
+def _fly(
+    p,
+    body,
+    tp,
+    tape,
+    tc,
+    rows,
+    verts,
+    x0,
+    pv_noise,
+    att_noise,
+    ang_noise,
+    kicks,
+    pv_hist,
+    att_hist,
+    log,
+    lim,
+    ist,
+    fst,
+):
+    """A whole flight: see quadtune.sim.run for the time base; results in log/lim/ist/fst."""
+    dt, n_steps = p[I_DT], int(p[I_NSTEPS])
+    ctrl_every, log_every = int(p[I_CTRL_EVERY]), int(p[I_LOG_EVERY])
+    thesis = p[I_THESIS] != 0.0
+    truth, fout, u, cmd = np.zeros(13), np.zeros(6), np.zeros(4), np.zeros(4)
+    if thesis:
+        u[0], u[1], u[2], u[3] = kernels.thesis_input_s(
+            0.0, 0.0, 0.0, p[I_HOVER_N], p[I_COM], p[I_COM + 1]
+        )
+    x = x0.copy()
+    for i in range(n_steps + 1):
+        t = i * dt
+        _read(x, thesis, truth)
+        code = kernels.divergence_code(
+            truth[0], truth[1], truth[2], truth[6], truth[7], truth[8], truth[9], p[I_BOUND]
+        )
+        if code != 0:
+            ist[S_STATUS], fst[F_STOP_T] = code, t
+            break
+        if i < n_steps:
+            _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst)
+            if i % ctrl_every == 0:
+                _gust(p, body, kicks, ist, fst)
+                if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+                    ist[S_STATUS], fst[F_STOP_T] = STATUS_GRAD, t
+                    break
+                _attitude(p, ist, fst)
+                _actuate(p, u, ist, fst)
+        if i % log_every == 0:
+            _log_row(t, truth, log, ist, fst)
+        if i == n_steps:
+            break
+        x = _advance(x, p, body, tp, u, cmd, fst)
+
+
+# --- the Python side ------------------------------------------------------------------------
+
+
+def supported(scenario: Scenario) -> bool:
+    """Whether the compiled loop flies this scenario (else the Python loop does)."""
+    return scenario.controller.type == "structural" and scenario.simulation.model in (
+        "rigid_body",
+        "thesis",
+    )
+
+
+_TAPES: dict[str, Any] = {}
+_TAPE_LOCK = threading.Lock()
+
+
+def compiled_tape(curve: Curve) -> tuple[Any, np.ndarray]:
+    """The curve's tape (f and its five derivatives) as a compiled function, and its constants.
+
+    The source comes from the validated tree (never from the formula's text) and is compiled
+    once per structure and process.
+    """
+    source, consts = expr.tape_source(curve.nodes)
+    with _TAPE_LOCK:
+        fn = _TAPES.get(source)
+        if fn is None:
+            namespace: dict[str, Any] = {}
+            exec(compile(source, "<quadtune tape>", "exec"), {"math": math}, namespace)
+            fn = njit(TAPE_SIG, cache=False, error_model="numpy", nogil=True)(namespace["tape"])
+            _TAPES[source] = fn
+    return fn, np.array(consts, dtype=float)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """The pre-drawn noise of a run (None where a source is off), drawn as the Python loop does."""
+
+    pos: np.ndarray | None  # (n, 6): position (m) and velocity (m/s)
+    att: np.ndarray | None  # (n, 7): 4 zero columns, body rates (rad/s)
+    angle: np.ndarray | None  # (n, 3): small rotation (rad)
+    kicks: np.ndarray | None  # (n, 3): gust increments (m/s)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What the compiled loop returns."""
+
+    log: dict[str, np.ndarray]
+    limits: dict[str, LimitCounter]
+    sat_steps: int
+    status: int  # 0, a divergence code, or STATUS_GRAD
+    stop_t_s: float
+    stop_xy_m: tuple[float, float]
+    wall_s: float
+
+
+def _params(
+    s: Scenario, ctrl: TrajectoryController, mix: Mixer, n_steps: int, ctrl_every: int
+) -> np.ndarray:
+    sim, sens = s.simulation, s.sensors
+    p = np.zeros(P_SIZE)
+    p[I_DT], p[I_NSTEPS], p[I_CTRL_EVERY] = sim.dt_s, n_steps, ctrl_every
+    p[I_LOG_EVERY] = int(round(1.0 / (sim.log_rate_hz * sim.dt_s)))
+    p[I_BOUND], p[I_CTRL_DT] = sim.bound_m, ctrl.dt_s
+    p[I_THESIS] = 1.0 if sim.model == "thesis" else 0.0
+    pc, ac = ctrl.position, ctrl.attitude
+    p[I_LAW : I_LAW + 8] = pc.law()
+    p[I_ATT_LIM : I_ATT_LIM + 4] = pc.attitude_limits()
+    p[I_YAW_TANGENT] = 0.0 if s.movement.yaw_mode == "fixed" else 1.0
+    p[I_YAW_FIXED] = pc._yaw_fixed
+    p[I_Z_REF], p[I_V_REF] = s.movement.z_ref_m, s.movement.v_ref_m_s
+    p[I_ATT_GAINS : I_ATT_GAINS + 6] = ac.gains()
+    p[I_INERTIA : I_INERTIA + 3] = ac.inertia
+    p[I_TRIM : I_TRIM + 3] = ac.trim_frd_nm
+    p[I_FILTERED], p[I_TAU] = (1.0 if ac.filtered else 0.0), ac.tau_s
+    p[I_COLS : I_COLS + 16] = [v for row in mix.cols for v in row]
+    p[I_FMAX] = mix.f_max_n
+    p[I_PV_PERIOD], p[I_PV_DELAY] = 1.0 / sens.position.rate_hz, sens.position.delay_s
+    p[I_ATT_PERIOD], p[I_ATT_DELAY] = 1.0 / sens.attitude.rate_hz, sens.attitude.delay_s
+    wind = s.disturbances.wind
+    p[I_GUST_DECAY] = math.exp(-ctrl.dt_s / wind.gust_tau_s)
+    p[I_WIND_MEAN : I_WIND_MEAN + 3] = wind.mean_ned_m_s
+    p[I_COM : I_COM + 2] = s.disturbances.com_offset_frd_m[:2]
+    p[I_HOVER_N] = s.vehicle.mass_kg * G_M_S2
+    return p
+
+
+def _arr(a: np.ndarray | None, width: int) -> np.ndarray:
+    return np.zeros((0, width)) if a is None else np.ascontiguousarray(a, dtype=float)
+
+
+def fly(
+    s: Scenario,
+    x0: np.ndarray,
+    cmd0: tuple[float, ...],
+    curve: Curve,
+    ctrl: TrajectoryController,
+    mix: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+    noise: Noise,
+) -> Flight:
+    """Fly one scenario in the compiled loop from the plant state x0 and motor thrusts cmd0."""
+    p = _params(s, ctrl, mix, n_steps, ctrl_every)
+    p[I_CMD0 : I_CMD0 + 4] = cmd0
+    body = RigidBody(s).params.copy() if s.simulation.model != "thesis" else np.zeros(1)
+    tp = ThesisModel(s).params if s.simulation.model == "thesis" else np.zeros(1)
+    tape, tc = compiled_tape(curve)
+    rows, verts = ctrl.position.field.rows, ctrl.position.field.verts
+    hist = n_steps + 2
+    pv_hist = np.zeros((hist if s.sensors.position.delay_s > 0 else 0, 7))
+    att_hist = np.zeros((hist if s.sensors.attitude.delay_s > 0 else 0, 8))
+    log = np.zeros((n_steps // int(p[I_LOG_EVERY]) + 1, LOG_WIDTH))
+    lim = np.zeros((3, 6))
+    lim[:, 3] = lim[:, 4] = math.nan
+    ist = np.zeros(S_SIZE, dtype=np.int64)
+    fst = np.zeros(F_SIZE)
+    fst[F_ATT] = 1.0  # the held attitude before the first sample: level
+    fst[F_CTRL + 3] = p[I_HOVER_N]
+    fst[F_CMD : F_CMD + 4] = cmd0
+    wall0 = time.perf_counter()
+    _fly(p, body, tp, tape, tc, np.array(rows, dtype=float).reshape(-1, movement.R_SIZE),
+         np.array(verts, dtype=float).reshape(-1, 2), np.ascontiguousarray(x0, dtype=float),
+         _arr(noise.pos, 6), _arr(noise.att, 7), _arr(noise.angle, 3), _arr(noise.kicks, 3),
+         pv_hist, att_hist, log, lim, ist, fst)  # fmt: skip
+    wall = time.perf_counter() - wall0
+    n = int(ist[S_ROWS])
+    cols = {k: log[:n, a:b] for k, (a, b) in LOG_SLICES.items()}
+    cols["t_s"], cols["thrust_n"] = cols["t_s"][:, 0].copy(), cols["thrust_n"][:, 0].copy()
+    counters = {
+        name: LimitCounter.from_values(name, *lim[k, :5]) for k, name in enumerate(LIMIT_NAMES)
+    }
+    return Flight(
+        log={k: np.ascontiguousarray(v) for k, v in cols.items()},
+        limits=counters,
+        sat_steps=int(ist[S_SAT]),
+        status=int(ist[S_STATUS]),
+        stop_t_s=float(fst[F_STOP_T]),
+        stop_xy_m=(float(fst[F_STOP_X]), float(fst[F_STOP_Y])),
+        wall_s=wall,
+    )
