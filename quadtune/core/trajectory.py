@@ -17,6 +17,7 @@ Newton iterations onto f = 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +27,7 @@ from quadtune.core.errors import TrajectoryError
 from quadtune.core.params import Trajectory
 
 F64 = NDArray[np.float64]
+PolylineSearch = Callable[[F64, F64], F64]  # (polyline (M, 2), points (N, 2)) -> feet (N, 2)
 _GRID = 181  # zero-crossing search grid per axis
 _TURN_PER_STEP_RAD = 0.005  # tracing step bounded by curvature: at most this turn per step
 
@@ -66,8 +68,12 @@ class Curve:
         bounds_m: tuple[float, float, float, float],
         start_hint_m: tuple[float, float] | None = None,
         where: str = "trajectory",
+        polyline_search: PolylineSearch | None = None,
     ) -> None:
         self.formula = formula
+        # nearest points on the dense polyline: any function with the result of
+        # _nearest_on_polyline (the simulator passes a compiled one)
+        self._nearest = polyline_search or _nearest_on_polyline
         self.bounds_m = bounds_m
         self.where = where
         node = expr.parse(formula, f"{where}.expression")
@@ -136,7 +142,7 @@ class Curve:
         q - p + lam grad f(q) = 0, f(q) = 0 (quadratic convergence).
         """
         p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
-        q0 = _nearest_on_polyline(self.points_m, p)
+        q0 = self._nearest(self.points_m, p)
         q = q0.copy()
         _, fx, fy = self.eval(q[:, 0], q[:, 1])[:3]
         g2 = np.maximum(fx * fx + fy * fy, 1e-300)
@@ -196,9 +202,13 @@ class Curve:
         return math.hypot(fx, fy)
 
 
-def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = None) -> Curve:
+def build_curve(
+    spec: Trajectory,
+    start_hint_m: tuple[float, float] | None = None,
+    polyline_search: PolylineSearch | None = None,
+) -> Curve:
     """The Curve of a configured trajectory; raises TrajectoryError on a broken constraint."""
-    return Curve(shape_formula(spec), spec.bounds_m, start_hint_m)
+    return Curve(shape_formula(spec), spec.bounds_m, start_hint_m, polyline_search=polyline_search)
 
 
 # --- tracing ----------------------------------------------------------------

@@ -11,13 +11,17 @@ goes on past it.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 from quadtune.core.errors import ConfigError
-from quadtune.core.params import Scenario
+from quadtune.core.params import Scenario, Trajectory
+from quadtune.core.trajectory import Curve, build_curve
 
 
 @dataclass(frozen=True)
@@ -37,9 +41,22 @@ class BatchRun:
 def run_batch(scenarios: Sequence[Scenario], *, threads: int | None = None) -> list[BatchRun]:
     """Fly every scenario (no files written), in order, results independent of batch composition.
 
-    ``threads``: worker threads for the compiled runs (None: numba's default, all cores).
+    The flights run in the compiled loop (:mod:`quadtune.sim.engine`, which releases the GIL) on
+    ``threads`` worker threads (None: one per available core); scenarios it does not cover fly
+    the Python loop. Curves are traced once per trajectory and start point.
     """
-    return [_run_one(s) for s in scenarios]
+    n = threads if threads is not None else len(os.sched_getaffinity(0))
+    if n <= 1 or len(scenarios) <= 1:
+        return [_run_one(s) for s in scenarios]
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(_run_one, scenarios))
+
+
+@lru_cache(maxsize=64)
+def _curve(trajectory: Trajectory, start_ne_m: tuple[float, float]) -> Curve:
+    from quadtune.sim.engine import nearest_on_polyline
+
+    return build_curve(trajectory, start_ne_m, polyline_search=nearest_on_polyline)
 
 
 def _run_one(scenario: Scenario) -> BatchRun:
@@ -48,7 +65,8 @@ def _run_one(scenario: Scenario) -> BatchRun:
 
     t0 = time.perf_counter()
     try:
-        result = simulate(scenario)
+        start = scenario.initial.pos_ned_m
+        result = simulate(scenario, curve=_curve(scenario.trajectory, (start[0], start[1])))
     except ConfigError as exc:
         return BatchRun({}, f"cannot fly: {exc}", time.perf_counter() - t0)
     metrics = compute_metrics(result, scenario.controller.type)

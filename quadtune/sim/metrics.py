@@ -38,10 +38,11 @@ def tracking(result: SimResult) -> TrackingErrors:
     )
 
 
-def deviations(result: SimResult) -> dict[str, np.ndarray]:
-    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
+def deviations(result: SimResult, err: TrackingErrors | None = None) -> dict[str, np.ndarray]:
+    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time
+    (``err``: the run's :func:`tracking`, if already computed)."""
     log = result.log
-    err = tracking(result)
+    err = tracking(result) if err is None else err
     pos = logged_float32(log["pos"])
     return {
         "t_s": log["t_s"],
@@ -90,12 +91,12 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     duration = float(t[-1]) if len(t) else 0.0
     fine_t = np.linspace(0.0, s.simulation.duration_s, int(s.simulation.duration_s * 1000) + 1)
     g_settle = settle_times(guaranteed(result, fine_t))
-    actual = deviations(result)
+    err = tracking(result)
+    actual = deviations(result, err)
     m_settle = settle_times(actual) if len(t) else {"max": float("nan")}
     closed = guaranteed(result, t)
     gap = {k: float(np.max(np.abs(actual[k] - closed[k]))) if len(t) else None for k in "FZV"}
     t0, t1 = steady_window(result, g_settle["max"])
-    err = tracking(result)
     sel = (t >= t0) & (t <= t1)
     com = s.disturbances.com_offset_frd_m
     weight = s.vehicle.mass_kg * G_M_S2

@@ -82,6 +82,15 @@ def initial_state(s: Scenario) -> VehicleState:
     )
 
 
+def scenario_curve(s: Scenario) -> Curve:
+    """The scenario's curve, traced from its initial position, with the compiled polyline
+    search (the same feet as the numpy one)."""
+    from quadtune.sim.engine import nearest_on_polyline
+
+    start = s.initial.pos_ned_m
+    return build_curve(s.trajectory, (start[0], start[1]), polyline_search=nearest_on_polyline)
+
+
 class _Sensor:
     """Samples a true signal at a rate, with pre-drawn noise and an optional delay; holds it."""
 
@@ -180,16 +189,18 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     *,
     compiled: bool | None = None,
+    curve: Curve | None = None,
 ) -> SimResult:
     """Fly the scenario; ``progress`` gets the simulated fraction now and then.
 
     ``compiled``: fly the compiled loop (:mod:`quadtune.sim.engine`; the default wherever it
-    covers the scenario) or the Python loop (False), which gives the same flight.
+    covers the scenario) or the Python loop (False), which gives the same flight. ``curve``:
+    the scenario's curve if already built (:func:`scenario_curve`).
     """
     s = scenario
     sim = s.simulation
     start = initial_state(s)
-    curve = build_curve(s.trajectory, (start.pos_ned_m[0], start.pos_ned_m[1]))
+    curve = scenario_curve(s) if curve is None else curve
     dt = sim.dt_s
     n_steps = int(round(sim.duration_s / dt))
     ctrl_every = int(round(1.0 / (sim.control_rate_hz * dt)))
