@@ -149,20 +149,11 @@ class Curve:
         lam = ((p[:, 0] - q[:, 0]) * fx + (p[:, 1] - q[:, 1]) * fy) / g2
         for _ in range(12):
             f, fx, fy, fxx, fxy, fyy = self.eval(q[:, 0], q[:, 1])
-            r = np.stack([q[:, 0] - p[:, 0] + lam * fx, q[:, 1] - p[:, 1] + lam * fy, f], axis=1)
-            jac = np.empty((len(q), 3, 3))
-            jac[:, 0, 0] = 1 + lam * fxx
-            jac[:, 0, 1] = jac[:, 1, 0] = lam * fxy
-            jac[:, 1, 1] = 1 + lam * fyy
-            jac[:, 0, 2] = jac[:, 2, 0] = fx
-            jac[:, 1, 2] = jac[:, 2, 1] = fy
-            jac[:, 2, 2] = 0.0
-            ok = np.abs(np.linalg.det(jac)) > 1e-300
-            jac[~ok] = np.eye(3)
-            step = np.linalg.solve(jac, -r[..., None])[..., 0]
-            step[~ok] = 0.0
-            q = q + step[:, :2]
-            lam = lam + step[:, 2]
+            r0 = q[:, 0] - p[:, 0] + lam * fx
+            r1 = q[:, 1] - p[:, 1] + lam * fy
+            dx, dy, dlam = _newton_step(1 + lam * fxx, lam * fxy, 1 + lam * fyy, fx, fy, r0, r1, f)
+            q = q + np.stack([dx, dy], axis=1)
+            lam = lam + dlam
         # keep the polyline foot wherever Newton wandered off (another branch, or no progress)
         d_new = np.hypot(*(p - q).T)
         d_old = np.hypot(*(p - q0).T)
@@ -200,6 +191,24 @@ class Curve:
         """|grad f| at a point."""
         _, fx, fy = self._tape1(x, y)
         return math.hypot(fx, fy)
+
+
+def _newton_step(
+    a: F64, b: F64, c: F64, fx: F64, fy: F64, r0: F64, r1: F64, r2: F64
+) -> tuple[F64, F64, F64]:
+    """Solve [[a, b, fx], [b, c, fy], [fx, fy, 0]] s = -r for each point (Cramer's rule, in
+    closed form: one pass of array arithmetic, not a batched LAPACK call); s = 0 where the
+    matrix is singular."""
+    with np.errstate(all="ignore"):
+        m00, m01, m02 = -fy * fy, fx * fy, b * fy - c * fx  # the cofactors (symmetric)
+        m11, m12, m22 = -fx * fx, b * fx - a * fy, a * c - b * b
+        det = a * m00 + b * m01 + fx * m02
+        ok = np.abs(det) > 1e-300
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s0 = -(m00 * r0 + m01 * r1 + m02 * r2) * inv
+        s1 = -(m01 * r0 + m11 * r1 + m12 * r2) * inv
+        s2 = -(m02 * r0 + m12 * r1 + m22 * r2) * inv
+    return s0, s1, s2
 
 
 def build_curve(

@@ -382,15 +382,16 @@ def _log_row(t, truth, log, ist, fst):
 
 
 @njit(**_JIT)
-def _advance(x, p, body, tp, u, cmd, fst):
-    """The plant's state after one step dt with the commands held."""
+def _advance(x, p, body, tp, u, cmd, work, fst):
+    """The plant's state after one step dt with the commands held (in place)."""
     if p[I_THESIS] != 0.0:
-        return kernels.thesis_rk4(x, u, tp, p[I_DT])
+        x[:] = kernels.thesis_rk4(x, u, tp, p[I_DT])
+        return
     f = p[I_FMAX]
     for j in range(4):
         v = fst[F_CMD + j]
         cmd[j] = 0.0 if v < 0.0 else (f if v > f else v)
-    return kernels.rigid_rk4(x, cmd, body, p[I_DT])
+    kernels.rigid_rk4_into(x, cmd, body, p[I_DT], work)
 
 
 @njit(_FLY_SIG, **_JIT)
@@ -419,6 +420,7 @@ def _fly(
     ctrl_every, log_every = int(p[I_CTRL_EVERY]), int(p[I_LOG_EVERY])
     thesis = p[I_THESIS] != 0.0
     truth, fout, u, cmd = np.zeros(13), np.zeros(6), np.zeros(4), np.zeros(4)
+    work = np.zeros((5, 17))
     if thesis:
         u[0], u[1], u[2], u[3] = kernels.thesis_input_s(
             0.0, 0.0, 0.0, p[I_HOVER_N], p[I_COM], p[I_COM + 1]
@@ -446,7 +448,7 @@ def _fly(
             _log_row(t, truth, log, ist, fst)
         if i == n_steps:
             break
-        x = _advance(x, p, body, tp, u, cmd, fst)
+        _advance(x, p, body, tp, u, cmd, work, fst)
 
 
 @njit(cache=True, nogil=True)

@@ -47,9 +47,11 @@ P_M, P_IXX, P_IYY, P_IZZ, P_TAU, P_RX, P_RY, P_KM, P_COM, P_DRAG, P_WIND, P_G = 
 P_SIZE = 25
 
 
-@njit(cache=True)
-def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI)."""
+@njit(cache=True, nogil=True)
+def rigid_rhs_into(
+    x: np.ndarray, cmd: np.ndarray, p: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover
+    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI) into ``out``."""
     vx, vy, vz = x[3], x[4], x[5]
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wp, wq, wr = x[10], x[11], x[12]
@@ -75,7 +77,6 @@ def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # p
         ay -= k * (vy - p[22])
         az -= k * (vz - p[23])
     ixx, iyy, izz = p[1], p[2], p[3]
-    out = np.empty(17)
     out[0] = vx
     out[1] = vy
     out[2] = vz
@@ -92,26 +93,51 @@ def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # p
     tau = p[4]
     for i in range(4):
         out[13 + i] = (cmd[i] - x[13 + i]) / tau if tau > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI)."""
+    out = np.empty(17)
+    rigid_rhs_into(x, cmd, p, out)
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def rigid_rk4_into(
+    x: np.ndarray, cmd: np.ndarray, p: np.ndarray, h: float, work: np.ndarray
+) -> None:  # pragma: no cover
+    """One RK4 step of size h with the motor commands held, in place on x (work: (5, 17));
+    the quaternion renormalised."""
+    if p[4] <= 0.0:
+        for i in range(4):
+            x[13 + i] = cmd[i]
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    rigid_rhs_into(x, cmd, p, k1)
+    for i in range(17):
+        xs[i] = x[i] + 0.5 * h * k1[i]
+    rigid_rhs_into(xs, cmd, p, k2)
+    for i in range(17):
+        xs[i] = x[i] + 0.5 * h * k2[i]
+    rigid_rhs_into(xs, cmd, p, k3)
+    for i in range(17):
+        xs[i] = x[i] + h * k3[i]
+    rigid_rhs_into(xs, cmd, p, k4)
+    h6 = h / 6.0
+    for i in range(17):
+        x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    for i in range(6, 10):
+        x[i] /= n
+
+
+@njit(cache=True, nogil=True)
 def rigid_rk4(
     x: np.ndarray, cmd: np.ndarray, p: np.ndarray, h: float
 ) -> np.ndarray:  # pragma: no cover
     """One RK4 step of size h with the motor commands held; the quaternion renormalised."""
-    if p[4] <= 0.0:
-        x = x.copy()
-        for i in range(4):
-            x[13 + i] = cmd[i]
-    k1 = rigid_rhs(x, cmd, p)
-    k2 = rigid_rhs(x + 0.5 * h * k1, cmd, p)
-    k3 = rigid_rhs(x + 0.5 * h * k2, cmd, p)
-    k4 = rigid_rhs(x + h * k3, cmd, p)
-    y = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-    for i in range(6, 10):
-        y[i] /= n
+    y = x.copy()
+    rigid_rk4_into(y, cmd, p, h, np.empty((5, 17)))
     return y
 
 
