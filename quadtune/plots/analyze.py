@@ -1,11 +1,13 @@
 """Figures of an ``analyze`` result, after the thesis's Figs. 4-7.
 
-Every function takes an :class:`~quadtune.analyze.AnalysisResult` and returns a
+Every function takes an :class:`~quadtune.commands.analyze.AnalysisResult` and returns a
 :class:`matplotlib.figure.Figure` on the Agg canvas. Plots show heights positive up and the
 horizontal plane as a map (east to the right, north up); angles in degrees.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import matplotlib
 
@@ -15,15 +17,14 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from quadtune.analyze import AnalysisResult  # noqa: E402
-from quadtune.core.frames import deg_from_rad, height_from_down  # noqa: E402
+from quadtune.commands.analyze import AnalysisResult  # noqa: E402
+from quadtune.core.frames import EULER_AXES, deg_from_rad, height_from_down  # noqa: E402
 from quadtune.ulog import segments as seg  # noqa: E402
 
 __all__ = ["path_figure", "altitude_figure", "tracking_error_figure", "attitude_figure", "figures"]
 
 _PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c")
 _FLOWN, _CMD = "#1f4e9c", "#d62728"
-_AXES = ("roll", "pitch", "yaw")
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -48,7 +49,7 @@ def _flight_span(r: AnalysisResult, pad_s: float = 2.0) -> tuple[float, float]:
     return t0 - pad_s, t1 + pad_s
 
 
-def _shade_modes(ax, r: AnalysisResult, labels: bool) -> None:
+def _shade_modes(ax: Any, r: AnalysisResult, labels: bool) -> None:
     """Shade the flight-mode intervals; one legend entry per mode name."""
     names: list[str] = []
     for iv in seg.mode_intervals(r.log):
@@ -81,7 +82,7 @@ def path_figure(r: AnalysisResult) -> Figure:
     pos = tr.pos_ned_m[fly]
     cmd = _commanded(r)
     if cmd is not None:
-        style = {"color": _CMD, "lw": 1.6, "ls": "--", "label": "commanded"}
+        style: dict[str, Any] = {"color": _CMD, "lw": 1.6, "ls": "--", "label": "commanded"}
         ax3.plot(cmd[:, 1], cmd[:, 0], height_from_down(cmd[:, 2]), **style)
         ax2.plot(cmd[:, 1], cmd[:, 0], **style)
     ax3.plot(pos[:, 1], pos[:, 0], height_from_down(pos[:, 2]), color=_FLOWN, lw=1.0, label="flown")
@@ -190,7 +191,7 @@ def attitude_figure(r: AnalysisResult) -> Figure:
                 fontsize=8,
                 color="#2d6a3e",
             )
-        ax.set_ylabel(f"{_AXES[k]} [deg]")
+        ax.set_ylabel(f"{EULER_AXES[k]} [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="lower left", fontsize=8, ncol=2)
     axes[-1].set_xlabel("t [s] since log start (green: hover segments, E = mean setpoint - actual)")
