@@ -3,8 +3,10 @@
 Run: ``python benchmarks/bench_sim.py [--runs N] [--no-rotorpy-env] [--json]``.
 
 quadtune flies ``configs/bench_circle.yaml`` (rigid body, 500 Hz control, 20 s, perfect
-sensing); its time is ``sim_wall_s``, the simulation loop alone. The same scenario is also
-flown with ``controller.ref_derivatives=zero`` (the PD form of the attitude law) for reference.
+sensing); its time is ``sim_wall_s``, the simulation loop alone, in the compiled loop
+(``quadtune.sim.engine``, what ``simulate`` flies) and in the Python loop (the same flight,
+interpreted; the baseline of the compiled loop's own ratio). The same scenario is also flown with
+``controller.ref_derivatives=zero`` (the PD form of the attitude law) for reference.
 
 RotorPy (``pip install rotorpy``, in the ``bench`` extra) flies its own stack on the same task:
 ``SE3Control`` on the Crazyflie parameters, its default integrator (``solve_ivp`` RK45 per
@@ -12,9 +14,8 @@ step), a 0.4 m circle at 0.3 m/s (``freq = v / (2 pi r)``) at 500 Hz for 20 s, s
 on the circle's first point. It runs through ``rotorpy.simulate.simulate`` with stub IMU and
 mocap models that return nothing, which is a plain run without sensors nobody asked for; the
 controller reads the true state in both simulators. It also times ``Environment(...).run()``,
-RotorPy as its documentation runs it (its default IMU and mocap models included): that is the
-baseline the target names (real-time factor about 1.2 on a 2-core machine); the plain
-``simulate()`` run is printed as a stricter second baseline. The timed
+RotorPy as its documentation runs it (its default IMU and mocap models included), as a
+second, looser baseline; the target names the plain ``simulate()`` run. The timed
 span is the ``simulate``/``run`` call alone. Without rotorpy installed, the comparison is skipped
 with a message and the rest still runs.
 
@@ -25,8 +26,8 @@ samples (quadtune's 50 Hz log, RotorPy's every step).
 Also printed: where quadtune's time goes (cProfile of one run, top 10 by cumulative time) and
 the wall time of ``quadtune --help`` in a subprocess.
 
-Targets: RotorPy / quadtune wall time >= 100 at equal or better RMS;
-``quadtune --help`` <= 0.5 s.
+Targets: RotorPy ``simulate()`` / quadtune wall time >= 300 at equal or better RMS (and the
+Environment.run() ratio is printed too); ``quadtune --help`` <= 0.5 s.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ HEIGHT_M = 0.85
 RATE_HZ = 500.0
 DURATION_S = 20.0
 
-TARGET_RATIO = 100.0
+TARGET_RATIO = 300.0
 TARGET_HELP_S = 0.5
 
 
@@ -74,14 +75,14 @@ def circle_rms_m(
 # --- quadtune ---------------------------------------------------------------------------------
 
 
-def run_quadtune(overrides: tuple[str, ...] = ()) -> dict[str, Any]:
-    """One quadtune run of the benchmark scenario."""
+def run_quadtune(overrides: tuple[str, ...] = (), compiled: bool = True) -> dict[str, Any]:
+    """One quadtune run of the benchmark scenario (compiled loop, or the Python loop)."""
     from quadtune.config import load_config
     from quadtune.sim.run import simulate
 
     scenario = load_config(CONFIG, overrides)
     _check_scenario(scenario)
-    result = simulate(scenario)
+    result = simulate(scenario, compiled=compiled)
     log = result.log
     tr = scenario.trajectory
     return {
@@ -294,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         "--no-rotorpy-env",
         dest="rotorpy_env",
         action="store_false",
-        help="skip RotorPy's Environment.run() (the named baseline; its default sensors included)",
+        help="skip RotorPy's Environment.run() (its default sensors included)",
     )
     ap.add_argument("--no-rotorpy", action="store_true", help="skip the RotorPy comparison")
     ap.add_argument("--json", action="store_true", help="print the numbers as JSON at the end")
@@ -313,12 +314,15 @@ def main(argv: list[str] | None = None) -> int:
         sim_wall_all_s=[round(r["sim_wall_s"], 4) for r in runs],
     )
     zero = run_quadtune(("controller.ref_derivatives=zero",))
+    python = run_quadtune(compiled=False)
     report["quadtune"] = qt
     report["quadtune_ref_derivatives_zero"] = zero
+    report["quadtune_python_loop"] = python
 
     rows = [
         ("quadtune (ref_derivatives=filtered)", qt["sim_wall_s"], qt["rms_xy_m"], qt["diverged"]),
         ("quadtune (ref_derivatives=zero)", zero["sim_wall_s"], zero["rms_xy_m"], zero["diverged"]),
+        ("quadtune, Python loop (filtered)", python["sim_wall_s"], python["rms_xy_m"], None),
     ]
 
     version = None if args.no_rotorpy else rotorpy_version()
@@ -365,6 +369,9 @@ def main(argv: list[str] | None = None) -> int:
             f"  quadtune sim_wall_s of {len(runs)} runs: {qt['sim_wall_all_s']} (median above; "
             "wall times move with the machine's load, so compare runs on a quiet machine)"
         )
+    compiled_ratio = python["sim_wall_s"] / qt["sim_wall_s"]
+    report.setdefault("speed_ratios", {})["quadtune Python loop"] = compiled_ratio
+    print(f"  compiled loop: {compiled_ratio:.1f}x quadtune's Python loop on the same flight")
     if rp is not None:
         print(
             f"  RotorPy: {rp['trajectory']}, integrator {rp['integrator']}, {rp['steps']} steps,"
@@ -372,13 +379,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         rms_ok = qt["rms_xy_m"] <= rp["rms_xy_m"]
         print()
-        baselines = [("simulate(), no sensors (stricter)", rp["wall_s"])]
+        # the baseline the target names: RotorPy's simulate() without sensor models
+        baselines = [("simulate(), no sensors (the named baseline)", rp["wall_s"])]
         if "rotorpy_env" in report:
-            # the baseline the target names: RotorPy as its Environment runs it, real-time
-            # factor about 1.2 on a 2-core machine
-            baselines.insert(
-                0, ("Environment.run() (the named baseline)", report["rotorpy_env"]["wall_s"])
-            )
+            # RotorPy as its Environment runs it, its default IMU and mocap models included
+            baselines.append(("Environment.run()", report["rotorpy_env"]["wall_s"]))
         for name, wall in baselines:
             ratio = wall / qt["sim_wall_s"]
             report.setdefault("speed_ratios", {})[name] = ratio

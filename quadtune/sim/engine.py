@@ -78,7 +78,7 @@ for _fn in (
 ):
     register_jitable(_fn)
 
-_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy", "nogil": True}
 TAPE_SIG = types.void(types.float64, types.float64, types.float64[::1], types.float64[::1])
 
 # scalar parameters of a run: the vector ``p`` of _fly (index, and how many entries)
@@ -171,7 +171,21 @@ LIMIT_NAMES = ("vertical", "tilt", "thrust")
 
 
 @njit(**_JIT)
-def _sample(t, true, period, delay, hist, noise, ist, k_i, head_i, count_i, fst, next_i, out):
+def _sample(
+    t: float,
+    true: np.ndarray,
+    period: float,
+    delay: float,
+    hist: np.ndarray,
+    noise: np.ndarray,
+    ist: np.ndarray,
+    k_i: int,
+    head_i: int,
+    count_i: int,
+    fst: np.ndarray,
+    next_i: int,
+    out: int,
+) -> None:
     """One sample of a sensor: the true value at t (delayed, noisy) into ``fst[out:]``."""
     n = true.shape[0]
     k = ist[k_i]
@@ -196,7 +210,18 @@ def _sample(t, true, period, delay, hist, noise, ist, k_i, head_i, count_i, fst,
 
 
 @njit(**_JIT)
-def _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst):
+def _sense(
+    t: float,
+    p: np.ndarray,
+    truth: np.ndarray,
+    pv_noise: np.ndarray,
+    att_noise: np.ndarray,
+    ang_noise: np.ndarray,
+    pv_hist: np.ndarray,
+    att_hist: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> None:
     """Sample whichever sensor is due at t (s) from the true state."""
     if t + 1e-12 >= fst[F_PV_NEXT]:
         _sample(
@@ -242,7 +267,17 @@ def _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, 
 
 
 @njit(**_JIT)
-def _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+def _position(
+    t: float,
+    p: np.ndarray,
+    tape: Any,
+    tc: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fout: np.ndarray,
+    lim: np.ndarray,
+    fst: np.ndarray,
+) -> bool:
     """The position law on the held measurement: False where grad f = 0."""
     x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
     vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
@@ -272,7 +307,7 @@ def _position(t, p, tape, tc, rows, verts, fout, lim, fst):
 
 
 @njit(**_JIT)
-def _record(lim, k, active, t, dt):
+def _record(lim: np.ndarray, k: int, active: bool, t: float, dt: float) -> None:
     was = lim[k, 5] != 0.0
     if active or was:
         r = limits.limit_step(
@@ -283,7 +318,7 @@ def _record(lim, k, active, t, dt):
 
 
 @njit(**_JIT)
-def _attitude(p, ist, fst):
+def _attitude(p: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
     """The attitude law on the held measurement and the latest reference: torques in F_CTRL."""
     euler = frames.euler_from_quat_s(fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3])
     omega = (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6])
@@ -317,7 +352,7 @@ def _attitude(p, ist, fst):
 
 
 @njit(**_JIT)
-def _actuate(p, u, ist, fst):
+def _actuate(p: np.ndarray, u: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
     """Controls to motor thrusts (rigid body: the mixer) or to the thesis model's inputs."""
     tx, ty, tz, thrust = fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2], fst[F_CTRL + 3]
     if p[I_THESIS] != 0.0:
@@ -337,7 +372,9 @@ def _actuate(p, u, ist, fst):
 
 
 @njit(**_JIT)
-def _gust(p, body, kicks, ist, fst):
+def _gust(
+    p: np.ndarray, body: np.ndarray, kicks: np.ndarray, ist: np.ndarray, fst: np.ndarray
+) -> None:
     """Step the gusts by one control period; the wind (NED, m/s) into the body's parameters."""
     m = kicks.shape[0]
     if m == 0:
@@ -350,7 +387,7 @@ def _gust(p, body, kicks, ist, fst):
 
 
 @njit(**_JIT)
-def _read(x, thesis, truth):
+def _read(x: np.ndarray, thesis: bool, truth: np.ndarray) -> None:
     """The true (pos, vel, q, omega) of the plant's state into truth[0:13]."""
     if thesis:
         pos, vel, q, om = kernels.thesis_state_s(x)
@@ -364,7 +401,9 @@ def _read(x, thesis, truth):
 
 
 @njit(**_JIT)
-def _log_row(t, truth, log, ist, fst):
+def _log_row(
+    t: float, truth: np.ndarray, log: np.ndarray, ist: np.ndarray, fst: np.ndarray
+) -> None:
     r = ist[S_ROWS]
     log[r, 0] = t
     for j in range(13):
@@ -382,7 +421,16 @@ def _log_row(t, truth, log, ist, fst):
 
 
 @njit(**_JIT)
-def _advance(x, p, body, tp, u, cmd, work, fst):
+def _advance(
+    x: np.ndarray,
+    p: np.ndarray,
+    body: np.ndarray,
+    tp: np.ndarray,
+    u: np.ndarray,
+    cmd: np.ndarray,
+    work: np.ndarray,
+    fst: np.ndarray,
+) -> None:
     """The plant's state after one step dt with the commands held (in place)."""
     if p[I_THESIS] != 0.0:
         x[:] = kernels.thesis_rk4(x, u, tp, p[I_DT])
@@ -396,25 +444,25 @@ def _advance(x, p, body, tp, u, cmd, work, fst):
 
 @njit(_FLY_SIG, **_JIT)
 def _fly(
-    p,
-    body,
-    tp,
-    tape,
-    tc,
-    rows,
-    verts,
-    x0,
-    pv_noise,
-    att_noise,
-    ang_noise,
-    kicks,
-    pv_hist,
-    att_hist,
-    log,
-    lim,
-    ist,
-    fst,
-):
+    p: np.ndarray,
+    body: np.ndarray,
+    tp: np.ndarray,
+    tape: Any,
+    tc: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    x0: np.ndarray,
+    pv_noise: np.ndarray,
+    att_noise: np.ndarray,
+    ang_noise: np.ndarray,
+    kicks: np.ndarray,
+    pv_hist: np.ndarray,
+    att_hist: np.ndarray,
+    log: np.ndarray,
+    lim: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> None:
     """A whole flight: see quadtune.sim.run for the time base; results in log/lim/ist/fst."""
     dt, n_steps = p[I_DT], int(p[I_NSTEPS])
     ctrl_every, log_every = int(p[I_CTRL_EVERY]), int(p[I_LOG_EVERY])
@@ -487,7 +535,9 @@ def nearest_on_polyline(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _seg_d2(qx, qy, ax, ay, abx, aby, ab2):  # type: ignore[no-untyped-def]
+def _seg_d2(
+    qx: float, qy: float, ax: float, ay: float, abx: float, aby: float, ab2: float
+) -> tuple[float, float, float]:
     t = ((qx - ax) * abx + (qy - ay) * aby) / ab2
     t = min(max(t, 0.0), 1.0) if t == t else t
     fx, fy = ax + t * abx, ay + t * aby
