@@ -70,8 +70,8 @@ t1 = time.perf_counter()
 runs = run_batch(scenarios, threads=threads or None)
 t_batch = time.perf_counter() - t1
 t2 = time.perf_counter()
-table = pd.DataFrame([{**r, **pd.json_normalize(b.metrics).iloc[0].to_dict(), "wall_s": b.wall_s}
-                      for r, b in zip(rows, runs)])
+metrics = pd.json_normalize([b.metrics for b in runs])
+table = pd.concat([pd.DataFrame(rows), metrics], axis=1).assign(wall_s=[b.wall_s for b in runs])
 table.to_csv(out, index=False)
 t_write = time.perf_counter() - t2
 print(json.dumps({"import_s": t_import, "batch_s": t_batch, "write_s": t_write,
