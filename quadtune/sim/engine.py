@@ -549,9 +549,12 @@ def _seg_d2(
 
 def supported(scenario: Scenario) -> bool:
     """Whether the compiled loop flies this scenario (else the Python loop does)."""
-    return scenario.controller.type == "structural" and scenario.simulation.model in (
-        "rigid_body",
-        "thesis",
+    c = scenario.controller
+    return (
+        c.type == "structural"
+        and scenario.simulation.model in ("rigid_body", "thesis")
+        and c.ref_derivatives != "analytic"
+        and c.position_delay_s == 0.0
     )
 
 
