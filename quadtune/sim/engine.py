@@ -8,9 +8,10 @@ curve's tape is generated as source from the validated expression tree
 constants are an argument, so a sweep over a radius compiles it once. The kernel takes the tape
 as a first-class function, so it is compiled once (and cached on disk) for every curve.
 
-Covered: the rigid-body and thesis models with the structural controller, every sensor option
-(noise, delay, rates), wind with gusts. The SE(3) baseline and the ideal inner loop fly the
-Python loop (:func:`supported` says which).
+Covered: the rigid-body and thesis models with the structural controller (every
+``ref_derivatives`` option, the analytic one with its 4th-order tape, and the position-delay
+prediction), every sensor option (noise, delay, rates), wind with gusts. The SE(3) baseline and
+the ideal inner loop fly the Python loop (:func:`supported` says which).
 """
 
 from __future__ import annotations
@@ -27,12 +28,12 @@ import numpy as np
 from numba import njit, types
 from numba.extending import register_jitable
 
-from quadtune.core import attitude, expr, frames, limits, mixer, movement, position
+from quadtune.core import attitude, expr, frames, limits, mixer, movement, position, refderiv
 from quadtune.core.controller import TrajectoryController
 from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
-from quadtune.core.trajectory import Curve
+from quadtune.core.trajectory import Curve, derivative_nodes
 from quadtune.sim import kernels
 from quadtune.sim.plant import RigidBody, ThesisModel
 
@@ -40,7 +41,7 @@ from quadtune.sim.plant import RigidBody, ThesisModel
 def _drop_stale_cache() -> None:
     """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
     functions are dropped from the cache whenever one of those sources changed."""
-    deps = (frames, movement, limits, position, attitude, mixer, kernels)
+    deps = (frames, movement, limits, position, attitude, mixer, refderiv, kernels)
     try:
         digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
         cache = Path(__file__).parent / "__pycache__"
@@ -75,6 +76,7 @@ for _fn in (
     kernels.thesis_input_s,
     kernels.noisy_quat_s,
     kernels.divergence_code,
+    *refderiv.SCALAR_FUNCTIONS,
 ):
     register_jitable(_fn)
 
@@ -111,7 +113,9 @@ I_WIND_MEAN = 59  # 3
 I_COM = 62  # 2: CoM offset x, y (thesis model)
 I_HOVER_N = 64
 I_CMD0 = 65  # 4: initial motor thrusts
-P_SIZE = 69
+I_ANALYTIC = 69  # reference derivatives from core.refderiv
+I_DELAY = 70  # controller.position_delay_s
+P_SIZE = 71
 
 # integer state (``ist``)
 S_PV_K, S_PV_HEAD, S_PV_COUNT, S_ATT_K, S_ATT_HEAD, S_ATT_COUNT = range(6)
@@ -128,7 +132,9 @@ F_REF = 31  # 3
 F_CMD = 34  # 4
 F_ERR = 38  # 3
 F_STOP_T, F_STOP_X, F_STOP_Y = 41, 42, 43
-F_SIZE = 44
+F_QLAST, F_OMLAST, F_THRUST_LAST = 44, 48, 51  # the attitude, rates, thrust the law last saw
+F_POSC = 52  # 6: the position and velocity the law flew on (predicted forward by the delay)
+F_SIZE = 58
 STATUS_GRAD = 10  # the vehicle reached grad f = 0 (else a divergence code, or 0)
 # log columns: t, pos 3, vel 3, q 4, omega 3, ref 3, thrust, torque 3, motors 4, att_err 3
 LOG_WIDTH = 28
@@ -153,6 +159,8 @@ _FLY_SIG = types.void(
     _A1,  # thesis-model parameters
     types.FunctionType(TAPE_SIG),
     _A1,  # tape constants
+    types.FunctionType(TAPE_SIG),  # the 4th-order tape (analytic reference derivatives)
+    _A1,  # its constants
     _A2,  # region rows
     _A2,  # region vertices
     _A1,  # initial state
@@ -281,6 +289,13 @@ def _position(
     """The position law on the held measurement: False where grad f = 0."""
     x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
     vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
+    if p[I_DELAY] > 0.0:
+        q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
+        om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
+        acc, _ = refderiv.thrust_motion(q, om, fst[F_THRUST_LAST], 0.0, p[I_ATT_LIM])
+        (x, y, d), (vx, vy, vd) = refderiv.predict_motion((x, y, d), (vx, vy, vd), acc, p[I_DELAY])
+    fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2] = x, y, d
+    fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5] = vx, vy, vd
     tape(x, y, tc, fout)
     f, fx, fy, fxx, fxy, fyy = fout[0], fout[1], fout[2], fout[3], fout[4], fout[5]
     gn = math.hypot(fx, fy)
@@ -318,13 +333,24 @@ def _record(lim: np.ndarray, k: int, active: bool, t: float, dt: float) -> None:
 
 
 @njit(**_JIT)
-def _attitude(p: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
+def _attitude(
+    p: np.ndarray,
+    tape4: Any,
+    tc4: np.ndarray,
+    f4: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> None:
     """The attitude law on the held measurement and the latest reference: torques in F_CTRL."""
     euler = frames.euler_from_quat_s(fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3])
     omega = (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6])
     ref = (fst[F_REF], fst[F_REF + 1], fst[F_REF + 2])
     dt = p[I_CTRL_DT]
-    if p[I_FILTERED] != 0.0 and dt > 0.0:
+    if p[I_ANALYTIC] != 0.0:
+        _ref_derivatives(p, tape4, tc4, f4, rows, verts, fst)
+    elif p[I_FILTERED] != 0.0 and dt > 0.0:
         if ist[S_HAS_PREV] != 0:
             prev = (fst[F_PREV], fst[F_PREV + 1], fst[F_PREV + 2])
             d = (fst[F_D], fst[F_D + 1], fst[F_D + 2])
@@ -349,6 +375,41 @@ def _attitude(p: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
     )
     fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2] = r[0], r[1], r[2]
     fst[F_ERR], fst[F_ERR + 1], fst[F_ERR + 2] = r[3], r[4], r[5]
+
+
+@njit(**_JIT)
+def _ref_derivatives(
+    p: np.ndarray,
+    tape4: Any,
+    tc4: np.ndarray,
+    f4: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fst: np.ndarray,
+) -> None:
+    """The analytic reference derivatives (core.refderiv, along the thrust's motion) into
+    F_D and F_DD, as PositionController.reference_derivatives gives them."""
+    x, y = fst[F_POSC], fst[F_POSC + 1]
+    tape4(x, y, tc4, f4)
+    d = (f4[0], f4[1], f4[2], f4[3], f4[4], f4[5], f4[6], f4[7], f4[8], f4[9], f4[10], f4[11],
+         f4[12], f4[13], f4[14])  # fmt: skip
+    z_ref, v_ref = movement.region_refs(x, y, rows, verts, p[I_Z_REF], p[I_V_REF])
+    i, a = I_LAW, I_ATT_LIM
+    refs = (z_ref, v_ref, p[i + 5], p[i + 7] if p[i + 6] != 0.0 else 0.0)
+    gains = (p[i], p[i + 1], p[i + 4], p[i + 2], p[i + 3])
+    vehicle = (p[a], p[a + 2], p[a + 1], p[a + 3])
+    yaw = (p[I_YAW_TANGENT] != 0.0, p[I_YAW_FIXED])
+    pos = (fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2])
+    vel = (fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5])
+    q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
+    om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
+    thrust, mass = fst[F_CTRL + 3], p[a]
+    acc, _ = refderiv.thrust_motion(q, om, thrust, 0.0, mass)
+    rate = refderiv.thrust_rate(d, pos, vel, acc, refs, gains, vehicle)
+    acc, jerk = refderiv.thrust_motion(q, om, thrust, rate, mass)
+    r = refderiv.reference_angle_derivatives(d, pos, vel, acc, jerk, refs, gains, vehicle, yaw)
+    fst[F_D], fst[F_D + 1], fst[F_D + 2] = r[0], r[1], r[2]
+    fst[F_DD], fst[F_DD + 1], fst[F_DD + 2] = r[3], r[4], r[5]
 
 
 @njit(**_JIT)
@@ -449,6 +510,8 @@ def _fly(
     tp: np.ndarray,
     tape: Any,
     tc: np.ndarray,
+    tape4: Any,
+    tc4: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     x0: np.ndarray,
@@ -468,6 +531,7 @@ def _fly(
     ctrl_every, log_every = int(p[I_CTRL_EVERY]), int(p[I_LOG_EVERY])
     thesis = p[I_THESIS] != 0.0
     truth, fout, u, cmd = np.zeros(13), np.zeros(6), np.zeros(4), np.zeros(4)
+    f4 = np.zeros(15)
     work = np.zeros((5, 17))
     if thesis:
         u[0], u[1], u[2], u[3] = kernels.thesis_input_s(
@@ -490,7 +554,10 @@ def _fly(
                 if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
                     ist[S_STATUS], fst[F_STOP_T] = STATUS_GRAD, t
                     break
-                _attitude(p, ist, fst)
+                for j in range(7):  # the controller's attitude and rates, as it saw them
+                    fst[F_QLAST + j] = fst[F_ATT + j]
+                _attitude(p, tape4, tc4, f4, rows, verts, ist, fst)
+                fst[F_THRUST_LAST] = fst[F_CTRL + 3]
                 _actuate(p, u, ist, fst)
         if i % log_every == 0:
             _log_row(t, truth, log, ist, fst)
@@ -550,25 +617,21 @@ def _seg_d2(
 def supported(scenario: Scenario) -> bool:
     """Whether the compiled loop flies this scenario (else the Python loop does)."""
     c = scenario.controller
-    return (
-        c.type == "structural"
-        and scenario.simulation.model in ("rigid_body", "thesis")
-        and c.ref_derivatives != "analytic"
-        and c.position_delay_s == 0.0
-    )
+    return c.type == "structural" and scenario.simulation.model in ("rigid_body", "thesis")
 
 
 _TAPES: dict[str, Any] = {}
 _TAPE_LOCK = threading.Lock()
 
 
-def compiled_tape(curve: Curve) -> tuple[Any, np.ndarray]:
-    """The curve's tape (f and its five derivatives) as a compiled function, and its constants.
+def compiled_tape(nodes: tuple[expr.Node, ...]) -> tuple[Any, np.ndarray]:
+    """A curve's tape (e.g. f and its five derivatives) as a compiled function (writing the
+    nodes' values into its ``out`` argument), and its constants.
 
     The source comes from the validated tree (never from the formula's text) and is compiled
     once per structure and process.
     """
-    source, consts = expr.tape_source(curve.nodes)
+    source, consts = expr.tape_source(nodes)
     with _TAPE_LOCK:
         fn = _TAPES.get(source)
         if fn is None:
@@ -630,6 +693,8 @@ def _params(
     p[I_WIND_MEAN : I_WIND_MEAN + 3] = wind.mean_ned_m_s
     p[I_COM : I_COM + 2] = s.disturbances.com_offset_frd_m[:2]
     p[I_HOVER_N] = s.vehicle.mass_kg * G_M_S2
+    p[I_ANALYTIC] = 1.0 if s.controller.ref_derivatives == "analytic" else 0.0
+    p[I_DELAY] = s.controller.position_delay_s
     return p
 
 
@@ -653,7 +718,10 @@ def fly(
     p[I_CMD0 : I_CMD0 + 4] = cmd0
     body = RigidBody(s).params.copy() if s.simulation.model != "thesis" else np.zeros(1)
     tp = ThesisModel(s).params if s.simulation.model == "thesis" else np.zeros(1)
-    tape, tc = compiled_tape(curve)
+    tape, tc = compiled_tape(curve.nodes)
+    tape4, tc4 = (tape, tc)
+    if s.controller.ref_derivatives == "analytic":
+        tape4, tc4 = compiled_tape(derivative_nodes(curve.nodes[0], 4))
     rows, verts = ctrl.position.field.rows, ctrl.position.field.verts
     hist = n_steps + 2
     pv_hist = np.zeros((hist if s.sensors.position.delay_s > 0 else 0, 7))
@@ -666,11 +734,15 @@ def fly(
     fst[F_ATT] = 1.0  # the held attitude before the first sample: level
     fst[F_CTRL + 3] = p[I_HOVER_N]
     fst[F_CMD : F_CMD + 4] = cmd0
+    fst[F_QLAST] = 1.0
+    fst[F_THRUST_LAST] = p[I_HOVER_N]
     wall0 = time.perf_counter()
-    _fly(p, body, tp, tape, tc, np.array(rows, dtype=float).reshape(-1, movement.R_SIZE),
-         np.array(verts, dtype=float).reshape(-1, 2), np.ascontiguousarray(x0, dtype=float),
-         _arr(noise.pos, 6), _arr(noise.att, 7), _arr(noise.angle, 3), _arr(noise.kicks, 3),
-         pv_hist, att_hist, log, lim, ist, fst)  # fmt: skip
+    rows_a = np.array(rows, dtype=float).reshape(-1, movement.R_SIZE)
+    verts_a = np.array(verts, dtype=float).reshape(-1, 2)
+    x0_a = np.ascontiguousarray(x0, dtype=float)
+    _fly(p, body, tp, tape, tc, tape4, tc4, rows_a, verts_a, x0_a, _arr(noise.pos, 6),
+         _arr(noise.att, 7), _arr(noise.angle, 3), _arr(noise.kicks, 3), pv_hist, att_hist, log,
+         lim, ist, fst)  # fmt: skip
     wall = time.perf_counter() - wall0
     n = int(ist[S_ROWS])
     cols = {k: log[:n, a:b] for k, (a, b) in LOG_SLICES.items()}

@@ -91,6 +91,22 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
                 " z_ref_m: 1.0}]",
             ],
         ),
+        # the analytic reference derivatives (4th-order tape), tangent yaw and regions
+        (
+            "superellipse_regions",
+            ["simulation.duration_s=5", "controller.ref_derivatives=analytic"],
+        ),
+        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.ref_derivatives=analytic"]),
+        # the law's prediction over the position delay, on the thesis model with analytic refs
+        (
+            "thesis_sim",
+            [
+                "simulation.duration_s=5",
+                "controller.position_delay_s=0.01",
+                "controller.ref_derivatives=analytic",
+                "sensors.position.delay_s=0.01",
+            ],
+        ),
         # a divergence: stops at the same step with the same reason
         (
             "thesis_circle",
@@ -159,12 +175,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
     # the formula's constants live in c, not in the text (sign() is written with 0.0 and 1.0)
     assert set(re.findall(r"\d+\.\d+", source)) <= {"0.0", "1.0"}
 
-    class _Curve:
-        pass
-
-    fake = _Curve()
-    fake.nodes = nodes  # type: ignore[attr-defined]
-    compiled, c = engine.compiled_tape(fake)  # type: ignore[arg-type]
+    compiled, c = engine.compiled_tape(nodes)
     np.testing.assert_array_equal(c, consts)
     out = np.zeros(6)
     rng = np.random.default_rng(3)
@@ -176,7 +187,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
 def test_formulas_differing_only_in_numbers_share_one_compiled_tape() -> None:
     def tape(radius: float):  # type: ignore[no-untyped-def]
         s = load_config(bundled_dir() / "bench_circle.yaml", [f"trajectory.radius_m={radius}"])
-        return engine.compiled_tape(build_curve(s.trajectory))
+        return engine.compiled_tape(build_curve(s.trajectory).nodes)
 
     (fa, ca), (fb, cb) = tape(0.4), tape(0.7)
     assert fa is fb and not np.array_equal(ca, cb)
