@@ -213,6 +213,36 @@ def dcm_from_quat(q: ArrayLike) -> F64:
     return r.reshape(q.shape[:-1] + (3, 3))
 
 
+def quat_from_dcm_s(
+    m00: float,
+    m01: float,
+    m02: float,
+    m10: float,
+    m11: float,
+    m12: float,
+    m20: float,
+    m21: float,
+    m22: float,
+) -> tuple[float, float, float, float]:
+    """Scalar :func:`quat_from_dcm` of the matrix rows (plain float code: compiled too)."""
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[0] / n < 0.0 else 1.0
+    return sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n
+
+
 def quat_from_dcm(r: ArrayLike) -> F64:
     """Unit quaternion (w >= 0) of a rotation matrix R_ned_frd (Shepperd's method)."""
     r = np.asarray(r, dtype=float)

@@ -10,8 +10,9 @@ as a first-class function, so it is compiled once (and cached on disk) for every
 
 Covered: the rigid-body and thesis models with the structural controller (every
 ``ref_derivatives`` option, the analytic one with its 4th-order tape, and the position-delay
-prediction), every sensor option (noise, delay, rates), wind with gusts. The SE(3) baseline and
-the ideal inner loop fly the Python loop (:func:`supported` says which).
+prediction) and the SE(3) baseline (:mod:`quadtune.core.se3`), every sensor option (noise,
+delay, rates), wind with gusts. The ideal inner loop, which evaluates the law inside every RK4
+stage, flies the Python loop (:func:`supported` says which).
 """
 
 from __future__ import annotations
@@ -28,8 +29,19 @@ import numpy as np
 from numba import njit, types
 from numba.extending import register_jitable
 
-from quadtune.core import attitude, expr, frames, limits, mixer, movement, position, refderiv
-from quadtune.core.controller import TrajectoryController
+from quadtune.core import (
+    attitude,
+    expr,
+    frames,
+    limits,
+    mixer,
+    movement,
+    position,
+    refderiv,
+    se3,
+)
+from quadtune.core.attitude import AttitudeController
+from quadtune.core.controller import Se3Controller, TrajectoryController
 from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
@@ -41,7 +53,7 @@ from quadtune.sim.plant import RigidBody, ThesisModel
 def _drop_stale_cache() -> None:
     """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
     functions are dropped from the cache whenever one of those sources changed."""
-    deps = (frames, movement, limits, position, attitude, mixer, refderiv, kernels)
+    deps = (frames, movement, limits, position, attitude, mixer, refderiv, se3, kernels)
     try:
         digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
         cache = Path(__file__).parent / "__pycache__"
@@ -76,6 +88,12 @@ for _fn in (
     kernels.thesis_input_s,
     kernels.noisy_quat_s,
     kernels.divergence_code,
+    frames.quat_from_dcm_s,
+    se3.path_foot,
+    se3.path_reference,
+    se3.force_command,
+    se3._cross,
+    se3.attitude_command,
     *refderiv.SCALAR_FUNCTIONS,
 ):
     register_jitable(_fn)
@@ -115,7 +133,10 @@ I_HOVER_N = 64
 I_CMD0 = 65  # 4: initial motor thrusts
 I_ANALYTIC = 69  # reference derivatives from core.refderiv
 I_DELAY = 70  # controller.position_delay_s
-P_SIZE = 71
+I_SE3 = 71  # 1: the SE(3) baseline flies
+I_KX, I_KV, I_KR, I_KW = 72, 75, 78, 81  # 3 each: its gains (k_x, k_v times the mass)
+I_SE3_LIM = 84  # 4: Se3Controller.limits_tuple()
+P_SIZE = 88
 
 # integer state (``ist``)
 S_PV_K, S_PV_HEAD, S_PV_COUNT, S_ATT_K, S_ATT_HEAD, S_ATT_COUNT = range(6)
@@ -319,6 +340,82 @@ def _position(
     fst[F_CTRL + 3] = thrust
     fst[F_REF], fst[F_REF + 1], fst[F_REF + 2] = roll, pitch, yaw
     return True
+
+
+@njit(**_JIT)
+def _control(
+    t: float,
+    p: np.ndarray,
+    tape: Any,
+    tc: np.ndarray,
+    tape4: Any,
+    tc4: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fout: np.ndarray,
+    f4: np.ndarray,
+    lim: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> bool:
+    """One control step of the selected law: controls in F_CTRL; False where grad f = 0."""
+    if p[I_SE3] != 0.0:
+        _se3(t, p, tape, tc, rows, verts, fout, lim, fst)
+        return True
+    if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+        return False
+    for j in range(7):  # the controller's attitude and rates, as it saw them
+        fst[F_QLAST + j] = fst[F_ATT + j]
+    _attitude(p, tape4, tc4, f4, rows, verts, ist, fst)
+    fst[F_THRUST_LAST] = fst[F_CTRL + 3]
+    return True
+
+
+@njit(**_JIT)
+def _se3(
+    t: float,
+    p: np.ndarray,
+    tape: Any,
+    tc: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fout: np.ndarray,
+    lim: np.ndarray,
+    fst: np.ndarray,
+) -> None:
+    """The SE(3) baseline on the held measurements (Se3Controller.get_controls)."""
+    x, y = fst[F_PV], fst[F_PV + 1]
+    pos = (x, y, fst[F_PV + 2])
+    vel = (fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5])
+    tape(x, y, tc, fout)
+    qx, qy = se3.path_foot(x, y, fout[0], fout[1], fout[2])
+    tape(qx, qy, tc, fout)
+    z_ref, v_ref = movement.region_refs(qx, qy, rows, verts, p[I_Z_REF], p[I_V_REF])
+    x_d, v_d, a_d, yaw = se3.path_reference(
+        qx, qy, fout[1], fout[2], fout[3], fout[4], fout[5], z_ref, v_ref, p[I_LAW + 5],
+        p[I_YAW_TANGENT] != 0.0, p[I_YAW_FIXED],
+    )  # fmt: skip
+    kx, kv = (p[I_KX], p[I_KX + 1], p[I_KX + 2]), (p[I_KV], p[I_KV + 1], p[I_KV + 2])
+    i = I_SE3_LIM
+    a_vec, vertical, tilt, over = se3.force_command(
+        pos, vel, x_d, v_d, a_d, kx, kv, (p[i], p[i + 1], p[i + 2], p[i + 3])
+    )
+    _record(lim, 0, vertical, t, p[I_CTRL_DT])
+    _record(lim, 1, tilt, t, p[I_CTRL_DT])
+    _record(lim, 2, over, t, p[I_CTRL_DT])
+    r = se3.attitude_command(
+        a_vec,
+        yaw,
+        (fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3]),
+        (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6]),
+        (p[I_KR], p[I_KR + 1], p[I_KR + 2]),
+        (p[I_KW], p[I_KW + 1], p[I_KW + 2]),
+        (p[I_INERTIA], p[I_INERTIA + 1], p[I_INERTIA + 2]),
+        (p[I_TRIM], p[I_TRIM + 1], p[I_TRIM + 2]),
+        p[i + 3],
+    )
+    fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2], fst[F_CTRL + 3] = r[0], r[1], r[2], r[3]
+    fst[F_REF], fst[F_REF + 1], fst[F_REF + 2] = r[4], r[5], r[6]
 
 
 @njit(**_JIT)
@@ -551,13 +648,9 @@ def _fly(
             _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst)
             if i % ctrl_every == 0:
                 _gust(p, body, kicks, ist, fst)
-                if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+                if not _control(t, p, tape, tc, tape4, tc4, rows, verts, fout, f4, lim, ist, fst):
                     ist[S_STATUS], fst[F_STOP_T] = STATUS_GRAD, t
                     break
-                for j in range(7):  # the controller's attitude and rates, as it saw them
-                    fst[F_QLAST + j] = fst[F_ATT + j]
-                _attitude(p, tape4, tc4, f4, rows, verts, ist, fst)
-                fst[F_THRUST_LAST] = fst[F_CTRL + 3]
                 _actuate(p, u, ist, fst)
         if i % log_every == 0:
             _log_row(t, truth, log, ist, fst)
@@ -616,10 +709,10 @@ def _seg_d2(
 
 def supported(scenario: Scenario) -> bool:
     """Whether the compiled loop flies this scenario (else the Python loop does)."""
-    c = scenario.controller
-    return c.type == "structural" and scenario.simulation.model in ("rigid_body", "thesis")
+    return scenario.simulation.model in ("rigid_body", "thesis")
 
 
+Law = TrajectoryController | Se3Controller
 _TAPES: dict[str, Any] = {}
 _TAPE_LOCK = threading.Lock()
 
@@ -665,16 +758,24 @@ class Flight:
     wall_s: float
 
 
-def _params(
-    s: Scenario, ctrl: TrajectoryController, mix: Mixer, n_steps: int, ctrl_every: int
-) -> np.ndarray:
+def _params(s: Scenario, ctrl: Law, mix: Mixer, n_steps: int, ctrl_every: int) -> np.ndarray:
     sim, sens = s.simulation, s.sensors
     p = np.zeros(P_SIZE)
     p[I_DT], p[I_NSTEPS], p[I_CTRL_EVERY] = sim.dt_s, n_steps, ctrl_every
     p[I_LOG_EVERY] = int(round(1.0 / (sim.log_rate_hz * sim.dt_s)))
     p[I_BOUND], p[I_CTRL_DT] = sim.bound_m, ctrl.dt_s
     p[I_THESIS] = 1.0 if sim.model == "thesis" else 0.0
-    pc, ac = ctrl.position, ctrl.attitude
+    pc = ctrl.position
+    ac = (
+        ctrl.attitude
+        if isinstance(ctrl, TrajectoryController)
+        else AttitudeController(s.vehicle, s.gains, s.controller, s.trim)
+    )
+    if isinstance(ctrl, Se3Controller):
+        p[I_SE3] = 1.0
+        p[I_KX : I_KX + 3], p[I_KV : I_KV + 3] = ctrl.kx, ctrl.kv
+        p[I_KR : I_KR + 3], p[I_KW : I_KW + 3] = ctrl.kr, ctrl.kw
+        p[I_SE3_LIM : I_SE3_LIM + 4] = ctrl.limits_tuple()
     p[I_LAW : I_LAW + 8] = pc.law()
     p[I_ATT_LIM : I_ATT_LIM + 4] = pc.attitude_limits()
     p[I_YAW_TANGENT] = 0.0 if s.movement.yaw_mode == "fixed" else 1.0
@@ -707,7 +808,7 @@ def fly(
     x0: np.ndarray,
     cmd0: tuple[float, ...],
     curve: Curve,
-    ctrl: TrajectoryController,
+    ctrl: Law,
     mix: Mixer,
     n_steps: int,
     ctrl_every: int,

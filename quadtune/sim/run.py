@@ -22,7 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadtune.core import frames
-from quadtune.core.controller import Controller, TrajectoryController, build_controller
+from quadtune.core.controller import (
+    Controller,
+    Se3Controller,
+    TrajectoryController,
+    build_controller,
+)
 from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
@@ -377,13 +382,13 @@ def _compiled_loop(
     ctrl_every: int,
 ) -> tuple[dict[str, np.ndarray], _Run]:
     """The same flight as :func:`_flight_loop`, in the compiled loop (same noise draws)."""
-    from quadtune.core.errors import TrajectoryError
+    from quadtune.core.errors import ConfigError
     from quadtune.sim import engine
 
-    if not isinstance(ctrl, TrajectoryController) or not engine.supported(s):
-        raise TrajectoryError(
-            "simulation: the compiled loop flies the structural law on the rigid_body and "
-            "thesis models"
+    if not isinstance(ctrl, TrajectoryController | Se3Controller) or not engine.supported(s):
+        raise ConfigError(
+            "simulation.model: the compiled loop flies the rigid_body and thesis models; "
+            f"{s.simulation.model!r} flies the Python loop"
         )
     dt = s.simulation.dt_s
     rng = np.random.default_rng(s.simulation.seed)

@@ -107,6 +107,18 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
                 "sensors.position.delay_s=0.01",
             ],
         ),
+        # the SE(3) baseline, tangent yaw, a region, noise
+        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.type=se3"]),
+        (
+            "superellipse_regions",
+            [
+                "simulation.duration_s=5",
+                "controller.type=se3",
+                *GUSTS,
+                "sensors.position.pos_noise_std_m=0.002",
+            ],
+        ),  # fmt: skip
+        ("thesis_sim", ["simulation.duration_s=5", "controller.type=se3"]),
         # a divergence: stops at the same step with the same reason
         (
             "thesis_circle",
@@ -130,15 +142,15 @@ def test_compiled_loop_covers_noise_delay_gusts_saturation_and_divergence(
         assert b.motor_saturation["steps"] > 0 and b.limits["tilt"]["steps"] > 0
 
 
-def test_the_se3_baseline_and_the_ideal_model_fly_the_python_loop() -> None:
-    path = bundled_dir() / "thesis_circle.yaml"
-    for override in ("controller.type=se3", "simulation.model=ideal"):
-        s = load_config(path, [override, "simulation.duration_s=1"])
-        assert not engine.supported(s)
-        auto, python = simulate(s), simulate(s, compiled=False)
-        np.testing.assert_array_equal(auto.log["pos"], python.log["pos"])
-        with pytest.raises(ConfigError, match="compiled loop"):
-            simulate(s, compiled=True)
+def test_the_ideal_model_flies_the_python_loop() -> None:
+    s = load_config(
+        bundled_dir() / "thesis_circle.yaml", ["simulation.model=ideal", "simulation.duration_s=1"]
+    )
+    assert not engine.supported(s)
+    auto, python = simulate(s), simulate(s, compiled=False)
+    np.testing.assert_array_equal(auto.log["pos"], python.log["pos"])
+    with pytest.raises(ConfigError, match="compiled loop"):
+        simulate(s, compiled=True)
 
 
 def test_a_point_where_grad_f_vanishes_stops_both_loops_alike() -> None:
