@@ -155,7 +155,8 @@ F_ERR = 38  # 3
 F_STOP_T, F_STOP_X, F_STOP_Y = 41, 42, 43
 F_QLAST, F_OMLAST, F_THRUST_LAST = 44, 48, 51  # the attitude, rates, thrust the law last saw
 F_POSC = 52  # 6: the position and velocity the law flew on (predicted forward by the delay)
-F_SIZE = 58
+F_FOOT = 58  # 2: the SE(3) baseline's reference point on the curve
+F_SIZE = 60
 STATUS_GRAD = 10  # the vehicle reached grad f = 0 (else a divergence code, or 0)
 # log columns: t, pos 3, vel 3, q 4, omega 3, ref 3, thrust, torque 3, motors 4, att_err 3
 LOG_WIDTH = 28
@@ -299,25 +300,15 @@ def _sense(
 def _position(
     t: float,
     p: np.ndarray,
-    tape: Any,
-    tc: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     fout: np.ndarray,
     lim: np.ndarray,
     fst: np.ndarray,
 ) -> bool:
-    """The position law on the held measurement: False where grad f = 0."""
-    x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
-    vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
-    if p[I_DELAY] > 0.0:
-        q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
-        om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
-        acc, _ = refderiv.thrust_motion(q, om, fst[F_THRUST_LAST], 0.0, p[I_ATT_LIM])
-        (x, y, d), (vx, vy, vd) = refderiv.predict_motion((x, y, d), (vx, vy, vd), acc, p[I_DELAY])
-    fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2] = x, y, d
-    fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5] = vx, vy, vd
-    tape(x, y, tc, fout)
+    """The position law at F_POSC with f's tape there in ``fout``: False where grad f = 0."""
+    x, y, d = fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2]
+    vx, vy, vd = fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5]
     f, fx, fy, fxx, fxy, fyy = fout[0], fout[1], fout[2], fout[3], fout[4], fout[5]
     gn = math.hypot(fx, fy)
     if not position.gradient_usable(gn):
@@ -343,13 +334,24 @@ def _position(
 
 
 @njit(**_JIT)
-def _control(
+def _predict(p: np.ndarray, fst: np.ndarray) -> None:
+    """The position and velocity the law flies on into F_POSC: the measurement, predicted
+    forward by controller.position_delay_s (structural law) with the last attitude and thrust."""
+    x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
+    vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
+    if p[I_DELAY] > 0.0 and p[I_SE3] == 0.0:
+        q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
+        om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
+        acc, _ = refderiv.thrust_motion(q, om, fst[F_THRUST_LAST], 0.0, p[I_ATT_LIM])
+        (x, y, d), (vx, vy, vd) = refderiv.predict_motion((x, y, d), (vx, vy, vd), acc, p[I_DELAY])
+    fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2] = x, y, d
+    fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5] = vx, vy, vd
+
+
+@njit(**_JIT)
+def _law(
     t: float,
     p: np.ndarray,
-    tape: Any,
-    tc: np.ndarray,
-    tape4: Any,
-    tc4: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     fout: np.ndarray,
@@ -358,15 +360,16 @@ def _control(
     ist: np.ndarray,
     fst: np.ndarray,
 ) -> bool:
-    """One control step of the selected law: controls in F_CTRL; False where grad f = 0."""
+    """One control step of the selected law, its tapes evaluated: controls in F_CTRL; False
+    where grad f = 0."""
     if p[I_SE3] != 0.0:
-        _se3(t, p, tape, tc, rows, verts, fout, lim, fst)
+        _se3(t, p, rows, verts, fout, lim, fst)
         return True
-    if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+    if not _position(t, p, rows, verts, fout, lim, fst):
         return False
     for j in range(7):  # the controller's attitude and rates, as it saw them
         fst[F_QLAST + j] = fst[F_ATT + j]
-    _attitude(p, tape4, tc4, f4, rows, verts, ist, fst)
+    _attitude(p, f4, rows, verts, ist, fst)
     fst[F_THRUST_LAST] = fst[F_CTRL + 3]
     return True
 
@@ -375,21 +378,17 @@ def _control(
 def _se3(
     t: float,
     p: np.ndarray,
-    tape: Any,
-    tc: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     fout: np.ndarray,
     lim: np.ndarray,
     fst: np.ndarray,
 ) -> None:
-    """The SE(3) baseline on the held measurements (Se3Controller.get_controls)."""
-    x, y = fst[F_PV], fst[F_PV + 1]
-    pos = (x, y, fst[F_PV + 2])
+    """The SE(3) baseline on the held measurements (Se3Controller.get_controls), with f's
+    tape in ``fout`` at the foot F_FOOT."""
+    pos = (fst[F_PV], fst[F_PV + 1], fst[F_PV + 2])
     vel = (fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5])
-    tape(x, y, tc, fout)
-    qx, qy = se3.path_foot(x, y, fout[0], fout[1], fout[2])
-    tape(qx, qy, tc, fout)
+    qx, qy = fst[F_FOOT], fst[F_FOOT + 1]
     z_ref, v_ref = movement.region_refs(qx, qy, rows, verts, p[I_Z_REF], p[I_V_REF])
     x_d, v_d, a_d, yaw = se3.path_reference(
         qx, qy, fout[1], fout[2], fout[3], fout[4], fout[5], z_ref, v_ref, p[I_LAW + 5],
@@ -432,8 +431,6 @@ def _record(lim: np.ndarray, k: int, active: bool, t: float, dt: float) -> None:
 @njit(**_JIT)
 def _attitude(
     p: np.ndarray,
-    tape4: Any,
-    tc4: np.ndarray,
     f4: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
@@ -446,7 +443,7 @@ def _attitude(
     ref = (fst[F_REF], fst[F_REF + 1], fst[F_REF + 2])
     dt = p[I_CTRL_DT]
     if p[I_ANALYTIC] != 0.0:
-        _ref_derivatives(p, tape4, tc4, f4, rows, verts, fst)
+        _ref_derivatives(p, f4, rows, verts, fst)
     elif p[I_FILTERED] != 0.0 and dt > 0.0:
         if ist[S_HAS_PREV] != 0:
             prev = (fst[F_PREV], fst[F_PREV + 1], fst[F_PREV + 2])
@@ -477,17 +474,15 @@ def _attitude(
 @njit(**_JIT)
 def _ref_derivatives(
     p: np.ndarray,
-    tape4: Any,
-    tc4: np.ndarray,
     f4: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     fst: np.ndarray,
 ) -> None:
     """The analytic reference derivatives (core.refderiv, along the thrust's motion) into
-    F_D and F_DD, as PositionController.reference_derivatives gives them."""
+    F_D and F_DD, as PositionController.reference_derivatives gives them (the 4th-order
+    tape at F_POSC in ``f4``)."""
     x, y = fst[F_POSC], fst[F_POSC + 1]
-    tape4(x, y, tc4, f4)
     d = (f4[0], f4[1], f4[2], f4[3], f4[4], f4[5], f4[6], f4[7], f4[8], f4[9], f4[10], f4[11],
          f4[12], f4[13], f4[14])  # fmt: skip
     z_ref, v_ref = movement.region_refs(x, y, rows, verts, p[I_Z_REF], p[I_V_REF])
@@ -648,7 +643,17 @@ def _fly(
             _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst)
             if i % ctrl_every == 0:
                 _gust(p, body, kicks, ist, fst)
-                if not _control(t, p, tape, tc, tape4, tc4, rows, verts, fout, f4, lim, ist, fst):
+                _predict(p, fst)
+                # the tapes are called here, not in the helpers: a first-class function
+                # passed on to another compiled function costs ~50x a direct call
+                pn, pe = fst[F_POSC], fst[F_POSC + 1]
+                tape(pn, pe, tc, fout)
+                if p[I_SE3] != 0.0:
+                    fst[F_FOOT], fst[F_FOOT + 1] = se3.path_foot(pn, pe, fout[0], fout[1], fout[2])
+                    tape(fst[F_FOOT], fst[F_FOOT + 1], tc, fout)
+                elif p[I_ANALYTIC] != 0.0:
+                    tape4(pn, pe, tc4, f4)
+                if not _law(t, p, rows, verts, fout, f4, lim, ist, fst):
                     ist[S_STATUS], fst[F_STOP_T] = STATUS_GRAD, t
                     break
                 _actuate(p, u, ist, fst)
