@@ -91,6 +91,11 @@ def _represent_float(representer: Any, value: float) -> Any:
     return representer.represent_scalar("tag:yaml.org,2002:float", _float_text(value))
 
 
+def _represent_none(representer: Any, value: None) -> Any:
+    """``null`` spelled out (ruamel would leave the value empty, ``key:``)."""
+    return representer.represent_scalar("tag:yaml.org,2002:null", "null")
+
+
 def _yaml() -> Any:
     from ruamel.yaml import YAML
     from ruamel.yaml.representer import RoundTripRepresenter
@@ -99,6 +104,7 @@ def _yaml() -> Any:
         pass
 
     _Representer.add_representer(float, _represent_float)
+    _Representer.add_representer(type(None), _represent_none)
     y = YAML(typ="rt")
     y.Representer = _Representer
     y.preserve_quotes = True
@@ -230,15 +236,13 @@ def _check_loads(path: Path, what: str) -> None:
 
 
 def _validate(text: str, path: Path, what: str) -> None:
-    """Read the new text as the config loader would (PyYAML, then the typed build)."""
-    import yaml
-
-    from quadtune.config import build_scenario
+    """Read the new text as the config loader would (its YAML reader, then the typed build)."""
+    from quadtune.config import build_scenario, parse_yaml
 
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:  # pragma: no cover - ruamel wrote it
-        raise ConfigError(f"{path}: the new text does not parse ({exc}); left unchanged") from None
+        raw = parse_yaml(text, str(path))
+    except ConfigError as exc:  # pragma: no cover - ruamel wrote it
+        raise ConfigError(f"{exc}; {path} left unchanged") from None
     try:
         build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:

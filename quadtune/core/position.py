@@ -1,4 +1,4 @@
-"""The structural-synthesis position controller (thesis 3.2.1, design section 3), in NED.
+"""The structural-synthesis position controller, in NED (docs/control-law.md section 3).
 
 Given the horizontal position and velocity, it imposes ``S' = -alpha S`` on
 
@@ -24,7 +24,7 @@ from quadtune.core.errors import TrajectoryError
 from quadtune.core.limits import LimitCounter
 from quadtune.core.movement import MovementField
 from quadtune.core.params import G_M_S2, Controller, Gains, Movement, Vehicle
-from quadtune.core.trajectory import Curve
+from quadtune.core.trajectory import Curve, level_curvature
 
 
 class PositionOutput(NamedTuple):
@@ -258,7 +258,7 @@ def structural_accel(
     dnx, dny = (hvx - nx * nh) / gn, (hvy - ny * nh) / gn
     dtx, dty = -s * dny, s * dnx
     if adaptive != 0.0:
-        kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
+        kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
         if kappa > 0.0:
             v_ref = min(v_ref, math.sqrt(a_lat_max / kappa))
     speed_t = tx * vx + ty * vy

@@ -17,6 +17,7 @@ import math
 
 from quadtune.core.frames import euler_from_quat_s, quat_from_dcm_s
 from quadtune.core.params import G_M_S2
+from quadtune.core.trajectory import level_curvature
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -46,7 +47,7 @@ def path_reference(
     m/s^2, rad): v_ref along the tangent, the level curve's centripetal acceleration."""
     gn = math.sqrt(fx * fx + fy * fy)
     tx, ty = -sigma * fy / gn, sigma * fx / gn
-    kappa_signed = (fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / gn**3
+    kappa_signed = level_curvature(fx, fy, fxx, fxy, fyy)
     # centripetal acceleration points against grad f where the level set bends away from it
     nx, ny = fx / gn, fy / gn
     acc = -kappa_signed * v_ref * v_ref

@@ -5,7 +5,7 @@ go through the same symbolic machinery as user expressions (:mod:`quadtune.core.
 shape has exact first and second derivatives.
 
 At build time the curve is traced by predictor-corrector continuation into a dense, ordered
-polyline, and the thesis's constraints (design section 2) are checked on it:
+polyline, and the thesis's constraints (docs/control-law.md section 2) are checked on it:
 
 - the gradient must not vanish on the path;
 - a closed curve must not cross itself (segment intersections of the dense sampling).
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,8 @@ from quadtune.core.params import Trajectory
 F64 = NDArray[np.float64]
 PolylineSearch = Callable[[F64, F64], F64]  # (polyline (M, 2), points (N, 2)) -> feet (N, 2)
 _GRID = 181  # zero-crossing search grid per axis
+T = TypeVar("T", float, F64)
+
 _TURN_PER_STEP_RAD = 0.005  # tracing step bounded by curvature: at most this turn per step
 
 
@@ -58,6 +60,15 @@ def shape_formula(spec: Trajectory) -> str:
         return f"{scale!r} * (sqrt(({u} / {a!r})**2 + ({v} / {b!r})**2) - 1)"
     n = spec.exponent
     return f"{scale!r} * ((abs({u} / {a!r})**{n!r} + abs({v} / {b!r})**{n!r})**{1 / n!r} - 1)"
+
+
+def level_curvature(fx: T, fy: T, fxx: T, fxy: T, fyy: T) -> T:
+    """Signed curvature (1/m) of the level curve of f, from its first and second derivatives.
+
+    ``(fy^2 fxx - 2 fx fy fxy + fx^2 fyy) / |grad f|^3``: positive where the curve bends away
+    from ``grad f`` (docs/control-law.md section 8). Floats or arrays alike.
+    """
+    return (fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / (fx * fx + fy * fy) ** 1.5
 
 
 class Curve:
@@ -123,11 +134,10 @@ class Curve:
             return np.asarray(self._vtape0(x, y)[0], dtype=float) + np.zeros(np.shape(x))
 
     def curvature(self, x: F64, y: F64) -> F64:
-        """Curvature (1/m) of the level curve of f through each point (design section 8)."""
+        """Curvature (1/m) of the level curve of f at each point (docs/control-law.md section 8)."""
         f, fx, fy, fxx, fxy, fyy = self.eval(x, y)
-        g2 = fx * fx + fy * fy
         with np.errstate(all="ignore"):
-            return np.abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / g2**1.5
+            return np.abs(level_curvature(fx, fy, fxx, fxy, fyy))
 
     def sigma(self, direction: str) -> float:
         """Sign of the tangent J grad f / |grad f| that travels ``direction``.
@@ -197,11 +207,6 @@ class Curve:
                 f"{self.where}: the gradient of f vanishes on the path near x={x:.4g}, y={y:.4g} m "
                 f"(|grad f| = {g[i]:.3g}); the law needs grad f != 0 on f = 0"
             )
-
-    def gradient_norm(self, x: float, y: float) -> float:
-        """|grad f| at a point."""
-        _, fx, fy = self._tape1(x, y)
-        return math.hypot(fx, fy)
 
 
 def _newton_step(
@@ -318,7 +323,7 @@ def _march(curve: Curve, start: F64, sign: float, h_max: float) -> tuple[F64, bo
                 f"{curve.where}: the gradient of f vanishes on the path near "
                 f"x={p[0]:.4g}, y={p[1]:.4g} m; the law needs grad f != 0 on f = 0"
             )
-        kappa = abs(fy * fy * fxx - 2 * fx * fy * fxy + fx * fx * fyy) / g**3
+        kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
         h = min(h_max, _TURN_PER_STEP_RAD / kappa) if kappa > 0 else h_max
         h = max(h, 1e-6)
         t = np.array([-fy, fx]) * (sign / g)

@@ -39,6 +39,7 @@ from quadtune.core import (
     position,
     refderiv,
     se3,
+    trajectory,
 )
 from quadtune.core.attitude import AttitudeController
 from quadtune.core.controller import Se3Controller, TrajectoryController
@@ -53,15 +54,16 @@ from quadtune.sim.plant import RigidBody, ThesisModel
 def _drop_stale_cache() -> None:
     """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
     functions are dropped from the cache whenever one of those sources changed."""
-    deps = (frames, movement, limits, position, attitude, mixer, refderiv, se3, kernels)
+    deps = (frames, movement, limits, position, attitude, mixer, refderiv, se3, trajectory, kernels)
     try:
         digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
         cache = Path(__file__).parent / "__pycache__"
         stamp = cache / "engine.sources.sha256"
         if stamp.is_file() and stamp.read_text() == digest.hexdigest():
             return
-        for f in cache.glob("engine.*.nb[ic]"):
-            f.unlink(missing_ok=True)
+        for pattern in ("engine.*.nb[ic]", "kernels.*.nb[ic]"):
+            for f in cache.glob(pattern):
+                f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:  # a read-only install: its sources do not change either
@@ -89,6 +91,8 @@ for _fn in (
     kernels.noisy_quat_s,
     kernels.divergence_code,
     frames.quat_from_dcm_s,
+    frames.quat_multiply_s,
+    trajectory.level_curvature,
     se3.path_foot,
     se3.path_reference,
     se3.force_command,
@@ -162,15 +166,15 @@ STATUS_GRAD = 10  # the vehicle reached grad f = 0 (else a divergence code, or 0
 LOG_WIDTH = 28
 LOG_SLICES = {
     "t_s": (0, 1),
-    "pos": (1, 4),
-    "vel": (4, 7),
-    "q": (7, 11),
-    "omega": (11, 14),
-    "ref": (14, 17),
+    "pos_ned_m": (1, 4),
+    "vel_ned_m_s": (4, 7),
+    "q_ned_frd": (7, 11),
+    "omega_frd_rad_s": (11, 14),
+    "euler_ref_rad": (14, 17),
     "thrust_n": (17, 18),
-    "torque_nm": (18, 21),
-    "motors_n": (21, 25),
-    "att_err": (25, 28),
+    "torque_frd_nm": (18, 21),
+    "motor_thrust_n": (21, 25),
+    "att_err_rad": (25, 28),
 }
 
 _A1 = types.float64[::1]

@@ -1,4 +1,4 @@
-"""Plant models (design section 1) with a fixed-step RK4 integrator.
+"""Plant models (docs/control-law.md section 1) with a fixed-step RK4 integrator.
 
 - :class:`RigidBody`: NED/FRD, quaternion attitude, Euler's equations ``I w' = tau - w x I w``,
   per-motor first-order lag with saturation, centre-of-mass offset torque, wind drag.
@@ -15,12 +15,12 @@ lists, and converts its state to the common :class:`VehicleState` only at the bo
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from quadtune.core import frames
-from quadtune.core.mixer import ROTOR_CCW, rotor_positions_frd_m
+from quadtune.core.mixer import ROTOR_CCW, com_torque_frd_nm, rotor_positions_frd_m
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.sim import kernels
 
@@ -38,19 +38,20 @@ class VehicleState:
     motor_thrust_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class RigidBodyLayout:
-    """Slices of the rigid body's flat state vector; the size derives from the fields."""
+Quat = tuple[float, float, float, float]
 
-    pos: tuple[int, int] = (0, 3)
-    vel: tuple[int, int] = (3, 6)
-    q: tuple[int, int] = (6, 10)
-    omega: tuple[int, int] = (10, 13)
-    motors: tuple[int, int] = (13, 17)
 
-    @property
-    def size(self) -> int:
-        return max(getattr(self, f.name)[1] for f in fields(self))
+def rigid_parts(v: Sequence[float]) -> tuple[Vec3, Vec3, Quat, Vec3]:
+    """(pos_ned_m, vel_ned_m_s, q_ned_frd, omega_frd_rad_s) of a flat rigid-body state.
+
+    The flat state is [pos(3), vel(3), q(4), omega(3), motor thrust(4)], as the kernels'; plain
+    indexing, since the loop calls this every step.
+    """
+    return (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8], v[9]), (v[10], v[11], v[12])
+
+
+def _vec3(a: Sequence[float] | np.ndarray) -> Vec3:
+    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 def rk4_step(
@@ -73,11 +74,9 @@ def rk4_step(
 class RigidBody:
     """Quaternion rigid body with four lagged, saturating motors (NED/FRD).
 
-    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled when numba is
-    available); this class holds the parameters and converts states at the boundary.
+    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled by numba); this class
+    holds the parameters and converts states at the boundary.
     """
-
-    layout = RigidBodyLayout()
 
     def __init__(self, scenario: Scenario) -> None:
         v = scenario.vehicle
@@ -111,28 +110,15 @@ class RigidBody:
     def state(self, x: Sequence[float]) -> VehicleState:
         """VehicleState from the flat state."""
         v = [float(a) for a in x]
-        return VehicleState(
-            (v[0], v[1], v[2]),
-            (v[3], v[4], v[5]),
-            (v[6], v[7], v[8], v[9]),
-            (v[10], v[11], v[12]),
-            (v[13], v[14], v[15], v[16]),
-        )
+        return VehicleState(*rigid_parts(v), (v[13], v[14], v[15], v[16]))
 
     def disturbance_torque_frd_nm(self, thrust_n: float) -> Vec3:
         """Torque about the CoM of the thrust, for a CoM offset r (FRD): (r_y T, -r_x T, 0)."""
-        return (self.com[1] * thrust_n, -self.com[0] * thrust_n, 0.0)
+        return com_torque_frd_nm(self.com, thrust_n)
 
-    def set_wind(self, wind_ned_m_s: Sequence[float]) -> None:
+    def set_wind(self, wind_ned_m_s: Sequence[float] | np.ndarray) -> None:
         """The air's velocity (NED, m/s) the drag acts against, until the next call."""
         self.params[kernels.P_WIND : kernels.P_WIND + 3] = wind_ned_m_s
-
-    def rhs(self, t: float, x: Sequence[float], motor_cmd_n: Sequence[float]) -> np.ndarray:
-        """State derivative for motor thrust commands (N), checked."""
-        if len(x) != self.layout.size or len(motor_cmd_n) != 4:
-            raise ValueError(f"expected {self.layout.size} states and 4 commands")
-        cmd = np.clip(np.asarray(motor_cmd_n, dtype=float), 0.0, self.f_max)
-        return kernels.rigid_rhs(np.asarray(x, dtype=float), cmd, self.params)
 
     def step(self, t: float, x: np.ndarray, motor_cmd_n: Sequence[float], h: float) -> np.ndarray:
         """Advance by h with the commands (N, clipped to [0, F_max]) held."""
@@ -175,8 +161,8 @@ class ThesisModel:
         )
         return np.array([float(v) for part in parts for v in part])
 
-    def state(self, x: Sequence[float]) -> VehicleState:
-        pos, vel, q, omega = kernels.thesis_state_s(x)  # type: ignore[arg-type]
+    def state(self, x: np.ndarray) -> VehicleState:
+        pos, vel, q, omega = kernels.thesis_state_s(x)
         return VehicleState(pos, vel, q, omega)
 
     def set_input(self, torque_frd_nm: Vec3, thrust_n: float) -> None:

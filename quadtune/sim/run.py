@@ -18,6 +18,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -40,25 +41,35 @@ from quadtune.sim.kernels import (
     divergence_code,
     noisy_quat_s,
 )
-from quadtune.sim.plant import IdealInnerLoop, RigidBody, ThesisModel, VehicleState
+from quadtune.sim.plant import (
+    IdealInnerLoop,
+    RigidBody,
+    ThesisModel,
+    VehicleState,
+    rigid_parts,
+)
 
+#: The keys of :attr:`SimResult.log`, in the order of a loop's log rows: time; true position,
+#: velocity (NED), attitude (FRD in NED, scalar first) and body rates (FRD); the reference
+#: (roll, pitch, yaw); the commanded total thrust and torque (FRD); the motor thrust commands
+#: (PX4 order); the attitude error E of the structural law (zeros for other controllers).
 LOG_FIELDS = (
     "t_s",
-    "pos",
-    "vel",
-    "q",
-    "omega",
-    "ref",
+    "pos_ned_m",
+    "vel_ned_m_s",
+    "q_ned_frd",
+    "omega_frd_rad_s",
+    "euler_ref_rad",
     "thrust_n",
-    "torque_nm",
-    "motors_n",
-    "att_err",
+    "torque_frd_nm",
+    "motor_thrust_n",
+    "att_err_rad",
 )
 
 
 @dataclass
 class SimResult:
-    """What a run produced; ``log`` arrays are sampled at the log rate (true state)."""
+    """What a run produced; ``log`` arrays (keys :data:`LOG_FIELDS`) at the log rate, true state."""
 
     scenario: Scenario
     curve: Curve
@@ -270,13 +281,7 @@ class _RigidPlant:
         self.x0 = self.body.initial(start)
 
     def read(self, x: np.ndarray) -> tuple:
-        v = x.tolist()
-        return (
-            (v[0], v[1], v[2]),
-            (v[3], v[4], v[5]),
-            (v[6], v[7], v[8], v[9]),
-            (v[10], v[11], v[12]),
-        )
+        return rigid_parts(x.tolist())
 
     def actuate(self, controls: tuple[float, float, float, float]) -> bool:
         self.cmds, saturated = self.mixer.mix(*controls)
@@ -299,7 +304,7 @@ class _ThesisPlant:
         self.x0 = self.model.initial(start)
         self.model.set_input((0.0, 0.0, 0.0), s.vehicle.mass_kg * G_M_S2)
 
-    def read(self, x: list[float]) -> tuple:
+    def read(self, x: np.ndarray) -> tuple:
         st = self.model.state(x)
         return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
@@ -307,7 +312,7 @@ class _ThesisPlant:
         self.model.set_input(controls[:3], controls[3])
         return False
 
-    def advance(self, t: float, x: list[float], h: float) -> list[float]:
+    def advance(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
         return self.model.step(t, x, h)
 
     def set_wind(self, wind_ned_m_s: np.ndarray) -> None:
@@ -332,7 +337,7 @@ def _flight_loop(
     plant: _RigidPlant | _ThesisPlant
     plant = _ThesisPlant(s, start) if sim.model == "thesis" else _RigidPlant(s, mixer, start)
     read, actuate, advance = plant.read, plant.actuate, plant.advance
-    x = plant.x0
+    x: Any = plant.x0  # the plant's own state vector: an array (rigid) or a list (thesis)
     log_every = _every(sim.log_rate_hz, dt)
     report_every = max(1, n_steps // 50)
     bound = sim.bound_m
@@ -459,14 +464,7 @@ def _ideal_loop(
     return rows, run
 
 
-def _read(plant: RigidBody | ThesisModel | IdealInnerLoop, x: list[float]) -> tuple:
-    if isinstance(plant, RigidBody):
-        return (
-            (x[0], x[1], x[2]),
-            (x[3], x[4], x[5]),
-            (x[6], x[7], x[8], x[9]),
-            (x[10], x[11], x[12]),
-        )
+def _read(plant: IdealInnerLoop, x: list[float]) -> tuple:
     st = plant.state(x)
     return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
