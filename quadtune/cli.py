@@ -193,12 +193,13 @@ def design(
 ) -> None:
     """Gains and limits from a settle time and a speed; the speed envelope of the curve.
 
-    Exit codes: 0 feasible; 2 bad option or config; 12 infeasible request (refused: the binding
+    Exit codes: 0 feasible; 2 bad option or config; 20 infeasible request (refused: the binding
     constraint and the largest feasible value are printed, also with --json).
     """
     import json
 
-    from quadtune.commands.design import INFEASIBLE_EXIT, DesignOptions, run_design
+    from quadtune.commands.design import DesignOptions, run_design
+    from quadtune.core.errors import InfeasibleDesign
     from quadtune.render.design import design_json, design_renderables, written_lines
 
     opts = DesignOptions(
@@ -218,8 +219,7 @@ def design(
     for line in written_lines(result):
         typer.echo(line, err=json_out)
     if not result.feasible:
-        typer.echo(f"error: {result.config}: {result.refusal}", err=True)
-        raise typer.Exit(INFEASIBLE_EXIT)
+        raise InfeasibleDesign(f"{result.config}: {result.refusal}")
 
 
 @app.command()

@@ -28,8 +28,6 @@ from quadtune.resources import scenario_path
 
 __all__ = ["DesignOptions", "DesignResult", "RegionEnvelope", "run_design", "design_settings"]
 
-#: Exit code of a refused (infeasible) request.
-INFEASIBLE_EXIT = 12
 GAIN_DECIMALS = 4
 
 
@@ -41,6 +39,7 @@ class DesignOptions:
     speed_m_s: float | None = None  # None: the config's movement.v_ref_m_s
     verify: bool = False
     optimize: bool = False
+    optimize_evaluations: int = 16  # simulated flights the refinement may spend
     write_path: Path | None = None
     rules: D.DesignRules = D.DesignRules()
 
@@ -113,7 +112,9 @@ def _worst(b: dict[str, D.Budget]) -> D.Budget:
 
 def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str]:
     """The largest speed (m/s) at which every budget holds on the masked samples, and the
-    constraint that binds there: a scan for the first crossing, then brentq."""
+    constraint that binds there: a scan for the first crossing, then brentq. ``(inf, "none")``
+    when nothing binds up to twice the speed the tilt alone allows (a straight path, or a speed
+    the law adapts to the curvature)."""
     from scipy.optimize import brentq
 
     def excess(v: float) -> float:
@@ -121,15 +122,17 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
 
     kmax = float(np.max(ctx.samples.kappa_1_m[mask]))
     v_tilt = math.sqrt(ctx.tilt_limit / kmax) if kmax > 0 else 50.0
-    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 17)[1:]
+    grid = np.linspace(0.0, 2.0 * max(v_tilt, 0.5), 13)[1:]
     lo = 0.0
     for v in grid:
         if excess(float(v)) > 0.0:
             root = float(brentq(excess, lo, float(v), xtol=2e-4)) if lo > 0 else 0.0
-            binding = _worst(_budgets_at(ctx, gains, mask, root + 2e-4)).name
+            if root > 0 and excess(root) > 0.0:
+                root = max(root - 2e-4, lo)  # the feasible side of the bracket
+            binding = _worst(_budgets_at(ctx, gains, mask, root + 4e-4)).name
             return root, binding
         lo = float(v)
-    return float(grid[-1]), "none within " + f"{grid[-1]:.3g} m/s"
+    return math.inf, "none"  # no budget binds up to twice the tilt-bound speed
 
 
 @dataclass(frozen=True)
@@ -148,7 +151,7 @@ def _context(scenario: Scenario, rules: D.DesignRules) -> _Context:
     return _Context(
         scenario,
         curve,
-        D.path_samples(curve, scenario, 240),
+        D.path_samples(curve, scenario, 160),
         rules,
         D.position_delay_s(scenario),
         tilt,
@@ -342,7 +345,7 @@ def _transient_tail_m(ctx: _Context, gains: Gains) -> float:
     t = np.arange(0.0, sim.duration_s + 1e-9, 1.0 / sim.log_rate_hz)
     t = t[t >= t0]
     f = guaranteed_series(s, ctx.curve, p0, v0, t)["F"] / max(
-        ctx.curve.gradient_norm(*p0[:2]), 1e-12
+        math.hypot(*ctx.curve.eval_s(p0[0], p0[1])[1:3]), 1e-12
     )
     return float(np.sqrt(np.mean(f * f))) if len(f) else 0.0
 
@@ -353,9 +356,9 @@ def _steady_saturation(sim: Any, t0: float) -> dict[str, float]:
     t = log["t_s"]
     sel = t >= t0
     fmax = sim.scenario.vehicle.motor_max_thrust_n
-    motors = log["motors_n"][sel]
+    motors = log["motor_thrust_n"][sel]
     sat = np.any((motors >= fmax - 1e-9) | (motors <= 1e-9), axis=1)
-    ref = log["ref"][sel]
+    ref = log["euler_ref_rad"][sel]
     tilt = np.degrees(np.arccos(np.clip(np.cos(ref[:, 0]) * np.cos(ref[:, 1]), -1, 1)))
     at_cap = tilt >= sim.scenario.controller.tilt_max_deg - 1e-6
     dt = 1.0 / sim.scenario.simulation.log_rate_hz
@@ -386,7 +389,7 @@ def _verify(
     xt = tracking(sim).cross_track_m
     band = max(opts.rules.settle_fraction * float(abs(xt[0])), opts.rules.tolerance_m)
     settled = transient.settle_time(sim.log["t_s"], xt, band)
-    q = sim.log["q"][sim.log["t_s"] >= t0]
+    q = sim.log["q_ned_frd"][sim.log["t_s"] >= t0]
     tilt = np.degrees(np.arccos(np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1, 1)))
     sat = _steady_saturation(sim, t0)
     rms = m["rms_xy_m"]
@@ -461,7 +464,9 @@ def _optimize(
         return c
 
     z0 = np.log([p_att0, p_pos0])
-    res = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": 16, "xatol": 0.02})
+    res = minimize(
+        cost, z0, method="Nelder-Mead", options={"maxfev": opts.optimize_evaluations, "xatol": 0.02}
+    )
     best = min(evals, key=lambda e: e[2])
     start = evals[0]
     return {

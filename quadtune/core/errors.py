@@ -12,6 +12,7 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
+    ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
     └── LinkError(OSError)               MAVLink transport or protocol failure
         ├── LinkTimeout(TimeoutError)    no answer within the timeout
         └── VehicleStateError            the vehicle refuses (armed, missing names, types)
@@ -101,3 +102,9 @@ class VehicleStateError(LinkError):
     """The vehicle state forbids the operation (armed, missing parameters, type mismatch)."""
 
     exit_code = 11
+
+
+class InfeasibleDesign(QuadtuneError, ValueError):
+    """``design`` refused the request: a budget or the time-scale separation forbids it."""
+
+    exit_code = 20
