@@ -148,7 +148,7 @@ def test_the_ideal_model_flies_the_python_loop() -> None:
     )
     assert not engine.supported(s)
     auto, python = simulate(s), simulate(s, compiled=False)
-    np.testing.assert_array_equal(auto.log["pos"], python.log["pos"])
+    np.testing.assert_array_equal(auto.log["pos_ned_m"], python.log["pos_ned_m"])
     with pytest.raises(ConfigError, match="compiled loop"):
         simulate(s, compiled=True)
 
