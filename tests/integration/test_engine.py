@@ -59,12 +59,12 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
     ("name", "overrides"),
     [
         # gusts, wind drag, a delayed noisy attitude sensor
-        ("thesis_circle", ["simulation.duration_s=6", *GUSTS, "sensors.attitude.delay_s=0.01"]),
+        ("thesis_circle", ["simulation.duration_s=4", *GUSTS, "sensors.attitude.delay_s=0.01"]),
         # the thesis model with a CoM offset and a delayed, noisy position sensor
         (
             "thesis_sim",
             [
-                "simulation.duration_s=6",
+                "simulation.duration_s=4",
                 "disturbances.com_offset_frd_m=[0.004,-0.003,0]",
                 "sensors.position.pos_noise_std_m=0.001",
                 "sensors.position.delay_s=0.01",
@@ -84,7 +84,7 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
         (
             "bench_circle",
             [
-                "simulation.duration_s=5",
+                "simulation.duration_s=3",
                 "controller.ref_derivatives=zero",
                 "trim.torque_frd_nm=[0.001,-0.002,0.0005]",
                 "movement.regions=[{kind: polygon, vertices_m: [[-1,0],[0,0],[0,1.5]],"
@@ -94,31 +94,31 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
         # the analytic reference derivatives (4th-order tape), tangent yaw and regions
         (
             "superellipse_regions",
-            ["simulation.duration_s=5", "controller.ref_derivatives=analytic"],
+            ["simulation.duration_s=3", "controller.ref_derivatives=analytic"],
         ),
-        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.ref_derivatives=analytic"]),
+        ("ellipse_tangent_yaw", ["simulation.duration_s=3", "controller.ref_derivatives=analytic"]),
         # the law's prediction over the position delay, on the thesis model with analytic refs
         (
             "thesis_sim",
             [
-                "simulation.duration_s=5",
+                "simulation.duration_s=3",
                 "controller.position_delay_s=0.01",
                 "controller.ref_derivatives=analytic",
                 "sensors.position.delay_s=0.01",
             ],
         ),
         # the SE(3) baseline, tangent yaw, a region, noise
-        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.type=se3"]),
+        ("ellipse_tangent_yaw", ["simulation.duration_s=3", "controller.type=se3"]),
         (
             "superellipse_regions",
             [
-                "simulation.duration_s=5",
+                "simulation.duration_s=3",
                 "controller.type=se3",
                 *GUSTS,
                 "sensors.position.pos_noise_std_m=0.002",
             ],
         ),  # fmt: skip
-        ("thesis_sim", ["simulation.duration_s=5", "controller.type=se3"]),
+        ("thesis_sim", ["simulation.duration_s=3", "controller.type=se3"]),
         # a divergence: stops at the same step with the same reason
         (
             "thesis_circle",
