@@ -9,7 +9,8 @@ to 1 cm in x and y, k_f and alpha_f +-30 %, each with its own seed), fly them al
 (parameters and every ``metrics.json`` key) to ``results.csv`` with pandas. Its wall time, from
 the process's start to the file, is the number the target names: <= 30 s for 1,000 runs on this
 2-core machine. The child also reports where its time went (imports and JIT cache load, the
-batch, the file).
+batch, the file), the CPU seconds the batch used (over all its threads) and the load average, since
+other work on a shared machine stretches the wall time.
 
 Baselines, measured in the same run on the same machine:
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -66,15 +68,16 @@ for i in range(n):
     scenarios.append(s)
     rows.append({"vehicle.mass_kg": mass, "disturbances.com_offset_frd_m": list(com),
                  "gains.k_f": k_f, "gains.alpha_f": alpha_f, "simulation.seed": i})
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 runs = run_batch(scenarios, threads=threads or None)
-t_batch = time.perf_counter() - t1
+t_batch, cpu_batch = time.perf_counter() - t1, time.process_time() - c1
 t2 = time.perf_counter()
 metrics = pd.json_normalize([b.metrics for b in runs])
 table = pd.concat([pd.DataFrame(rows), metrics], axis=1).assign(wall_s=[b.wall_s for b in runs])
 table.to_csv(out, index=False)
 t_write = time.perf_counter() - t2
-print(json.dumps({"import_s": t_import, "batch_s": t_batch, "write_s": t_write,
+print(json.dumps({"import_s": t_import, "batch_s": t_batch, "batch_cpu_s": cpu_batch,
+                  "write_s": t_write, "load_avg": __import__("os").getloadavg()[0],
                   "diverged": sum(b.diverged is not None for b in runs),
                   "sim_wall_mean_s": float(np.mean([b.metrics["sim_wall_s"] for b in runs])),
                   "run_wall_mean_s": float(np.mean([b.wall_s for b in runs])),
@@ -158,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         f"  start to results.csv: {batch['wall_s']:.2f} s (imports and JIT cache "
         f"{batch['import_s']:.2f} s, run_batch {batch['batch_s']:.2f} s, "
         f"CSV {batch['write_s']:.2f} s); {batch['diverged']} diverged"
+    )
+    print(
+        f"  run_batch used {batch['batch_cpu_s']:.1f} CPU s (all threads; the load average was "
+        f"{batch['load_avg']:.1f} on {os.cpu_count()} cores: the machine was shared)"
     )
     print(
         f"  per run: compiled flight {batch['sim_wall_mean_s'] * 1e3:.1f} ms, flight and "
