@@ -72,6 +72,16 @@ def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set")
         value = yaml.safe_load(text) if text.strip() else None
     except yaml.YAMLError:
         raise ConfigError(f"--set {key}: cannot parse value {text!r}") from None
+    set_value(raw, key, value, source)
+
+
+def set_value(raw: dict[str, Any], key: str, value: Any, source: Path | str = "--set") -> None:
+    """Set ``key.path`` (or one element, ``key.path[i]``) in the raw mapping, in place.
+
+    The key path is checked against the dataclasses (unknown keys are errors); the value is
+    checked later, with everything else, by :func:`build_scenario`.
+    """
+    key, index = _split_index(key, source)
     parts = key.split(".")
     node: Any = raw
     cls: Any = P.Scenario
@@ -80,8 +90,41 @@ def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set")
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
             raise ConfigError(f"{source}: {'.'.join(parts[: depth + 1])}: expected a mapping")
-    _field_type(cls, parts[-1], key, source)
+    tp = _field_type(cls, parts[-1], key, source)
+    if index is not None:
+        value = _with_element(node.get(parts[-1], _default(cls, parts[-1])), tp, index, value)
+        if value is None:
+            raise ConfigError(f"{source}: {key}[{index}]: not an element of a fixed-length list")
     node[parts[-1]] = value
+
+
+def _split_index(key: str, source: Path | str) -> tuple[str, int | None]:
+    """``a.b[2]`` -> (``a.b``, 2); ``a.b`` -> (``a.b``, None)."""
+    if not key.endswith("]"):
+        return key, None
+    base, _, idx = key[:-1].partition("[")
+    if not idx.isdigit():
+        raise ConfigError(f"{source}: {key}: expected key.path or key.path[index]")
+    return base, int(idx)
+
+
+def _default(cls: Any, name: str) -> Any:
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None if f.default is dataclasses.MISSING else f.default
+
+
+def _with_element(current: Any, tp: Any, index: int, value: Any) -> list[Any] | None:
+    """``current`` (a fixed-length list) with element ``index`` replaced, or None if it is not."""
+    args = get_args(tp)
+    if get_origin(tp) is not tuple or (len(args) == 2 and args[1] is Ellipsis):
+        return None
+    if index >= len(args) or not isinstance(current, list | tuple) or len(current) != len(args):
+        return None
+    out = list(current)
+    out[index] = value
+    return out
 
 
 def build_scenario(raw: Mapping[str, Any], source: str = "<config>") -> P.Scenario:

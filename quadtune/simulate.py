@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadtune.config import load_config
+from quadtune.core.params import Scenario
 from quadtune.fileio import atomic_write_text
 
 
@@ -34,16 +35,25 @@ def run_simulation(
     progress: Callable[[float], None] | None = None,
 ) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
-    from quadtune.sim.metrics import compute_metrics, deviations, guaranteed
-    from quadtune.sim.run import simulate
-    from quadtune.sim.ulog_out import write_sim_ulog
-
     scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
+    return simulate_scenario(scenario, out, config.stem, plots, progress)
+
+
+def simulate_scenario(
+    scenario: Scenario,
+    out: Path,
+    name: str,
+    plots: bool = True,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationOutput:
+    """Fly a validated scenario; write ``out/<name>.ulg``, ``out/metrics.json`` and plots."""
+    from quadtune.sim.metrics import deviations, fly, guaranteed
+    from quadtune.sim.ulog_out import write_sim_ulog
+
     out.mkdir(parents=True, exist_ok=True)
-    result = simulate(scenario, progress)
-    metrics = compute_metrics(result, scenario.controller.type)
-    files = [out / f"{config.stem}.ulg", out / "metrics.json"]
+    result, metrics = fly(scenario, progress)
+    files = [out / f"{name}.ulg", out / "metrics.json"]
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
     if plots and len(result.log["t_s"]) > 1:

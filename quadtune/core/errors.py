@@ -12,9 +12,10 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
-    └── LinkError(OSError)               MAVLink transport or protocol failure
-        ├── LinkTimeout(TimeoutError)    no answer within the timeout
-        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    ├── LinkError(OSError)               MAVLink transport or protocol failure
+    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
+    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    └── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
 
 Each subclass carries an ``exit_code`` that the CLI returns.
 """
@@ -93,3 +94,9 @@ class VehicleStateError(LinkError):
     """The vehicle state forbids the operation (armed, missing parameters, type mismatch)."""
 
     exit_code = 11
+
+
+class ClusterError(QuadtuneError, OSError):
+    """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
+
+    exit_code = 12

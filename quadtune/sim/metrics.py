@@ -8,14 +8,15 @@ same window reproduces them exactly. Definitions are in the README ("Metrics").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
-from quadtune.core.params import G_M_S2
-from quadtune.sim.run import SimResult
+from quadtune.core.params import G_M_S2, Scenario
+from quadtune.sim.run import SimResult, simulate
 
 SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
 SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
@@ -80,6 +81,14 @@ def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
     }
     out["max"] = max(out.values())
     return out
+
+
+def fly(
+    scenario: Scenario, progress: Callable[[float], None] | None = None
+) -> tuple[SimResult, dict[str, Any]]:
+    """Fly the scenario and compute its metrics.json mapping, in memory (no files)."""
+    result = simulate(scenario, progress)
+    return result, compute_metrics(result, scenario.controller.type)
 
 
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:

@@ -1,0 +1,1 @@
+"""One module per subcommand: inputs in, a frozen result out; nothing printed or plotted."""

@@ -1,0 +1,157 @@
+"""Run a function over many items in chunks on a Dask distributed cluster, local or remote.
+
+One code path whatever the scheduler: the items are cut into contiguous chunks, each chunk is
+one Dask task (``fn(chunk) -> list of results``, one per item, in order), and the results are
+put back in item order. So the output depends only on ``fn`` and the items, never on the
+scheduler, the number of workers or the chunk size.
+
+- ``scheduler="tcp://HOST:PORT"``: an existing cluster (``dask scheduler`` plus
+  ``dask worker tcp://HOST:PORT`` processes, each with quadtune installed).
+- ``scheduler=None``: a private ``LocalCluster`` on 127.0.0.1 (free ports, no dashboard) with
+  ``workers`` single-threaded worker processes (default: the usable cores). The simulator is
+  Python holding the GIL, so processes, not threads, use the cores; ``workers=1`` runs the
+  tasks in a thread of this process (no process start, no pickling across processes).
+
+``fn`` must be importable by its module path (a module-level function), since worker processes
+unpickle it by reference. Typical use (``analyze`` over many logs is the same shape)::
+
+    from quadtune.parallel import map_chunks
+
+    rows = map_chunks(analyze_chunk, log_paths, scheduler=None, progress=bar.update)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, TypeVar
+
+from quadtune.core.errors import ClusterError
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+CHUNKS_PER_THREAD = 4  # enough chunks for load balancing, few enough to amortise task overhead
+MAX_CHUNK = 256  # items per task at most, so progress stays fine-grained on big sweeps
+CONNECT_TIMEOUT_S = 10.0
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def chunk_size_for(n_items: int, n_threads: int) -> int:
+    """Items per chunk: about CHUNKS_PER_THREAD chunks per worker thread, 1..MAX_CHUNK."""
+    if n_items <= 0:
+        return 1
+    return max(1, min(MAX_CHUNK, math.ceil(n_items / (CHUNKS_PER_THREAD * max(1, n_threads)))))
+
+
+def chunks(items: Sequence[T], size: int) -> list[list[T]]:
+    """Contiguous slices of ``items`` of ``size`` (the last one shorter)."""
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A ``distributed.Client`` on ``scheduler``, or on a private local cluster; closed on exit."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ClusterError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        with client:
+            yield client
+        return
+    n = workers if workers is not None else usable_cores()
+    if n < 1:
+        raise ClusterError(f"--workers {n}: expected at least 1")
+    # one worker: in this process over dask's in-process transport (no sockets); more: TCP on
+    # the loopback with ports the OS picks
+    where = {"host": "127.0.0.1", "scheduler_port": 0} if n > 1 else {}
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=n > 1,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+        **where,
+    )
+    with cluster, Client(cluster, set_as_default=False) as client:
+        yield client
+
+
+def cluster_threads(client: Any) -> int:
+    """Worker threads the cluster has now; a ClusterError if it has none."""
+    n = sum(client.nthreads().values())
+    if n == 0:
+        raise ClusterError(f"scheduler {client.scheduler.address}: no workers connected")
+    return int(n)
+
+
+def map_chunks(
+    fn: Callable[[list[T]], list[R]],
+    items: Sequence[T],
+    *,
+    client: Any = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[R]:
+    """``fn`` over ``items`` in chunks on Dask; results in item order.
+
+    ``client``: an open ``distributed.Client`` to reuse; else one is opened on ``scheduler``
+    (or a local cluster of ``workers`` processes) for this call. ``chunk_size``: items per task
+    (default :func:`chunk_size_for`). ``progress(done, total)`` is called as chunks finish.
+    An exception raised by ``fn`` is re-raised here, after the remaining tasks are cancelled.
+    """
+    if not items:
+        return []
+    if client is None:
+        with dask_client(scheduler, workers) as own:
+            return map_chunks(fn, items, client=own, chunk_size=chunk_size, progress=progress)
+    size = chunk_size or chunk_size_for(len(items), cluster_threads(client))
+    return _run(client, fn, chunks(items, size), len(items), progress)
+
+
+def _run(
+    client: Any,
+    fn: Callable[[list[T]], list[R]],
+    parts: list[list[T]],
+    total: int,
+    progress: Callable[[int, int], None] | None,
+) -> list[R]:
+    from distributed import as_completed
+
+    futures = [client.submit(fn, part, pure=False) for part in parts]
+    index = {f.key: i for i, f in enumerate(futures)}
+    out: list[list[R] | None] = [None] * len(parts)
+    done = 0
+    try:
+        for fut in as_completed(futures, loop=client.loop):
+            res = fut.result()
+            i = index[fut.key]
+            if len(res) != len(parts[i]):
+                raise ValueError(f"{fn.__name__}: {len(res)} results for {len(parts[i])} items")
+            out[i] = res
+            done += len(res)
+            if progress is not None:
+                progress(done, total)
+    except Exception as exc:
+        client.cancel(futures)
+        if type(exc).__module__.startswith("distributed"):
+            raise ClusterError(f"cluster lost the work: {exc}") from None
+        raise
+    finally:
+        client.cancel(futures)
+    return [r for part in out for r in (part or [])]

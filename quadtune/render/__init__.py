@@ -1,0 +1,1 @@
+"""JSON and terminal text for command results."""
