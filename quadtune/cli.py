@@ -146,6 +146,124 @@ def _progress(enabled: bool):  # type: ignore[no-untyped-def]
 
 
 @app.command()
+def sweep(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, the base of every run.")],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--grid", help="key.path=START:STOP:N or key.path=log:START:STOP:N (repeatable)."
+        ),
+    ] = None,
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--vary",
+            help="key.path=normal(mu,sigma) | uniform(a,b) | choice(a,b,...) (repeatable).",
+        ),
+    ] = None,
+    n: Annotated[int, typer.Option("-n", help="Monte Carlo draws per grid point.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws and run seeds.")] = 0,
+    metric: Annotated[
+        str, typer.Option("--metric", help="Rank runs by this metric (lower is better).")
+    ] = "rms_xy_m",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write results.parquet, results.csv, summary.json, plots."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT [default: local]."),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Local worker processes [default: the cores]."),
+    ] = None,
+    chunk: Annotated[
+        int | None, typer.Option("--chunk", min=1, help="Runs per task [default: automatic].")
+    ] = None,
+    rerun: Annotated[
+        int | None,
+        typer.Option("--rerun", help="Fly run ROW through simulate: ULog, metrics.json, plots."),
+    ] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Fly many simulations over a grid and Monte Carlo draws; one results table."""
+    from quadtune.commands import sweep as sw
+
+    spec = sw.SweepSpec(
+        config=config,
+        overrides=tuple(set_ or ()),
+        grid=tuple(sw.parse_grid(g) for g in grid or ()),
+        vary=tuple(sw.parse_vary(v) for v in vary or ()),
+        draws=n,
+        seed=seed,
+        metric=metric,
+    )
+    if rerun is not None:
+        _rerun(spec, rerun, out, json_out, not no_plots)
+        return
+    with _count_progress(enabled=not json_out) as progress:
+        result = sw.sweep(
+            spec, out, scheduler=scheduler, workers=workers, chunk_size=chunk, progress=progress
+        )
+    files = list(result.files)
+    if out is not None and not no_plots:
+        from quadtune.plots.sweep import save_all
+
+        files += save_all(result, out)
+    from quadtune.render.sweep import summary_json, summary_renderables
+
+    if json_out:
+        typer.echo(summary_json(result.summary, files))
+    else:
+        from quadtune.tables import print_renderables
+
+        print_renderables(summary_renderables(result.summary, files))
+
+
+def _rerun(spec, row: int, out: Path | None, json_out: bool, plots: bool) -> None:  # type: ignore[no-untyped-def]
+    """``sweep --rerun ROW``: the row's scenario through the simulate path."""
+    import json
+
+    from quadtune.commands.sweep import rerun
+    from quadtune.simulate import default_out_dir
+
+    where = (out if out is not None else default_out_dir(spec.config) / "sweep") / f"run_{row}"
+    result = rerun(spec, row, where, plots)
+    if json_out:
+        typer.echo(json.dumps(result.metrics, indent=2))
+    else:
+        from quadtune.tables import print_renderables, simulate_renderables
+
+        print_renderables(simulate_renderables(result.metrics, result.out_dir))
+
+
+def _count_progress(enabled: bool):  # type: ignore[no-untyped-def]
+    """A rich progress bar with an ETA over runs (none for --json or when not on a terminal)."""
+    import contextlib
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    @contextlib.contextmanager
+    def bar():  # type: ignore[no-untyped-def]
+        columns = ("runs", BarColumn(), MofNCompleteColumn(), "ETA", TimeRemainingColumn())
+        with Progress(*columns, console=Console(stderr=True), transient=True) as prog:
+            task = prog.add_task("sweep", total=None)
+
+            def update(done: int, total: int) -> None:
+                prog.update(task, completed=done, total=total)
+
+            yield update
+
+    return bar()
+
+
+@app.command()
 def trim(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog with a steady hover.")],
     config: Annotated[

@@ -300,7 +300,7 @@ def _params(spec: SweepSpec) -> list[str]:
 
 
 def _records(df: Any, cols: list[str]) -> list[dict[str, Any]]:
-    return [{c: _plain(v) for c, v in zip(cols, row, strict=True)} for row in df[cols].values]
+    return [{c: _plain(v) for c, v in rec.items()} for rec in df[cols].to_dict("records")]
 
 
 def _plain(v: Any) -> Any:

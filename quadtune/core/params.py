@@ -202,6 +202,9 @@ class Disturbances:
     """Centre-of-mass offset (a constant torque under thrust) and wind."""
 
     com_offset_frd_m: Vec3 = (0.0, 0.0, 0.0)
+    # the plant's true mass is (1 + mass_error_frac) * vehicle.mass_kg; the controller keeps
+    # vehicle.mass_kg (a payload or a wrong mass estimate)
+    mass_error_frac: float = field(default=0.0, metadata={"gt": -0.9, "lt": 10.0})
     wind: Wind = Wind()
 
 

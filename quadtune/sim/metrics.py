@@ -16,6 +16,7 @@ import numpy as np
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
 from quadtune.core.params import G_M_S2, Scenario
+from quadtune.sim.plant import true_mass_kg
 from quadtune.sim.run import SimResult, simulate
 
 SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
@@ -107,7 +108,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     err = tracking(result)
     sel = (t >= t0) & (t <= t1)
     com = s.disturbances.com_offset_frd_m
-    weight = s.vehicle.mass_kg * G_M_S2
+    weight = true_mass_kg(s) * G_M_S2
     lim = result.limits
     return {
         "model": s.simulation.model,

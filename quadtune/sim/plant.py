@@ -28,6 +28,11 @@ from quadtune.sim import kernels
 Vec3 = tuple[float, float, float]
 
 
+def true_mass_kg(scenario: Scenario) -> float:
+    """The plant's mass (kg): ``vehicle.mass_kg`` times ``1 + disturbances.mass_error_frac``."""
+    return scenario.vehicle.mass_kg * (1.0 + scenario.disturbances.mass_error_frac)
+
+
 @dataclass(frozen=True)
 class VehicleState:
     """The common, model-independent state (NED/FRD, SI)."""
@@ -88,7 +93,7 @@ class RigidBody:
         self.com = scenario.disturbances.com_offset_frd_m
         wind = scenario.disturbances.wind
         p = np.zeros(kernels.P_SIZE)
-        p[kernels.P_M] = v.mass_kg
+        p[kernels.P_M] = true_mass_kg(scenario)
         p[kernels.P_IXX : kernels.P_IZZ + 1] = v.inertia_kg_m2
         p[kernels.P_TAU] = v.motor_time_constant_s
         p[kernels.P_RX : kernels.P_RX + 4] = pos[:, 0]
@@ -154,7 +159,7 @@ class ThesisModel:
 
     def __init__(self, scenario: Scenario) -> None:
         v = scenario.vehicle
-        self.m = v.mass_kg
+        self.m = true_mass_kg(scenario)
         self.ixx, self.iyy, self.izz = v.inertia_kg_m2
         com = scenario.disturbances.com_offset_frd_m
         self.com_frd = com
