@@ -60,13 +60,17 @@ def chunks(items: Sequence[T], size: int) -> list[list[T]]:
 
 
 @contextlib.contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+def dask_client(
+    scheduler: str | None = None,
+    workers: int | None = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+) -> Iterator[Any]:
     """A ``distributed.Client`` on ``scheduler``, or on a private local cluster; closed on exit."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+            client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ClusterError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         with client:
@@ -148,7 +152,6 @@ def _run(
             if progress is not None:
                 progress(done, total)
     except Exception as exc:
-        client.cancel(futures)
         if type(exc).__module__.startswith("distributed"):
             raise ClusterError(f"cluster lost the work: {exc}") from None
         raise

@@ -287,7 +287,18 @@ def results_table(spec: SweepSpec, runs: Sequence[RunSpec], batch: Sequence[Any]
         row["diverged"] = res.diverged
         row["wall_s"] = res.wall_s
         rows.append(row)
-    return pd.DataFrame.from_records(rows)
+    return _typed(pd.DataFrame.from_records(rows))
+
+
+def _typed(df: Any) -> Any:
+    """Numeric columns as float64 even when null in every run (a stable schema); text stays."""
+    for col in df.columns:
+        if df[col].dtype != object or col == "diverged":
+            continue
+        values = df[col].dropna()
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            df[col] = df[col].astype("float64")
+    return df
 
 
 def _config_seed(spec: SweepSpec) -> int:

@@ -413,8 +413,20 @@ def _diverged(st: tuple, bound: float) -> str | None:
     return None
 
 
+_WIDTHS = {
+    "pos": (3,),
+    "vel": (3,),
+    "q": (4,),
+    "omega": (3,),
+    "ref": (3,),
+    "torque_nm": (3,),
+    "motors_n": (4,),
+    "att_err": (3,),
+}
+
+
 def _columns(rows: list[tuple]) -> dict[str, np.ndarray]:
-    if not rows:
-        return {k: np.zeros((0,)) for k in LOG_FIELDS}
+    if not rows:  # stopped before the first sample: empty columns of the usual widths
+        return {k: np.zeros((0, *_WIDTHS.get(k, ()))) for k in LOG_FIELDS}
     cols = list(zip(*rows, strict=True))
     return {k: np.array(c, dtype=float) for k, c in zip(LOG_FIELDS, cols, strict=True)}
