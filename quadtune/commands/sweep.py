@@ -408,13 +408,13 @@ def write_results(table: Any, summary: Mapping[str, Any], out_dir: Path) -> tupl
 # --- one row again, the normal way --------------------------------------------------------
 
 
-def rerun(spec: SweepSpec, row: int, out_dir: Path, plots: bool = True) -> Any:
-    """Fly run ``row`` through the ``simulate`` path: ULog, metrics.json and plots in out_dir."""
-    from quadtune.simulate import simulate_scenario
+def rerun(spec: SweepSpec, row: int, out_dir: Path) -> Any:
+    """Fly run ``row`` through the ``simulate`` path: its ULog and metrics.json in ``out_dir``."""
+    from quadtune.commands.simulate import simulate_scenario
 
     runs = plan_runs(spec)
     if not 0 <= row < len(runs):
         raise ConfigError(f"--rerun {row}: expected a run index 0..{len(runs) - 1}")
     check_out_dir(out_dir)
     scenario = build_run(base_mapping(spec), runs[row], str(spec.config))
-    return simulate_scenario(scenario, out_dir, f"{spec.config.stem}_run{row}", plots)
+    return simulate_scenario(scenario, out_dir, f"{spec.config.stem}_run{row}")

@@ -7,7 +7,6 @@ draws a grid point's value is its worst case over the draws (a diverged draw is 
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Any
@@ -20,11 +19,6 @@ from quadtune.commands.sweep import SweepResult, worst_case
 
 V_REF_KEY = "movement.v_ref_m_s"
 MAX_VIOLINS = 16  # more grid points than this: scatter against the varied keys instead
-FILENAMES = {
-    "heatmap": "heatmap.png",
-    "monte_carlo": "monte_carlo.png",
-    "envelope": "envelope.png",
-}
 
 
 def _new_figure(size: tuple[float, float]) -> Figure:
@@ -158,13 +152,6 @@ def figures(result: SweepResult) -> dict[str, Figure]:
 
 def save_all(result: SweepResult, out_dir: Path) -> list[Path]:
     """Write the figures as PNGs into ``out_dir`` (each atomically); the paths written."""
-    from quadtune.fileio import atomic_write_bytes
+    from quadtune.plots.files import pngs, write_pngs
 
-    paths = []
-    for key, fig in figures(result).items():
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        path = out_dir / FILENAMES[key]
-        atomic_write_bytes(path, buf.getvalue())
-        paths.append(path)
-    return paths
+    return write_pngs(pngs(figures(result)), out_dir)
