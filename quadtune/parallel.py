@@ -86,7 +86,7 @@ def dask_client(
         n_workers=n,
         threads_per_worker=1,
         processes=n > 1,
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # its HTTP server: a free port, never 8787
         silence_logs=logging.ERROR,
         **where,
     )

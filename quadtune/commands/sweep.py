@@ -384,7 +384,9 @@ def check_out_dir(out_dir: Path) -> None:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"--out {out_dir}: cannot create the directory ({exc.strerror})") from None
+        raise ConfigError(
+            f"--out {out_dir}: cannot create the directory ({exc.strerror})"
+        ) from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
         raise ConfigError(f"--out {out_dir}: directory is not writable")
 

@@ -126,7 +126,9 @@ def envelope_figure(result: SweepResult) -> Figure | None:
     if others:
         for vals, grp in pv.groupby(others, sort=True):
             vals = vals if isinstance(vals, tuple) else (vals,)
-            name = ", ".join(f"{k.split('.')[-1]}={v:.3g}" for k, v in zip(others, vals, strict=True))
+            name = ", ".join(
+                f"{k.split('.')[-1]}={v:.3g}" for k, v in zip(others, vals, strict=True)
+            )
             g = grp.sort_values(V_REF_KEY)
             ax.plot(g[V_REF_KEY], g["value"], lw=0.8, alpha=0.6, label=name)
     env = pv.groupby(V_REF_KEY, sort=True)["value"].min()

@@ -23,7 +23,9 @@ def _fmt(v: Any) -> str:
     return f"{v:.5g}" if isinstance(v, float) else str(v)
 
 
-def summary_renderables(summary: dict[str, Any], files: Sequence[Path] = ()) -> list[RenderableType]:
+def summary_renderables(
+    summary: dict[str, Any], files: Sequence[Path] = ()
+) -> list[RenderableType]:
     """The best runs, the robust choice and where the files went."""
     metric = summary["metric"]
     head = (
