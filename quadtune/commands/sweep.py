@@ -174,8 +174,8 @@ def plan_runs(spec: SweepSpec) -> list[RunSpec]:
     runs = []
     for g, point in enumerate(points):
         for d, drawn in enumerate(draws):
-            values = tuple(zip(keys, point, strict=True)) + tuple(drawn)
-            runs.append(RunSpec(g * len(draws) + d, g, d, values))
+            run_values = tuple(zip(keys, point, strict=True)) + tuple(drawn)
+            runs.append(RunSpec(g * len(draws) + d, g, d, run_values))
     return runs
 
 

@@ -196,3 +196,20 @@ def test_worst_case_counts_a_diverged_draw_as_worst() -> None:
     wc = sw.worst_case(spec, table)
     assert wc["worst"].tolist() == [0.02, math.inf]
     assert sw.robust_choice(spec, table)["grid_point"] == 0
+
+
+@pytest.mark.parametrize("model", ["rigid_body", "thesis"])
+def test_mass_error_gives_the_altitude_offset_the_law_predicts(model: str) -> None:
+    """The controller thrusts for vehicle.mass_kg; a plant (1 + e) times heavier settles where
+    the commanded acceleration holds the extra weight: a_cmd = e g = -k_z alpha_z Z, so
+    Z = -e g / (k_z alpha_z) (1.15 m here; zero if the controller knew the true mass). Measured
+    within 3e-4 of it from 6 s on (the transient's tail, motor lag); 0.5 % is the margin."""
+    from quadtune.config import load_config
+    from quadtune.core.params import G_M_S2
+    from quadtune.sim.metrics import fly
+
+    e = 0.2
+    over = ["simulation.duration_s=8", "simulation.steady_start_s=6", f"simulation.model={model}"]
+    s = load_config(BENCH, [*over, f"disturbances.mass_error_frac={e}"])
+    _, m = fly(s)
+    assert m["rms_z_m"] == pytest.approx(e * G_M_S2 / (s.gains.k_z * s.gains.alpha_z), rel=5e-3)
