@@ -37,6 +37,7 @@ R = TypeVar("R")
 CHUNKS_PER_THREAD = 4  # enough chunks for load balancing, few enough to amortise task overhead
 MAX_CHUNK = 256  # items per task at most, so progress stays fine-grained on big sweeps
 CONNECT_TIMEOUT_S = 10.0
+WORKER_WAIT_S = 10.0  # a scheduler with no worker yet: wait this long for one
 
 
 def usable_cores() -> int:
@@ -94,12 +95,16 @@ def dask_client(
         yield client
 
 
-def cluster_threads(client: Any) -> int:
-    """Worker threads the cluster has now; a ClusterError if it has none."""
-    n = sum(client.nthreads().values())
-    if n == 0:
-        raise ClusterError(f"scheduler {client.scheduler.address}: no workers connected")
-    return int(n)
+def cluster_threads(client: Any, wait_s: float | None = None) -> int:
+    """Worker threads the cluster has (waiting up to ``wait_s`` for a first worker)."""
+    wait_s = WORKER_WAIT_S if wait_s is None else wait_s
+    if not client.nthreads():
+        try:
+            client.wait_for_workers(1, timeout=wait_s)
+        except TimeoutError:
+            where = client.scheduler.address
+            raise ClusterError(f"scheduler {where}: no workers connected in {wait_s:g} s") from None
+    return int(sum(client.nthreads().values()))
 
 
 def map_chunks(

@@ -82,13 +82,13 @@ def monte_carlo_figure(result: SweepResult) -> Figure | None:
         ax.set_xlabel(key)
         ax.set_ylabel(metric)
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{result.spec.config.name}: {metric} over {len(ok)} runs (diverged left out)")
+    fig.suptitle(f"{result.spec.config.name}: {metric} over {len(ok)} runs (diverged not shown)")
     return fig
 
 
 def _violins(result: SweepResult, ok: Any, n_points: int) -> Figure:
     metric = result.spec.metric
-    fig = _new_figure((max(5.0, 0.7 * n_points + 2.0), 4.2))
+    fig = _new_figure((max(6.4, 0.7 * n_points + 2.0), 4.4))
     ax = fig.add_subplot()
     groups = [ok.loc[ok["grid_point"] == g, metric].to_numpy() for g in range(n_points)]
     pos = [g for g in range(n_points) if len(groups[g])]
@@ -102,7 +102,19 @@ def _violins(result: SweepResult, ok: Any, n_points: int) -> Figure:
     ax.set_ylabel(metric)
     ax.set_xlabel("grid point" if result.spec.grid else "")
     ax.grid(True, axis="y", alpha=0.3)
-    ax.set_title(f"{result.spec.config.name}: {metric} over the draws (diverged left out)")
+    ax.set_title(f"{result.spec.config.name}: {metric} over {result.spec.draws} draws")
+    n_div = int(result.table["diverged"].notna().sum())
+    if n_div:
+        ax.text(
+            0.99,
+            0.98,
+            f"{n_div} diverged runs not shown",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=8,
+            color="red",
+        )
     return fig
 
 

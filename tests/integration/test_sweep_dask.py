@@ -115,3 +115,20 @@ def test_unreachable_scheduler_is_one_cluster_error() -> None:
     with pytest.raises(ClusterError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot connect"):  # noqa: SIM117
         with dask_client(f"tcp://127.0.0.1:{port}", connect_timeout_s=1.0):
             pass
+
+
+def test_a_scheduler_without_workers_is_one_cluster_error(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import distributed
+
+    monkeypatch.setattr("quadtune.parallel.WORKER_WAIT_S", 1.0)
+    with (
+        distributed.LocalCluster(
+            n_workers=0,
+            processes=False,
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        ) as empty,
+        distributed.Client(empty, set_as_default=False) as client,
+        pytest.raises(ClusterError, match="no workers connected in 1 s"),
+    ):
+        map_chunks(_double, [1, 2], client=client, progress=None, chunk_size=None)
