@@ -156,10 +156,19 @@ def _run(
             done += len(res)
             if progress is not None:
                 progress(done, total)
-    except Exception as exc:
-        if type(exc).__module__.startswith("distributed"):
-            raise ClusterError(f"cluster lost the work: {exc}") from None
+    except BaseException as exc:  # asyncio's CancelledError is not an Exception
+        if _lost(exc):
+            raise ClusterError(f"cluster lost the work: {type(exc).__name__}: {exc}") from None
         raise
     finally:
         client.cancel(futures)
     return [r for part in out for r in (part or [])]
+
+
+def _lost(exc: BaseException) -> bool:
+    """Whether an exception is the cluster's (workers killed, scheduler gone), not ``fn``'s."""
+    import asyncio
+    import concurrent.futures
+
+    cancelled = (asyncio.CancelledError, concurrent.futures.CancelledError)
+    return isinstance(exc, cancelled) or type(exc).__module__.startswith("distributed")

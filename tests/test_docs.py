@@ -14,7 +14,7 @@ from quadtune.cli import app
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 runner = CliRunner()
-COMMANDS = ("simulate", "trim", "analyze", "upload")
+COMMANDS = ("simulate", "trim", "analyze", "upload", "sweep")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
