@@ -1,7 +1,7 @@
 """The package layout holds: import-linter's contracts, and no import cycle at all.
 
-``lint-imports`` checks the layers (cli -> render | plots -> commands -> sim | ulog | mavlink ->
-configedit -> config -> resources | fileio -> core) and that core imports none of the heavy
+``lint-imports`` checks the layers (cli -> render | plots -> commands -> sim | ulog | mavlink |
+parallel -> configedit -> config -> resources | fileio -> core) and that core imports none of the heavy
 libraries; it counts imports inside functions. The AST check below finds cycles between any two
 quadtune modules, also counting imports inside functions and under ``TYPE_CHECKING``.
 """
