@@ -163,7 +163,7 @@ class ThesisModel:
         com = scenario.disturbances.com_offset_frd_m
         self.com_frd = com
         p = np.zeros(kernels.T_SIZE)
-        p[kernels.T_M] = v.mass_kg
+        p[kernels.T_M] = self.m
         p[kernels.T_IXX : kernels.T_IZZ + 1] = v.inertia_kg_m2
         p[kernels.T_G] = G_M_S2
         self.params = p
