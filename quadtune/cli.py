@@ -188,7 +188,9 @@ def sweep(
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option("--workers", min=1, help="Local worker processes [default: the cores]."),
+        typer.Option(
+            "--workers", min=1, help="Local Dask workers; > 1: processes [default: 1, threads]."
+        ),
     ] = None,
     chunk: Annotated[
         int | None, typer.Option("--chunk", min=1, help="Runs per task [default: automatic].")

@@ -218,7 +218,7 @@ def build_runs(spec: SweepSpec) -> tuple[list[RunSpec], list[Scenario]]:
 
 
 def run_chunk(scenarios: list[Scenario]) -> list[Any]:
-    """One Dask task: the batch engine over a chunk of scenarios."""
+    """One Dask task: the batch engine over a chunk of scenarios, on every core of its host."""
     from quadtune.sim.batch import run_batch
 
     return list(run_batch(scenarios))
@@ -233,7 +233,12 @@ def sweep(
     chunk_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
-    """Fly every run, build the table and summary; write them to ``out_dir`` if given."""
+    """Fly every run, build the table and summary; write them to ``out_dir`` if given.
+
+    Locally (no ``scheduler``) the default is one in-process Dask worker: the batch engine
+    already spreads each chunk over every core on threads (its compiled loop releases the GIL),
+    so worker processes would only add their start-up and compete for the same cores.
+    """
     from quadtune.parallel import map_chunks
 
     if out_dir is not None:
@@ -244,7 +249,7 @@ def sweep(
         run_chunk,
         scenarios,
         scheduler=scheduler,
-        workers=workers,
+        workers=workers if workers is not None or scheduler is not None else 1,
         chunk_size=chunk_size,
         progress=progress,
     )
