@@ -1,9 +1,10 @@
 """The package layout holds: import-linter's contracts, and no import cycle at all.
 
 ``lint-imports`` checks the layers (cli -> render | plots -> commands -> sim | ulog | mavlink |
-parallel -> configedit -> config -> resources | fileio -> core) and that core imports none of the heavy
-libraries; it counts imports inside functions. The AST check below finds cycles between any two
-quadtune modules, also counting imports inside functions and under ``TYPE_CHECKING``.
+parallel -> configedit -> config -> resources | fileio -> core) and that core imports none of
+the heavy libraries; it counts imports inside functions. The AST check below finds cycles
+between any two quadtune modules, also counting imports inside functions and under
+``TYPE_CHECKING``.
 """
 
 from __future__ import annotations
