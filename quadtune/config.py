@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import types
 import typing
@@ -153,7 +154,9 @@ def scenario_to_yaml(scenario: P.Scenario) -> str:
 # --- the generic validator ----------------------------------------------------------------
 
 
+@functools.cache
 def _hints(cls: type) -> dict[str, Any]:
+    """The resolved field types of a section (cached: sweeps validate thousands of runs)."""
     return typing.get_type_hints(cls, vars(P))
 
 
