@@ -35,6 +35,7 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 CHUNKS_PER_THREAD = 4  # enough chunks for load balancing, few enough to amortise task overhead
+MIN_CHUNKS = 20  # and at least this many, so progress moves in steps of 5 % or less
 MAX_CHUNK = 256  # items per task at most, so progress stays fine-grained on big sweeps
 CONNECT_TIMEOUT_S = 10.0
 WORKER_WAIT_S = 10.0  # a scheduler with no worker yet: wait this long for one
@@ -49,10 +50,12 @@ def usable_cores() -> int:
 
 
 def chunk_size_for(n_items: int, n_threads: int) -> int:
-    """Items per chunk: about CHUNKS_PER_THREAD chunks per worker thread, 1..MAX_CHUNK."""
+    """Items per chunk: CHUNKS_PER_THREAD chunks per worker thread (at least MIN_CHUNKS chunks),
+    1..MAX_CHUNK items each."""
     if n_items <= 0:
         return 1
-    return max(1, min(MAX_CHUNK, math.ceil(n_items / (CHUNKS_PER_THREAD * max(1, n_threads)))))
+    n_chunks = max(MIN_CHUNKS, CHUNKS_PER_THREAD * max(1, n_threads))
+    return max(1, min(MAX_CHUNK, math.ceil(n_items / n_chunks)))
 
 
 def chunks(items: Sequence[T], size: int) -> list[list[T]]:
@@ -146,6 +149,8 @@ def _run(
     index = {f.key: i for i, f in enumerate(futures)}
     out: list[list[R] | None] = [None] * len(parts)
     done = 0
+    if progress is not None:
+        progress(0, total)
     try:
         for fut in as_completed(futures, loop=client.loop):
             res = fut.result()
