@@ -155,7 +155,7 @@ def scenario_to_yaml(scenario: P.Scenario) -> str:
 
 
 @functools.cache
-def _hints(cls: type) -> dict[str, Any]:
+def _hints(cls: Any) -> dict[str, Any]:
     """The resolved field types of a section (cached: sweeps validate thousands of runs)."""
     return typing.get_type_hints(cls, vars(P))
 
