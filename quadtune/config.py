@@ -154,9 +154,13 @@ def scenario_to_yaml(scenario: P.Scenario) -> str:
 # --- the generic validator ----------------------------------------------------------------
 
 
-@functools.cache
 def _hints(cls: Any) -> dict[str, Any]:
     """The resolved field types of a section (cached: sweeps validate thousands of runs)."""
+    return _cached_hints(cls)
+
+
+@functools.cache
+def _cached_hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls, vars(P))
 
 

@@ -99,4 +99,4 @@ class VehicleStateError(LinkError):
 class ClusterError(QuadtuneError, OSError):
     """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
 
-    exit_code = 12
+    exit_code = 13

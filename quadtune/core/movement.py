@@ -101,3 +101,12 @@ class MovementField:
         pairs = [self.refs_s(float(a), float(b)) for a, b in zip(x.ravel(), y.ravel(), strict=True)]
         out = np.array(pairs, dtype=float).reshape(x.shape + (2,))
         return out[..., 0], out[..., 1]
+
+
+def region_index_s(regions: tuple[Region, ...], x: float, y: float) -> int:
+    """Index of the first region containing (x, y) (north, east, m), or -1 for the default."""
+    rows, verts = region_table(regions)
+    for i, row in enumerate(rows):
+        if _inside(row, verts, x, y):
+            return i
+    return -1
