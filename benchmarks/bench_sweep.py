@@ -2,7 +2,8 @@
 
 Run: ``python benchmarks/bench_sweep.py [--runs N] [--baseline-runs K] [--workers W] [--json]``.
 
-Timed, each in a fresh process, in this order on this machine:
+Timed, each in a fresh process, in this order on this machine (after one untimed
+``simulate`` process that fills numba's kernel cache, so neither side pays a compilation):
 
 - **baseline**: a shell loop of ``quadtune simulate configs/bench_circle.yaml --no-plots --json
   --set gains.k_f=...`` processes, K of them one after another (what a user writes today), the
@@ -50,8 +51,14 @@ def _grid(n_runs: int) -> list[str]:
 
 
 def baseline(k: int) -> float:
-    """Mean wall time (s) of one ``quadtune simulate`` process, over k processes in a row."""
+    """Mean wall time (s) of one ``quadtune simulate`` process, over k processes in a row.
+
+    One untimed process first: it fills numba's on-disk cache if the sources changed, so
+    neither side pays the one-time compilation.
+    """
     with tempfile.TemporaryDirectory() as tmp:
+        warm = [*QUADTUNE, "simulate", str(CONFIG), "--no-plots", "--json", "--out", tmp]
+        subprocess.run(warm, check=True, capture_output=True)
         t0 = time.perf_counter()
         for i in range(k):
             k_f = 1.5 + i / max(1, k - 1)
