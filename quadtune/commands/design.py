@@ -41,6 +41,7 @@ class DesignOptions:
     speed_m_s: float | None = None  # None: the config's movement.v_ref_m_s
     verify: bool = False
     optimize: bool = False
+    optimize_evaluations: int = 16  # simulated flights the refinement may spend
     write_path: Path | None = None
     rules: D.DesignRules = D.DesignRules()
 
@@ -126,7 +127,9 @@ def max_speed(ctx: _Context, gains: Gains, mask: np.ndarray) -> tuple[float, str
     for v in grid:
         if excess(float(v)) > 0.0:
             root = float(brentq(excess, lo, float(v), xtol=2e-4)) if lo > 0 else 0.0
-            binding = _worst(_budgets_at(ctx, gains, mask, root + 2e-4)).name
+            if root > 0 and excess(root) > 0.0:
+                root = max(root - 2e-4, lo)  # the feasible side of the bracket
+            binding = _worst(_budgets_at(ctx, gains, mask, root + 4e-4)).name
             return root, binding
         lo = float(v)
     return float(grid[-1]), "none within " + f"{grid[-1]:.3g} m/s"
@@ -461,7 +464,9 @@ def _optimize(
         return c
 
     z0 = np.log([p_att0, p_pos0])
-    res = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": 16, "xatol": 0.02})
+    res = minimize(
+        cost, z0, method="Nelder-Mead", options={"maxfev": opts.optimize_evaluations, "xatol": 0.02}
+    )
     best = min(evals, key=lambda e: e[2])
     start = evals[0]
     return {
