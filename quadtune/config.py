@@ -99,6 +99,22 @@ def set_value(raw: dict[str, Any], key: str, value: Any, source: Path | str = "-
     node[parts[-1]] = value
 
 
+def field_type(key: str, source: Path | str = "--set") -> Any:
+    """The type a ``key.path`` (or ``key.path[i]``: the element's) must have; unknown keys fail."""
+    key, index = _split_index(key, source)
+    cls: Any = P.Scenario
+    for depth, part in enumerate(key.split(".")):
+        cls = _field_type(cls, part, ".".join(key.split(".")[: depth + 1]), source)
+    if index is None:
+        return cls
+    args = get_args(cls)
+    if get_origin(cls) is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return args[0]
+    if get_origin(cls) is not tuple or index >= len(args):
+        raise ConfigError(f"{source}: {key}[{index}]: not an element of a fixed-length list")
+    return args[index]
+
+
 def _split_index(key: str, source: Path | str) -> tuple[str, int | None]:
     """``a.b[2]`` -> (``a.b``, 2); ``a.b`` -> (``a.b``, None)."""
     if not key.endswith("]"):

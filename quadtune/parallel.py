@@ -29,7 +29,7 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
-from quadtune.core.errors import ClusterError
+from quadtune.core.errors import ClusterError, ConfigError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -63,6 +63,14 @@ def chunks(items: Sequence[T], size: int) -> list[list[T]]:
     return [list(items[i : i + size]) for i in range(0, len(items), size)]
 
 
+def check_scheduler_url(url: str) -> None:
+    """``tcp://HOST:PORT`` (or ``tls://``), else a ConfigError before anything connects."""
+    import re
+
+    if not re.fullmatch(r"(tcp|tls)://[^\s/:]+:\d{1,5}", url):
+        raise ConfigError(f"--scheduler {url}: expected tcp://HOST:PORT")
+
+
 @contextlib.contextmanager
 def dask_client(
     scheduler: str | None = None,
@@ -73,6 +81,7 @@ def dask_client(
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        check_scheduler_url(scheduler)
         try:
             client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.config import build_scenario, read_yaml, set_value
+from quadtune.config import build_scenario, field_type, read_yaml, set_value
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
 
@@ -169,7 +169,7 @@ def plan_runs(spec: SweepSpec) -> list[RunSpec]:
         if monte_carlo:  # a fresh seed per draw: sensor noise and gusts differ too
             values.append((SEED_KEY, int(rng.integers(0, SEED_MAX))))
         draws.append(values)
-    points = list(itertools.product(*[a.values for a in spec.grid]))
+    points = list(itertools.product(*[_axis_values(a, spec.config) for a in spec.grid]))
     keys = [a.key for a in spec.grid]
     runs = []
     for g, point in enumerate(points):
@@ -177,6 +177,13 @@ def plan_runs(spec: SweepSpec) -> list[RunSpec]:
             run_values = tuple(zip(keys, point, strict=True)) + tuple(drawn)
             runs.append(RunSpec(g * len(draws) + d, g, d, run_values))
     return runs
+
+
+def _axis_values(axis: GridAxis, source: Path) -> tuple[Any, ...]:
+    """The axis's values; whole numbers as integers for an integer key (``simulation.seed``)."""
+    if field_type(axis.key, source) is not int:
+        return axis.values
+    return tuple(int(v) if v.is_integer() else v for v in axis.values)
 
 
 def _check_keys(spec: SweepSpec) -> None:
@@ -332,7 +339,7 @@ def summarize(spec: SweepSpec, table: Any, wall_s: float) -> dict[str, Any]:
     metric = spec.metric
     ok = table[table["diverged"].isna() & table[metric].notna()]
     best = ok.sort_values([metric, "run"], kind="stable").head(N_BEST)
-    cols = ["run", *_params(spec), SEED_KEY, metric]
+    cols = list(dict.fromkeys(["run", *_params(spec), SEED_KEY, metric]))
     return {
         "schema": "quadtune.sweep/1",
         "config": str(spec.config),

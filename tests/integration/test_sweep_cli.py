@@ -27,6 +27,8 @@ runner = CliRunner()
         (["--vary", "gains.k_f=normal(2,0.1)", "--grid", "gains.k_f=1:2:2"], "swept twice"),
         (["--metric", "wall_s"], "--metric wall_s: expected one of rms_xy_m"),
         (["--grid", "gains.k_f[0]=1:2:2"], "not an element of a fixed-length list"),
+        (["--grid", "simulation.seed=0:1:3"], "simulation.seed: expected an integer, got 0.5"),
+        (["--scheduler", "localhost"], "--scheduler localhost: expected tcp://HOST:PORT"),
     ],
 )
 def test_bad_sweeps_give_one_error_line_before_any_run(

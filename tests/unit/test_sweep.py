@@ -72,6 +72,12 @@ def test_grid_only_sweep_keeps_the_config_seed() -> None:
     assert all(sw.SEED_KEY not in dict(r.values) for r in runs)
 
 
+def test_whole_number_grid_values_of_an_integer_key_are_integers() -> None:
+    runs, scenarios = sw.build_runs(_spec(grid=(sw.parse_grid("simulation.seed=0:20:3"),)))
+    assert [dict(r.values)[sw.SEED_KEY] for r in runs] == [0, 10, 20]
+    assert [s.simulation.seed for s in scenarios] == [0, 10, 20]
+
+
 def test_vector_element_keys_go_through_the_validator() -> None:
     spec = _spec(vary=(sw.parse_vary("disturbances.com_offset_frd_m[1]=uniform(-0.01,0.01)"),))
     runs, scenarios = sw.build_runs(spec)
