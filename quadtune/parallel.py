@@ -6,11 +6,13 @@ put back in item order. So the output depends only on ``fn`` and the items, neve
 scheduler, the number of workers or the chunk size.
 
 - ``scheduler="tcp://HOST:PORT"``: an existing cluster (``dask scheduler`` plus
-  ``dask worker tcp://HOST:PORT`` processes, each with quadtune installed).
-- ``scheduler=None``: a private ``LocalCluster`` on 127.0.0.1 (free ports, no dashboard) with
-  ``workers`` single-threaded worker processes (default: the usable cores). The simulator is
-  Python holding the GIL, so processes, not threads, use the cores; ``workers=1`` runs the
-  tasks in a thread of this process (no process start, no pickling across processes).
+  ``dask worker tcp://HOST:PORT`` processes, each with quadtune installed); ``workers`` is
+  not used.
+- ``scheduler=None``: a private ``LocalCluster`` with ``workers`` single-threaded workers
+  (default: the usable cores). More than one: worker processes on 127.0.0.1 (ports the OS
+  picks; the HTTP endpoint too), for work that holds the GIL (Python-heavy ``fn``); one: a
+  thread of this process over dask's in-process transport (no process start, no pickling
+  across processes), for ``fn`` that parallelises itself (``sweep``'s batch engine does).
 
 ``fn`` must be importable by its module path (a module-level function), since worker processes
 unpickle it by reference. Typical use (``analyze`` over many logs is the same shape)::
