@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from typer.core import TyperGroup
@@ -109,28 +109,33 @@ def simulate(
     set_: SetOpt = None,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
+    from quadtune.commands.simulate import run_simulation
+    from quadtune.core.errors import SimulationDiverged
+
+    try:
+        with _progress(enabled=not json_out) as progress:
+            result = run_simulation(config, out, set_ or (), progress=progress)
+    except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
+        _show_simulation(exc.partial, json_out, plots=not no_plots)
+        raise
+    _show_simulation(result, json_out, plots=not no_plots)
+
+
+def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
+    """Plots next to the log, then metrics.json on stdout (``--json``) or the terminal table."""
     import json
 
-    from quadtune.commands.simulate import run_simulation
-
-    with _progress(enabled=not json_out) as progress:
-        result = run_simulation(config, out, set_ or (), progress=progress)
-    if not no_plots:
+    if plots:
         from quadtune.plots.simulate import save_run
 
         save_run(result)
-    m = result.metrics
     if json_out:
-        typer.echo(json.dumps(m, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2))
     else:
         from quadtune.render import print_renderables
         from quadtune.render.simulate import simulate_renderables
 
-        print_renderables(simulate_renderables(m, result.out_dir))
-    if m["diverged"]:
-        msg = f"error: {config}: simulation stopped {m['diverged']}; partial log kept"
-        typer.echo(msg, err=True)
-        raise typer.Exit(8)
+        print_renderables(simulate_renderables(result.metrics, result.out_dir))
 
 
 def _progress(enabled: bool):  # type: ignore[no-untyped-def]
@@ -239,25 +244,19 @@ def sweep(
 
 
 def _rerun(spec, row: int, out: Path | None, json_out: bool, plots: bool) -> None:  # type: ignore[no-untyped-def]
-    """``sweep --rerun ROW``: the row's scenario through the simulate path."""
-    import json
-
+    """``sweep --rerun ROW``: the row's scenario through the simulate path, shown as simulate
+    shows a run (a diverged row: its partial run, then exit 8)."""
     from quadtune.commands.simulate import default_out_dir
     from quadtune.commands.sweep import rerun
+    from quadtune.core.errors import SimulationDiverged
 
     where = (out if out is not None else default_out_dir(spec.config) / "sweep") / f"run_{row}"
-    result = rerun(spec, row, where)
-    if plots:
-        from quadtune.plots.simulate import save_run
-
-        save_run(result)
-    if json_out:
-        typer.echo(json.dumps(result.metrics, indent=2))
-    else:
-        from quadtune.render import print_renderables
-        from quadtune.render.simulate import simulate_renderables
-
-        print_renderables(simulate_renderables(result.metrics, result.out_dir))
+    try:
+        result = rerun(spec, row, where)
+    except SimulationDiverged as exc:
+        _show_simulation(exc.partial, json_out, plots)
+        raise
+    _show_simulation(result, json_out, plots)
 
 
 def _count_progress(enabled: bool):  # type: ignore[no-untyped-def]
@@ -314,12 +313,13 @@ def design(
 ) -> None:
     """Gains and limits from a settle time and a speed; the speed envelope of the curve.
 
-    Exit codes: 0 feasible; 2 bad option or config; 12 infeasible request (refused: the binding
+    Exit codes: 0 feasible; 2 bad option or config; 20 infeasible request (refused: the binding
     constraint and the largest feasible value are printed, also with --json).
     """
     import json
 
-    from quadtune.commands.design import INFEASIBLE_EXIT, DesignOptions, run_design
+    from quadtune.commands.design import DesignOptions, run_design
+    from quadtune.core.errors import InfeasibleDesign
     from quadtune.render.design import design_json, design_renderables, written_lines
 
     opts = DesignOptions(
@@ -339,8 +339,7 @@ def design(
     for line in written_lines(result):
         typer.echo(line, err=json_out)
     if not result.feasible:
-        typer.echo(f"error: {result.config}: {result.refusal}", err=True)
-        raise typer.Exit(INFEASIBLE_EXIT)
+        raise InfeasibleDesign(f"{result.config}: {result.refusal}")
 
 
 @app.command()
@@ -616,6 +615,92 @@ def upload(
     if res.cancelled:
         typer.echo("cancelled: nothing written", err=True)
         raise typer.Exit(1)
+
+
+@app.command()
+def sitl(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (sih_circle).")
+    ],
+    out: Annotated[Path, typer.Option(help="Directory for the flight's ULog.")] = Path("logs/sitl"),
+    speed: Annotated[float, typer.Option(help="Simulated seconds per wall second.")] = 1.0,
+    duration: Annotated[
+        float | None, typer.Option(help="Stop after this many simulated seconds.")
+    ] = None,
+    set_: SetOpt = None,
+    offboard_remote: Annotated[
+        str, typer.Option(help="Where the off-board link sends (fly: udpin:HOST:PORT).")
+    ] = "127.0.0.1:14540",
+    offboard_local: Annotated[
+        str, typer.Option(help="The off-board link's own HOST:PORT (0: any free port).")
+    ] = "127.0.0.1:14580",
+    gcs_remote: Annotated[
+        str, typer.Option(help="Where the ground-station link sends.")
+    ] = "127.0.0.1:14550",
+    gcs_local: Annotated[
+        str, typer.Option(help="The GCS link's own HOST:PORT.")
+    ] = "127.0.0.1:18570",
+    takeover_at: Annotated[
+        float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")
+    ] = None,
+    drop_position: Annotated[
+        list[str] | None,
+        typer.Option(help="T0:T1 (s): send no LOCAL_POSITION_NED/ODOMETRY then. Repeatable."),
+    ] = None,
+    latency_ms: Annotated[
+        float, typer.Option(help="Hold every datagram, in and out, this long.")
+    ] = 0.0,
+    odometry_hz: Annotated[
+        float, typer.Option(help="ODOMETRY rate on the off-board link (0: off).")
+    ] = 0.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
+
+    Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
+    config or output directory; 3 the ULog could not be written; 8 the simulated vehicle
+    diverged (ULog written); 9 a UDP port cannot be bound.
+    """
+    import json
+    import signal
+    import threading
+
+    from quadtune.commands import sitl as cmd
+
+    opts = cmd.SitlOptions(
+        out_dir=out,
+        speed=speed,
+        duration_s=duration,
+        offboard_local=cmd.parse_address(offboard_local, "--offboard-local"),
+        offboard_remote=cmd.parse_address(offboard_remote, "--offboard-remote"),
+        gcs_local=cmd.parse_address(gcs_local, "--gcs-local"),
+        gcs_remote=cmd.parse_address(gcs_remote, "--gcs-remote"),
+        takeover_at_s=takeover_at,
+        drop_position_s=cmd.parse_window_list(drop_position or [], "--drop-position"),
+        latency_s=latency_ms / 1000.0,
+        odometry_hz=odometry_hz,
+    )
+    stop = threading.Event()
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+
+    def say(msg: str) -> None:
+        typer.echo(f"sitl: {msg}", err=True)
+
+    try:
+        res = cmd.run_sitl(config, tuple(set_ or ()), opts, stop, say)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    from quadtune.render import sitl as render_sitl
+
+    if json_out:
+        typer.echo(json.dumps(render_sitl.sitl_json(res), indent=2, allow_nan=False))
+    say(render_sitl.summary_line(res))
+    if res.diverged:
+        typer.echo(f"error: {config}: simulated vehicle diverged {res.diverged}", err=True)
+        raise typer.Exit(res.exit_code)
 
 
 def main() -> None:

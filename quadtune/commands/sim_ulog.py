@@ -58,9 +58,9 @@ def _local_position(result: SimResult, ts: np.ndarray) -> TopicData:
     """``vehicle_local_position``: NED position, velocity, acceleration and heading, all valid."""
     log = result.log
     n = len(ts)
-    pos, vel = log["pos"], log["vel"]
+    pos, vel = log["pos_ned_m"], log["vel_ned_m_s"]
     acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
-    euler = frames.euler_from_quat(log["q"]) if n else np.zeros((0, 3))
+    euler = frames.euler_from_quat(log["q_ned_frd"]) if n else np.zeros((0, 3))
     ones = np.ones(n, dtype=np.uint8)
     return topic(
         "vehicle_local_position",
@@ -113,19 +113,19 @@ def build_topics(result: SimResult) -> list[TopicData]:
     mixer = result.mixer
     thrust_norm = log["thrust_n"] / mixer.max_thrust_n
     thrust_body = np.stack([np.zeros(n), np.zeros(n), -thrust_norm], axis=1)
-    q_d = frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4))
-    motors = np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)])
+    q_d = frames.quat_from_euler(log["euler_ref_rad"]) if n else np.zeros((0, 4))
+    motors = np.hstack([log["motor_thrust_n"] / mixer.f_max_n, np.full((n, 8), np.nan)])
     return [
         _local_position(result, ts),
-        topic("vehicle_attitude", {"timestamp": ts, "q": log["q"]}),
+        topic("vehicle_attitude", {"timestamp": ts, "q": log["q_ned_frd"]}),
         topic(
             "vehicle_attitude_setpoint",
             {"timestamp": ts, "q_d": q_d, "thrust_body": thrust_body},
         ),
-        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
+        topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega_frd_rad_s"]}),
         topic(
             "vehicle_torque_setpoint",
-            {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
+            {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_frd_nm"])},
         ),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
         topic("actuator_motors", {"timestamp": ts, "control": motors}),
@@ -140,7 +140,7 @@ def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:
     n = len(ts)
     if n == 0:
         return topic("trajectory_setpoint", {"timestamp": ts})
-    foot = result.curve.project(log["pos"][:, :2])
+    foot = result.curve.project(log["pos_ned_m"][:, :2])
     z_ref, v_ref = MovementField(s.movement).refs(foot[:, 0], foot[:, 1])
     tangent = result.curve.tangent(foot, result.curve.sigma(s.movement.direction))
     yaw = (

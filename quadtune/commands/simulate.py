@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
+from quadtune.core.errors import SimulationDiverged
 from quadtune.core.params import Scenario
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
@@ -41,11 +42,14 @@ def run_simulation(
     overrides: Sequence[str] = (),
     progress: Callable[[float], None] | None = None,
 ) -> SimulationOutput:
-    """Simulate ``config``; the ULog and metrics are written even when the run diverged."""
+    """Simulate ``config``; the ULog and metrics are written even when the run diverged.
+
+    A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
+    """
     config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
-    return simulate_scenario(scenario, out, config.stem, progress)
+    return simulate_scenario(scenario, out, config.stem, progress, source=str(config))
 
 
 def simulate_scenario(
@@ -53,8 +57,13 @@ def simulate_scenario(
     out: Path,
     name: str,
     progress: Callable[[float], None] | None = None,
+    source: str | None = None,
 ) -> SimulationOutput:
-    """Fly a validated scenario; write ``out/<name>.ulg`` and ``out/metrics.json``."""
+    """Fly a validated scenario; write ``out/<name>.ulg`` and ``out/metrics.json``.
+
+    A diverged run raises :class:`SimulationDiverged` (naming ``source``, default ``name``)
+    after writing, with the output attached.
+    """
     from quadtune.commands.sim_ulog import write_sim_ulog
     from quadtune.sim.metrics import fly
 
@@ -63,7 +72,11 @@ def simulate_scenario(
     files = [out / f"{name}.ulg", out / "metrics.json"]
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
-    return SimulationOutput(out, metrics, tuple(files), result)
+    output = SimulationOutput(out, metrics, tuple(files), result)
+    if metrics["diverged"]:
+        msg = f"{source or name}: simulation stopped {metrics['diverged']}; partial log kept"
+        raise SimulationDiverged(msg, partial=output)
+    return output
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

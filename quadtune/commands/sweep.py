@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.config import build_scenario, field_type, read_yaml, set_value
+from quadtune.config import build_scenario, field_type, parse_yaml, read_yaml, set_value
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
 
@@ -126,16 +126,14 @@ def parse_grid(text: str) -> GridAxis:
 
 def parse_vary(text: str) -> Vary:
     """``key.path=normal(mu,sigma)``, ``uniform(a,b)`` or ``choice(a,b,...)``."""
-    import yaml
-
     key, sep, dist_text = text.partition("=")
     key, dist_text = key.strip(), dist_text.strip()
     name, paren, rest = dist_text.partition("(")
     if not sep or not key or not paren or not rest.endswith(")"):
         raise ConfigError(f"--vary {text!r}: expected key.path=normal(mu,sigma)|uniform(a,b)|...")
     try:
-        args = tuple(yaml.safe_load(a) for a in rest[:-1].split(","))
-    except yaml.YAMLError:
+        args = tuple(parse_yaml(a, f"--vary {key}") for a in rest[:-1].split(","))
+    except ConfigError:
         raise ConfigError(f"--vary {key}: cannot parse the arguments {rest[:-1]!r}") from None
     name = name.strip()
     if name in ("normal", "uniform"):
@@ -431,4 +429,5 @@ def rerun(spec: SweepSpec, row: int, out_dir: Path) -> Any:
         raise ConfigError(f"--rerun {row}: expected a run index 0..{len(runs) - 1}")
     check_out_dir(out_dir)
     scenario = build_run(base_mapping(spec), runs[row], str(spec.config))
-    return simulate_scenario(scenario, out_dir, f"{spec.config.stem}_run{row}")
+    name = f"{spec.config.stem}_run{row}"
+    return simulate_scenario(scenario, out_dir, name, source=f"{spec.config} run {row}")

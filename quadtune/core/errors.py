@@ -12,6 +12,7 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
+    ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
     ├── LinkError(OSError)               MAVLink transport or protocol failure
     │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
     │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
@@ -73,9 +74,17 @@ class NoFlightError(LogError):
 
 
 class SimulationDiverged(QuadtuneError, RuntimeError):
-    """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box)."""
+    """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box).
+
+    Raised after the partial outputs are written; ``partial`` is what the run produced up to
+    the stop (the command's result), so a caller can still show it.
+    """
 
     exit_code = 8
+
+    def __init__(self, message: str, partial: object = None) -> None:
+        super().__init__(message)
+        self.partial = partial
 
 
 class LinkError(QuadtuneError, OSError):
@@ -96,7 +105,13 @@ class VehicleStateError(LinkError):
     exit_code = 11
 
 
+class InfeasibleDesign(QuadtuneError, ValueError):
+    """``design`` refused the request: a budget or the time-scale separation forbids it."""
+
+    exit_code = 20
+
+
 class ClusterError(QuadtuneError, OSError):
     """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
 
-    exit_code = 13
+    exit_code = 21

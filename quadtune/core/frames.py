@@ -121,26 +121,18 @@ def quat_normalize(q: ArrayLike) -> F64:
     return np.where(u[..., :1] < 0.0, -u, u)
 
 
-def quat_multiply(a: ArrayLike, b: ArrayLike) -> F64:
-    """Hamilton product a*b of scalar-first quaternions."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
+def quat_multiply_s(
+    a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """Hamilton product a*b of two scalar-first quaternions (plain floats, for inner loops)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
     )
-
-
-def quat_conjugate(q: ArrayLike) -> F64:
-    """Conjugate (inverse for unit quaternions)."""
-    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def quat_from_euler(euler_rad: ArrayLike) -> F64:
@@ -211,6 +203,36 @@ def dcm_from_quat(q: ArrayLike) -> F64:
         axis=-1,
     )
     return r.reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_from_dcm_s(
+    m00: float,
+    m01: float,
+    m02: float,
+    m10: float,
+    m11: float,
+    m12: float,
+    m20: float,
+    m21: float,
+    m22: float,
+) -> tuple[float, float, float, float]:
+    """Scalar :func:`quat_from_dcm` of the matrix rows (plain float code: compiled too)."""
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[0] / n < 0.0 else 1.0
+    return sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n
 
 
 def quat_from_dcm(r: ArrayLike) -> F64:

@@ -8,9 +8,11 @@ curve's tape is generated as source from the validated expression tree
 constants are an argument, so a sweep over a radius compiles it once. The kernel takes the tape
 as a first-class function, so it is compiled once (and cached on disk) for every curve.
 
-Covered: the rigid-body and thesis models with the structural controller, every sensor option
-(noise, delay, rates), wind with gusts. The SE(3) baseline and the ideal inner loop fly the
-Python loop (:func:`supported` says which).
+Covered: the rigid-body and thesis models with the structural controller (every
+``ref_derivatives`` option, the analytic one with its 4th-order tape, and the position-delay
+prediction) and the SE(3) baseline (:mod:`quadtune.core.se3`), every sensor option (noise,
+delay, rates), wind with gusts. The ideal inner loop, which evaluates the law inside every RK4
+stage, flies the Python loop (:func:`supported` says which).
 """
 
 from __future__ import annotations
@@ -27,12 +29,24 @@ import numpy as np
 from numba import njit, types
 from numba.extending import register_jitable
 
-from quadtune.core import attitude, expr, frames, limits, mixer, movement, position
-from quadtune.core.controller import TrajectoryController
+from quadtune.core import (
+    attitude,
+    expr,
+    frames,
+    limits,
+    mixer,
+    movement,
+    position,
+    refderiv,
+    se3,
+    trajectory,
+)
+from quadtune.core.attitude import AttitudeController
+from quadtune.core.controller import Se3Controller, TrajectoryController
 from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
-from quadtune.core.trajectory import Curve
+from quadtune.core.trajectory import Curve, derivative_nodes
 from quadtune.sim import kernels
 from quadtune.sim.plant import RigidBody, ThesisModel
 
@@ -40,15 +54,16 @@ from quadtune.sim.plant import RigidBody, ThesisModel
 def _drop_stale_cache() -> None:
     """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
     functions are dropped from the cache whenever one of those sources changed."""
-    deps = (frames, movement, limits, position, attitude, mixer, kernels)
+    deps = (frames, movement, limits, position, attitude, mixer, refderiv, se3, trajectory, kernels)
     try:
         digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
         cache = Path(__file__).parent / "__pycache__"
         stamp = cache / "engine.sources.sha256"
         if stamp.is_file() and stamp.read_text() == digest.hexdigest():
             return
-        for f in cache.glob("engine.*.nb[ic]"):
-            f.unlink(missing_ok=True)
+        for pattern in ("engine.*.nb[ic]", "kernels.*.nb[ic]"):
+            for f in cache.glob(pattern):
+                f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:  # a read-only install: its sources do not change either
@@ -75,6 +90,15 @@ for _fn in (
     kernels.thesis_input_s,
     kernels.noisy_quat_s,
     kernels.divergence_code,
+    frames.quat_from_dcm_s,
+    frames.quat_multiply_s,
+    trajectory.level_curvature,
+    se3.path_foot,
+    se3.path_reference,
+    se3.force_command,
+    se3._cross,
+    se3.attitude_command,
+    *refderiv.SCALAR_FUNCTIONS,
 ):
     register_jitable(_fn)
 
@@ -111,7 +135,12 @@ I_WIND_MEAN = 59  # 3
 I_COM = 62  # 2: CoM offset x, y (thesis model)
 I_HOVER_N = 64
 I_CMD0 = 65  # 4: initial motor thrusts
-P_SIZE = 69
+I_ANALYTIC = 69  # reference derivatives from core.refderiv
+I_DELAY = 70  # controller.position_delay_s
+I_SE3 = 71  # 1: the SE(3) baseline flies
+I_KX, I_KV, I_KR, I_KW = 72, 75, 78, 81  # 3 each: its gains (k_x, k_v times the mass)
+I_SE3_LIM = 84  # 4: Se3Controller.limits_tuple()
+P_SIZE = 88
 
 # integer state (``ist``)
 S_PV_K, S_PV_HEAD, S_PV_COUNT, S_ATT_K, S_ATT_HEAD, S_ATT_COUNT = range(6)
@@ -128,21 +157,24 @@ F_REF = 31  # 3
 F_CMD = 34  # 4
 F_ERR = 38  # 3
 F_STOP_T, F_STOP_X, F_STOP_Y = 41, 42, 43
-F_SIZE = 44
+F_QLAST, F_OMLAST, F_THRUST_LAST = 44, 48, 51  # the attitude, rates, thrust the law last saw
+F_POSC = 52  # 6: the position and velocity the law flew on (predicted forward by the delay)
+F_FOOT = 58  # 2: the SE(3) baseline's reference point on the curve
+F_SIZE = 60
 STATUS_GRAD = 10  # the vehicle reached grad f = 0 (else a divergence code, or 0)
 # log columns: t, pos 3, vel 3, q 4, omega 3, ref 3, thrust, torque 3, motors 4, att_err 3
 LOG_WIDTH = 28
 LOG_SLICES = {
     "t_s": (0, 1),
-    "pos": (1, 4),
-    "vel": (4, 7),
-    "q": (7, 11),
-    "omega": (11, 14),
-    "ref": (14, 17),
+    "pos_ned_m": (1, 4),
+    "vel_ned_m_s": (4, 7),
+    "q_ned_frd": (7, 11),
+    "omega_frd_rad_s": (11, 14),
+    "euler_ref_rad": (14, 17),
     "thrust_n": (17, 18),
-    "torque_nm": (18, 21),
-    "motors_n": (21, 25),
-    "att_err": (25, 28),
+    "torque_frd_nm": (18, 21),
+    "motor_thrust_n": (21, 25),
+    "att_err_rad": (25, 28),
 }
 
 _A1 = types.float64[::1]
@@ -153,6 +185,8 @@ _FLY_SIG = types.void(
     _A1,  # thesis-model parameters
     types.FunctionType(TAPE_SIG),
     _A1,  # tape constants
+    types.FunctionType(TAPE_SIG),  # the 4th-order tape (analytic reference derivatives)
+    _A1,  # its constants
     _A2,  # region rows
     _A2,  # region vertices
     _A1,  # initial state
@@ -270,18 +304,15 @@ def _sense(
 def _position(
     t: float,
     p: np.ndarray,
-    tape: Any,
-    tc: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     fout: np.ndarray,
     lim: np.ndarray,
     fst: np.ndarray,
 ) -> bool:
-    """The position law on the held measurement: False where grad f = 0."""
-    x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
-    vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
-    tape(x, y, tc, fout)
+    """The position law at F_POSC with f's tape there in ``fout``: False where grad f = 0."""
+    x, y, d = fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2]
+    vx, vy, vd = fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5]
     f, fx, fy, fxx, fxy, fyy = fout[0], fout[1], fout[2], fout[3], fout[4], fout[5]
     gn = math.hypot(fx, fy)
     if not position.gradient_usable(gn):
@@ -307,6 +338,90 @@ def _position(
 
 
 @njit(**_JIT)
+def _predict(p: np.ndarray, fst: np.ndarray) -> None:
+    """The position and velocity the law flies on into F_POSC: the measurement, predicted
+    forward by controller.position_delay_s (structural law) with the last attitude and thrust."""
+    x, y, d = fst[F_PV], fst[F_PV + 1], fst[F_PV + 2]
+    vx, vy, vd = fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5]
+    if p[I_DELAY] > 0.0 and p[I_SE3] == 0.0:
+        q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
+        om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
+        acc, _ = refderiv.thrust_motion(q, om, fst[F_THRUST_LAST], 0.0, p[I_ATT_LIM])
+        (x, y, d), (vx, vy, vd) = refderiv.predict_motion((x, y, d), (vx, vy, vd), acc, p[I_DELAY])
+    fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2] = x, y, d
+    fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5] = vx, vy, vd
+
+
+@njit(**_JIT)
+def _law(
+    t: float,
+    p: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fout: np.ndarray,
+    f4: np.ndarray,
+    lim: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> bool:
+    """One control step of the selected law, its tapes evaluated: controls in F_CTRL; False
+    where grad f = 0."""
+    if p[I_SE3] != 0.0:
+        _se3(t, p, rows, verts, fout, lim, fst)
+        return True
+    if not _position(t, p, rows, verts, fout, lim, fst):
+        return False
+    for j in range(7):  # the controller's attitude and rates, as it saw them
+        fst[F_QLAST + j] = fst[F_ATT + j]
+    _attitude(p, f4, rows, verts, ist, fst)
+    fst[F_THRUST_LAST] = fst[F_CTRL + 3]
+    return True
+
+
+@njit(**_JIT)
+def _se3(
+    t: float,
+    p: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fout: np.ndarray,
+    lim: np.ndarray,
+    fst: np.ndarray,
+) -> None:
+    """The SE(3) baseline on the held measurements (Se3Controller.get_controls), with f's
+    tape in ``fout`` at the foot F_FOOT."""
+    pos = (fst[F_PV], fst[F_PV + 1], fst[F_PV + 2])
+    vel = (fst[F_PV + 3], fst[F_PV + 4], fst[F_PV + 5])
+    qx, qy = fst[F_FOOT], fst[F_FOOT + 1]
+    z_ref, v_ref = movement.region_refs(qx, qy, rows, verts, p[I_Z_REF], p[I_V_REF])
+    x_d, v_d, a_d, yaw = se3.path_reference(
+        qx, qy, fout[1], fout[2], fout[3], fout[4], fout[5], z_ref, v_ref, p[I_LAW + 5],
+        p[I_YAW_TANGENT] != 0.0, p[I_YAW_FIXED],
+    )  # fmt: skip
+    kx, kv = (p[I_KX], p[I_KX + 1], p[I_KX + 2]), (p[I_KV], p[I_KV + 1], p[I_KV + 2])
+    i = I_SE3_LIM
+    a_vec, vertical, tilt, over = se3.force_command(
+        pos, vel, x_d, v_d, a_d, kx, kv, (p[i], p[i + 1], p[i + 2], p[i + 3])
+    )
+    _record(lim, 0, vertical, t, p[I_CTRL_DT])
+    _record(lim, 1, tilt, t, p[I_CTRL_DT])
+    _record(lim, 2, over, t, p[I_CTRL_DT])
+    r = se3.attitude_command(
+        a_vec,
+        yaw,
+        (fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3]),
+        (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6]),
+        (p[I_KR], p[I_KR + 1], p[I_KR + 2]),
+        (p[I_KW], p[I_KW + 1], p[I_KW + 2]),
+        (p[I_INERTIA], p[I_INERTIA + 1], p[I_INERTIA + 2]),
+        (p[I_TRIM], p[I_TRIM + 1], p[I_TRIM + 2]),
+        p[i + 3],
+    )
+    fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2], fst[F_CTRL + 3] = r[0], r[1], r[2], r[3]
+    fst[F_REF], fst[F_REF + 1], fst[F_REF + 2] = r[4], r[5], r[6]
+
+
+@njit(**_JIT)
 def _record(lim: np.ndarray, k: int, active: bool, t: float, dt: float) -> None:
     was = lim[k, 5] != 0.0
     if active or was:
@@ -318,13 +433,22 @@ def _record(lim: np.ndarray, k: int, active: bool, t: float, dt: float) -> None:
 
 
 @njit(**_JIT)
-def _attitude(p: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
+def _attitude(
+    p: np.ndarray,
+    f4: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    ist: np.ndarray,
+    fst: np.ndarray,
+) -> None:
     """The attitude law on the held measurement and the latest reference: torques in F_CTRL."""
     euler = frames.euler_from_quat_s(fst[F_ATT], fst[F_ATT + 1], fst[F_ATT + 2], fst[F_ATT + 3])
     omega = (fst[F_ATT + 4], fst[F_ATT + 5], fst[F_ATT + 6])
     ref = (fst[F_REF], fst[F_REF + 1], fst[F_REF + 2])
     dt = p[I_CTRL_DT]
-    if p[I_FILTERED] != 0.0 and dt > 0.0:
+    if p[I_ANALYTIC] != 0.0:
+        _ref_derivatives(p, f4, rows, verts, fst)
+    elif p[I_FILTERED] != 0.0 and dt > 0.0:
         if ist[S_HAS_PREV] != 0:
             prev = (fst[F_PREV], fst[F_PREV + 1], fst[F_PREV + 2])
             d = (fst[F_D], fst[F_D + 1], fst[F_D + 2])
@@ -349,6 +473,39 @@ def _attitude(p: np.ndarray, ist: np.ndarray, fst: np.ndarray) -> None:
     )
     fst[F_CTRL], fst[F_CTRL + 1], fst[F_CTRL + 2] = r[0], r[1], r[2]
     fst[F_ERR], fst[F_ERR + 1], fst[F_ERR + 2] = r[3], r[4], r[5]
+
+
+@njit(**_JIT)
+def _ref_derivatives(
+    p: np.ndarray,
+    f4: np.ndarray,
+    rows: np.ndarray,
+    verts: np.ndarray,
+    fst: np.ndarray,
+) -> None:
+    """The analytic reference derivatives (core.refderiv, along the thrust's motion) into
+    F_D and F_DD, as PositionController.reference_derivatives gives them (the 4th-order
+    tape at F_POSC in ``f4``)."""
+    x, y = fst[F_POSC], fst[F_POSC + 1]
+    d = (f4[0], f4[1], f4[2], f4[3], f4[4], f4[5], f4[6], f4[7], f4[8], f4[9], f4[10], f4[11],
+         f4[12], f4[13], f4[14])  # fmt: skip
+    z_ref, v_ref = movement.region_refs(x, y, rows, verts, p[I_Z_REF], p[I_V_REF])
+    i, a = I_LAW, I_ATT_LIM
+    refs = (z_ref, v_ref, p[i + 5], p[i + 7] if p[i + 6] != 0.0 else 0.0)
+    gains = (p[i], p[i + 1], p[i + 4], p[i + 2], p[i + 3])
+    vehicle = (p[a], p[a + 2], p[a + 1], p[a + 3])
+    yaw = (p[I_YAW_TANGENT] != 0.0, p[I_YAW_FIXED])
+    pos = (fst[F_POSC], fst[F_POSC + 1], fst[F_POSC + 2])
+    vel = (fst[F_POSC + 3], fst[F_POSC + 4], fst[F_POSC + 5])
+    q = (fst[F_QLAST], fst[F_QLAST + 1], fst[F_QLAST + 2], fst[F_QLAST + 3])
+    om = (fst[F_OMLAST], fst[F_OMLAST + 1], fst[F_OMLAST + 2])
+    thrust, mass = fst[F_CTRL + 3], p[a]
+    acc, _ = refderiv.thrust_motion(q, om, thrust, 0.0, mass)
+    rate = refderiv.thrust_rate(d, pos, vel, acc, refs, gains, vehicle)
+    acc, jerk = refderiv.thrust_motion(q, om, thrust, rate, mass)
+    r = refderiv.reference_angle_derivatives(d, pos, vel, acc, jerk, refs, gains, vehicle, yaw)
+    fst[F_D], fst[F_D + 1], fst[F_D + 2] = r[0], r[1], r[2]
+    fst[F_DD], fst[F_DD + 1], fst[F_DD + 2] = r[3], r[4], r[5]
 
 
 @njit(**_JIT)
@@ -449,6 +606,8 @@ def _fly(
     tp: np.ndarray,
     tape: Any,
     tc: np.ndarray,
+    tape4: Any,
+    tc4: np.ndarray,
     rows: np.ndarray,
     verts: np.ndarray,
     x0: np.ndarray,
@@ -468,6 +627,7 @@ def _fly(
     ctrl_every, log_every = int(p[I_CTRL_EVERY]), int(p[I_LOG_EVERY])
     thesis = p[I_THESIS] != 0.0
     truth, fout, u, cmd = np.zeros(13), np.zeros(6), np.zeros(4), np.zeros(4)
+    f4 = np.zeros(15)
     work = np.zeros((5, 17))
     if thesis:
         u[0], u[1], u[2], u[3] = kernels.thesis_input_s(
@@ -487,10 +647,19 @@ def _fly(
             _sense(t, p, truth, pv_noise, att_noise, ang_noise, pv_hist, att_hist, ist, fst)
             if i % ctrl_every == 0:
                 _gust(p, body, kicks, ist, fst)
-                if not _position(t, p, tape, tc, rows, verts, fout, lim, fst):
+                _predict(p, fst)
+                # the tapes are called here, not in the helpers: a first-class function
+                # passed on to another compiled function costs ~50x a direct call
+                pn, pe = fst[F_POSC], fst[F_POSC + 1]
+                tape(pn, pe, tc, fout)
+                if p[I_SE3] != 0.0:
+                    fst[F_FOOT], fst[F_FOOT + 1] = se3.path_foot(pn, pe, fout[0], fout[1], fout[2])
+                    tape(fst[F_FOOT], fst[F_FOOT + 1], tc, fout)
+                elif p[I_ANALYTIC] != 0.0:
+                    tape4(pn, pe, tc4, f4)
+                if not _law(t, p, rows, verts, fout, f4, lim, ist, fst):
                     ist[S_STATUS], fst[F_STOP_T] = STATUS_GRAD, t
                     break
-                _attitude(p, ist, fst)
                 _actuate(p, u, ist, fst)
         if i % log_every == 0:
             _log_row(t, truth, log, ist, fst)
@@ -549,26 +718,22 @@ def _seg_d2(
 
 def supported(scenario: Scenario) -> bool:
     """Whether the compiled loop flies this scenario (else the Python loop does)."""
-    c = scenario.controller
-    return (
-        c.type == "structural"
-        and scenario.simulation.model in ("rigid_body", "thesis")
-        and c.ref_derivatives != "analytic"
-        and c.position_delay_s == 0.0
-    )
+    return scenario.simulation.model in ("rigid_body", "thesis")
 
 
+Law = TrajectoryController | Se3Controller
 _TAPES: dict[str, Any] = {}
 _TAPE_LOCK = threading.Lock()
 
 
-def compiled_tape(curve: Curve) -> tuple[Any, np.ndarray]:
-    """The curve's tape (f and its five derivatives) as a compiled function, and its constants.
+def compiled_tape(nodes: tuple[expr.Node, ...]) -> tuple[Any, np.ndarray]:
+    """A curve's tape (e.g. f and its five derivatives) as a compiled function (writing the
+    nodes' values into its ``out`` argument), and its constants.
 
     The source comes from the validated tree (never from the formula's text) and is compiled
     once per structure and process.
     """
-    source, consts = expr.tape_source(curve.nodes)
+    source, consts = expr.tape_source(nodes)
     with _TAPE_LOCK:
         fn = _TAPES.get(source)
         if fn is None:
@@ -602,16 +767,24 @@ class Flight:
     wall_s: float
 
 
-def _params(
-    s: Scenario, ctrl: TrajectoryController, mix: Mixer, n_steps: int, ctrl_every: int
-) -> np.ndarray:
+def _params(s: Scenario, ctrl: Law, mix: Mixer, n_steps: int, ctrl_every: int) -> np.ndarray:
     sim, sens = s.simulation, s.sensors
     p = np.zeros(P_SIZE)
     p[I_DT], p[I_NSTEPS], p[I_CTRL_EVERY] = sim.dt_s, n_steps, ctrl_every
     p[I_LOG_EVERY] = int(round(1.0 / (sim.log_rate_hz * sim.dt_s)))
     p[I_BOUND], p[I_CTRL_DT] = sim.bound_m, ctrl.dt_s
     p[I_THESIS] = 1.0 if sim.model == "thesis" else 0.0
-    pc, ac = ctrl.position, ctrl.attitude
+    pc = ctrl.position
+    ac = (
+        ctrl.attitude
+        if isinstance(ctrl, TrajectoryController)
+        else AttitudeController(s.vehicle, s.gains, s.controller, s.trim)
+    )
+    if isinstance(ctrl, Se3Controller):
+        p[I_SE3] = 1.0
+        p[I_KX : I_KX + 3], p[I_KV : I_KV + 3] = ctrl.kx, ctrl.kv
+        p[I_KR : I_KR + 3], p[I_KW : I_KW + 3] = ctrl.kr, ctrl.kw
+        p[I_SE3_LIM : I_SE3_LIM + 4] = ctrl.limits_tuple()
     p[I_LAW : I_LAW + 8] = pc.law()
     p[I_ATT_LIM : I_ATT_LIM + 4] = pc.attitude_limits()
     p[I_YAW_TANGENT] = 0.0 if s.movement.yaw_mode == "fixed" else 1.0
@@ -630,6 +803,8 @@ def _params(
     p[I_WIND_MEAN : I_WIND_MEAN + 3] = wind.mean_ned_m_s
     p[I_COM : I_COM + 2] = s.disturbances.com_offset_frd_m[:2]
     p[I_HOVER_N] = s.vehicle.mass_kg * G_M_S2
+    p[I_ANALYTIC] = 1.0 if s.controller.ref_derivatives == "analytic" else 0.0
+    p[I_DELAY] = s.controller.position_delay_s
     return p
 
 
@@ -642,7 +817,7 @@ def fly(
     x0: np.ndarray,
     cmd0: tuple[float, ...],
     curve: Curve,
-    ctrl: TrajectoryController,
+    ctrl: Law,
     mix: Mixer,
     n_steps: int,
     ctrl_every: int,
@@ -653,7 +828,10 @@ def fly(
     p[I_CMD0 : I_CMD0 + 4] = cmd0
     body = RigidBody(s).params.copy() if s.simulation.model != "thesis" else np.zeros(1)
     tp = ThesisModel(s).params if s.simulation.model == "thesis" else np.zeros(1)
-    tape, tc = compiled_tape(curve)
+    tape, tc = compiled_tape(curve.nodes)
+    tape4, tc4 = (tape, tc)
+    if s.controller.ref_derivatives == "analytic":
+        tape4, tc4 = compiled_tape(derivative_nodes(curve.nodes[0], 4))
     rows, verts = ctrl.position.field.rows, ctrl.position.field.verts
     hist = n_steps + 2
     pv_hist = np.zeros((hist if s.sensors.position.delay_s > 0 else 0, 7))
@@ -666,11 +844,15 @@ def fly(
     fst[F_ATT] = 1.0  # the held attitude before the first sample: level
     fst[F_CTRL + 3] = p[I_HOVER_N]
     fst[F_CMD : F_CMD + 4] = cmd0
+    fst[F_QLAST] = 1.0
+    fst[F_THRUST_LAST] = p[I_HOVER_N]
     wall0 = time.perf_counter()
-    _fly(p, body, tp, tape, tc, np.array(rows, dtype=float).reshape(-1, movement.R_SIZE),
-         np.array(verts, dtype=float).reshape(-1, 2), np.ascontiguousarray(x0, dtype=float),
-         _arr(noise.pos, 6), _arr(noise.att, 7), _arr(noise.angle, 3), _arr(noise.kicks, 3),
-         pv_hist, att_hist, log, lim, ist, fst)  # fmt: skip
+    rows_a = np.array(rows, dtype=float).reshape(-1, movement.R_SIZE)
+    verts_a = np.array(verts, dtype=float).reshape(-1, 2)
+    x0_a = np.ascontiguousarray(x0, dtype=float)
+    _fly(p, body, tp, tape, tc, tape4, tc4, rows_a, verts_a, x0_a, _arr(noise.pos, 6),
+         _arr(noise.att, 7), _arr(noise.angle, 3), _arr(noise.kicks, 3), pv_hist, att_hist, log,
+         lim, ist, fst)  # fmt: skip
     wall = time.perf_counter() - wall0
     n = int(ist[S_ROWS])
     cols = {k: log[:n, a:b] for k, (a, b) in LOG_SLICES.items()}

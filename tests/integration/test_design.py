@@ -46,9 +46,9 @@ def steady(config: Path, *overrides: str) -> dict:
     m = compute_metrics(sim, s.controller.type)
     t = sim.log["t_s"]
     sel = t >= m["steady_window_s"][0]
-    motors = sim.log["motors_n"][sel]
+    motors = sim.log["motor_thrust_n"][sel]
     fmax = s.vehicle.motor_max_thrust_n
-    ref = sim.log["ref"][sel]
+    ref = sim.log["euler_ref_rad"][sel]
     tilt = np.degrees(np.arccos(np.cos(ref[:, 0]) * np.cos(ref[:, 1])))
     dt = 1.0 / s.simulation.log_rate_hz
     m["tilt_limit_steady_s"] = float((tilt >= s.controller.tilt_max_deg - 1e-6).sum() * dt)
@@ -62,7 +62,7 @@ def steady(config: Path, *overrides: str) -> dict:
 def written_1p5(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     cfg = tmp_path_factory.mktemp("design") / "thesis_circle.yaml"
     shutil.copy(THESIS, cfg)
-    code, doc = design(THESIS, "--speed", 1.5, "--write", cfg)
+    code, doc = design(THESIS, "--speed", 1.5, "--write", cfg, "--verify")
     assert code == 0, doc
     return cfg, doc
 
@@ -75,6 +75,17 @@ def test_the_circle_at_1p5_m_s_flies_within_2_cm_from_the_written_config(written
     assert m["diverged"] is None
     assert m["rms_xy_m"] <= 0.02
     assert m["tilt_limit_steady_s"] == 0.0 and m["motors_saturated_steady_s"] == 0.0
+    # --verify flew the same thing; the linear prediction is within a factor 1.5 of it here
+    v = doc["verify"]
+    assert v["within_tolerance"] and v["rms_xy_m"]["simulated"] == pytest.approx(m["rms_xy_m"])
+    assert 1 / 1.5 < v["rms_xy_m"]["predicted"] / v["rms_xy_m"]["simulated"] < 1.5
+    assert abs(v["peak_tilt_deg"]["predicted"] - v["peak_tilt_deg"]["simulated"]) < 1.0
+
+
+def test_the_shipped_fast_scenario_is_what_design_writes(written_1p5) -> None:
+    cfg, _ = written_1p5
+    fast = load_config(ROOT / "configs" / "thesis_circle_fast.yaml")
+    assert fast == load_config(cfg)
 
 
 def test_write_keeps_comments_and_backs_up_first(written_1p5) -> None:
@@ -96,16 +107,17 @@ def test_the_envelope_is_honest_at_its_maximum_and_breaks_10_percent_above() -> 
     assert code == 0 and doc["binding_constraint"] == "tilt"
     gains = [f"gains.{k}={v!r}" for k, v in doc["gains"].items()]
     ctrl = ["controller.ref_derivatives=analytic", "controller.position_delay_s=0.03"]
-    at_max = steady(THESIS, *gains, *ctrl, f"movement.v_ref_m_s={v_max!r}")
+    short = "simulation.duration_s=15"  # ten laps after the approach
+    at_max = steady(THESIS, *gains, *ctrl, short, f"movement.v_ref_m_s={v_max!r}")
     assert at_max["rms_xy_m"] <= 0.02
     assert at_max["tilt_limit_steady_s"] == 0.0 and at_max["motors_saturated_steady_s"] == 0.0
     # 10 % above: refused, and flying it anyway puts the tilt cap on for most of the lap
     code, refused = design(THESIS, "--speed", 1.1 * v_max)
-    assert code == 12 and not refused["feasible"]
+    assert code == 20 and not refused["feasible"]
     assert refused["binding_constraint"] == "tilt"
     assert refused["max_speed_m_s"] == pytest.approx(v_max, rel=1e-3)
-    above = steady(THESIS, *gains, *ctrl, f"movement.v_ref_m_s={1.1 * v_max!r}")
-    assert above["tilt_limit_steady_s"] > 5.0
+    above = steady(THESIS, *gains, *ctrl, short, f"movement.v_ref_m_s={1.1 * v_max!r}")
+    assert above["tilt_limit_steady_s"] > 0.5 * (15.0 - above["steady_window_s"][0])
 
 
 def test_0p3_m_s_does_not_regress(tmp_path: Path) -> None:
@@ -121,16 +133,16 @@ def test_infeasible_speed_is_refused_with_the_binding_constraint(tmp_path: Path)
     shutil.copy(THESIS, cfg)
     before = cfg.read_bytes()
     res = runner.invoke(app, ["design", str(cfg), "--speed", "2.0", "--write", str(cfg)])
-    assert res.exit_code == 12
+    assert res.exit_code == 20
     assert "error:" in res.stderr and "tilt budget" in res.stderr and "1.528" in res.stderr
     assert cfg.read_bytes() == before and not list(tmp_path.glob("*.bak"))
     code, doc = design(cfg, "--speed", 2.0)
-    assert code == 12 and doc["gains"]["k_f"] > 0 and doc["binding_constraint"] == "tilt"
+    assert code == 20 and doc["gains"]["k_f"] > 0 and doc["binding_constraint"] == "tilt"
 
 
 def test_a_settle_time_faster_than_separation_allows_is_refused() -> None:
     code, doc = design(THESIS, "--settle-time", 0.5)
-    assert code == 12 and doc["binding_constraint"] == "time_scale_separation"
+    assert code == 20 and doc["binding_constraint"] == "time_scale_separation"
     assert doc["min_settle_time_s"] == pytest.approx(1.2808, abs=1e-3)
     code, slow = design(THESIS, "--settle-time", 3.0)
     assert code == 0 and slow["settle_time_s"] == 3.0
@@ -164,11 +176,11 @@ def test_bad_write_path_is_refused_before_the_work(tmp_path: Path) -> None:
 
 
 def test_optimize_refines_within_the_bounds_and_keeps_the_budgets() -> None:
-    over = ("simulation.duration_s=6",)
-    opts = DesignOptions(speed_m_s=1.5, optimize=True, optimize_evaluations=6)
+    over = ("simulation.duration_s=5",)
+    opts = DesignOptions(speed_m_s=1.5, optimize=True, optimize_evaluations=4)
     r = run_design(THESIS, over, opts)
     o = r.optimize
-    assert o is not None and 1 < o["evaluations"] <= 7  # Nelder-Mead may finish its simplex
+    assert o is not None and 1 < o["evaluations"] <= 5  # Nelder-Mead may finish its simplex
     assert o["cost_best"] <= o["cost_start"]
     assert r.attitude_pole_1_s <= r.pole_limits.binding()[1] + 1e-9
     assert r.position_pole_1_s <= r.attitude_pole_1_s / 3 + 1e-9

@@ -95,3 +95,13 @@ def test_every_design_json_key_is_defined_in_the_readme() -> None:
     keys |= set(doc["pole_limits_1_s"])
     undocumented = sorted(k for k in keys if f"`{k}" not in section)
     assert undocumented == []
+
+
+def test_control_law_references_point_at_existing_sections() -> None:
+    doc = (ROOT / "docs" / "control-law.md").read_text(encoding="utf-8")
+    sections = {int(n) for n in re.findall(r"^## (\d+)\. ", doc, flags=re.M)}
+    assert sections == set(range(1, 10))
+    texts = [README] + [p.read_text(encoding="utf-8") for p in (ROOT / "quadtune").rglob("*.py")]
+    refs = {int(n) for t in texts for n in re.findall(r"control-law\.md section (\d+)", t)}
+    assert refs and refs <= sections
+    assert not any("design section" in t for t in texts)

@@ -91,6 +91,34 @@ def test_compiled_loop_flies_every_shipped_scenario_like_the_python_loop(name: s
                 " z_ref_m: 1.0}]",
             ],
         ),
+        # the analytic reference derivatives (4th-order tape), tangent yaw and regions
+        (
+            "superellipse_regions",
+            ["simulation.duration_s=5", "controller.ref_derivatives=analytic"],
+        ),
+        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.ref_derivatives=analytic"]),
+        # the law's prediction over the position delay, on the thesis model with analytic refs
+        (
+            "thesis_sim",
+            [
+                "simulation.duration_s=5",
+                "controller.position_delay_s=0.01",
+                "controller.ref_derivatives=analytic",
+                "sensors.position.delay_s=0.01",
+            ],
+        ),
+        # the SE(3) baseline, tangent yaw, a region, noise
+        ("ellipse_tangent_yaw", ["simulation.duration_s=5", "controller.type=se3"]),
+        (
+            "superellipse_regions",
+            [
+                "simulation.duration_s=5",
+                "controller.type=se3",
+                *GUSTS,
+                "sensors.position.pos_noise_std_m=0.002",
+            ],
+        ),  # fmt: skip
+        ("thesis_sim", ["simulation.duration_s=5", "controller.type=se3"]),
         # a divergence: stops at the same step with the same reason
         (
             "thesis_circle",
@@ -114,15 +142,15 @@ def test_compiled_loop_covers_noise_delay_gusts_saturation_and_divergence(
         assert b.motor_saturation["steps"] > 0 and b.limits["tilt"]["steps"] > 0
 
 
-def test_the_se3_baseline_and_the_ideal_model_fly_the_python_loop() -> None:
-    path = bundled_dir() / "thesis_circle.yaml"
-    for override in ("controller.type=se3", "simulation.model=ideal"):
-        s = load_config(path, [override, "simulation.duration_s=1"])
-        assert not engine.supported(s)
-        auto, python = simulate(s), simulate(s, compiled=False)
-        np.testing.assert_array_equal(auto.log["pos"], python.log["pos"])
-        with pytest.raises(ConfigError, match="compiled loop"):
-            simulate(s, compiled=True)
+def test_the_ideal_model_flies_the_python_loop() -> None:
+    s = load_config(
+        bundled_dir() / "thesis_circle.yaml", ["simulation.model=ideal", "simulation.duration_s=1"]
+    )
+    assert not engine.supported(s)
+    auto, python = simulate(s), simulate(s, compiled=False)
+    np.testing.assert_array_equal(auto.log["pos"], python.log["pos"])
+    with pytest.raises(ConfigError, match="compiled loop"):
+        simulate(s, compiled=True)
 
 
 def test_a_point_where_grad_f_vanishes_stops_both_loops_alike() -> None:
@@ -159,12 +187,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
     # the formula's constants live in c, not in the text (sign() is written with 0.0 and 1.0)
     assert set(re.findall(r"\d+\.\d+", source)) <= {"0.0", "1.0"}
 
-    class _Curve:
-        pass
-
-    fake = _Curve()
-    fake.nodes = nodes  # type: ignore[attr-defined]
-    compiled, c = engine.compiled_tape(fake)  # type: ignore[arg-type]
+    compiled, c = engine.compiled_tape(nodes)
     np.testing.assert_array_equal(c, consts)
     out = np.zeros(6)
     rng = np.random.default_rng(3)
@@ -176,7 +199,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
 def test_formulas_differing_only_in_numbers_share_one_compiled_tape() -> None:
     def tape(radius: float):  # type: ignore[no-untyped-def]
         s = load_config(bundled_dir() / "bench_circle.yaml", [f"trajectory.radius_m={radius}"])
-        return engine.compiled_tape(build_curve(s.trajectory))
+        return engine.compiled_tape(build_curve(s.trajectory).nodes)
 
     (fa, ca), (fb, cb) = tape(0.4), tape(0.7)
     assert fa is fb and not np.array_equal(ca, cb)
