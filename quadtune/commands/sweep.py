@@ -244,12 +244,14 @@ def sweep(
     already spreads each chunk over every core on threads (its compiled loop releases the GIL),
     so worker processes would only add their start-up and compete for the same cores.
     """
-    from quadtune.parallel import map_chunks
+    from quadtune.parallel import check_scheduler_url, map_chunks
 
+    if scheduler is not None:
+        check_scheduler_url(scheduler)
+    t0 = time.perf_counter()
+    runs, scenarios = build_runs(spec)  # every run validated: a bad one leaves no directory
     if out_dir is not None:
         check_out_dir(out_dir)
-    t0 = time.perf_counter()
-    runs, scenarios = build_runs(spec)
     batch = map_chunks(
         run_chunk,
         scenarios,

@@ -38,7 +38,7 @@ def test_bad_sweeps_give_one_error_line_before_any_run(
     assert res.exit_code == 2, res.output
     assert res.stderr.count("\n") == 1 and res.stderr.startswith("error: ")
     assert expected in res.stderr
-    assert not (tmp_path / "o" / "results.csv").exists()
+    assert not (tmp_path / "o").exists()
 
 
 def test_out_that_is_a_file_is_refused_before_the_work(tmp_path: Path) -> None:
