@@ -260,7 +260,7 @@ def sweep(
         chunk_size=chunk_size,
         progress=progress,
     )
-    table = results_table(spec, runs, batch)
+    table = results_table(runs, scenarios, batch)
     summary = summarize(spec, table, time.perf_counter() - t0)
     files: tuple[Path, ...] = ()
     if out_dir is not None:
@@ -285,16 +285,17 @@ def flatten(m: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def results_table(spec: SweepSpec, runs: Sequence[RunSpec], batch: Sequence[Any]) -> Any:
-    """One row per run: ids, swept key values, simulation.seed, metrics, wall_s."""
+def results_table(
+    runs: Sequence[RunSpec], scenarios: Sequence[Scenario], batch: Sequence[Any]
+) -> Any:
+    """One row per run: ids, swept key values, the seed it flew, metrics, wall_s."""
     import pandas as pd
 
-    seeds = _config_seed(spec)
     rows = []
-    for run, res in zip(runs, batch, strict=True):
+    for run, scenario, res in zip(runs, scenarios, batch, strict=True):
         row: dict[str, Any] = {"run": run.run, "grid_point": run.grid_point, "draw": run.draw}
         row.update(dict(run.values))
-        row.setdefault(SEED_KEY, seeds)
+        row.setdefault(SEED_KEY, scenario.simulation.seed)
         row.update(flatten(res.metrics))
         row["diverged"] = res.diverged
         row["wall_s"] = res.wall_s
@@ -311,11 +312,6 @@ def _typed(df: Any) -> Any:
         if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
             df[col] = df[col].astype("float64")
     return df
-
-
-def _config_seed(spec: SweepSpec) -> int:
-    base = base_mapping(spec)
-    return int(build_scenario(base, source=str(spec.config)).simulation.seed)
 
 
 def _params(spec: SweepSpec) -> list[str]:
