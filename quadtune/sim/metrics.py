@@ -8,6 +8,7 @@ same window reproduces them exactly. Definitions are in the README ("Metrics").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,8 @@ from quadtune.core.numbers import finite_or_none
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve
 from quadtune.core.transient import SETTLE_FLOOR, SETTLE_FRACTION, settle_times
-from quadtune.sim.run import SimResult
+from quadtune.sim.plant import true_mass_kg
+from quadtune.sim.run import SimResult, simulate
 
 __all__ = ["SETTLE_FLOOR", "SETTLE_FRACTION", "settle_times", "compute_metrics", "guaranteed"]
 
@@ -82,6 +84,14 @@ def guaranteed_series(
     }
 
 
+def fly(
+    scenario: Scenario, progress: Callable[[float], None] | None = None
+) -> tuple[SimResult, dict[str, Any]]:
+    """Fly the scenario and compute its metrics.json mapping, in memory (no files)."""
+    result = simulate(scenario, progress)
+    return result, compute_metrics(result, scenario.controller.type)
+
+
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     """The metrics.json mapping."""
     s = result.scenario
@@ -98,7 +108,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     t0, t1 = steady_window(result, g_settle["max"])
     sel = (t >= t0) & (t <= t1)
     com = s.disturbances.com_offset_frd_m
-    weight = s.vehicle.mass_kg * G_M_S2
+    weight = true_mass_kg(s) * G_M_S2
     lim = result.limits
     return {
         "model": s.simulation.model,

@@ -486,8 +486,20 @@ def _diverged(st: tuple, bound: float) -> str | None:
     return divergence_reason(code, bound) if code else None
 
 
+_WIDTHS = {
+    "pos_ned_m": (3,),
+    "vel_ned_m_s": (3,),
+    "q_ned_frd": (4,),
+    "omega_frd_rad_s": (3,),
+    "euler_ref_rad": (3,),
+    "torque_frd_nm": (3,),
+    "motor_thrust_n": (4,),
+    "att_err_rad": (3,),
+}
+
+
 def _columns(rows: list[tuple]) -> dict[str, np.ndarray]:
-    if not rows:
-        return {k: np.zeros((0,)) for k in LOG_FIELDS}
+    if not rows:  # stopped before the first sample: empty columns of the usual widths
+        return {k: np.zeros((0, *_WIDTHS.get(k, ()))) for k in LOG_FIELDS}
     cols = list(zip(*rows, strict=True))
     return {k: np.array(c, dtype=float) for k, c in zip(LOG_FIELDS, cols, strict=True)}
