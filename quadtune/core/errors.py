@@ -12,9 +12,10 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
-    └── LinkError(OSError)               MAVLink transport or protocol failure
-        ├── LinkTimeout(TimeoutError)    no answer within the timeout
-        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    ├── LinkError(OSError)               MAVLink transport or protocol failure
+    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
+    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    └── FlightStop                       ``fly`` stopped early; the code names the reason
 
 Each subclass carries an ``exit_code`` that the CLI returns.
 """
@@ -93,3 +94,22 @@ class VehicleStateError(LinkError):
     """The vehicle state forbids the operation (armed, missing parameters, type mismatch)."""
 
     exit_code = 11
+
+
+class FlightStop(QuadtuneError):
+    """``quadtune fly`` stopped for a reason other than ``--duration``: see FLY_EXIT_CODES."""
+
+    exit_code = 12
+
+
+#: ``fly`` stop reason -> exit code; the one table the CLI and the README use.
+FLY_EXIT_CODES: dict[str, int] = {
+    "duration": 0,  # --duration is over (the normal end)
+    "mode_change": 12,  # someone else (pilot, ground station, PX4 failsafe) left OFFBOARD
+    "stream_lost": 13,  # no position sample for offboard.stream_timeout_s
+    "estimate_invalid": 14,  # non-finite estimate, or ESTIMATOR_STATUS lacks/spoils it
+    "fence": 15,  # left the fence box or the height band
+    "limit": 16,  # a tilt or thrust limit active continuously for offboard.limit_stop_s
+    "engage_failed": 17,  # not flying in POSCTL/HOLD, takeoff failed, or OFFBOARD refused
+    "interrupted": 130,  # SIGINT (Ctrl-C) or SIGTERM
+}

@@ -232,6 +232,37 @@ class Sensors:
 
 
 @dataclass(frozen=True)
+class Offboard:
+    """How ``quadtune fly`` runs the position law on PX4 off-board (SET_ATTITUDE_TARGET).
+
+    PX4's attitude and rate loops are the inner loop. ``lag_s`` is the inner-loop lag the state
+    is predicted ahead by (0 turns prediction off); ``drag_coeff_n_s_m`` a linear-drag
+    feed-forward; ``ki_f``/``ki_z``/``ki_v`` (1/s^2) integral action on F, Z and V, each
+    bounded by ``integral_limit_m_s2``. The rest are the stop rules and stream rates.
+    """
+
+    lag_s: float = field(default=0.25, metadata={"ge": 0.0, "le": 1.0})
+    drag_coeff_n_s_m: float = field(default=0.0, metadata={"ge": 0.0})
+    ki_f: float = field(default=0.5, metadata={"ge": 0.0})
+    ki_z: float = field(default=0.5, metadata={"ge": 0.0})
+    ki_v: float = field(default=1.0, metadata={"ge": 0.0})
+    integral_limit_m_s2: float = _pos(2.0)
+    position_rate_hz: float = field(default=100.0, metadata={"ge": 50.0, "le": 1000.0})
+    attitude_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
+    heartbeat_rate_hz: float = field(default=10.0, metadata={"ge": 1.0, "le": 100.0})
+    pre_stream_s: float = field(default=1.2, metadata={"ge": 1.0})
+    stream_timeout_s: float = _pos(0.3)
+    fence_margin_m: float = field(default=1.0, metadata={"ge": 0.0})
+    fence_height_m: Vec2 = (0.2, 3.0)  # height band above the local origin, positive up
+    limit_stop_s: float = _pos(1.0)  # tilt or thrust limit active continuously this long
+
+    def check(self) -> None:
+        lo, hi = self.fence_height_m
+        if not lo < hi:
+            raise ConfigError(f"fence_height_m: expected [low, high] with low < high, got {lo}, {hi}")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario: what `simulate` flies and what `upload` pushes."""
 
@@ -245,3 +276,4 @@ class Scenario:
     simulation: Simulation = Simulation()
     disturbances: Disturbances = Disturbances()
     sensors: Sensors = Sensors()
+    offboard: Offboard = Offboard()

@@ -65,6 +65,15 @@ class PositionController:
         self._t_s = 0.0
         self._dt_s = 0.0
         self._out: PositionOutput | None = None
+        self._extra_ned_m_s2 = (0.0, 0.0, 0.0)
+
+    def set_accel_offset(self, accel_ned_m_s2: tuple[float, float, float]) -> None:
+        """An acceleration (NED, m/s^2) added to the law's command before the limits.
+
+        Off-board flight puts drag feed-forward and integral action here; zero by default.
+        """
+        self._extra_ned_m_s2 = accel_ned_m_s2
+        self._out = None
 
     def set_movement_params(self, movement: Movement) -> None:
         """Change the references, direction and yaw mode."""
@@ -148,6 +157,8 @@ class PositionController:
         z_err = height - z_ref
         a_up = -(g.alpha_z + g.k_z) * h_dot - g.alpha_z * g.k_z * z_err
         ad = -a_up
+        ex, ey, ez = self._extra_ned_m_s2
+        ax, ay, ad = ax + ex, ay + ey, ad + ez
         yaw = self._yaw_fixed if self.movement.yaw_mode == "fixed" else math.atan2(ty, tx)
         thrust, roll, pitch, limited = self._attitude_from_accel(ax, ay, ad, yaw)
         return PositionOutput(

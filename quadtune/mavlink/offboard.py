@@ -1,0 +1,318 @@
+"""The off-board link: the MAVLink messages ``fly`` reads and sends, and a pymavlink transport.
+
+:class:`OffboardLink` is the interface the adapter uses; :class:`MavutilOffboardLink` speaks
+real MAVLink 2, and :mod:`quadtune.mavlink.fake_offboard` is an in-memory PX4 with a virtual
+clock for unit tests. Incoming messages are decoded into the small frozen records below (NED,
+FRD, SI); everything else is dropped, except parameter requests for our own component, which
+go to the attached parameter server.
+
+We are a companion computer: system id = the vehicle's, component 191
+(MAV_COMP_ID_ONBOARD_COMPUTER), type MAV_TYPE_ONBOARD_CONTROLLER.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from quadtune.core.errors import LinkError
+from quadtune.mavlink.link import ParamValue, _raw_param_value
+
+MAV_COMP_ID_ONBOARD_COMPUTER = 191
+MAV_TYPE_ONBOARD_CONTROLLER = 18
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+
+# MAV_CMD ids
+CMD_NAV_LAND = 21
+CMD_DO_SET_MODE = 176
+CMD_COMPONENT_ARM_DISARM = 400
+CMD_SET_MESSAGE_INTERVAL = 511
+MAV_RESULT_ACCEPTED = 0
+
+# message ids whose rates fly requests
+MSG_HEARTBEAT = 0
+MSG_ATTITUDE_QUATERNION = 31
+MSG_LOCAL_POSITION_NED = 32
+MSG_ESTIMATOR_STATUS = 230
+MSG_EXTENDED_SYS_STATE = 245
+
+# PX4 custom modes: (main << 16) | (sub << 24)
+PX4_MAIN_POSCTL = 3
+PX4_MAIN_AUTO = 4
+PX4_MAIN_OFFBOARD = 6
+PX4_SUB_LOITER = 3
+PX4_SUB_LAND = 6
+
+LANDED_ON_GROUND = 1
+LANDED_IN_AIR = 2
+
+# ESTIMATOR_STATUS flags: what a usable local estimate needs, and what spoils it
+ESTIMATOR_NEEDED = 1 | 2 | 4 | 8 | 32  # attitude, v_xy, v_z, pos_xy (rel), pos_z
+ESTIMATOR_BAD = 128 | 1024 | 2048  # constant-position mode, GPS glitch, accel error
+
+ATT_TYPEMASK_IGNORE_RATES = 1 | 2 | 4
+POS_TYPEMASK_POSITION_YAW = 8 | 16 | 32 | 64 | 128 | 256 | 2048
+POS_TYPEMASK_POS_VEL_YAW = 64 | 128 | 256 | 2048
+MAV_FRAME_LOCAL_NED = 1
+
+
+def px4_mode(main: int, sub: int = 0) -> int:
+    """PX4's custom_mode for a main/sub mode pair."""
+    return (main << 16) | (sub << 24)
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    """A short name of a PX4 custom mode (e.g. ``OFFBOARD``, ``AUTO_LOITER``)."""
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    names = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 5: "ACRO", 6: "OFFBOARD", 7: "STAB"}
+    if main == PX4_MAIN_AUTO:
+        subs = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
+        return "AUTO_" + subs.get(sub, str(sub))
+    return names.get(main, f"MODE_{main}_{sub}")
+
+
+@dataclass(frozen=True)
+class VehicleHeartbeat:
+    """The autopilot's HEARTBEAT."""
+
+    system: int
+    component: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def main_mode(self) -> int:
+        return (self.custom_mode >> 16) & 0xFF
+
+    @property
+    def mode_name(self) -> str:
+        return px4_mode_name(self.custom_mode)
+
+
+@dataclass(frozen=True)
+class LocalPosition:
+    """LOCAL_POSITION_NED: position (m) and velocity (m/s) in PX4's local NED frame."""
+
+    time_boot_ms: int
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+
+    @property
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for v in self.pos_ned_m + self.vel_ned_m_s)
+
+
+@dataclass(frozen=True)
+class AttitudeQuat:
+    """ATTITUDE_QUATERNION: q_ned_frd (w, x, y, z) and body rates (rad/s, FRD)."""
+
+    time_boot_ms: int
+    q_ned_frd: tuple[float, float, float, float]
+    omega_frd_rad_s: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CommandAck:
+    command: int
+    result: int
+
+
+@dataclass(frozen=True)
+class ExtendedState:
+    """EXTENDED_SYS_STATE: MAV_LANDED_STATE (1 on ground, 2 in air, 3 takeoff, 4 landing)."""
+
+    landed_state: int
+
+
+@dataclass(frozen=True)
+class EstimatorStatus:
+    """ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS bits)."""
+
+    flags: int
+
+    @property
+    def valid(self) -> bool:
+        return (self.flags & ESTIMATOR_NEEDED) == ESTIMATOR_NEEDED and not (
+            self.flags & ESTIMATOR_BAD
+        )
+
+
+Incoming = (
+    VehicleHeartbeat
+    | LocalPosition
+    | AttitudeQuat
+    | CommandAck
+    | ExtendedState
+    | EstimatorStatus
+    | ParamValue
+)
+
+
+class OffboardLink(Protocol):
+    """What ``fly`` needs from a transport. ``now()`` is the link's clock (s, monotonic)."""
+
+    def now(self) -> float: ...
+
+    def recv(self, timeout_s: float) -> Incoming | None: ...
+
+    def set_target(self, system: int, component: int) -> None: ...
+
+    def send_heartbeat(self) -> None: ...
+
+    def send_attitude_target(
+        self, q_ned_frd: tuple[float, float, float, float], thrust_norm: float
+    ) -> None: ...
+
+    def send_position_target(
+        self,
+        pos_ned_m: tuple[float, float, float],
+        vel_ned_m_s: tuple[float, float, float] | None,
+        yaw_rad: float,
+    ) -> None: ...
+
+    def send_command(self, command: int, *params: float) -> None: ...
+
+    def request_param(self, name: str) -> None: ...
+
+    def serve_params(self, server: Any) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class MavutilOffboardLink:
+    """A pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, serial) as an OffboardLink."""
+
+    def __init__(self, url: str) -> None:
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        self.url = url
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                self._conn = mavutil.mavlink_connection(
+                    url,
+                    source_system=1,
+                    source_component=MAV_COMP_ID_ONBOARD_COMPUTER,
+                    autoreconnect=False,
+                )
+        except Exception as exc:  # pymavlink raises bare OSError/ValueError
+            raise LinkError(f"{url}: cannot open the connection ({exc})") from None
+        self._mav = self._conn.mav
+        self._target = (1, 1)
+        self._t0 = time.monotonic()
+        self._port: Any = None
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def _boot_ms(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
+
+    def set_target(self, system: int, component: int) -> None:
+        self._target = (system, component)
+        self._mav.srcSystem = system  # a companion computer shares the vehicle's system id
+
+    def serve_params(self, server: Any) -> None:
+        from quadtune.mavlink.param_server import MavlinkParamPort
+
+        self._port = MavlinkParamPort(server, self._mav, time.monotonic)
+
+    def send_heartbeat(self) -> None:
+        self._mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4)
+
+    def send_attitude_target(
+        self, q_ned_frd: tuple[float, float, float, float], thrust_norm: float
+    ) -> None:
+        s, c = self._target
+        self._mav.set_attitude_target_send(
+            self._boot_ms(), s, c, ATT_TYPEMASK_IGNORE_RATES, q_ned_frd, 0.0, 0.0, 0.0, thrust_norm
+        )
+
+    def send_position_target(
+        self,
+        pos_ned_m: tuple[float, float, float],
+        vel_ned_m_s: tuple[float, float, float] | None,
+        yaw_rad: float,
+    ) -> None:
+        s, c = self._target
+        mask = POS_TYPEMASK_POSITION_YAW if vel_ned_m_s is None else POS_TYPEMASK_POS_VEL_YAW
+        vx, vy, vd = vel_ned_m_s or (0.0, 0.0, 0.0)
+        x, y, d = pos_ned_m
+        self._mav.set_position_target_local_ned_send(
+            self._boot_ms(), s, c, MAV_FRAME_LOCAL_NED, mask, x, y, d, vx, vy, vd,
+            0.0, 0.0, 0.0, yaw_rad, 0.0,
+        )  # fmt: skip
+
+    def send_command(self, command: int, *params: float) -> None:
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        s, c = self._target
+        self._mav.command_long_send(s, c, command, 0, *p[:7])
+
+    def request_param(self, name: str) -> None:
+        s, c = self._target
+        self._mav.param_request_read_send(s, c, name.encode(), -1)
+
+    def recv(self, timeout_s: float) -> Incoming | None:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self._port is not None:
+                self._port.pump()
+            left = deadline - time.monotonic()
+            msg = self._conn.recv_match(blocking=left > 0, timeout=max(left, 0.0))
+            if msg is None:
+                if time.monotonic() >= deadline:
+                    return None
+                continue
+            if self._port is not None and self._port.on_message(msg):
+                continue
+            out = self._decode(msg)
+            if out is not None:
+                return out
+
+    def _decode(self, msg: Any) -> Incoming | None:
+        kind = msg.get_type()
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if kind == "HEARTBEAT":
+            if msg.type == MAV_TYPE_GCS or msg.autopilot == MAV_AUTOPILOT_INVALID:
+                return None
+            return VehicleHeartbeat(src[0], src[1], msg.base_mode, msg.custom_mode,
+                                    msg.system_status)  # fmt: skip
+        if src != self._target:
+            return None
+        if kind == "LOCAL_POSITION_NED":
+            return LocalPosition(
+                msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
+            )
+        if kind == "ATTITUDE_QUATERNION":
+            return AttitudeQuat(
+                msg.time_boot_ms,
+                (msg.q1, msg.q2, msg.q3, msg.q4),
+                (msg.rollspeed, msg.pitchspeed, msg.yawspeed),
+            )
+        if kind == "COMMAND_ACK":
+            return CommandAck(msg.command, msg.result)
+        if kind == "EXTENDED_SYS_STATE":
+            return ExtendedState(msg.landed_state)
+        if kind == "ESTIMATOR_STATUS":
+            return EstimatorStatus(msg.flags)
+        if kind == "PARAM_VALUE":
+            raw = _raw_param_value(bytes(msg.get_msgbuf()))
+            return ParamValue(msg.param_id, raw, msg.param_type, msg.param_count,
+                              msg.param_index, src[0], src[1])  # fmt: skip
+        return None
+
+    def close(self) -> None:
+        self._conn.close()
