@@ -337,6 +337,15 @@ def upload(
             "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
         ),
     ] = 5.0,
+    component: Annotated[
+        int | None,
+        typer.Option(
+            "--component",
+            min=1,
+            max=255,
+            help="Target this MAVLink component instead of the autopilot (191: quadtune fly).",
+        ),
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
@@ -364,6 +373,7 @@ def upload(
         backup_path=backup,
         export_path=export,
         timeout_s=timeout,
+        component=component,
     )
     if restore is not None:
         if config is not None:
@@ -395,6 +405,87 @@ def upload(
     if res.cancelled:
         typer.echo("cancelled: nothing written", err=True)
         raise typer.Exit(1)
+
+
+@app.command()
+def fly(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. configs/thesis_circle.yaml.")],
+    connect: Annotated[
+        str,
+        typer.Option(
+            "--connect",
+            help="pymavlink URL of PX4's off-board link, e.g. udpin:127.0.0.1:14540.",
+        ),
+    ],
+    takeoff: Annotated[
+        float | None,
+        typer.Option("--takeoff", help="Arm, climb to HEIGHT m, hold, then engage (simulators)."),
+    ] = None,
+    i_know: Annotated[
+        bool,
+        typer.Option("--i-know-this-is-real", help="Allow --takeoff on a vehicle that is not simulated."),
+    ] = False,
+    wait_for_pilot: Annotated[
+        bool,
+        typer.Option("--wait-for-pilot", help="Stream setpoints; engage when the pilot selects OFFBOARD."),
+    ] = False,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Stop (HOLD) after this many engaged s.")
+    ] = None,
+    land: Annotated[bool, typer.Option("--land", help="Land after a stop (not after a mode change).")] = False,
+    baseline: Annotated[
+        str,
+        typer.Option("--baseline", help="law (default) or px4-position: PX4's own position control."),
+    ] = "law",
+    ulog: Annotated[
+        Path | None,
+        typer.Option("--ulog", help="fly's own ULog [default: logs/<config name>/fly-<UTC>.ulg]."),
+    ] = None,
+    map_file: Annotated[
+        Path | None,
+        typer.Option("--map", help="Parameter map YAML served live (default: configs/px4_params.yaml)."),
+    ] = None,
+    serve: Annotated[
+        str | None,
+        typer.Option("--serve", help="Also serve TRJ_* on this URL (e.g. udpin:127.0.0.1:14560)."),
+    ] = None,
+    timeout: Annotated[
+        float, typer.Option("--timeout", min=0.1, help="Seconds to wait for the first heartbeat.")
+    ] = 10.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document at the end.")] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Fly the law on PX4 in OFFBOARD mode (SET_ATTITUDE_TARGET), serving TRJ_* live."""
+    import json
+
+    from quadtune.commands.fly import FlyOptions
+    from quadtune.commands.fly import fly as run
+    from quadtune.core.errors import ConfigError
+    from quadtune.render.fly import fly_json, fly_text
+
+    if baseline not in ("law", "px4-position"):
+        raise ConfigError(f"--baseline: expected law or px4-position, got {baseline!r}")
+    opts = FlyOptions(
+        takeoff_m=takeoff,
+        duration_s=duration,
+        wait_for_pilot=wait_for_pilot,
+        i_know_real=i_know,
+        land=land,
+        baseline=baseline,  # type: ignore[arg-type]
+        ulog_path=ulog,
+        connect_timeout_s=timeout,
+        map_path=map_file,
+        serve_url=serve,
+    )
+    res = run(config, connect, opts, tuple(set_ or ()),
+              on_event=lambda m: typer.echo(m, err=True))  # fmt: skip
+    if json_out:
+        typer.echo(json.dumps(fly_json(res), indent=2))
+    else:
+        for line in fly_text(res):
+            typer.echo(line)
+    if res.exit_code:
+        raise typer.Exit(res.exit_code)
 
 
 def main() -> None:

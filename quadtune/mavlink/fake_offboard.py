@@ -239,23 +239,35 @@ class FakeOffboardLink:
         self.server: Any = None
         self.sent: list[tuple[float, str]] = []
         self.closed = False
+        self.scheduled: list[tuple[float, Any]] = []  # (t_s, callable(link)) run once
+        self._now = vehicle.t
+
+    def at(self, t_s: float, action: Any) -> None:
+        """Run ``action(link)`` once the virtual clock reaches ``t_s`` (e.g. a PARAM_SET)."""
+        self.scheduled.append((t_s, action))
+        self.scheduled.sort(key=lambda a: a[0])
 
     def now(self) -> float:
-        return self.vehicle.t
+        return max(self._now, self.vehicle.t)
 
     def recv(self, timeout_s: float) -> ob.Incoming | None:
+        """The next message; time passes in whole simulation steps up to the deadline."""
         v = self.vehicle
-        deadline = v.t + max(timeout_s, 0.0)
+        deadline = self.now() + max(timeout_s, 0.0)
         while not v.out:
             if v.t + v.dt_s > deadline + 1e-12:
+                self._now = deadline  # waited without a message
                 return None
             v.step()
+            while self.scheduled and self.scheduled[0][0] <= v.t:
+                self.scheduled.pop(0)[1](self)
+        self._now = max(self._now, v.t)
         return v.out.popleft()
 
     def set_target(self, system: int, component: int) -> None:
         pass
 
-    def send_heartbeat(self) -> None:
+    def send_heartbeat(self, armed: bool) -> None:
         self.sent.append((self.vehicle.t, "heartbeat"))
 
     def send_attitude_target(self, q_ned_frd: Any, thrust_norm: float) -> None:

@@ -170,7 +170,7 @@ class OffboardLink(Protocol):
 
     def set_target(self, system: int, component: int) -> None: ...
 
-    def send_heartbeat(self) -> None: ...
+    def send_heartbeat(self, armed: bool) -> None: ...
 
     def send_attitude_target(
         self, q_ned_frd: tuple[float, float, float, float], thrust_norm: float
@@ -230,8 +230,10 @@ class MavutilOffboardLink:
 
         self._port = MavlinkParamPort(server, self._mav, time.monotonic)
 
-    def send_heartbeat(self) -> None:
-        self._mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4)
+    def send_heartbeat(self, armed: bool) -> None:
+        """Our 1 Hz heartbeat; base_mode mirrors the vehicle's armed flag (upload checks it)."""
+        base = MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+        self._mav.heartbeat_send(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, base, 0, 4)
 
     def send_attitude_target(
         self, q_ned_frd: tuple[float, float, float, float], thrust_norm: float
@@ -313,6 +315,46 @@ class MavutilOffboardLink:
             return ParamValue(msg.param_id, raw, msg.param_type, msg.param_count,
                               msg.param_index, src[0], src[1])  # fmt: skip
         return None
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+class MavutilParamLink:
+    """A second connection on which only the parameter server answers (``fly --serve URL``).
+
+    For peers that cannot reach component 191 through the autopilot's MAVLink forwarding (PX4
+    forwards between its links; the ``sitl`` stand-in does not). Non-blocking: :meth:`poll`.
+    """
+
+    def __init__(self, url: str, system: int, server: Any) -> None:
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        from quadtune.mavlink.param_server import MavlinkParamPort
+
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                self._conn = mavutil.mavlink_connection(
+                    url, source_system=system, source_component=MAV_COMP_ID_ONBOARD_COMPUTER,
+                    autoreconnect=False,
+                )  # fmt: skip
+        except Exception as exc:
+            raise LinkError(f"--serve {url}: cannot open the connection ({exc})") from None
+        self._port = MavlinkParamPort(server, self._conn.mav, time.monotonic)
+
+    def poll(self) -> None:
+        """Answer every parameter request waiting on the socket, then send what is due."""
+        while (msg := self._conn.recv_match(blocking=False)) is not None:
+            self._port.on_message(msg)
+        self._port.pump()
+
+    def send_heartbeat(self, armed: bool) -> None:
+        base = MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+        with contextlib.suppress(OSError):  # udpin: no peer yet
+            self._conn.mav.heartbeat_send(
+                MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, base, 0, 4
+            )
 
     def close(self) -> None:
         self._conn.close()

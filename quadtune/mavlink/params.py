@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from quadtune.core.errors import ConfigError, LinkError, LinkTimeout
-from quadtune.mavlink.link import Heartbeat, Link, ParamValue
+from quadtune.mavlink.link import MAV_TYPE_GCS, Heartbeat, Link, ParamValue
 
 UINT8, INT8, UINT16, INT16, UINT32, INT32, REAL32 = 1, 2, 3, 4, 5, 6, 9
 TYPE_NAMES = {
@@ -143,8 +143,14 @@ class Session:
             self.stats["ignored"] += 1
 
 
-def wait_heartbeat(link: Link, timeout_s: float, where: str = "the link") -> Heartbeat:
-    """The first autopilot HEARTBEAT (GCS heartbeats are skipped); raise LinkTimeout without one."""
+def wait_heartbeat(
+    link: Link, timeout_s: float, where: str = "the link", component: int | None = None
+) -> Heartbeat:
+    """The first autopilot HEARTBEAT (GCS heartbeats are skipped); raise LinkTimeout without one.
+
+    With ``component``, the first non-GCS heartbeat from that component id instead (e.g. 191,
+    the companion computer ``quadtune fly`` runs as).
+    """
     deadline = time.monotonic() + timeout_s
     next_ping = 0.0
     while (left := deadline - time.monotonic()) > 0:
@@ -153,14 +159,21 @@ def wait_heartbeat(link: Link, timeout_s: float, where: str = "the link") -> Hea
             link.send_heartbeat()
             next_ping = now + 0.5
         msg = link.recv(min(left, 0.1))
-        if isinstance(msg, Heartbeat) and msg.is_vehicle:
+        if not isinstance(msg, Heartbeat):
+            continue
+        if component is None and msg.is_vehicle:
             return msg
-    raise LinkTimeout(f"{where}: no vehicle HEARTBEAT within {timeout_s:g} s")
+        if component is not None and msg.component == component and msg.mav_type != MAV_TYPE_GCS:
+            return msg
+    what = "vehicle HEARTBEAT" if component is None else f"HEARTBEAT from component {component}"
+    raise LinkTimeout(f"{where}: no {what} within {timeout_s:g} s")
 
 
-def connect(link: Link, timeout_s: float = 5.0, where: str = "the link") -> Session:
-    """Wait for the autopilot's heartbeat and return a session aimed at it."""
-    hb = wait_heartbeat(link, timeout_s, where)
+def connect(
+    link: Link, timeout_s: float = 5.0, where: str = "the link", component: int | None = None
+) -> Session:
+    """Wait for the autopilot's (or ``component``'s) heartbeat; a session aimed at it."""
+    hb = wait_heartbeat(link, timeout_s, where, component)
     return Session(link, Target(hb.system, hb.component), hb, timeout_s=timeout_s)
 
 

@@ -71,6 +71,7 @@ class UploadOptions:
     export_path: Path | None = None
     timeout_s: float = 5.0
     retry_s: float | None = None  # None: adapt to the measured round trip
+    component: int | None = None  # None: the autopilot; 191: a running ``quadtune fly``
 
 
 @dataclass
@@ -273,7 +274,9 @@ def _open(url: str, opts: UploadOptions, link_factory: Callable[[str], Link] | N
 
     link = (link_factory or MavutilLink)(url)
     try:
-        s = connect(link, max(opts.timeout_s, HEARTBEAT_WAIT_MIN_S), where=url)
+        s = connect(
+            link, max(opts.timeout_s, HEARTBEAT_WAIT_MIN_S), where=url, component=opts.component
+        )
         s.timeout_s = opts.timeout_s
     except BaseException:
         link.close()

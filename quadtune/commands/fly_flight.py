@@ -1,0 +1,410 @@
+"""The state of one ``fly`` run: vehicle state from the stream, parameters, sending.
+
+:class:`Flight` owns the link: :meth:`Flight.pump` receives one message and updates what is
+known about the vehicle (heartbeat mode and arming, position, attitude, landed state, estimator
+flags, acks, parameter values) and applies accepted parameter changes to the law;
+:meth:`Flight.step` turns the latest position sample into one setpoint. The phases that use it
+are in :mod:`quadtune.commands.fly`.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from quadtune.core.errors import FLY_EXIT_CODES, ConfigError, LinkTimeout, VehicleStateError
+from quadtune.core.frames import euler_from_quat_s
+from quadtune.core.offboard import Fence, OffboardCommand, OffboardLaw
+from quadtune.core.params import Scenario
+from quadtune.mavlink import offboard as ob
+from quadtune.mavlink.link import ParamValue
+from quadtune.mavlink.params import decode
+from quadtune.ulog.fly_log import FlightRecord, law_row
+
+Baseline = Literal["law", "px4-position"]
+MIN_SETPOINT_RATE_HZ = 50.0
+MODE_CONFIRM_S = 3.0
+
+
+@dataclass(frozen=True)
+class FlyOptions:
+    """Switches of ``quadtune fly`` (times in s, heights in m above the local origin)."""
+
+    takeoff_m: float | None = None
+    duration_s: float | None = None
+    wait_for_pilot: bool = False
+    i_know_real: bool = False
+    land: bool = False
+    baseline: Baseline = "law"
+    ulog_path: Path | None = None
+    connect_timeout_s: float = 10.0
+    map_path: Path | None = None
+    serve_url: str | None = None  # a second link for parameter clients
+
+
+@dataclass(frozen=True)
+class ParamChange:
+    """An accepted PARAM_SET (t_s on the adapter clock since start) or a refused one."""
+
+    t_s: float
+    name: str
+    old: float
+    new: float
+    accepted: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class FlyResult:
+    """Everything the JSON document and the text summary show."""
+
+    url: str
+    stop_reason: str
+    stop_detail: str
+    exit_code: int
+    stop_t_s: float  # seconds since fly started
+    stop_unix_s: float  # wall clock when the stop was noticed
+    engaged_s: float
+    engaged_at_s: float | None
+    baseline: str
+    hover_thrust: float
+    hover_thrust_source: str
+    hover_thrust_estimate: float | None
+    simulator: bool
+    simulator_evidence: str
+    setpoints_sent: int
+    setpoint_rate_hz: float | None
+    position_rate_hz: float | None
+    latency_ms: dict[str, float]
+    mode_at_stop: str
+    hold_confirmed: bool | None
+    landed: bool | None
+    fence: dict[str, list[float]]
+    limits: dict[str, dict[str, Any]]
+    param_changes: tuple[ParamChange, ...]
+    events: tuple[tuple[float, str], ...]
+    ulog_path: str | None
+
+
+class _Stop(Exception):
+    """Raised inside the flight to leave it with a reason."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(detail)
+        self.reason, self.detail = reason, detail
+
+
+@contextmanager
+def stop_signals(flag: dict[str, str]) -> Iterator[None]:
+    """SIGINT/SIGTERM set ``flag['signal']`` instead of raising (main thread only)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, _frame: Any) -> None:
+        flag["signal"] = signal.Signals(signum).name
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+class Flight:
+    """One ``fly`` run on an :class:`~quadtune.mavlink.offboard.OffboardLink`."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        link: ob.OffboardLink,
+        opts: FlyOptions,
+        url: str = "",
+        on_event: Callable[[str], None] | None = None,
+        stop_flag: dict[str, str] | None = None,
+    ) -> None:
+        from quadtune.core.trajectory import build_curve
+
+        self.s = scenario
+        self.link = link
+        self.opts = opts
+        self.url = url
+        self.on_event = on_event or (lambda _m: None)
+        self.flag = stop_flag if stop_flag is not None else {}
+        self.curve = build_curve(scenario.trajectory, scenario.initial.pos_ned_m[:2])
+        self.fence = Fence.from_scenario(scenario)
+        self.t0 = link.now()
+        self.rec = FlightRecord(self.t0, time.time())
+        self.hb: ob.VehicleHeartbeat | None = None
+        self.pos: ob.LocalPosition | None = None
+        self.pos_t = -math.inf
+        self.att: ob.AttitudeQuat | None = None
+        self.landed: bool | None = None
+        self.estimate_ok = True
+        self.acks: dict[int, int] = {}
+        self.params: dict[str, ParamValue] = {}
+        self.law: OffboardLaw | None = None
+        self.server: Any = None
+        self.pending: list[ParamChange] = []
+        self.changes: list[ParamChange] = []
+        self.events: list[tuple[float, str]] = []
+        self.sent = 0
+        self.engaged_sent = 0
+        self.engaged_pos = 0
+        self.stopped = False
+        self.engaged_at: float | None = None
+        self.last_cmd: OffboardCommand | None = None
+        self.last_send = -math.inf
+        self.last_own_hb = -math.inf
+        self.latencies: list[float] = []
+        self.pos_count = 0
+        self.our_mode_request: int | None = None
+        self.param_link: Any = None
+
+    # --- small helpers -----------------------------------------------------------------------
+
+    def t(self) -> float:
+        return self.link.now() - self.t0
+
+    def event(self, text: str, level: int = 6) -> None:
+        t = self.t()
+        self.events.append((round(t, 4), text))
+        self.rec.log(self.link.now(), text, level)
+        self.on_event(f"{t:8.3f} s  {text}")
+
+    def pump(self, timeout_s: float) -> ob.Incoming | None:
+        """Receive one message (or time out) and update the vehicle state from it."""
+        now = self.link.now()
+        if now - self.last_own_hb >= 1.0:
+            armed = self.hb is not None and self.hb.armed
+            self.link.send_heartbeat(armed)
+            if self.param_link is not None:
+                self.param_link.send_heartbeat(armed)
+            self.last_own_hb = now
+        if self.param_link is not None:
+            self.param_link.poll()
+        msg = self.link.recv(timeout_s)
+        now = self.link.now()
+        if isinstance(msg, ob.VehicleHeartbeat):
+            if self.hb is None or (msg.system, msg.component) == (self.hb.system, self.hb.component):
+                if self.hb is None or (msg.custom_mode, msg.armed) != (self.hb.custom_mode, self.hb.armed):
+                    self.rec.status.append((now, msg.custom_mode, int(msg.armed)))
+                self.hb = msg
+        elif isinstance(msg, ob.LocalPosition):
+            self.pos, self.pos_t = msg, now
+            self.pos_count += 1
+            if not msg.finite:
+                self.estimate_ok = False
+        elif isinstance(msg, ob.AttitudeQuat):
+            self.att = msg
+            self.rec.attitude.append((now, *msg.q_ned_frd))
+        elif isinstance(msg, ob.ExtendedState):
+            landed = msg.landed_state == ob.LANDED_ON_GROUND
+            if landed != self.landed:
+                self.rec.landed.append((now, int(landed)))
+            self.landed = landed
+        elif isinstance(msg, ob.EstimatorStatus):
+            self.estimate_ok = self.estimate_ok and msg.valid
+        elif isinstance(msg, ob.CommandAck):
+            self.acks[msg.command] = msg.result
+        elif isinstance(msg, ParamValue):
+            self.params[msg.name] = msg
+        self._apply_param_changes()
+        return msg
+
+    def wait(self, seconds: float, until: Callable[[], bool] | None = None) -> bool:
+        """Pump for ``seconds`` or until ``until()``; True if ``until`` became true."""
+        end = self.link.now() + seconds
+        while (left := end - self.link.now()) > 0:
+            self.pump(min(left, 0.02))
+            self._check_signal()
+            if until is not None and until():
+                return True
+        return until is not None and until()
+
+    def _check_signal(self) -> None:
+        if "signal" in self.flag:
+            raise _Stop("interrupted", f"{self.flag['signal']} received")
+
+    # --- connect -------------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        if not self.wait(self.opts.connect_timeout_s, lambda: self.hb is not None):
+            raise LinkTimeout(
+                f"{self.url or 'the link'}: no autopilot HEARTBEAT within "
+                f"{self.opts.connect_timeout_s:g} s"
+            )
+        assert self.hb is not None
+        self.link.set_target(self.hb.system, self.hb.component)
+        o = self.s.offboard
+        for msg_id, hz in (
+            (ob.MSG_LOCAL_POSITION_NED, o.position_rate_hz),
+            (ob.MSG_ATTITUDE_QUATERNION, o.attitude_rate_hz),
+            (ob.MSG_HEARTBEAT, o.heartbeat_rate_hz),
+            (ob.MSG_EXTENDED_SYS_STATE, 5.0),
+            (ob.MSG_ESTIMATOR_STATUS, 5.0),
+        ):
+            self.link.send_command(ob.CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
+        self.event(f"connected to system {self.hb.system}, mode {self.hb.mode_name}")
+
+    def read_param(self, name: str, timeout_s: float = 2.0) -> float | None:
+        """A vehicle parameter by PARAM_REQUEST_READ (re-sent every 0.25 s), None if unanswered."""
+        self.params.pop(name, None)
+        end = self.link.now() + timeout_s
+        while self.link.now() < end:
+            self.link.request_param(name)
+            if self.wait(min(0.25, end - self.link.now()), lambda: name in self.params):
+                pv = self.params[name]
+                return float(decode(pv.raw, pv.param_type))
+        return None
+
+    def hover_thrust(self) -> tuple[float, str]:
+        if self.s.trim.hover_thrust is not None:
+            return self.s.trim.hover_thrust, "config trim.hover_thrust"
+        value = self.read_param("MPC_THR_HOVER")
+        if value is None or not 0.0 < value < 1.0:
+            raise VehicleStateError(
+                "MPC_THR_HOVER: no usable value from the vehicle "
+                f"(got {value!r}); set trim.hover_thrust in the config"
+            )
+        return value, "vehicle MPC_THR_HOVER"
+
+    def simulator(self) -> tuple[bool, str]:
+        """A simulator has SYS_HITL >= 1 (HITL, SIH) or SENS_EN_GPSSIM = 1 (PX4 SITL)."""
+        hitl = self.read_param("SYS_HITL", 1.0)
+        gpssim = self.read_param("SENS_EN_GPSSIM", 1.0)
+        found = f"SYS_HITL={_show(hitl)}, SENS_EN_GPSSIM={_show(gpssim)}"
+        return bool((hitl or 0) >= 1 or (gpssim or 0) >= 1), found
+
+    # --- parameters served --------------------------------------------------------------------
+
+    def serve_params(self, hover: float) -> None:
+        from quadtune.mavlink.live_params import ranges, served_table
+        from quadtune.mavlink.param_server import ParamServer, range_validator
+        from quadtune.mavlink.parammap import load_param_map
+
+        self.pmap = {e.name: e for e in load_param_map(self.opts.map_path)}
+        s = replace(self.s, trim=replace(self.s.trim, hover_thrust=hover))
+        self.s = s
+        table = served_table(s, list(self.pmap.values()))
+        assert self.hb is not None
+        check = range_validator(ranges(list(self.pmap.values())))
+
+        def validate(name: str, new: Any, old: Any) -> str | None:
+            reason = check(name, new, old)
+            if reason is not None:
+                self.pending.append(ParamChange(self.t(), name, float(old), float(new), False, reason))
+            return reason
+
+        def on_change(name: str, old: Any, new: Any) -> None:
+            self.pending.append(ParamChange(self.t(), name, float(old), float(new), True))
+
+        self.server = ParamServer(table, self.hb.system, ob.MAV_COMP_ID_ONBOARD_COMPUTER,
+                                  validate=validate, on_change=on_change)  # fmt: skip
+        self.rec.parameters.update({k: float(v) for k, (_t, v) in table.items()})
+        self.link.serve_params(self.server)
+        if self.opts.serve_url is not None:
+            from quadtune.mavlink.offboard import MavutilParamLink
+
+            self.param_link = MavutilParamLink(self.opts.serve_url, self.hb.system, self.server)
+
+    def _apply_param_changes(self) -> None:
+        from quadtune.mavlink.live_params import scenario_with
+
+        while self.pending:
+            ch = self.pending.pop(0)
+            self.changes.append(ch)
+            if not ch.accepted:
+                self.event(f"parameter {ch.name}={ch.new:g} refused: {ch.reason}", 4)
+                continue
+            self.s = scenario_with(self.s, self.pmap[ch.name], ch.new)
+            if self.law is not None:
+                self.law.set_gains(self.s.gains)
+                self.law.set_movement(self.s.movement)
+                self.law.hover_thrust = self.s.trim.hover_thrust or self.law.hover_thrust
+            self.event(f"parameter {ch.name}: {ch.old:g} -> {ch.new:g} (applied at once)")
+
+    # --- sending --------------------------------------------------------------------------------
+
+    def _send(self, cmd: OffboardCommand | None, pos_sp: Any = None) -> None:
+        if self.stopped:  # nothing is streamed after a stop
+            return
+        if pos_sp is not None:
+            self.link.send_position_target(*pos_sp)
+        elif cmd is not None:
+            self.link.send_attitude_target(cmd.q_ned_frd, cmd.thrust_norm)
+        self.sent += 1
+        self.last_send = self.link.now()
+
+    def _yaw(self) -> float:
+        if self.att is None:
+            return 0.0
+        return euler_from_quat_s(*self.att.q_ned_frd)[2]
+
+    def step(self, engaged: bool) -> None:
+        """Compute and send the setpoint for the latest position sample."""
+        assert self.law is not None and self.pos is not None
+        t_in = time.perf_counter()
+        p = self.pos
+        now = self.link.now()
+        cmd = self.law.step(now, p.pos_ned_m, p.vel_ned_m_s)
+        pos_sp = self._baseline_setpoint(p) if self.opts.baseline == "px4-position" else None
+        self._send(cmd, pos_sp)
+        self.latencies.append(time.perf_counter() - t_in)
+        self.last_cmd = cmd
+        self.last_pos_sp = pos_sp
+        self.rec.law.append(law_row(now, p.pos_ned_m, p.vel_ned_m_s, cmd, engaged))
+
+    def _baseline_setpoint(self, p: ob.LocalPosition) -> tuple[Any, Any, float]:
+        """Stock-PX4 flying: the nearest curve point at z_ref, with v_ref along the tangent."""
+        import numpy as np
+
+        assert self.law is not None
+        xy = np.array([p.pos_ned_m[:2]])
+        foot = self.curve.project(xy)
+        tan = self.curve.tangent(foot, self.law.position.sigma)[0]
+        z_ref, v_ref = self.law.position.field.refs_s(float(foot[0, 0]), float(foot[0, 1]))
+        pos = (float(foot[0, 0]), float(foot[0, 1]), -z_ref)
+        vel = (float(tan[0]) * v_ref, float(tan[1]) * v_ref, 0.0)
+        return pos, vel, math.radians(self.law.position.movement.yaw_deg)
+
+    def resend_if_due(self) -> None:
+        """Keep at least MIN_SETPOINT_RATE_HZ between position samples."""
+        if self.link.now() - self.last_send >= 1.0 / MIN_SETPOINT_RATE_HZ and self.last_cmd:
+            self._send(self.last_cmd, getattr(self, "last_pos_sp", None))
+
+    def set_mode(self, main: int, sub: int = 0, stream: Callable[[ob.Incoming | None], None] | None = None) -> bool:
+        """DO_SET_MODE and wait for the heartbeat to show it (re-sent every 0.5 s).
+
+        ``stream(msg)`` is called after every receive, to keep setpoints flowing meanwhile.
+        """
+        want = ob.px4_mode(main, sub)
+        self.our_mode_request = want
+        self.acks.pop(ob.CMD_DO_SET_MODE, None)
+        end = self.link.now() + MODE_CONFIRM_S
+        while self.link.now() < end:
+            self.link.send_command(ob.CMD_DO_SET_MODE, ob.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                   main, sub)  # fmt: skip
+            until = self.link.now() + 0.5
+            while self.link.now() < until:
+                msg = self.pump(0.01)
+                if stream is not None:
+                    stream(msg)
+                if self.hb is not None and self.hb.custom_mode == want:
+                    return True
+                if self.acks.get(ob.CMD_DO_SET_MODE, 0) not in (0, 5):  # 5: in progress
+                    return False
+        return False
+
+
+def _show(v: float | None) -> str:
+    return "none" if v is None else f"{v:g}"
