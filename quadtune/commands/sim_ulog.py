@@ -3,9 +3,9 @@
 Timestamps are ``START_US + round(t_s * 1e6)``, so ``(timestamp - start) / 1e6`` is the
 simulation time. The vehicle is armed (``arming_state`` 2), airborne (``landed`` 0) and in
 OFFBOARD (``nav_state`` 14) for the whole run. ``trajectory_setpoint`` is the nearest point of
-the curve at the reference height, with velocity v_ref along the tangent. The gains are logged as
-the PX4 parameters ``upload`` would set, and the resolved config as the info string
-``quadtune_config``.
+the curve at the reference height, with velocity v_ref along the tangent. Every parameter of
+the default map is logged as ``upload`` would set it (:func:`mapped_params`), and the resolved
+config as the info string ``quadtune_config``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from quadtune import __version__
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.movement import MovementField
+from quadtune.core.params import Scenario
 from quadtune.sim.run import SimResult
 from quadtune.ulog.px4_msgs import topic
 from quadtune.ulog.writer import TopicData, write_ulog
@@ -26,19 +27,26 @@ from quadtune.ulog.writer import TopicData, write_ulog
 START_US = 1_000_000
 NAV_OFFBOARD = 14
 ARMED = 2
-_PARAMS = {
-    "TRJ_K_F": "k_f",
-    "TRJ_K_Z": "k_z",
-    "TRJ_A_F": "alpha_f",
-    "TRJ_A_Z": "alpha_z",
-    "TRJ_A_V": "alpha_v",
-    "TRJ_K_ROLL": "k_roll",
-    "TRJ_K_PITCH": "k_pitch",
-    "TRJ_K_YAW": "k_yaw",
-    "TRJ_A_ROLL": "alpha_roll",
-    "TRJ_A_PITCH": "alpha_pitch",
-    "TRJ_A_YAW": "alpha_yaw",
-}
+
+
+def mapped_params(scenario: Scenario) -> dict[str, int | float]:
+    """Every parameter of the default map that ``upload`` would set for ``scenario``, as stored
+    on the vehicle (choices through the map's ``values``; INT32 as int); unset fields left out.
+
+    Limits are not checked here: a simulation may fly gains the vehicle map would refuse.
+    """
+    from quadtune.mavlink.parammap import load_param_map, resolve_field
+    from quadtune.mavlink.params import REAL32
+
+    params: dict[str, int | float] = {}
+    for e in load_param_map():
+        raw = resolve_field(scenario, e.field)
+        if raw is None:
+            continue
+        if e.values is not None:
+            raw = e.values[str(raw)]
+        params[e.name] = float(raw) if e.param_type == REAL32 else int(raw)
+    return params
 
 
 def timestamps_us(t_s: np.ndarray) -> np.ndarray:
@@ -46,49 +54,73 @@ def timestamps_us(t_s: np.ndarray) -> np.ndarray:
     return (START_US + np.round(np.asarray(t_s) * 1e6)).astype(np.uint64)
 
 
+def _local_position(result: SimResult, ts: np.ndarray) -> TopicData:
+    """``vehicle_local_position``: NED position, velocity, acceleration and heading, all valid."""
+    log = result.log
+    n = len(ts)
+    pos, vel = log["pos"], log["vel"]
+    acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
+    euler = frames.euler_from_quat(log["q"]) if n else np.zeros((0, 3))
+    ones = np.ones(n, dtype=np.uint8)
+    return topic(
+        "vehicle_local_position",
+        {
+            "timestamp": ts,
+            "xy_valid": ones,
+            "z_valid": ones,
+            "v_xy_valid": ones,
+            "v_z_valid": ones,
+            "x": pos[:, 0],
+            "y": pos[:, 1],
+            "z": pos[:, 2],
+            "vx": vel[:, 0],
+            "vy": vel[:, 1],
+            "vz": vel[:, 2],
+            "z_deriv": vel[:, 2],
+            "ax": acc[:, 0],
+            "ay": acc[:, 1],
+            "az": acc[:, 2],
+            "heading": euler[:, 2],
+            "heading_good_for_control": ones,
+        },
+    )
+
+
+def _status(result: SimResult, ts: np.ndarray) -> list[TopicData]:
+    """``vehicle_status`` (armed, OFFBOARD) and ``vehicle_land_detected`` (airborne), slowly."""
+    slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
+    m = len(slow)
+    status = topic(
+        "vehicle_status",
+        {
+            "timestamp": slow,
+            "arming_state": np.full(m, ARMED, np.uint8),
+            "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
+            "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
+            "armed_time": np.full(m, START_US, np.uint64),
+            "takeoff_time": np.full(m, START_US, np.uint64),
+            "vehicle_type": np.ones(m, np.uint8),
+        },
+    )
+    return [status, topic("vehicle_land_detected", {"timestamp": slow})]
+
+
 def build_topics(result: SimResult) -> list[TopicData]:
     """The PX4 topics of a run."""
     log = result.log
     ts = timestamps_us(log["t_s"])
     n = len(ts)
-    pos, vel, q = log["pos"], log["vel"], log["q"]
-    acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
-    euler = frames.euler_from_quat(q) if n else np.zeros((0, 3))
-    ones = np.ones(n, dtype=np.uint8)
     mixer = result.mixer
     thrust_norm = log["thrust_n"] / mixer.max_thrust_n
     thrust_body = np.stack([np.zeros(n), np.zeros(n), -thrust_norm], axis=1)
-    topics = [
-        topic(
-            "vehicle_local_position",
-            {
-                "timestamp": ts,
-                "xy_valid": ones,
-                "z_valid": ones,
-                "v_xy_valid": ones,
-                "v_z_valid": ones,
-                "x": pos[:, 0],
-                "y": pos[:, 1],
-                "z": pos[:, 2],
-                "vx": vel[:, 0],
-                "vy": vel[:, 1],
-                "vz": vel[:, 2],
-                "z_deriv": vel[:, 2],
-                "ax": acc[:, 0],
-                "ay": acc[:, 1],
-                "az": acc[:, 2],
-                "heading": euler[:, 2],
-                "heading_good_for_control": ones,
-            },
-        ),
-        topic("vehicle_attitude", {"timestamp": ts, "q": q}),
+    q_d = frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4))
+    motors = np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)])
+    return [
+        _local_position(result, ts),
+        topic("vehicle_attitude", {"timestamp": ts, "q": log["q"]}),
         topic(
             "vehicle_attitude_setpoint",
-            {
-                "timestamp": ts,
-                "q_d": frames.quat_from_euler(log["ref"]) if n else np.zeros((0, 4)),
-                "thrust_body": thrust_body,
-            },
+            {"timestamp": ts, "q_d": q_d, "thrust_body": thrust_body},
         ),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": log["omega"]}),
         topic(
@@ -96,33 +128,10 @@ def build_topics(result: SimResult) -> list[TopicData]:
             {"timestamp": ts, "xyz": mixer.normalise_torque(log["torque_nm"])},
         ),
         topic("vehicle_thrust_setpoint", {"timestamp": ts, "xyz": thrust_body}),
-        topic(
-            "actuator_motors",
-            {
-                "timestamp": ts,
-                "control": np.hstack([log["motors_n"] / mixer.f_max_n, np.full((n, 8), np.nan)]),
-            },
-        ),
+        topic("actuator_motors", {"timestamp": ts, "control": motors}),
         _trajectory_setpoint(result, ts),
+        *_status(result, ts),
     ]
-    slow = ts[:: max(1, int(round(result.scenario.simulation.log_rate_hz)))]
-    m = len(slow)
-    topics.append(
-        topic(
-            "vehicle_status",
-            {
-                "timestamp": slow,
-                "arming_state": np.full(m, ARMED, np.uint8),
-                "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
-                "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
-                "armed_time": np.full(m, START_US, np.uint64),
-                "takeoff_time": np.full(m, START_US, np.uint64),
-                "vehicle_type": np.ones(m, np.uint8),
-            },
-        )
-    )
-    topics.append(topic("vehicle_land_detected", {"timestamp": slow}))
-    return topics
 
 
 def _trajectory_setpoint(result: SimResult, ts: np.ndarray) -> TopicData:
@@ -161,13 +170,7 @@ def write_sim_ulog(result: SimResult, path: Path) -> None:
         "ver_hw": "SITL",
         "quadtune_config": scenario_to_yaml(s),
     }
-    params: dict[str, int | float] = {k: float(getattr(s.gains, v)) for k, v in _PARAMS.items()}
-    for i, axis in enumerate("XYZ"):
-        params[f"TRJ_TRIM_{axis}"] = float(s.trim.torque_frd_nm[i])
-    params["TRJ_Z_REF"] = s.movement.z_ref_m
-    params["TRJ_V_REF"] = s.movement.v_ref_m_s
-    if s.trim.hover_thrust is not None:
-        params["MPC_THR_HOVER"] = s.trim.hover_thrust
+    params = mapped_params(s)
     messages = [(START_US, 6, f"quadtune {__version__}: simulate, model {s.simulation.model}")]
     if result.diverged:
         t_end = (
