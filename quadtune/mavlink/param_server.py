@@ -281,7 +281,7 @@ def param_value_message(pv: ParamValue) -> Any:
         pv.name.encode(), 0.0, pv.param_type, pv.count, pv.index
     )
     payload = pv.raw + struct.pack("<HH16sB", pv.count, pv.index, pv.name.encode(), pv.param_type)
-    msg.pack = lambda mav, force_mavlink1=False: msg._pack(  # type: ignore[method-assign]
+    msg.pack = lambda mav, force_mavlink1=False: msg._pack(
         mav, msg.crc_extra, payload, force_mavlink1=force_mavlink1
     )
     return msg

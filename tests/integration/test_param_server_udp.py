@@ -9,23 +9,17 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import threading
 import time
 
 import pytest
+from helpers.peers import free_udp_port
 from typer.testing import CliRunner
 
 from quadtune.cli import app
 from quadtune.mavlink.param_server import MavlinkParamPort, ParamServer, range_validator
 from quadtune.mavlink.parammap import load_param_map
 from quadtune.mavlink.params import INT32, REAL32, connect, decode, fetch_all, read_param, set_param
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class UdpParamServer:
