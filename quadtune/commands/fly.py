@@ -27,6 +27,7 @@ from quadtune.commands.fly_flight import (
     FlyResult,
     ParamChange,
     _Stop,
+    mode_name,
     stop_signals,
 )
 from quadtune.core.errors import FLY_EXIT_CODES, ConfigError, VehicleStateError
@@ -50,7 +51,7 @@ def _check_mode(fl: Flight, want: int, what: str) -> None:
     if fl.hb.custom_mode != want:
         raise _Stop(
             "mode_change",
-            f"vehicle switched to {fl.hb.mode_name} {what} (pilot, ground station or PX4 failsafe)",
+            f"vehicle switched to {mode_name(fl.hb)} {what} (pilot, ground station or PX4 failsafe)",
         )
 
 
@@ -119,7 +120,7 @@ def engage(fl: Flight) -> None:
     ):
         raise _Stop(
             "engage_failed",
-            f"the vehicle must be flying in POSCTL or HOLD (it is {fl.hb.mode_name}, "
+            f"the vehicle must be flying in POSCTL or HOLD (it is {mode_name(fl.hb)}, "
             f"armed={fl.hb.armed}, landed={fl.landed}); use --takeoff or --wait-for-pilot",
         )
     fl.law.engage(fl._yaw())
@@ -223,7 +224,7 @@ def run_flight(fl: Flight) -> FlyResult:
     except _Stop as st:
         stop = st
     t_stop, unix_stop = fl.t(), time.time()
-    mode_at_stop = fl.hb.mode_name if fl.hb else "unknown"
+    mode_at_stop = mode_name(fl.hb)
     fl.event(f"stop: {stop.reason}: {stop.detail}", 6 if stop.reason == "duration" else 4)
     hold, landed = finish(fl, stop)
     return _result(fl, stop, t_stop, unix_stop, mode_at_stop, hold, landed, hover, source,

@@ -197,7 +197,8 @@ class Flight:
         if isinstance(msg, ob.VehicleHeartbeat):
             if self.hb is None or (msg.system, msg.component) == (self.hb.system, self.hb.component):
                 if self.hb is None or (msg.custom_mode, msg.armed) != (self.hb.custom_mode, self.hb.armed):
-                    self.rec.status.append((now, msg.custom_mode, int(msg.armed)))
+                    nav = msg.nav_state
+                    self.rec.status.append((now, 255 if nav is None else nav, int(msg.armed)))
                 self.hb = msg
         elif isinstance(msg, ob.LocalPosition):
             self.pos, self.pos_t = msg, now
@@ -254,7 +255,7 @@ class Flight:
             (ob.MSG_ESTIMATOR_STATUS, 5.0),
         ):
             self.link.send_command(ob.CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
-        self.event(f"connected to system {self.hb.system}, mode {self.hb.mode_name}")
+        self.event(f"connected to system {self.hb.system}, mode {mode_name(self.hb)}")
 
     def read_param(self, name: str, timeout_s: float = 2.0) -> float | None:
         """A vehicle parameter by PARAM_REQUEST_READ (re-sent every 0.25 s), None if unanswered."""
@@ -404,6 +405,16 @@ class Flight:
                 if self.acks.get(ob.CMD_DO_SET_MODE, 0) not in (0, 5):  # 5: in progress
                     return False
         return False
+
+
+def mode_name(hb: ob.VehicleHeartbeat | None) -> str:
+    """PX4's name of the heartbeat's mode (OFFBOARD, AUTO_LOITER, ...), as ULogs name it."""
+    from quadtune.ulog.px4_msgs import NAV_STATE_NAMES
+
+    if hb is None:
+        return "unknown"
+    nav = hb.nav_state
+    return NAV_STATE_NAMES.get(nav, str(nav)) if nav is not None else f"mode {hb.custom_mode:#x}"
 
 
 def _show(v: float | None) -> str:

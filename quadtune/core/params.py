@@ -288,6 +288,7 @@ class Px4:
     LNDMC_TRIG_TIME: float = _pos(1.0)
     LNDMC_Z_VEL_MAX: float = _pos(0.5)
     MAV_SYS_ID: int = field(default=1, metadata={"ge": 1, "le": 250})
+    SYS_HITL: int = field(default=2, metadata={"ge": 0, "le": 2})  # 2: simulation in the loop
 
     def check(self) -> None:
         if not self.MPC_THR_MIN < self.MPC_THR_HOVER < self.MPC_THR_MAX:

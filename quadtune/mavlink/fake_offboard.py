@@ -120,7 +120,7 @@ class FakePX4:
 
     def _set_mode(self, mode: int, by: str) -> None:
         if mode != self.mode:
-            self.events.append((self.t, f"mode {ob.px4_mode_name(mode)} by {by}"))
+            self.events.append((self.t, f"mode {mode:#x} by {by}"))
             self._hold = self.pos
         self.mode = mode
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from quadtune.core.errors import LinkError
+from quadtune.mavlink import px4_modes as pm
 from quadtune.mavlink.link import ParamValue, _raw_param_value
 
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
@@ -44,12 +45,12 @@ MSG_LOCAL_POSITION_NED = 32
 MSG_ESTIMATOR_STATUS = 230
 MSG_EXTENDED_SYS_STATE = 245
 
-# PX4 custom modes: (main << 16) | (sub << 24)
-PX4_MAIN_POSCTL = 3
-PX4_MAIN_AUTO = 4
-PX4_MAIN_OFFBOARD = 6
-PX4_SUB_LOITER = 3
-PX4_SUB_LAND = 6
+# PX4 custom modes (quadtune.mavlink.px4_modes): (main << 16) | (sub << 24)
+PX4_MAIN_POSCTL = pm.MAIN_POSCTL
+PX4_MAIN_AUTO = pm.MAIN_AUTO
+PX4_MAIN_OFFBOARD = pm.MAIN_OFFBOARD
+PX4_SUB_LOITER = pm.SUB_LOITER
+PX4_SUB_LAND = pm.SUB_LAND
 
 LANDED_ON_GROUND = 1
 LANDED_IN_AIR = 2
@@ -64,19 +65,7 @@ POS_TYPEMASK_POS_VEL_YAW = 64 | 128 | 256 | 2048
 MAV_FRAME_LOCAL_NED = 1
 
 
-def px4_mode(main: int, sub: int = 0) -> int:
-    """PX4's custom_mode for a main/sub mode pair."""
-    return (main << 16) | (sub << 24)
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    """A short name of a PX4 custom mode (e.g. ``OFFBOARD``, ``AUTO_LOITER``)."""
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    names = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 5: "ACRO", 6: "OFFBOARD", 7: "STAB"}
-    if main == PX4_MAIN_AUTO:
-        subs = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
-        return "AUTO_" + subs.get(sub, str(sub))
-    return names.get(main, f"MODE_{main}_{sub}")
+px4_mode = pm.custom_mode
 
 
 @dataclass(frozen=True)
@@ -98,8 +87,9 @@ class VehicleHeartbeat:
         return (self.custom_mode >> 16) & 0xFF
 
     @property
-    def mode_name(self) -> str:
-        return px4_mode_name(self.custom_mode)
+    def nav_state(self) -> int | None:
+        """PX4's vehicle_status.nav_state for the custom mode (None if unknown)."""
+        return pm.nav_state_of(*pm.split_custom_mode(self.custom_mode))
 
 
 @dataclass(frozen=True)

@@ -28,20 +28,10 @@ from quadtune.ulog.writer import TopicData, write_ulog
 
 START_US = 1_000_000
 
-#: PX4 custom mode -> vehicle_status.nav_state
-_NAV = {(1, 0): 0, (2, 0): 1, (3, 0): 2, (4, 4): 3, (4, 3): 4, (4, 5): 5, (5, 0): 10,
-        (6, 0): 14, (7, 0): 15, (4, 2): 17, (4, 6): 18}  # fmt: skip
-
 LAW_FIELDS = (
     "f", "f_dot", "z_err_m", "v_err_m_s", "v_ref_m_s", "thrust_n", "thrust_norm",
     "roll_ref_rad", "pitch_ref_rad", "yaw_ref_rad", "limited", "engaged",
 )  # fmt: skip
-
-
-def nav_state(custom_mode: int) -> int:
-    """vehicle_status.nav_state for a PX4 custom mode (255 when unknown)."""
-    key = ((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
-    return _NAV.get(key, _NAV.get((key[0], 0), 255))
 
 
 @dataclass
@@ -52,7 +42,7 @@ class FlightRecord:
     start_unix_s: float
     law: list[tuple[float, ...]] = field(default_factory=list)  # see law_row
     attitude: list[tuple[float, ...]] = field(default_factory=list)  # t, q[4]
-    status: list[tuple[float, int, int]] = field(default_factory=list)  # t, custom_mode, armed
+    status: list[tuple[float, int, int]] = field(default_factory=list)  # t, nav_state, armed
     landed: list[tuple[float, int]] = field(default_factory=list)  # t, landed 0/1
     messages: list[tuple[float, int, str]] = field(default_factory=list)  # t, level, text
     parameters: dict[str, float] = field(default_factory=dict)
@@ -137,7 +127,7 @@ def _state_topics(rec: FlightRecord) -> list[TopicData]:
     att = np.array(rec.attitude, dtype=float).reshape(-1, 5)
     st = np.array(rec.status, dtype=float).reshape(-1, 3)
     ld = np.array(rec.landed, dtype=float).reshape(-1, 2)
-    nav = np.array([nav_state(int(m)) for m in st[:, 1]], dtype=np.uint8)
+    nav = st[:, 1].astype(np.uint8)
     arming = np.where(st[:, 2] > 0, 2, 1).astype(np.uint8)
     return [
         topic("vehicle_attitude", {"timestamp": _ts(rec, att[:, 0]), "q": att[:, 1:5]}),
