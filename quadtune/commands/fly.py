@@ -171,7 +171,7 @@ def fly_engaged(fl: Flight) -> None:
                 raise _Stop("fence", f"left the fence: {breach}")
             fl.step(engaged=True)
             fl.engaged_sent += 1
-            held = fl.law.limit_held(now)
+            held = fl.law.limit_held(msg.time_boot_ms / 1000.0)
             if held is not None:
                 raise _Stop("limit", f"{held[0]} limit active for {held[1]:.2f} s")
         elif fl.last_cmd is not None and now - fl.last_send >= 1.0 / 50.0:
@@ -213,9 +213,11 @@ def run_flight(fl: Flight) -> FlyResult:
         fl.connect()
         hover, source = fl.hover_thrust()
         simulated, evidence = fl.simulator()
+        lag, fl.lag_source = fl.inner_lag()
         fl.serve_params(hover)
-        fl.law = OffboardLaw(fl.s, fl.curve, hover)
+        fl.law = OffboardLaw(fl.s, fl.curve, hover, lag)
         fl.event(f"hover thrust {hover:.3f} from {source}; simulator: {simulated} ({evidence})")
+        fl.event(f"inner-loop lag predicted: {fl.law.lag_s:.3f} s from {fl.lag_source}")
         if fl.opts.takeoff_m is not None:
             takeoff(fl, simulated, evidence)
         engage(fl)
@@ -256,6 +258,9 @@ def _result(fl: Flight, stop: _Stop, t_stop: float, unix_stop: float, mode: str,
         hover_thrust=hover,
         hover_thrust_source=source,
         hover_thrust_estimate=None if law is None else round(law.hover_thrust_estimate(), 4),
+        lag_s=None if law is None else round(law.lag_s, 4),
+        lag_source=fl.lag_source,
+        gains_at_stop={} if law is None else dict(vars(law.position.gains)),
         simulator=simulated,
         simulator_evidence=evidence,
         setpoints_sent=fl.sent,
@@ -307,9 +312,10 @@ def fly(
     from dataclasses import replace
 
     from quadtune.config import load_config, scenario_to_yaml
+    from quadtune.resources import scenario_path
     from quadtune.ulog.fly_log import write_fly_ulog
 
-    config = Path(config)
+    config = scenario_path(Path(config))
     scenario: Scenario = load_config(config, overrides=tuple(overrides))
     _check_options(opts, scenario)
     path = opts.ulog_path or default_ulog_path(config)

@@ -76,6 +76,9 @@ class FlyResult:
     hover_thrust: float
     hover_thrust_source: str
     hover_thrust_estimate: float | None
+    lag_s: float | None
+    lag_source: str
+    gains_at_stop: dict[str, float]
     simulator: bool
     simulator_evidence: str
     setpoints_sent: int
@@ -169,6 +172,7 @@ class Flight:
         self.pos_count = 0
         self.our_mode_request: int | None = None
         self.param_link: Any = None
+        self.lag_source = "not read"
 
     # --- small helpers -----------------------------------------------------------------------
 
@@ -279,6 +283,18 @@ class Flight:
             )
         return value, "vehicle MPC_THR_HOVER"
 
+    def inner_lag(self) -> tuple[float, str]:
+        """The prediction horizon: ``offboard.lag_s``, else 1 / MC_ROLL_P of the vehicle."""
+        from quadtune.core.offboard import lag_from_roll_gain
+
+        if self.s.offboard.lag_s is not None:
+            return self.s.offboard.lag_s, "config offboard.lag_s"
+        roll, pitch = self.read_param("MC_ROLL_P", 1.0), self.read_param("MC_PITCH_P", 1.0)
+        lag = lag_from_roll_gain(roll, pitch)
+        if lag is None:
+            return 0.25, "default 0.25 s (MC_ROLL_P/MC_PITCH_P unreadable)"
+        return lag, f"1 / mean(MC_ROLL_P={_show(roll)}, MC_PITCH_P={_show(pitch)})"
+
     def simulator(self) -> tuple[bool, str]:
         """A simulator has SYS_HITL >= 1 (HITL, SIH) or SENS_EN_GPSSIM = 1 (PX4 SITL)."""
         hitl = self.read_param("SYS_HITL", 1.0)
@@ -357,7 +373,8 @@ class Flight:
         t_in = time.perf_counter()
         p = self.pos
         now = self.link.now()
-        cmd = self.law.step(now, p.pos_ned_m, p.vel_ned_m_s)
+        # the law integrates on the vehicle's clock (time_boot_ms), not on arrival times
+        cmd = self.law.step(p.time_boot_ms / 1000.0, p.pos_ned_m, p.vel_ned_m_s)
         pos_sp = self._baseline_setpoint(p) if self.opts.baseline == "px4-position" else None
         self._send(cmd, pos_sp)
         self.latencies.append(time.perf_counter() - t_in)
@@ -367,16 +384,13 @@ class Flight:
 
     def _baseline_setpoint(self, p: ob.LocalPosition) -> tuple[Any, Any, float]:
         """Stock-PX4 flying: the nearest curve point at z_ref, with v_ref along the tangent."""
-        import numpy as np
+        from quadtune.core.offboard import path_setpoint
 
         assert self.law is not None
-        xy = np.array([p.pos_ned_m[:2]])
-        foot = self.curve.project(xy)
-        tan = self.curve.tangent(foot, self.law.position.sigma)[0]
-        z_ref, v_ref = self.law.position.field.refs_s(float(foot[0, 0]), float(foot[0, 1]))
-        pos = (float(foot[0, 0]), float(foot[0, 1]), -z_ref)
-        vel = (float(tan[0]) * v_ref, float(tan[1]) * v_ref, 0.0)
-        return pos, vel, math.radians(self.law.position.movement.yaw_deg)
+        pc = self.law.position
+        (fx, fy), (tx, ty) = path_setpoint(self.curve, pc.sigma, *p.pos_ned_m[:2])
+        z_ref, v_ref = pc.field.refs_s(fx, fy)
+        return (fx, fy, -z_ref), (tx * v_ref, ty * v_ref, 0.0), math.radians(pc.movement.yaw_deg)
 
     def resend_if_due(self) -> None:
         """Keep at least MIN_SETPOINT_RATE_HZ between position samples."""

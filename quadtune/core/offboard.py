@@ -73,6 +73,31 @@ def predict_state(
     return (px, py, d), (c * vx - s * vy, s * vx + c * vy, vd)
 
 
+def path_setpoint(
+    curve: Curve, sigma: float, x: float, y: float, iterations: int = 4
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The curve point nearest (x, y) (Newton along grad f, m) and the unit tangent there."""
+    for _ in range(iterations):
+        f, fx, fy = curve.eval_s(x, y)[:3]
+        g2 = fx * fx + fy * fy
+        if not g2 > 1e-18:
+            break
+        x, y = x - f * fx / g2, y - f * fy / g2
+    _, fx, fy = curve.eval_s(x, y)[:3]
+    gn = math.hypot(fx, fy) or 1.0
+    return (x, y), (-sigma * fy / gn, sigma * fx / gn)
+
+
+def lag_from_roll_gain(mc_roll_p: float | None, mc_pitch_p: float | None) -> float | None:
+    """PX4's attitude P loop as a first-order lag: time constant 1 / P (s); None if unknown.
+
+    Tilt follows its setpoint as ``d(tilt)/dt = P (tilt_sp - tilt)`` while the rate loop keeps
+    up, so the lag is ``1 / MC_ROLL_P`` (0.25 s at P = 4, 0.15 s at the default 6.5).
+    """
+    gains = [g for g in (mc_roll_p, mc_pitch_p) if g is not None and g > 0]
+    return 1.0 / (sum(gains) / len(gains)) if gains else None
+
+
 @dataclass(frozen=True)
 class Fence:
     """A box in x/y (m, NED) and a height band (m, positive up) the vehicle must stay inside."""
@@ -115,7 +140,9 @@ class OffboardCommand(NamedTuple):
 class OffboardLaw:
     """The position law with prediction, drag feed-forward and integral action (see module)."""
 
-    def __init__(self, scenario: Scenario, curve: Curve, hover_thrust: float) -> None:
+    def __init__(
+        self, scenario: Scenario, curve: Curve, hover_thrust: float, lag_s: float | None = None
+    ) -> None:
         s = scenario
         self.scenario = s
         self.curve = curve
@@ -124,6 +151,7 @@ class OffboardLaw:
         self.weight_n = s.vehicle.mass_kg * G_M_S2
         self.hover_thrust = hover_thrust
         self.limit_stop_s = s.offboard.limit_stop_s
+        self.lag_s = s.offboard.lag_s if s.offboard.lag_s is not None else (lag_s or 0.0)
         self._since: dict[str, float | None] = {"tilt": None, "thrust": None}
         self.reset()
 
@@ -170,7 +198,7 @@ class OffboardLaw:
         pc = self.position
         x, y, _ = pos_ned_m
         omega = turn_rate_rad_s(self.curve, pc.sigma, x, y, vel_ned_m_s[0], vel_ned_m_s[1])
-        pos_p, vel_p = predict_state(pos_ned_m, vel_ned_m_s, omega, self.opts.lag_s)
+        pos_p, vel_p = predict_state(pos_ned_m, vel_ned_m_s, omega, self.lag_s)
         extra = self._extra_accel(vel_p)
         pc.set_accel_offset(extra)
         pc.update(pos_p, vel_p, t_s, dt)

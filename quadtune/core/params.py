@@ -313,12 +313,13 @@ class Offboard:
     """How ``quadtune fly`` runs the position law on PX4 off-board (SET_ATTITUDE_TARGET).
 
     PX4's attitude and rate loops are the inner loop. ``lag_s`` is the inner-loop lag the state
-    is predicted ahead by (0 turns prediction off); ``drag_coeff_n_s_m`` a linear-drag
-    feed-forward; ``ki_f``/``ki_z``/``ki_v`` (1/s^2) integral action on F, Z and V, each
-    bounded by ``integral_limit_m_s2``. The rest are the stop rules and stream rates.
+    is predicted ahead by (0 turns prediction off; None: 1 / MC_ROLL_P read from the vehicle);
+    ``drag_coeff_n_s_m`` a linear-drag feed-forward; ``ki_f``, ``ki_z`` (1/s^3) and ``ki_v``
+    (1/s^2) integral action on F, Z and V, each bounded by ``integral_limit_m_s2``. The rest
+    are the stop rules and stream rates.
     """
 
-    lag_s: float = field(default=0.25, metadata={"ge": 0.0, "le": 1.0})
+    lag_s: float | None = field(default=None, metadata={"ge": 0.0, "le": 1.0})
     drag_coeff_n_s_m: float = field(default=0.0, metadata={"ge": 0.0})
     ki_f: float = field(default=0.5, metadata={"ge": 0.0})
     ki_z: float = field(default=0.5, metadata={"ge": 0.0})

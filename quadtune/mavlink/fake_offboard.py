@@ -39,6 +39,8 @@ class FakePX4:
             "MPC_THR_HOVER": (REAL32, 0.5),
             "SENS_EN_GPSSIM": (INT32, 1),
             "SYS_HITL": (INT32, 0),
+            "MC_ROLL_P": (REAL32, 4.0),  # 1 / att_lag_s
+            "MC_PITCH_P": (REAL32, 4.0),
         }
     )
     drag_n_s_m: float = 1.0
