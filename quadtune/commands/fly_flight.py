@@ -298,9 +298,11 @@ class Flight:
     def simulator(self) -> tuple[bool, str]:
         """A simulator has SYS_HITL >= 1 (HITL, SIH) or SENS_EN_GPSSIM = 1 (PX4 SITL)."""
         hitl = self.read_param("SYS_HITL", 1.0)
+        if hitl is not None and hitl >= 1:
+            return True, f"SYS_HITL={_show(hitl)}"
         gpssim = self.read_param("SENS_EN_GPSSIM", 1.0)
         found = f"SYS_HITL={_show(hitl)}, SENS_EN_GPSSIM={_show(gpssim)}"
-        return bool((hitl or 0) >= 1 or (gpssim or 0) >= 1), found
+        return bool((gpssim or 0) >= 1), found
 
     # --- parameters served --------------------------------------------------------------------
 

@@ -321,9 +321,9 @@ class Offboard:
 
     lag_s: float | None = field(default=None, metadata={"ge": 0.0, "le": 1.0})
     drag_coeff_n_s_m: float = field(default=0.0, metadata={"ge": 0.0})
-    ki_f: float = field(default=0.5, metadata={"ge": 0.0})
-    ki_z: float = field(default=0.5, metadata={"ge": 0.0})
-    ki_v: float = field(default=1.0, metadata={"ge": 0.0})
+    ki_f: float = field(default=2.0, metadata={"ge": 0.0})
+    ki_z: float = field(default=1.0, metadata={"ge": 0.0})
+    ki_v: float = field(default=2.0, metadata={"ge": 0.0})
     integral_limit_m_s2: float = _pos(2.0)
     position_rate_hz: float = field(default=100.0, metadata={"ge": 50.0, "le": 1000.0})
     attitude_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
