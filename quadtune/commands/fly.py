@@ -123,6 +123,10 @@ def engage(fl: Flight) -> None:
             f"the vehicle must be flying in POSCTL or HOLD (it is {mode_name(fl.hb)}, "
             f"armed={fl.hb.armed}, landed={fl.landed}); use --takeoff or --wait-for-pilot",
         )
+    assert fl.pos is not None
+    outside = fl.fence.breach(fl.pos.pos_ned_m)
+    if outside is not None:
+        raise _Stop("fence", f"outside the fence before engagement: {outside}")
     fl.law.engage(fl._yaw())
 
     def stream(msg: ob.Incoming | None) -> None:
