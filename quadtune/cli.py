@@ -458,19 +458,27 @@ def fly(
     ] = None,
     i_know: Annotated[
         bool,
-        typer.Option("--i-know-this-is-real", help="Allow --takeoff on a vehicle that is not simulated."),
+        typer.Option(
+            "--i-know-this-is-real", help="Allow --takeoff on a vehicle that is not simulated."
+        ),
     ] = False,
     wait_for_pilot: Annotated[
         bool,
-        typer.Option("--wait-for-pilot", help="Stream setpoints; engage when the pilot selects OFFBOARD."),
+        typer.Option(
+            "--wait-for-pilot", help="Stream setpoints; engage when the pilot selects OFFBOARD."
+        ),
     ] = False,
     duration: Annotated[
         float | None, typer.Option("--duration", help="Stop (HOLD) after this many engaged s.")
     ] = None,
-    land: Annotated[bool, typer.Option("--land", help="Land after a stop (not after a mode change).")] = False,
+    land: Annotated[
+        bool, typer.Option("--land", help="Land after a stop (not after a mode change).")
+    ] = False,
     baseline: Annotated[
         str,
-        typer.Option("--baseline", help="law (default) or px4-position: PX4's own position control."),
+        typer.Option(
+            "--baseline", help="law (default) or px4-position: PX4's own position control."
+        ),
     ] = "law",
     ulog: Annotated[
         Path | None,
@@ -478,7 +486,9 @@ def fly(
     ] = None,
     map_file: Annotated[
         Path | None,
-        typer.Option("--map", help="Parameter map YAML served live (default: configs/px4_params.yaml)."),
+        typer.Option(
+            "--map", help="Parameter map YAML served live (default: configs/px4_params.yaml)."
+        ),
     ] = None,
     serve: Annotated[
         str | None,
@@ -487,7 +497,9 @@ def fly(
     timeout: Annotated[
         float, typer.Option("--timeout", min=0.1, help="Seconds to wait for the first heartbeat.")
     ] = 10.0,
-    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document at the end.")] = False,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print one JSON document at the end.")
+    ] = False,
     set_: SetOpt = None,
 ) -> None:
     """Fly the law on PX4 in OFFBOARD mode (SET_ATTITUDE_TARGET), serving TRJ_* live."""
@@ -512,8 +524,7 @@ def fly(
         map_path=map_file,
         serve_url=serve,
     )
-    res = run(config, connect, opts, tuple(set_ or ()),
-              on_event=lambda m: typer.echo(m, err=True))  # fmt: skip
+    res = run(config, connect, opts, tuple(set_ or ()), on_event=lambda m: typer.echo(m, err=True))
     if json_out:
         typer.echo(json.dumps(fly_json(res), indent=2))
     else:

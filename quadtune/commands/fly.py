@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.commands.fly_flight import (
@@ -41,6 +41,10 @@ LinkFactory = Callable[[str], ob.OffboardLink]
 LAND_WAIT_S = 60.0
 
 
+def _armed(fl: Flight) -> bool:
+    return fl.hb is not None and fl.hb.armed
+
+
 def _offboard(fl: Flight) -> bool:
     return fl.hb is not None and fl.hb.main_mode == ob.PX4_MAIN_OFFBOARD
 
@@ -51,7 +55,8 @@ def _check_mode(fl: Flight, want: int, what: str) -> None:
     if fl.hb.custom_mode != want:
         raise _Stop(
             "mode_change",
-            f"vehicle switched to {mode_name(fl.hb)} {what} (pilot, ground station or PX4 failsafe)",
+            f"vehicle switched to {mode_name(fl.hb)} {what} "
+            "(pilot, ground station or PX4 failsafe)",
         )
 
 
@@ -73,17 +78,18 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
     x, y, _ = fl.pos.pos_ned_m
     sp = ((x, y, -h), None, fl._yaw())
 
-    def stream(_msg: ob.Incoming | None) -> None:
+    def stream(_msg: ob.Incoming | None = None) -> bool:
         if fl.link.now() - fl.last_send >= 1.0 / 50.0:
             fl._send(None, sp)
+        return False
 
     fl.event(f"takeoff to {h:g} m: streaming position setpoints")
-    fl.wait(fl.s.offboard.pre_stream_s, lambda: (stream(None), False)[1])
+    fl.wait(fl.s.offboard.pre_stream_s, stream)
     if not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream):
         raise _Stop("engage_failed", "takeoff: OFFBOARD refused")
     want = fl.hb.custom_mode
     fl.link.send_command(ob.CMD_COMPONENT_ARM_DISARM, 1.0)
-    if not fl.wait(3.0, lambda: (stream(None), fl.hb is not None and fl.hb.armed)[1]):
+    if not fl.wait(3.0, lambda: stream() or _armed(fl)):
         raise _Stop("engage_failed", "takeoff: the vehicle did not arm")
     fl.event("armed, climbing")
     settled_since: list[float] = []
@@ -114,7 +120,10 @@ def engage(fl: Flight) -> None:
         raise _Stop("engage_failed", "no LOCAL_POSITION_NED and ATTITUDE_QUATERNION stream")
     assert fl.hb is not None
     mode = fl.hb.custom_mode
-    flying_modes = (ob.px4_mode(ob.PX4_MAIN_POSCTL), ob.px4_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER))
+    flying_modes = (
+        ob.px4_mode(ob.PX4_MAIN_POSCTL),
+        ob.px4_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER),
+    )
     if not fl.opts.wait_for_pilot and (
         not fl.hb.armed or fl.landed is True or mode not in flying_modes
     ):
@@ -196,11 +205,16 @@ def finish(fl: Flight, stop: _Stop) -> tuple[bool | None, bool | None]:
         if stop.reason != "mode_change" and _offboard(fl):
             hold = fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER)
             fl.event("switched to HOLD" if hold else "HOLD not confirmed", 6 if hold else 3)
-        if fl.opts.land and stop.reason != "mode_change" and fl.hb is not None and fl.hb.armed:
-            if fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND):
-                fl.event("landing")
-                landed = fl.wait(LAND_WAIT_S, lambda: fl.landed is True and not fl.hb.armed)  # type: ignore[union-attr]
-                fl.event("landed and disarmed" if landed else "landing not finished")
+        may_land = fl.opts.land and stop.reason != "mode_change"
+        if (
+            may_land
+            and fl.hb is not None
+            and fl.hb.armed
+            and fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND)
+        ):
+            fl.event("landing")
+            landed = fl.wait(LAND_WAIT_S, lambda: fl.landed is True and not _armed(fl))
+            fl.event("landed and disarmed" if landed else "landing not finished")
     except _Stop as again:
         fl.event(f"stop handling cut short: {again.detail}", 4)
     except OSError as exc:
@@ -233,21 +247,36 @@ def run_flight(fl: Flight) -> FlyResult:
     mode_at_stop = mode_name(fl.hb)
     fl.event(f"stop: {stop.reason}: {stop.detail}", 6 if stop.reason == "duration" else 4)
     hold, landed = finish(fl, stop)
-    return _result(fl, stop, t_stop, unix_stop, mode_at_stop, hold, landed, hover, source,
-                   simulated, evidence)  # fmt: skip
+    return _result(
+        fl, stop, t_stop, unix_stop, mode_at_stop, hold, landed, hover, source, simulated, evidence
+    )
 
 
-def _result(fl: Flight, stop: _Stop, t_stop: float, unix_stop: float, mode: str,
-            hold: bool | None, landed: bool | None, hover: float, source: str,
-            simulated: bool, evidence: str) -> FlyResult:  # fmt: skip
+def _result(
+    fl: Flight,
+    stop: _Stop,
+    t_stop: float,
+    unix_stop: float,
+    mode: str,
+    hold: bool | None,
+    landed: bool | None,
+    hover: float,
+    source: str,
+    simulated: bool,
+    evidence: str,
+) -> FlyResult:
     import numpy as np
 
     engaged_s = 0.0 if fl.engaged_at is None else max(0.0, t_stop - (fl.engaged_at - fl.t0))
     lat = np.array(fl.latencies) * 1e3
     latency = (
-        {k: round(float(np.percentile(lat, q)), 4) for k, q in (("p50", 50), ("p99", 99), ("max", 100))}
-        if lat.size else {}
-    )  # fmt: skip
+        {
+            k: round(float(np.percentile(lat, q)), 4)
+            for k, q in (("p50", 50), ("p99", 99), ("max", 100))
+        }
+        if lat.size
+        else {}
+    )
     law = fl.law
     return FlyResult(
         url=fl.url,
@@ -283,7 +312,7 @@ def _result(fl: Flight, stop: _Stop, t_stop: float, unix_stop: float, mode: str,
 
 
 def default_ulog_path(config: Path) -> Path:
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     return Path("logs") / config.stem / f"fly-{stamp}.ulg"
 
 
@@ -326,7 +355,9 @@ def fly(
     _check_out(path)
     opts = replace(opts, ulog_path=path)
     if link_factory is None:
-        from quadtune.mavlink.offboard import MavutilOffboardLink as link_factory  # noqa: N813
+        from quadtune.mavlink.offboard import MavutilOffboardLink
+
+        link_factory = MavutilOffboardLink
     flag: dict[str, str] = {}
     with stop_signals(flag):
         link = link_factory(url)

@@ -14,11 +14,11 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from quadtune.core.errors import FLY_EXIT_CODES, ConfigError, LinkTimeout, VehicleStateError
+from quadtune.core.errors import LinkTimeout, VehicleStateError
 from quadtune.core.frames import euler_from_quat_s
 from quadtune.core.offboard import Fence, OffboardCommand, OffboardLaw
 from quadtune.core.params import Scenario
@@ -199,8 +199,14 @@ class Flight:
         msg = self.link.recv(timeout_s)
         now = self.link.now()
         if isinstance(msg, ob.VehicleHeartbeat):
-            if self.hb is None or (msg.system, msg.component) == (self.hb.system, self.hb.component):
-                if self.hb is None or (msg.custom_mode, msg.armed) != (self.hb.custom_mode, self.hb.armed):
+            if self.hb is None or (msg.system, msg.component) == (
+                self.hb.system,
+                self.hb.component,
+            ):
+                if self.hb is None or (msg.custom_mode, msg.armed) != (
+                    self.hb.custom_mode,
+                    self.hb.armed,
+                ):
                     nav = msg.nav_state
                     self.rec.status.append((now, 255 if nav is None else nav, int(msg.armed)))
                 self.hb = msg
@@ -321,14 +327,21 @@ class Flight:
         def validate(name: str, new: Any, old: Any) -> str | None:
             reason = check(name, new, old)
             if reason is not None:
-                self.pending.append(ParamChange(self.t(), name, float(old), float(new), False, reason))
+                self.pending.append(
+                    ParamChange(self.t(), name, float(old), float(new), False, reason)
+                )
             return reason
 
         def on_change(name: str, old: Any, new: Any) -> None:
             self.pending.append(ParamChange(self.t(), name, float(old), float(new), True))
 
-        self.server = ParamServer(table, self.hb.system, ob.MAV_COMP_ID_ONBOARD_COMPUTER,
-                                  validate=validate, on_change=on_change)  # fmt: skip
+        self.server = ParamServer(
+            table,
+            self.hb.system,
+            ob.MAV_COMP_ID_ONBOARD_COMPUTER,
+            validate=validate,
+            on_change=on_change,
+        )
         self.rec.parameters.update({k: float(v) for k, (_t, v) in table.items()})
         self.link.serve_params(self.server)
         if self.opts.serve_url is not None:
@@ -399,7 +412,9 @@ class Flight:
         if self.link.now() - self.last_send >= 1.0 / MIN_SETPOINT_RATE_HZ and self.last_cmd:
             self._send(self.last_cmd, getattr(self, "last_pos_sp", None))
 
-    def set_mode(self, main: int, sub: int = 0, stream: Callable[[ob.Incoming | None], None] | None = None) -> bool:
+    def set_mode(
+        self, main: int, sub: int = 0, stream: Callable[[ob.Incoming | None], object] | None = None
+    ) -> bool:
         """DO_SET_MODE and wait for the heartbeat to show it (re-sent every 0.5 s).
 
         ``stream(msg)`` is called after every receive, to keep setpoints flowing meanwhile.
@@ -409,8 +424,9 @@ class Flight:
         self.acks.pop(ob.CMD_DO_SET_MODE, None)
         end = self.link.now() + MODE_CONFIRM_S
         while self.link.now() < end:
-            self.link.send_command(ob.CMD_DO_SET_MODE, ob.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                   main, sub)  # fmt: skip
+            self.link.send_command(
+                ob.CMD_DO_SET_MODE, ob.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub
+            )
             until = self.link.now() + 0.5
             while self.link.now() < until:
                 msg = self.pump(0.01)

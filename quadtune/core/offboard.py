@@ -117,7 +117,11 @@ class Fence:
         """None inside; else which side was crossed, with the position."""
         x, y, d = pos_ned_m
         h = -d
-        for name, v, (lo, hi) in (("x", x, self.x_m), ("y", y, self.y_m), ("height", h, self.height_m)):
+        for name, v, (lo, hi) in (
+            ("x", x, self.x_m),
+            ("y", y, self.y_m),
+            ("height", h, self.height_m),
+        ):
             if not lo <= v <= hi:
                 return f"{name} = {v:.2f} m outside [{lo:g}, {hi:g}] m"
         return None

@@ -337,7 +337,9 @@ class Offboard:
     def check(self) -> None:
         lo, hi = self.fence_height_m
         if not lo < hi:
-            raise ConfigError(f"fence_height_m: expected [low, high] with low < high, got {lo}, {hi}")
+            raise ConfigError(
+                f"fence_height_m: expected [low, high] with low < high, got {lo}, {hi}"
+            )
 
 
 @dataclass(frozen=True)

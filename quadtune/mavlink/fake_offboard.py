@@ -23,7 +23,7 @@ from quadtune.core.frames import euler_from_quat_s
 from quadtune.core.params import G_M_S2
 from quadtune.mavlink import offboard as ob
 from quadtune.mavlink.link import ParamValue
-from quadtune.mavlink.params import REAL32, INT32, encode
+from quadtune.mavlink.params import INT32, REAL32, encode
 
 Vec3 = tuple[float, float, float]
 
@@ -182,7 +182,14 @@ class FakePX4:
         self.att = (r + (r_c - r) * k, p + (p_c - p) * k, y + dy * k)
         r, p, y = self.att
         a_thr = thr / self.hover_true * G_M_S2  # thrust per kg, along -z body
-        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(r),
+            math.sin(r),
+            math.cos(p),
+            math.sin(p),
+            math.cos(y),
+            math.sin(y),
+        )
         bz = (cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)  # R e3
         c = self.drag_n_s_m / self.mass_kg
         acc = [
@@ -276,7 +283,9 @@ class FakeOffboardLink:
         self.sent.append((self.vehicle.t, "attitude"))
         self.vehicle.on_setpoint("attitude", (tuple(q_ned_frd), thrust_norm))
 
-    def send_position_target(self, pos_ned_m: Vec3, vel_ned_m_s: Vec3 | None, yaw_rad: float) -> None:
+    def send_position_target(
+        self, pos_ned_m: Vec3, vel_ned_m_s: Vec3 | None, yaw_rad: float
+    ) -> None:
         self.sent.append((self.vehicle.t, "position"))
         self.vehicle.on_setpoint("position", (pos_ned_m, vel_ned_m_s, yaw_rad))
 

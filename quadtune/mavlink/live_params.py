@@ -14,8 +14,8 @@ from typing import Any
 
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
-from quadtune.mavlink.params import Value
 from quadtune.mavlink.parammap import MapEntry, plan_from_config
+from quadtune.mavlink.params import Value
 
 _PART = re.compile(r"([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 
@@ -43,7 +43,8 @@ def config_value(entry: MapEntry, value: Value) -> Any:
 
 def scenario_with(scenario: Scenario, entry: MapEntry, value: Value) -> Scenario:
     """A copy of ``scenario`` with ``entry.field`` set from the parameter ``value``."""
-    return _set(scenario, entry.field.split("."), config_value(entry, value))  # type: ignore[no-any-return]
+    new: Scenario = _set(scenario, entry.field.split("."), config_value(entry, value))
+    return new
 
 
 def _set(node: Any, parts: list[str], value: Any) -> Any:
@@ -58,4 +59,4 @@ def _set(node: Any, parts: list[str], value: Any) -> Any:
         new = tuple(items)
     else:
         new = value if len(parts) == 1 else _set(child, parts[1:], value)
-    return replace(node, **{key: new})
+    return replace(node, **{key: new})  # type: ignore[type-var]

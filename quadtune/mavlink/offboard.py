@@ -244,9 +244,23 @@ class MavutilOffboardLink:
         vx, vy, vd = vel_ned_m_s or (0.0, 0.0, 0.0)
         x, y, d = pos_ned_m
         self._mav.set_position_target_local_ned_send(
-            self._boot_ms(), s, c, MAV_FRAME_LOCAL_NED, mask, x, y, d, vx, vy, vd,
-            0.0, 0.0, 0.0, yaw_rad, 0.0,
-        )  # fmt: skip
+            self._boot_ms(),
+            s,
+            c,
+            MAV_FRAME_LOCAL_NED,
+            mask,
+            x,
+            y,
+            d,
+            vx,
+            vy,
+            vd,
+            0.0,
+            0.0,
+            0.0,
+            yaw_rad,
+            0.0,
+        )
 
     def send_command(self, command: int, *params: float) -> None:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
@@ -280,14 +294,13 @@ class MavutilOffboardLink:
         if kind == "HEARTBEAT":
             if msg.type == MAV_TYPE_GCS or msg.autopilot == MAV_AUTOPILOT_INVALID:
                 return None
-            return VehicleHeartbeat(src[0], src[1], msg.base_mode, msg.custom_mode,
-                                    msg.system_status)  # fmt: skip
+            return VehicleHeartbeat(
+                src[0], src[1], msg.base_mode, msg.custom_mode, msg.system_status
+            )
         if src != self._target:
             return None
         if kind == "LOCAL_POSITION_NED":
-            return LocalPosition(
-                msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
-            )
+            return LocalPosition(msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))
         if kind == "ATTITUDE_QUATERNION":
             return AttitudeQuat(
                 msg.time_boot_ms,
@@ -302,8 +315,9 @@ class MavutilOffboardLink:
             return EstimatorStatus(msg.flags)
         if kind == "PARAM_VALUE":
             raw = _raw_param_value(bytes(msg.get_msgbuf()))
-            return ParamValue(msg.param_id, raw, msg.param_type, msg.param_count,
-                              msg.param_index, src[0], src[1])  # fmt: skip
+            return ParamValue(
+                msg.param_id, raw, msg.param_type, msg.param_count, msg.param_index, src[0], src[1]
+            )
         return None
 
     def close(self) -> None:
@@ -326,9 +340,11 @@ class MavutilParamLink:
         try:
             with contextlib.redirect_stdout(io.StringIO()):
                 self._conn = mavutil.mavlink_connection(
-                    url, source_system=system, source_component=MAV_COMP_ID_ONBOARD_COMPUTER,
+                    url,
+                    source_system=system,
+                    source_component=MAV_COMP_ID_ONBOARD_COMPUTER,
                     autoreconnect=False,
-                )  # fmt: skip
+                )
         except Exception as exc:
             raise LinkError(f"--serve {url}: cannot open the connection ({exc})") from None
         self._port = MavlinkParamPort(server, self._conn.mav, time.monotonic)

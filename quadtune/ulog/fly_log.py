@@ -29,9 +29,19 @@ from quadtune.ulog.writer import TopicData, write_ulog
 START_US = 1_000_000
 
 LAW_FIELDS = (
-    "f", "f_dot", "z_err_m", "v_err_m_s", "v_ref_m_s", "thrust_n", "thrust_norm",
-    "roll_ref_rad", "pitch_ref_rad", "yaw_ref_rad", "limited", "engaged",
-)  # fmt: skip
+    "f",
+    "f_dot",
+    "z_err_m",
+    "v_err_m_s",
+    "v_ref_m_s",
+    "thrust_n",
+    "thrust_norm",
+    "roll_ref_rad",
+    "pitch_ref_rad",
+    "yaw_ref_rad",
+    "limited",
+    "engaged",
+)
 
 
 @dataclass
@@ -56,11 +66,27 @@ def law_row(t_s: float, pos, vel, cmd, engaged: bool) -> tuple[float, ...]:  # t
     a_int[3], then LAW_FIELDS."""
     o = cmd.law
     return (
-        t_s, *pos, *vel, *cmd.pos_pred_ned_m, *cmd.vel_pred_ned_m_s, *cmd.q_ned_frd,
-        *o.accel_cmd_ned_m_s2, *cmd.accel_int_ned_m_s2,
-        o.f, o.f_dot, o.z_err_m, o.v_err_m_s, o.v_ref_m_s, o.thrust_n, cmd.thrust_norm,
-        o.roll_ref_rad, o.pitch_ref_rad, o.yaw_ref_rad, float(o.limited), float(engaged),
-    )  # fmt: skip
+        t_s,
+        *pos,
+        *vel,
+        *cmd.pos_pred_ned_m,
+        *cmd.vel_pred_ned_m_s,
+        *cmd.q_ned_frd,
+        *o.accel_cmd_ned_m_s2,
+        *cmd.accel_int_ned_m_s2,
+        o.f,
+        o.f_dot,
+        o.z_err_m,
+        o.v_err_m_s,
+        o.v_ref_m_s,
+        o.thrust_n,
+        cmd.thrust_norm,
+        o.roll_ref_rad,
+        o.pitch_ref_rad,
+        o.yaw_ref_rad,
+        float(o.limited),
+        float(engaged),
+    )
 
 
 def _ts(rec: FlightRecord, t: np.ndarray) -> np.ndarray:
@@ -76,13 +102,21 @@ def _law_topics(rec: FlightRecord, scenario: Scenario, curve: Curve) -> list[Top
     tail = {name: a[:, 23 + i] for i, name in enumerate(LAW_FIELDS)}
     thrust_body = np.column_stack([np.zeros(n), np.zeros(n), -tail["thrust_norm"]])
     law_cols: dict[str, np.ndarray] = {"timestamp": ts, **tail}
-    law_cols.update({"pos_pred_ned_m": a[:, 7:10], "vel_pred_ned_m_s": a[:, 10:13],
-                     "accel_cmd_ned_m_s2": a[:, 17:20], "accel_int_ned_m_s2": a[:, 20:23]})  # fmt: skip
+    law_cols.update(
+        {
+            "pos_pred_ned_m": a[:, 7:10],
+            "vel_pred_ned_m_s": a[:, 10:13],
+            "accel_cmd_ned_m_s2": a[:, 17:20],
+            "accel_int_ned_m_s2": a[:, 20:23],
+        }
+    )
     fields = [("uint64_t", "timestamp")] + [
         ("bool" if k in ("limited", "engaged") else "float", k) for k in LAW_FIELDS
     ]
-    fields += [("float[3]", k) for k in ("pos_pred_ned_m", "vel_pred_ned_m_s",
-                                          "accel_cmd_ned_m_s2", "accel_int_ned_m_s2")]  # fmt: skip
+    fields += [
+        ("float[3]", k)
+        for k in ("pos_pred_ned_m", "vel_pred_ned_m_s", "accel_cmd_ned_m_s2", "accel_int_ned_m_s2")
+    ]
     flat: dict[str, np.ndarray] = {}
     for k, v in law_cols.items():
         if v.ndim == 2:
@@ -93,15 +127,29 @@ def _law_topics(rec: FlightRecord, scenario: Scenario, curve: Curve) -> list[Top
     flat["engaged"] = flat["engaged"].astype(np.uint8)
     topics = [
         TopicData("trajectory_law", tuple(fields), flat),
-        topic("vehicle_local_position", {
-            "timestamp": ts, "timestamp_sample": ts, "xy_valid": ones, "z_valid": ones,
-            "v_xy_valid": ones, "v_z_valid": ones, "x": pos[:, 0], "y": pos[:, 1],
-            "z": pos[:, 2], "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2],
-            "z_deriv": vel[:, 2], "heading": tail["yaw_ref_rad"],
-        }),
-        topic("vehicle_attitude_setpoint", {"timestamp": ts, "q_d": q_sp,
-                                            "thrust_body": thrust_body}),
-    ]  # fmt: skip
+        topic(
+            "vehicle_local_position",
+            {
+                "timestamp": ts,
+                "timestamp_sample": ts,
+                "xy_valid": ones,
+                "z_valid": ones,
+                "v_xy_valid": ones,
+                "v_z_valid": ones,
+                "x": pos[:, 0],
+                "y": pos[:, 1],
+                "z": pos[:, 2],
+                "vx": vel[:, 0],
+                "vy": vel[:, 1],
+                "vz": vel[:, 2],
+                "z_deriv": vel[:, 2],
+                "heading": tail["yaw_ref_rad"],
+            },
+        ),
+        topic(
+            "vehicle_attitude_setpoint", {"timestamp": ts, "q_d": q_sp, "thrust_body": thrust_body}
+        ),
+    ]
     if n:
         topics.append(_trajectory_setpoint(scenario, curve, ts, pos))
     return topics
@@ -115,12 +163,15 @@ def _trajectory_setpoint(
     z_ref, v_ref = MovementField(scenario.movement).refs(foot[:, 0], foot[:, 1])
     tangent = curve.tangent(foot, curve.sigma(scenario.movement.direction))
     n = len(ts)
-    return topic("trajectory_setpoint", {
-        "timestamp": ts,
-        "position": np.column_stack([foot, frames.down_from_height(z_ref)]),
-        "velocity": np.column_stack([tangent * v_ref[:, None], np.zeros(n)]),
-        "yaw": np.full(n, math.nan),
-    })  # fmt: skip
+    return topic(
+        "trajectory_setpoint",
+        {
+            "timestamp": ts,
+            "position": np.column_stack([foot, frames.down_from_height(z_ref)]),
+            "velocity": np.column_stack([tangent * v_ref[:, None], np.zeros(n)]),
+            "yaw": np.full(n, math.nan),
+        },
+    )
 
 
 def _state_topics(rec: FlightRecord) -> list[TopicData]:
@@ -131,11 +182,20 @@ def _state_topics(rec: FlightRecord) -> list[TopicData]:
     arming = np.where(st[:, 2] > 0, 2, 1).astype(np.uint8)
     return [
         topic("vehicle_attitude", {"timestamp": _ts(rec, att[:, 0]), "q": att[:, 1:5]}),
-        topic("vehicle_status", {"timestamp": _ts(rec, st[:, 0]), "nav_state": nav,
-                                 "nav_state_user_intention": nav, "arming_state": arming}),
-        topic("vehicle_land_detected", {"timestamp": _ts(rec, ld[:, 0]),
-                                        "landed": ld[:, 1].astype(np.uint8)}),
-    ]  # fmt: skip
+        topic(
+            "vehicle_status",
+            {
+                "timestamp": _ts(rec, st[:, 0]),
+                "nav_state": nav,
+                "nav_state_user_intention": nav,
+                "arming_state": arming,
+            },
+        ),
+        topic(
+            "vehicle_land_detected",
+            {"timestamp": _ts(rec, ld[:, 0]), "landed": ld[:, 1].astype(np.uint8)},
+        ),
+    ]
 
 
 def write_fly_ulog(

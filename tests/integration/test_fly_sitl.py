@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
 from helpers.peers import free_udp_port
 from helpers.sitl_client import ROOT, SitlProcess
 
@@ -35,10 +34,22 @@ class Fly:
 
     def __init__(self, port: int, tmp: Path, name: str, *args: str) -> None:
         self.ulog = tmp / f"{name}.ulg"
-        cmd = [sys.executable, "-m", "quadtune.cli", "fly", str(CONFIG),
-               "--connect", f"udpin:127.0.0.1:{port}", "--ulog", str(self.ulog), "--json", *args]  # fmt: skip
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "quadtune.cli",
+            "fly",
+            str(CONFIG),
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--ulog",
+            str(self.ulog),
+            "--json",
+            *args,
+        ]
+        self.proc = subprocess.Popen(
+            cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         self.err: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()
@@ -91,22 +102,44 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         f = Fly(port, tmp, "law", "--takeoff", "0.85", "--duration", "120")
         out["law"] = f.result()
         sitl.gcs.wait(  # the stream is back (LOCAL_POSITION_NED at 1 Hz on the GCS link)
-            lambda c: "LOCAL_POSITION_NED" in c.latest
-            and c.latest["LOCAL_POSITION_NED"].time_boot_ms > DROP_END_S * 1000 + 200,
-            60.0, "the position stream after the dropout",
-        )  # fmt: skip
+            lambda c: (
+                "LOCAL_POSITION_NED" in c.latest
+                and c.latest["LOCAL_POSITION_NED"].time_boot_ms > DROP_END_S * 1000 + 200
+            ),
+            60.0,
+            "the position stream after the dropout",
+        )
         f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "6")
         out["baseline"] = f.result()
         serve = free_udp_port()
         f = Fly(port, tmp, "live", "--serve", f"udpin:127.0.0.1:{serve}", "--duration", "60")
         f.wait_for("engaged")
         up = subprocess.run(
-            [sys.executable, "-m", "quadtune.cli", "upload", str(CONFIG), "--connect",
-             f"udpout:127.0.0.1:{serve}", "--component", "191", "--allow-armed", "--yes",
-             "--backup", str(tmp / "live.params"), "--set", "gains.k_f=3.0",
-             "--set", "gains.alpha_f=3.0", "--json"],
-            cwd=ROOT, capture_output=True, text=True, timeout=60,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "quadtune.cli",
+                "upload",
+                str(CONFIG),
+                "--connect",
+                f"udpout:127.0.0.1:{serve}",
+                "--component",
+                "191",
+                "--allow-armed",
+                "--yes",
+                "--backup",
+                str(tmp / "live.params"),
+                "--set",
+                "gains.k_f=3.0",
+                "--set",
+                "gains.alpha_f=3.0",
+                "--json",
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         out["upload"] = (up.returncode, json.loads(up.stdout) if up.stdout.strip() else up.stderr)
         time.sleep(0.5)
         sitl.gcs.pump(0.1)
@@ -114,8 +147,15 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         sitl.gcs.set_mode(3)  # POSCTL from the ground-station port: the pilot takes over
         out["takeover_sent_unix_s"] = t_send
         out["live"] = f.result()
-        f = Fly(port, tmp, "fence", "--set", "offboard.fence_height_m=[0.2,1.2]",
-                "--set", "movement.z_ref_m=1.5")  # the law climbs out of the band
+        f = Fly(
+            port,
+            tmp,
+            "fence",
+            "--set",
+            "offboard.fence_height_m=[0.2,1.2]",
+            "--set",
+            "movement.z_ref_m=1.5",
+        )  # the law climbs out of the band
         out["fence"] = f.result()
         f = Fly(port, tmp, "sigint", "--duration", "60")
         f.wait_for("engaged")
@@ -140,8 +180,10 @@ def test_the_law_meets_1_cm_steady_and_beats_the_stock_px4_baseline(flights) -> 
     # OFFBOARD segments: [takeoff climb, law, baseline, live, fence, sigint]
     law_doc = _analyze(ulog, "--window", _sim_window(segs, 1, DROP_S - 0.05))
     base_doc = _analyze(ulog, "--window", _sim_window(segs, 2))
-    print(f"steady RMS cross-track: law {law_doc['rms_xy_m']:.4f} m, "
-          f"baseline {base_doc['rms_xy_m']:.4f} m")  # fmt: skip
+    print(
+        f"steady RMS cross-track: law {law_doc['rms_xy_m']:.4f} m, "
+        f"baseline {base_doc['rms_xy_m']:.4f} m"
+    )
     assert law_doc["n_samples"] > 100 and base_doc["n_samples"] > 100
     assert law_doc["rms_xy_m"] <= 0.01
     assert base_doc["rms_xy_m"] > 2 * law_doc["rms_xy_m"]
@@ -165,8 +207,10 @@ def test_pilot_takeover_from_the_gcs_port_is_noticed_within_one_heartbeat(flight
     assert live["mode_at_stop"] == "POSCTL" and live["hold_confirmed"] is None
     latency = live["stop_unix_s"] - flights["takeover_sent_unix_s"]
     interval = 1.0 / (10.0 * SPEED)  # HEARTBEAT at the requested 10 Hz of simulated time
-    print(f"takeover notice latency {latency * 1e3:.1f} ms (heartbeat interval "
-          f"{interval * 1e3:.0f} ms)")  # fmt: skip
+    print(
+        f"takeover notice latency {latency * 1e3:.1f} ms (heartbeat interval "
+        f"{interval * 1e3:.0f} ms)"
+    )
     # one interval, plus 100 ms for two processes and UDP on a loaded 2-core machine
     assert 0.0 < latency <= interval + 0.1
 

@@ -140,6 +140,7 @@ def test_engagement_rules() -> None:
     first_sp = min(t for t, s in link.sent if s == "attitude")
     ask = min(t for t, s in link.sent if s == f"command {ob.CMD_DO_SET_MODE}")
     assert ask - first_sp >= 1.2 - 1e-9
+
     # --takeoff against something that does not look simulated
     def real() -> FakePX4:
         return FakePX4(params={"MPC_THR_HOVER": (REAL32, 0.5), "SYS_HITL": (INT32, 0)})
