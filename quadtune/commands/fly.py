@@ -373,6 +373,10 @@ def fly(
 
 
 def _check_options(opts: FlyOptions, s: Scenario) -> None:
+    if s.controller.type != "structural":
+        raise ConfigError(
+            f"controller.type: fly flies the structural law only, got {s.controller.type!r}"
+        )
     if opts.duration_s is not None and not opts.duration_s > 0:
         raise ConfigError(f"--duration: expected seconds > 0, got {opts.duration_s:g}")
     lo, hi = s.offboard.fence_height_m
