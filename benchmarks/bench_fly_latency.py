@@ -7,7 +7,8 @@ decodes, ``Flight.step`` runs the law (prediction, integrals, limits), sends the
 records the row for the ULog. Two numbers per sample:
 
 - ``in_adapter``: measured inside the adapter, from the decoded sample to the setpoint written
-  to the socket (what the p99 <= 2 ms target is about);
+  to the socket (what the p99 <= 2 ms target is about), as wall time and as the adapter
+  thread's CPU time (``cpu``: the work itself, without the time other processes held the core);
 - ``round_trip``: measured at the stand-in, from its send to its receipt of the setpoint (adds
   two UDP hops and pymavlink encode/parse on both sides).
 
@@ -51,19 +52,21 @@ def adapter(port: int, mode: str, n: int, out: mp.Queue) -> None:  # type: ignor
     fl.law.engage(0.0)
     q = (1.0, 0.0, 0.0, 0.0)
     lat: list[float] = []
+    cpu: list[float] = []
     while len(lat) < n:
         msg = fl.pump(1.0)
         if isinstance(msg, ob.LocalPosition):
             fl.pos = msg
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             if mode == "fly":
                 fl.step(engaged=True)
             else:
                 link.send_attitude_target(q, 0.5)
             lat.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
         elif msg is None:
             break
-    out.put(lat)
+    out.put((lat, cpu))
     link.close()
 
 
@@ -101,16 +104,16 @@ def stand_in(port: int, n: int) -> list[float]:
     return rtt
 
 
-def run(mode: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+def run(mode: str, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     port = _free_port()
     ctx = mp.get_context("spawn")
     q: mp.Queue = ctx.Queue()  # type: ignore[type-arg]
     child = ctx.Process(target=adapter, args=(port, mode, n, q))
     child.start()
     rtt = stand_in(port, n)
-    lat = q.get(timeout=30)
+    lat, cpu = q.get(timeout=30)
     child.join(10)
-    return np.array(lat) * 1e3, np.array(rtt) * 1e3
+    return np.array(lat) * 1e3, np.array(rtt) * 1e3, np.array(cpu) * 1e3
 
 
 def _stats(a: np.ndarray) -> str:
@@ -122,15 +125,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=1500)
     args = ap.parse_args()
-    echo_in, echo_rt = run("echo", args.samples)
-    fly_in, fly_rt = run("fly", args.samples)
+    echo_in, echo_rt, echo_cpu = run("echo", args.samples)
+    fly_in, fly_rt, fly_cpu = run("fly", args.samples)
     print(f"{'echo in_adapter':18s} {_stats(echo_in)}")
     print(f"{'fly  in_adapter':18s} {_stats(fly_in)}")
+    print(f"{'echo cpu':18s} {_stats(echo_cpu)}")
+    print(f"{'fly  cpu':18s} {_stats(fly_cpu)}")
     print(f"{'echo round_trip':18s} {_stats(echo_rt)}")
     print(f"{'fly  round_trip':18s} {_stats(fly_rt)}")
     p99 = np.percentile(fly_in, 99)
     print(f"fly in_adapter p99 {p99:.3f} ms: target <= 2 ms {'met' if p99 <= 2.0 else 'NOT met'}")
-    for name, a, b in (("in_adapter", fly_in, echo_in), ("round_trip", fly_rt, echo_rt)):
+    pairs = (
+        ("in_adapter", fly_in, echo_in),
+        ("cpu", fly_cpu, echo_cpu),
+        ("round_trip", fly_rt, echo_rt),
+    )
+    for name, a, b in pairs:
         r50 = np.percentile(a, 50) / np.percentile(b, 50)
         r99 = np.percentile(a, 99) / np.percentile(b, 99)
         print(f"ratio fly/echo {name}: p50 x{r50:.2f}, p99 x{r99:.2f}")

@@ -1,6 +1,6 @@
 """``quadtune fly`` end to end against ``quadtune sitl`` over real UDP (subprocesses, free ports).
 
-One stand-in at ``--speed 2`` carries a sequence of flights, each a ``quadtune fly`` process:
+One stand-in at ``--speed 3`` carries a sequence of flights, each a ``quadtune fly`` process:
 the law after ``--takeoff`` until the stand-in drops the position stream at 40 s of simulated
 time (steady cross-track from ``analyze`` on the sitl's own ULog, then the stream-loss stop),
 the stock-PX4-like baseline on the same circle (stopped by ``--duration``), a live upload to
@@ -24,10 +24,10 @@ import pytest
 from helpers.peers import free_udp_port
 from helpers.sitl_client import ROOT, SitlProcess
 
-SPEED = 2.0
+SPEED = 3.0
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SETTLE_SIM_S = 8.0  # "steady": from 8 s of simulated time after engagement
-DROP_S, DROP_END_S = 34.0, 36.0  # the stand-in's position dropout (simulated s)
+DROP_S, DROP_END_S = 30.0, 32.0  # the stand-in's position dropout (simulated s)
 
 
 class Fly:
@@ -110,7 +110,7 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             60.0,
             "the position stream after the dropout",
         )
-        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "6")
+        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "5")
         out["baseline"] = f.result()
         serve = free_udp_port()
         f = Fly(port, tmp, "live", "--serve", f"udpin:127.0.0.1:{serve}", "--duration", "60")
@@ -163,7 +163,7 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         time.sleep(0.5)
         f.proc.send_signal(signal.SIGINT)
         out["sigint"] = f.result()
-        f = Fly(port, tmp, "speed", "--set", "movement.v_ref_m_s=1.5", "--duration", "8")
+        f = Fly(port, tmp, "speed", "--set", "movement.v_ref_m_s=1.5", "--duration", "5")
         out["speed"] = f.result()
     finally:
         code, doc = sitl.stop()
