@@ -18,7 +18,7 @@ Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.e
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
 over the segment's armed, airborne samples, with a 95 % confidence interval from the integrated
-autocorrelation time (:func:`quadtune.core.stats.mean_ci`).
+autocorrelation time (:func:`quadtune.estimate.stats.mean_ci`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError
-from quadtune.core.stats import MeanCI, mean_ci
+from quadtune.estimate.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import FlightLog, load_flight
 
@@ -234,10 +234,11 @@ def _config_errors(
     from quadtune.core.metrics import tracking_errors
     from quadtune.core.movement import MovementField
     from quadtune.core.trajectory import build_curve
+    from quadtune.resources import scenario_path
 
     if options.config is None:
         raise ConfigError("a config reference needs --config CONFIG")
-    cfg = load_config(options.config, options.overrides)
+    cfg = load_config(scenario_path(options.config), options.overrides)
     p0 = cfg.initial.pos_ned_m
     curve = build_curve(cfg.trajectory, (p0[0], p0[1]))
     pos, vel = log.pos_ned_m.values, log.vel_ned_m_s.values

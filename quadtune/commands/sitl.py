@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.config import build_section, load_config
-from quadtune.core.errors import ConfigError, SimulationDiverged
+from quadtune.config import load_config, validate
+from quadtune.core.errors import ConfigError, LogError, SimulationDiverged
 from quadtune.core.params import Px4, Scenario
 from quadtune.mavlink import px4_modes
 from quadtune.mavlink import sitl_link as sl
@@ -126,7 +126,7 @@ def _validator(get: Callable[[], Px4]) -> Callable[[str, float, float], str | No
         raw = dataclasses.asdict(get())
         raw[name] = new
         try:
-            build_section(Px4, raw, "sitl.px4", "PARAM_SET")
+            validate(Px4, raw, "PARAM_SET sitl.px4")
         except ConfigError as exc:
             return str(exc)
         return None
@@ -227,6 +227,13 @@ class _Sitl:
 
     def _handle(self, ep: sl.UdpEndpoint, msg: Any) -> None:
         self._link_name = ep.name
+        forward, mine = sl.routing(msg, self.sysid, 1)
+        if forward:  # PX4 SITL starts both links with forwarding (-f)
+            for other in self.links:
+                if other is not ep:
+                    other.forward(bytes(msg.get_msgbuf()))
+        if not mine:
+            return
         req = decode_request(msg)
         if req is not None:
             for pv in self.server.handle(req, self.v.t_s):
@@ -385,7 +392,10 @@ def run_sitl(
             messages.append((sim.v.t_s, 3, f"simulation stopped {why}"))
         from quadtune.commands.sitl_ulog import write_sitl_ulog
 
-        write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+        try:
+            write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+        except OSError as exc:  # the directory was checked at the start; the disk may be full
+            raise LogError(f"{path}: cannot write the ULog ({exc.strerror or exc})") from None
     links = {ep.name: {"local": list(ep.local), "remote": list(ep.remote), "sent": ep.sent,
                        "received": ep.received} for ep in sim.links}  # fmt: skip
     return SitlResult(path, reason, sim.v.t_s, wall, opts.speed, events, tuple(sim.changes),

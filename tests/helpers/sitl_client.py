@@ -61,6 +61,7 @@ class Client:
     def command(self, command: int, *params: float, timeout_s: float = 3.0) -> int:
         """COMMAND_LONG to system 1, component 1; the COMMAND_ACK result."""
         p = [*params, *([0.0] * (7 - len(params)))]
+        self.pump()  # drain first: a socket buffer left full would drop the ACK
         self.latest.pop("COMMAND_ACK", None)
         self.conn.mav.command_long_send(1, 1, command, 0, *p)
         self.wait(
@@ -164,9 +165,19 @@ class SitlProcess:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+            print("\n".join(self.err_lines))  # shown by pytest when the test failed
         self.close()
 
 
-def wait_sim(seconds: float, speed: float) -> None:
-    """Sleep for ``seconds`` of simulated time."""
-    time.sleep(seconds / speed)
+def sim_time_s(client: Client) -> float:
+    """The vehicle's simulated time, from the newest LOCAL_POSITION_NED (ATTITUDE_QUATERNION)."""
+    stamps = [client.latest[k].time_boot_ms for k in ("LOCAL_POSITION_NED", "ATTITUDE_QUATERNION")
+              if k in client.latest]  # fmt: skip
+    return max(stamps) / 1e3 if stamps else 0.0
+
+
+def wait_sim(client: Client, seconds: float, timeout_s: float = 30.0) -> None:
+    """Wait for ``seconds`` of the vehicle's simulated time, however fast it runs."""
+    client.pump()
+    end = sim_time_s(client) + seconds
+    client.wait(lambda c: sim_time_s(c) >= end, timeout_s, f"{seconds:g} s of simulated time")

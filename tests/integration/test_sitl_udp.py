@@ -6,7 +6,7 @@ offboard loss -> HOLD after COM_OF_LOSS_T, a takeover from the GCS link, land, d
 SIGINT, and ``quadtune analyze`` reads the ULog. A second, short run checks the command-line
 faults (position dropout, pilot takeover, latency) and ``--duration``.
 
-Time: about 25 s (two subprocess starts of ~3 s each, ~60 s of flight at 4x).
+Time: about 15 s (two subprocess starts of ~3 s each, ~45 s of flight at 4x).
 """
 
 from __future__ import annotations
@@ -17,18 +17,29 @@ import struct
 import time
 
 import pytest
-from helpers.sitl_client import SitlProcess, Streamer, hold_setpoint, wait_sim
+from helpers.sitl_client import ROOT, SitlProcess, Streamer, hold_setpoint, sim_time_s, wait_sim
 from typer.testing import CliRunner
 
 from quadtune.cli import app
 
 SPEED = 4.0
+SIH = ROOT / "configs" / "sih_circle.yaml"
 ARM, TAKEOFF, LAND, SET_INTERVAL = 400, 22, 21, 511
 POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
 ACCEPTED, DENIED = 0, 2
 
 
+def set_param(c, name: str, value: float) -> float:
+    """PARAM_SET (REAL32); the value the vehicle echoes."""
+    c.pump()
+    c.latest.pop("PARAM_VALUE", None)
+    c.conn.mav.param_set_send(1, 1, name.encode(), value, 9)
+    c.wait(lambda k: getattr(k.latest.get("PARAM_VALUE"), "param_id", "") == name, 3.0, name)
+    return float(c.latest["PARAM_VALUE"].param_value)
+
+
 def read_param(c, name: str) -> float:
+    c.pump()
     c.latest.pop("PARAM_VALUE", None)
     c.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
     c.wait(lambda k: getattr(k.latest.get("PARAM_VALUE"), "param_id", "") == name, 3.0, name)
@@ -60,7 +71,7 @@ def _takeoff_and_hold(off) -> None:
 def _engage(off) -> Streamer:
     lp = off.latest["LOCAL_POSITION_NED"]
     s = Streamer(lambda: hold_setpoint(off, lp.x, lp.y, lp.z), 0.01)
-    wait_sim(1.6, SPEED)  # PX4: stream for more than a second before asking
+    wait_sim(off, 1.5)  # PX4: stream for more than a second before asking
     assert off.set_mode(OFFBOARD) == ACCEPTED
     off.wait(lambda c: c.mode() == (OFFBOARD, 0), 3.0, "OFFBOARD in the heartbeat")
     return s
@@ -75,32 +86,39 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
     assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
     assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
+    assert set_param(gcs, "MC_ROLL_P", 5.0) == 5.0  # accepted: applies at once
+    assert set_param(gcs, "MPC_THR_HOVER", 0.95) == pytest.approx(0.5)  # refused: > 0.8
+    gcs.conn.mav.statustext_send(6, b"hello from the ground")  # forwarded, as PX4 SITL does
+    off.wait(lambda c: "STATUSTEXT" in c.latest, 3.0, "the forwarded STATUSTEXT")
+    assert off.latest["STATUSTEXT"].get_srcSystem() == 255
 
-    # HEARTBEAT honours SET_MESSAGE_INTERVAL: 10 Hz simulated = 40 Hz of wall time here
+    # HEARTBEAT honours SET_MESSAGE_INTERVAL (10 Hz of simulated time; the default is 1 Hz)
     assert off.command(SET_INTERVAL, 0, 100_000) == ACCEPTED
+    off.pump()
+    t0, wall0 = sim_time_s(off), time.monotonic()
     off.recording = {"HEARTBEAT"}
-    time.sleep(0.5)
-    off.pump()
-    assert len(off.seen) >= 10  # 20 expected; 1 Hz would give 2
-    # simulated timestamps: time_boot_ms advances SPEED times faster than the wall clock
-    t0, ms0 = time.monotonic(), off.latest["LOCAL_POSITION_NED"].time_boot_ms
-    time.sleep(0.5)
-    off.pump()
-    rate = (off.latest["LOCAL_POSITION_NED"].time_boot_ms - ms0) / 1e3 / (time.monotonic() - t0)
-    assert 0.5 * SPEED < rate < 1.5 * SPEED  # generous: the machine is shared
+    wait_sim(off, 2.0)
+    assert len(off.seen) / (sim_time_s(off) - t0) > 6.0  # 10 expected, ~20 % slack for jitter
+    # simulated timestamps: time_boot_ms runs faster than the wall clock (4x if the machine
+    # keeps up; a shared, busy machine may not, hence the low bound)
+    assert 1.3 < (sim_time_s(off) - t0) / (time.monotonic() - wall0) < 1.5 * SPEED
 
     _takeoff_and_hold(off)
     assert off.set_mode(OFFBOARD) == DENIED  # no setpoints yet
     stream = _engage(off)
     stream.stop()
-    t_stop = time.monotonic()
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 5.0, "HOLD after offboard loss")
-    assert (time.monotonic() - t_stop) * SPEED >= 1.0 * 0.9  # not before COM_OF_LOSS_T
+    off.pump()
+    t_stop = sim_time_s(off)
+    off.wait(lambda c: c.mode() == (AUTO, LOITER), 10.0, "HOLD after offboard loss")
+    # COM_OF_LOSS_T = 1 s after the last setpoint; the client's clock is the newest telemetry
+    # (30-50 Hz) and HOLD shows in the next HEARTBEAT (10 Hz, as asked for above)
+    assert 0.9 <= sim_time_s(off) - t_stop <= 1.6
 
     stream = _engage(off)  # once more, then the pilot takes over from the ground station
     assert gcs.set_mode(POSCTL) == ACCEPTED
     off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
     stream.stop()
+    wait_sim(off, 8.0)  # a hover long enough for trim's detector (5 s and more)
 
     assert off.command(LAND) == ACCEPTED
     off.wait(lambda c: c.mode() == (AUTO, LAND_SUB), 3.0, "AUTO_LAND")
@@ -114,17 +132,24 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
     assert "mode OFFBOARD -> POSCTL (from gcs link)" in texts
     assert lost and "disarmed after landing" in texts
+    changes = [(c["name"], c["old"], c["new"], c["link"]) for c in doc["param_changes"]]
+    assert changes == [("MC_ROLL_P", 6.5, 5.0, "gcs")]
 
     r = CliRunner().invoke(app, ["analyze", doc["ulog"], "--json"])
     assert r.exit_code == 0, r.output
     modes = [s["mode"] for s in json.loads(r.stdout)["segments"]]
     for m in ("AUTO_TAKEOFF", "AUTO_LOITER", "OFFBOARD", "POSCTL", "AUTO_LAND"):
         assert m in modes
+    # trim finds the true hover thrust, 9.80665 N of 4 x 5 N: steady hover holds exactly
+    # weight / max thrust; 0.003 leaves room for the window catching the end of a transient
+    r = CliRunner().invoke(app, ["trim", doc["ulog"], "--config", str(SIH), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["hover_thrust"] == pytest.approx(9.80665 / 20.0, abs=0.003)
 
 
 def test_command_line_faults_and_duration(sitl):
     p = sitl("--drop-position", "3:4", "--takeover-at", "5", "--latency-ms", "40",
-             "--duration", "7", "--set", "sitl.px4.MC_ROLL_P=4")  # fmt: skip
+             "--duration", "7", "--set", "sitl.px4.MC_ROLL_P=4", "--odometry-hz", "20")  # fmt: skip
     off = p.offboard
     off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
     assert read_param(off, "MC_ROLL_P") == pytest.approx(4.0)  # --set reaches the parameters
@@ -132,7 +157,7 @@ def test_command_line_faults_and_duration(sitl):
     assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
     assert time.monotonic() - t0 >= 0.08  # 40 ms each way
     assert off.command(ARM, 1) == ACCEPTED
-    off.recording = {"LOCAL_POSITION_NED", "ATTITUDE_QUATERNION"}
+    off.recording = {"LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "ODOMETRY"}
     off.wait(lambda c: p.proc.poll() is not None, 30.0, "the end of --duration")
     code, doc = p.wait_exit(10.0)
     assert (
@@ -144,6 +169,8 @@ def test_command_line_faults_and_duration(sitl):
     att_ms = [m.time_boot_ms for _, m in off.seen if m.get_type() == "ATTITUDE_QUATERNION"]
     assert not any(3000 <= t < 4000 for t in pos_ms) and any(t >= 4000 for t in pos_ms)
     assert any(3000 <= t < 4000 for t in att_ms)  # only the position stream drops
+    odo_us = [m.time_usec for _, m in off.seen if m.get_type() == "ODOMETRY"]
+    assert len(odo_us) > 50 and not any(3e6 <= t < 4e6 for t in odo_us)
     takeover = [e for e in doc["events"] if "pilot takeover" in e["text"]]
     assert takeover and takeover[0]["t_s"] == pytest.approx(5.0, abs=0.01)
 
