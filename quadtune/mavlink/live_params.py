@@ -28,7 +28,7 @@ def served_table(scenario: Scenario, pmap: Sequence[MapEntry]) -> dict[str, tupl
 
 def ranges(pmap: Sequence[MapEntry]) -> dict[str, tuple[float | None, float | None]]:
     """name -> (min, max) of the map, for the server's validator."""
-    return {e.name: (e.lo, e.hi) for e in pmap}
+    return {e.name: (e.min, e.max) for e in pmap}
 
 
 def config_value(entry: MapEntry, value: Value) -> Any:
