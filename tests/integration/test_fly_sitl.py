@@ -27,7 +27,7 @@ from helpers.sitl_client import ROOT, SitlProcess
 SPEED = 3.0
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SETTLE_SIM_S = 8.0  # "steady": from 8 s of simulated time after engagement
-DROP_S, DROP_END_S = 30.0, 32.0  # the stand-in's position dropout (simulated s)
+DROP_S, DROP_END_S = 40.0, 42.0  # the stand-in's position dropout (simulated s)
 
 
 class Fly:
