@@ -298,6 +298,7 @@ def _result(
         simulator_evidence=evidence,
         setpoints_sent=fl.sent,
         setpoint_rate_hz=round(fl.engaged_sent / engaged_s, 2) if engaged_s > 0 else None,
+        position_source=fl.s.offboard.position_source,
         position_rate_hz=round(fl.engaged_pos / engaged_s, 2) if engaged_s > 0 else None,
         latency_ms=latency,
         mode_at_stop=mode,

@@ -83,6 +83,7 @@ class FlyResult:
     simulator_evidence: str
     setpoints_sent: int
     setpoint_rate_hz: float | None
+    position_source: str
     position_rate_hz: float | None
     latency_ms: dict[str, float]
     mode_at_stop: str
@@ -211,9 +212,11 @@ class Flight:
                     self.rec.status.append((now, 255 if nav is None else nav, int(msg.armed)))
                 self.hb = msg
         elif isinstance(msg, ob.LocalPosition):
+            if msg.source != self.s.offboard.position_source:
+                return None  # the other position message: not the one fly flies on
             self.pos, self.pos_t = msg, now
             self.pos_count += 1
-            if not msg.finite:
+            if not (msg.finite and msg.valid):
                 self.estimate_ok = False
         elif isinstance(msg, ob.AttitudeQuat):
             self.att = msg
@@ -257,8 +260,11 @@ class Flight:
         assert self.hb is not None
         self.link.set_target(self.hb.system, self.hb.component)
         o = self.s.offboard
+        position_msg = (
+            ob.MSG_ODOMETRY if o.position_source == "odometry" else ob.MSG_LOCAL_POSITION_NED
+        )
         for msg_id, hz in (
-            (ob.MSG_LOCAL_POSITION_NED, o.position_rate_hz),
+            (position_msg, o.position_rate_hz),
             (ob.MSG_ATTITUDE_QUATERNION, o.attitude_rate_hz),
             (ob.MSG_HEARTBEAT, o.heartbeat_rate_hz),
             (ob.MSG_EXTENDED_SYS_STATE, 5.0),

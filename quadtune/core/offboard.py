@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 from quadtune.core.frames import quat_from_euler
+from quadtune.core.limits import LimitCounter
 from quadtune.core.params import G_M_S2, Gains, Movement, Offboard, Scenario
 from quadtune.core.position import PositionController, PositionOutput
 from quadtune.core.trajectory import Curve
@@ -160,8 +161,11 @@ class OffboardLaw:
         self.reset()
 
     def reset(self) -> None:
-        """Zero the integrals (at each engagement)."""
+        """Zero the integrals and the limit counters and timers (at each engagement)."""
         self.int_f = self.int_z = self.int_v = 0.0
+        self._since = dict.fromkeys(self._since, None)
+        for name in self.position.limits:
+            self.position.limits[name] = LimitCounter(name)
         self._tangent = (1.0, 0.0)
         self._normal = (0.0, 1.0)
         self._last_t: float | None = None

@@ -319,6 +319,7 @@ class Offboard:
     are the stop rules and stream rates.
     """
 
+    position_source: Literal["local_position_ned", "odometry"] = "local_position_ned"
     lag_s: float | None = field(default=None, metadata={"ge": 0.0, "le": 1.0})
     drag_coeff_n_s_m: float = field(default=0.0, metadata={"ge": 0.0})
     ki_f: float = field(default=2.0, metadata={"ge": 0.0})

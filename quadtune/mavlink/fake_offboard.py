@@ -65,8 +65,10 @@ class FakePX4:
             ob.MSG_ATTITUDE_QUATERNION: 1 / 50,
             ob.MSG_EXTENDED_SYS_STATE: 1 / 5,
             ob.MSG_ESTIMATOR_STATUS: 1 / 5,
+            ob.MSG_ODOMETRY: 1 / 30,
         }
     )
+    odometry_failed_at_s: float | None = None  # ODOMETRY quality -1 from then on
     events: list[tuple[float, str]] = field(default_factory=list)
     received: list[tuple[float, str, int]] = field(default_factory=list)  # (t, kind, mode)
 
@@ -222,12 +224,21 @@ class FakePX4:
         lost = any(t0 <= self.t < t1 for t0, t1 in self.dropouts_s)
         if self._due(ob.MSG_LOCAL_POSITION_NED) and not lost:
             self.out.append(ob.LocalPosition(ms, self.pos, self.vel))
-        if self._due(ob.MSG_ATTITUDE_QUATERNION):
-            from quadtune.core.frames import quat_from_euler
+        from quadtune.core.frames import dcm_from_quat, quat_from_euler
 
-            q = quat_from_euler(self.att)
-            qt = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        q = quat_from_euler(self.att)
+        qt = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        if self._due(ob.MSG_ATTITUDE_QUATERNION):
             self.out.append(ob.AttitudeQuat(ms, qt, (0.0, 0.0, 0.0)))
+        if self._due(ob.MSG_ODOMETRY) and not lost:
+            vb = dcm_from_quat(q).T @ self.vel  # PX4 sends the body-frame velocity
+            failed = self.odometry_failed_at_s is not None and self.t >= self.odometry_failed_at_s
+            odo = ob.odometry_position(
+                int(self.t * 1e6), ob.MAV_FRAME_LOCAL_NED, ob.MAV_FRAME_BODY_FRD, self.pos, qt,
+                (float(vb[0]), float(vb[1]), float(vb[2])), -1 if failed else 100,
+            )  # fmt: skip
+            assert odo is not None
+            self.out.append(odo)
         if self._due(ob.MSG_EXTENDED_SYS_STATE):
             landed = ob.LANDED_ON_GROUND if self.landed else ob.LANDED_IN_AIR
             self.out.append(ob.ExtendedState(landed))

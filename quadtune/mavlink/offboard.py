@@ -44,6 +44,8 @@ MSG_ATTITUDE_QUATERNION = 31
 MSG_LOCAL_POSITION_NED = 32
 MSG_ESTIMATOR_STATUS = 230
 MSG_EXTENDED_SYS_STATE = 245
+MSG_ODOMETRY = 331
+MAV_FRAME_BODY_FRD = 12
 
 # PX4 custom modes (quadtune.mavlink.px4_modes): (main << 16) | (sub << 24)
 PX4_MAIN_POSCTL = pm.MAIN_POSCTL
@@ -94,15 +96,48 @@ class VehicleHeartbeat:
 
 @dataclass(frozen=True)
 class LocalPosition:
-    """LOCAL_POSITION_NED: position (m) and velocity (m/s) in PX4's local NED frame."""
+    """Position (m) and velocity (m/s) in PX4's local NED frame, from LOCAL_POSITION_NED or
+    ODOMETRY (``source``); ``valid`` is False when ODOMETRY's quality says it failed (-1)."""
 
     time_boot_ms: int
     pos_ned_m: tuple[float, float, float]
     vel_ned_m_s: tuple[float, float, float]
+    source: str = "local_position_ned"
+    valid: bool = True
 
     @property
     def finite(self) -> bool:
         return all(math.isfinite(v) for v in self.pos_ned_m + self.vel_ned_m_s)
+
+
+def odometry_position(
+    time_usec: int,
+    frame_id: int,
+    child_frame_id: int,
+    pos_ned_m: tuple[float, float, float],
+    q_ned_frd: tuple[float, float, float, float],
+    vel_m_s: tuple[float, float, float],
+    quality: int,
+) -> LocalPosition | None:
+    """An ODOMETRY in the local NED frame as a :class:`LocalPosition` (None in other frames).
+
+    PX4 sends the velocity in the body frame (child_frame_id BODY_FRD): it is rotated to NED
+    with the message's own attitude quaternion.
+    """
+    if frame_id != MAV_FRAME_LOCAL_NED or child_frame_id not in (
+        MAV_FRAME_LOCAL_NED,
+        MAV_FRAME_BODY_FRD,
+    ):
+        return None
+    vel = vel_m_s
+    if child_frame_id == MAV_FRAME_BODY_FRD:
+        import numpy as np
+
+        from quadtune.core.frames import dcm_from_quat
+
+        v = dcm_from_quat(np.array(q_ned_frd)) @ np.array(vel_m_s)
+        vel = (float(v[0]), float(v[1]), float(v[2]))
+    return LocalPosition(time_usec // 1000, pos_ned_m, vel, "odometry", quality != -1)
 
 
 @dataclass(frozen=True)
@@ -301,6 +336,11 @@ class MavutilOffboardLink:
             return None
         if kind == "LOCAL_POSITION_NED":
             return LocalPosition(msg.time_boot_ms, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))
+        if kind == "ODOMETRY":
+            return odometry_position(
+                msg.time_usec, msg.frame_id, msg.child_frame_id, (msg.x, msg.y, msg.z),
+                tuple(msg.q), (msg.vx, msg.vy, msg.vz), getattr(msg, "quality", 0),
+            )  # fmt: skip
         if kind == "ATTITUDE_QUATERNION":
             return AttitudeQuat(
                 msg.time_boot_ms,

@@ -5,13 +5,15 @@ the law after ``--takeoff`` until the stand-in drops the position stream at 40 s
 time (steady cross-track from ``analyze`` on the sitl's own ULog, then the stream-loss stop),
 the stock-PX4-like baseline on the same circle (stopped by ``--duration``), a live upload to
 the running adapter followed by a pilot takeover from the ground-station port (its notice
-latency measured), the fence, Ctrl-C, and the speed scenario (1.5 m/s on the 0.4 m circle,
-drag 1 N s/m, PX4's attitude loop). About 60 s of wall time in all.
+latency measured), the fence, Ctrl-C (flying on ODOMETRY), a held tilt limit, and the speed
+scenario (1.5 m/s on the 0.4 m circle, drag 1 N s/m, PX4's attitude loop). About 60-85 s of
+wall time in all on a busy machine.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -158,13 +160,25 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             "movement.z_ref_m=1.5",
         )  # the law climbs out of the band
         out["fence"] = f.result()
-        f = Fly(port, tmp, "sigint", "--duration", "60")
+        f = Fly(
+            port, tmp, "sigint", "--duration", "60", "--set", "offboard.position_source=odometry"
+        )
         f.wait_for("engaged")
         time.sleep(0.5)
         f.proc.send_signal(signal.SIGINT)
         out["sigint"] = f.result()
         f = Fly(port, tmp, "speed", "--set", "movement.v_ref_m_s=1.5", "--duration", "5")
         out["speed"] = f.result()
+        f = Fly(
+            port,
+            tmp,
+            "limit",
+            "--set",
+            "controller.tilt_max_deg=3",
+            "--set",
+            "movement.v_ref_m_s=1.0",
+        )  # 3 deg cannot give alpha_v * 1 m/s
+        out["limit"] = f.result()
     finally:
         code, doc = sitl.stop()
     out["sitl"] = (code, doc)
@@ -218,13 +232,20 @@ def test_pilot_takeover_from_the_gcs_port_is_noticed_within_one_heartbeat(flight
     assert 0.0 < latency <= interval + 0.1
 
 
-def test_fence_and_ctrl_c_stop_with_their_codes_and_hold(flights) -> None:  # type: ignore[no-untyped-def]
+def test_fence_limit_and_ctrl_c_stop_with_their_codes_and_hold(flights) -> None:  # type: ignore[no-untyped-def]
+    code, lim = flights["limit"]
+    assert (code, lim["stop_reason"]) == (16, "limit") and lim["hold_confirmed"] is True
+    m = re.fullmatch(r"(tilt|thrust) limit active for (\d+\.\d+) s", lim["stop_detail"])
+    assert m is not None and m.group(1) == "tilt", lim["stop_detail"]
+    assert 1.0 <= float(m.group(2)) <= 1.2  # limit_stop_s, on the vehicle's sample clock
     code, fence = flights["fence"]
     assert (code, fence["stop_reason"]) == (15, "fence") and "height" in fence["stop_detail"]
     assert fence["hold_confirmed"] is True
     code, sig = flights["sigint"]
     assert (code, sig["stop_reason"], sig["stop_detail"]) == (130, "interrupted", "SIGINT received")
     assert sig["hold_confirmed"] is True
+    # it flew on ODOMETRY, which the stand-in sends only when asked (SET_MESSAGE_INTERVAL)
+    assert sig["position_source"] == "odometry" and sig["position_rate_hz"] > 50.0
     events = [e["text"] for e in flights["sitl"][1]["events"]]
     assert any("AUTO_LOITER" in t for t in events)
 

@@ -198,3 +198,15 @@ def test_hover_thrust_from_the_config_wins_and_the_baseline_sends_position_setpo
     assert res.hover_thrust_source == "config trim.hover_thrust" and res.hover_thrust == 0.49
     engaged = [s for t, s in link.sent if res.engaged_at_s and t > res.engaged_at_s + 0.1]
     assert "position" in engaged and "attitude" not in engaged
+
+
+def test_odometry_as_the_position_source_flies_and_its_failure_stops() -> None:
+    """ODOMETRY's body-frame velocity is rotated to NED with its own quaternion; quality -1
+    is an invalid estimate."""
+    v = FakePX4(**AIRBORNE, odometry_failed_at_s=6.0)  # type: ignore[arg-type]
+    res, fl, _ = _fly(v, overrides=["offboard.position_source=odometry"], duration_s=30.0)
+    assert (res.stop_reason, res.exit_code) == ("estimate_invalid", 14)
+    assert 6.0 <= res.stop_t_s <= 6.0 + 0.01 + 0.003  # ODOMETRY at the requested 100 Hz
+    rows = [r for r in fl.rec.law if r[-1] > 0]
+    assert len(rows) > 300  # flew on ODOMETRY (LOCAL_POSITION_NED ignored)
+    assert abs(rows[-1][23]) < 0.05  # F: still near the path when it stopped

@@ -108,6 +108,8 @@ def test_integrals_freeze_while_a_limit_is_active_and_are_bounded() -> None:
         law.step(k * 0.01, far, (0.0, 0.0, 0.0))
     name, held = law.limit_held(1.19) or ("", 0.0)
     assert name == "tilt" and held >= 1.0
+    law.reset()  # engagement: the episode and the counters start again
+    assert law.limit_held(1.19) is None and law.position.limits["tilt"].steps == 0
     law2 = _hover_law(ki_v=10.0, integral_limit_m_s2=0.5, lag_s=0.0)
     law2.engage(0.0)
     law2.int_v = -100.0
