@@ -5,9 +5,9 @@ the law after ``--takeoff`` until the stand-in drops the position stream at 40 s
 time (steady cross-track from ``analyze`` on the sitl's own ULog, then the stream-loss stop),
 the stock-PX4-like baseline on the same circle (stopped by ``--duration``), a live upload to
 the running adapter followed by a pilot takeover from the ground-station port (its notice
-latency measured), the fence, Ctrl-C (flying on ODOMETRY), a held tilt limit, and the speed
-scenario (1.5 m/s on the 0.4 m circle, drag 1 N s/m, PX4's attitude loop). About 60-85 s of
-wall time in all on a busy machine.
+latency measured), the fence, Ctrl-C (flying on ODOMETRY) and a held tilt limit. About 60-85 s
+of wall time in all on a busy machine. The 1.5 m/s speed scenario is measured, with and without
+prediction, by ``benchmarks/bench_fly_sitl.py``.
 """
 
 from __future__ import annotations
@@ -167,8 +167,6 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         time.sleep(0.5)
         f.proc.send_signal(signal.SIGINT)
         out["sigint"] = f.result()
-        f = Fly(port, tmp, "speed", "--set", "movement.v_ref_m_s=1.5", "--duration", "5")
-        out["speed"] = f.result()
         f = Fly(
             port,
             tmp,
@@ -194,7 +192,7 @@ def test_the_law_meets_1_cm_steady_and_beats_the_stock_px4_baseline(flights) -> 
     assert code == 0 and base["stop_reason"] == "duration", base
     ulog = Path(flights["sitl"][1]["ulog"])
     segs = flights["sitl_analysis"]["segments"]
-    # OFFBOARD segments: [takeoff climb, law, baseline, live, fence, sigint, speed]
+    # OFFBOARD segments: [takeoff climb, law, baseline, live, fence, sigint, limit]
     law_doc = _analyze(ulog, "--window", _sim_window(segs, 1, DROP_S - 0.05))
     base_doc = _analyze(ulog, "--window", _sim_window(segs, 2))
     print(
@@ -254,19 +252,3 @@ def test_position_stream_loss_stops_after_the_timeout_and_holds(flights) -> None
     code, law = flights["law"]
     assert (code, law["stop_reason"]) == (13, "stream_lost"), law
     assert law["hold_confirmed"] is True and law["engaged_s"] > 5.0
-
-
-def test_speed_scenario_reaches_95_percent_of_1_5_m_s_within_5_cm(flights) -> None:  # type: ignore[no-untyped-def]
-    code, doc = flights["speed"]
-    assert code == 0 and doc["stop_reason"] == "duration", doc
-    segs = flights["sitl_analysis"]["segments"]
-    ulog = Path(flights["sitl"][1]["ulog"])
-    res = _analyze(ulog, "--set", "movement.v_ref_m_s=1.5", "--window", _sim_window(segs, 6))
-    print(
-        f"1.5 m/s: steady RMS cross-track {res['rms_xy_m']:.4f} m, "
-        f"RMS speed error {res['rms_speed_m_s']:.4f} m/s"
-    )
-    assert res["n_samples"] > 100
-    assert res["rms_xy_m"] <= 0.05
-    # |mean speed error| <= RMS speed error: RMS <= 5 % of v_ref means >= 95 % of v_ref reached
-    assert res["rms_speed_m_s"] <= 0.05 * 1.5
