@@ -63,7 +63,9 @@ def flight(tmp: Path, v_ref: float, roll_p: float, fly_args: list[str], duration
         )  # fmt: skip
         doc = json.loads(fly.stdout)
         if doc["stop_reason"] != "duration":
-            print(f"    fly stopped: {doc['stop_reason']} ({doc['stop_detail']})")
+            print(
+                f"    fly stopped after {doc['engaged_s']:.1f} s engaged: {doc['stop_reason']} ({doc['stop_detail']})"
+            )
     finally:
         sitl.send_signal(2)
         sitl_out, _ = sitl.communicate(timeout=60)

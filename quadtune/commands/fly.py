@@ -170,6 +170,7 @@ def fly_engaged(fl: Flight) -> None:
     o = fl.s.offboard
     want = fl.hb.custom_mode
     duration = fl.opts.duration_s
+    flying_law = fl.opts.baseline == "law"  # the baseline's limits are PX4's, not the law's
     while True:
         msg = fl.pump(0.005)
         now = fl.link.now()
@@ -184,7 +185,7 @@ def fly_engaged(fl: Flight) -> None:
                 raise _Stop("fence", f"left the fence: {breach}")
             fl.step(engaged=True)
             fl.engaged_sent += 1
-            held = fl.law.limit_held(msg.time_boot_ms / 1000.0)
+            held = fl.law.limit_held(msg.time_boot_ms / 1000.0) if flying_law else None
             if held is not None:
                 raise _Stop("limit", f"{held[0]} limit active for {held[1]:.2f} s")
         elif fl.last_cmd is not None and now - fl.last_send >= 1.0 / 50.0:
