@@ -64,7 +64,8 @@ def flight(tmp: Path, v_ref: float, roll_p: float, fly_args: list[str], duration
         doc = json.loads(fly.stdout)
         if doc["stop_reason"] != "duration":
             print(
-                f"    fly stopped after {doc['engaged_s']:.1f} s engaged: {doc['stop_reason']} ({doc['stop_detail']})"
+                f"    fly stopped after {doc['engaged_s']:.1f} s engaged: "
+                f"{doc['stop_reason']} ({doc['stop_detail']})"
             )
     finally:
         sitl.send_signal(2)
