@@ -163,6 +163,66 @@ def _progress(enabled: bool):  # type: ignore[no-untyped-def]
 
 
 @app.command()
+def design(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (thesis_circle).")
+    ],
+    settle_time: Annotated[
+        float | None,
+        typer.Option(
+            "--settle-time", min=0.0, help="Settle time of the path and altitude errors, s."
+        ),
+    ] = None,
+    speed: Annotated[
+        float | None,
+        typer.Option("--speed", min=0.0, help="Reference speed v_ref, m/s [default: config's]."),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the gains in this config (comments kept, backup)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    verify: Annotated[
+        bool, typer.Option("--verify", help="Simulate the result: predicted vs simulated.")
+    ] = False,
+    optimize: Annotated[
+        bool,
+        typer.Option("--optimize", help="Refine the poles over short simulated flights (scipy)."),
+    ] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Gains and limits from a settle time and a speed; the speed envelope of the curve.
+
+    Exit codes: 0 feasible; 2 bad option or config; 20 infeasible request (refused: the binding
+    constraint and the largest feasible value are printed, also with --json).
+    """
+    import json
+
+    from quadtune.commands.design import DesignOptions, run_design
+    from quadtune.core.errors import InfeasibleDesign
+    from quadtune.render.design import design_json, design_renderables, written_lines
+
+    opts = DesignOptions(
+        settle_time_s=settle_time,
+        speed_m_s=speed,
+        verify=verify,
+        optimize=optimize,
+        write_path=write,
+    )
+    result = run_design(config, tuple(set_ or ()), opts)
+    if json_out:
+        typer.echo(json.dumps(design_json(result), indent=2, allow_nan=False))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(design_renderables(result))
+    for line in written_lines(result):
+        typer.echo(line, err=json_out)
+    if not result.feasible:
+        raise InfeasibleDesign(f"{result.config}: {result.refusal}")
+
+
+@app.command()
 def trim(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog with a steady hover.")],
     config: Annotated[
@@ -336,7 +396,8 @@ def upload(
         str | None,
         typer.Option(
             "--connect",
-            help="pymavlink URL: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
+            help="pymavlink URL: udpin:0.0.0.0:14550 for PX4 (SITL or a telemetry radio's "
+            "UDP bridge), udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
         ),
     ] = None,
     map_file: Annotated[
@@ -348,11 +409,16 @@ def upload(
     ] = False,
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
     backup: Annotated[
-        Path | None,
+        str | None,
         typer.Option(
-            "--backup", help="Backup .params path (default: next to CONFIG, timestamped)."
+            "--backup",
+            help="Backup .params FILE (default: next to CONFIG, timestamped), or 'all' to back "
+            "up every parameter of the vehicle at the default path.",
         ),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Let --backup FILE replace an existing file.")
+    ] = False,
     allow_armed: Annotated[
         bool, typer.Option("--allow-armed", help="Write even if the vehicle is armed.")
     ] = False,
@@ -363,7 +429,10 @@ def upload(
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     export: Annotated[
         Path | None,
-        typer.Option("--export", help="Write the values to upload as a QGC .params file."),
+        typer.Option(
+            "--export",
+            help="Write the values to upload as a QGC .params file (offline, or with --dry-run).",
+        ),
     ] = None,
     restore: Annotated[
         Path | None,
@@ -372,7 +441,7 @@ def upload(
     timeout: Annotated[
         float,
         typer.Option(
-            "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
+            "--timeout", help="Seconds to wait for each answer, 0.05..600 (heartbeat: >= 1.5 s)."
         ),
     ] = 5.0,
     component: Annotated[
@@ -401,16 +470,19 @@ def upload(
         for line in render_up.format_changes(changes):
             typer.echo(line, err=json_out)
 
-    def confirm(changes: list[Change]) -> bool:
+    def ask(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
-        return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+        return typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
 
+    confirm = None if yes else ask  # no prompt: no wait for a heartbeat after it either
     opts = up.UploadOptions(
         dry_run=dry_run,
         allow_armed=allow_armed,
         no_rollback=no_rollback,
-        backup_path=backup,
+        backup_path=None if backup in (None, "all") else Path(backup),
+        backup_all=backup == "all",
+        force=force,
         export_path=export,
         timeout_s=timeout,
         component=component,
@@ -436,7 +508,7 @@ def upload(
     if json_out:
         typer.echo(json.dumps(render_up.upload_json(res), indent=2))
     else:
-        if dry_run or not res.written:
+        if res.target is not None and (dry_run or yes or not res.written):
             show_changes(res.changes)
         for line in render_up.format_summary(res):
             typer.echo(line)

@@ -23,8 +23,14 @@ def default_mode() -> int:
 
 
 @contextlib.contextmanager
-def atomic_open(path: Path | str, mode: int | None = None) -> Iterator[BinaryIO]:
-    """A binary file to write; on success it replaces ``path``, on any error it is removed."""
+def atomic_open(
+    path: Path | str, mode: int | None = None, exclusive: bool = False
+) -> Iterator[BinaryIO]:
+    """A binary file to write; on success it replaces ``path``, on any error it is removed.
+
+    With ``exclusive`` an existing ``path`` is never replaced: FileExistsError instead (the
+    complete file is hard-linked into place, which fails if the name is taken).
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
@@ -33,7 +39,11 @@ def atomic_open(path: Path | str, mode: int | None = None) -> Iterator[BinaryIO]
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        if exclusive:
+            os.link(tmp, path)
+            Path(tmp).unlink()
+        else:
+            os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -48,3 +58,84 @@ def atomic_write_bytes(path: Path | str, data: bytes, mode: int | None = None) -
 def atomic_write_text(path: Path | str, text: str, mode: int | None = None) -> None:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"), mode)
+
+
+def read_regular(
+    path: Path | str, what: str, max_bytes: int, error: type[Exception] = ValueError
+) -> bytes:
+    """The bytes of the regular file at ``path``, at most ``max_bytes``, or ``error``.
+
+    Refuses what is not a regular file (a FIFO or a device would block or never end) before
+    opening it, opens without blocking, checks again on the open handle and never reads more
+    than ``max_bytes + 1`` bytes. Messages name the file and ``what`` it is.
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: the {what} is not a regular file ({_kind(st.st_mode)})")
+    if st.st_size > max_bytes:
+        raise error(f"{path}: the {what} is {st.st_size} bytes; the limit is {max_bytes} bytes")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # replaced since the stat
+            raise error(f"{path}: the {what} is not a regular file")
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: the {what} is over the limit of {max_bytes} bytes")
+    return data
+
+
+def _kind(mode: int) -> str:
+    import stat
+
+    kinds = (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "a regular file")
+
+
+def check_writable(
+    path: Path | str, what: str, error: type[Exception] = ValueError, directory: bool = False
+) -> None:
+    """Before any work: ``path`` (a file or directory to create or replace) can be written.
+
+    The path itself, if it exists, or else its nearest existing ancestor must be a directory
+    that this user may write into (``os.access``: root's override counts, as it will at write
+    time). An existing file must be a regular, writable file.
+    """
+    import stat
+
+    path = Path(path)
+    if path.exists():
+        st = os.stat(path)
+        if directory != stat.S_ISDIR(st.st_mode) or not (
+            stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)
+        ):
+            expected = "a directory" if directory else "a regular file"
+            raise error(f"{path}: the {what} is not {expected} ({_kind(st.st_mode)})")
+        target = path if stat.S_ISDIR(st.st_mode) else path.parent
+    else:
+        target = path.parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+    if not target.is_dir():
+        raise error(f"{path}: cannot create the {what}: {target} is not a directory")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise error(f"{path}: cannot write the {what} ({target}: permission denied)")

@@ -12,12 +12,13 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
-    ├── LinkError(OSError)               MAVLink transport or protocol failure
-    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
-    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
-    └── FlightStop                       ``fly`` stopped early; the code names the reason
+    ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
+    └── LinkError(OSError)               MAVLink transport or protocol failure
+        ├── LinkTimeout(TimeoutError)    no answer within the timeout
+        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
 
-Each subclass carries an ``exit_code`` that the CLI returns.
+Each subclass carries an ``exit_code`` that the CLI returns. ``quadtune fly`` ends with a stop
+reason rather than an exception; :data:`FLY_EXIT_CODES` gives each its exit code.
 """
 
 from __future__ import annotations
@@ -104,10 +105,10 @@ class VehicleStateError(LinkError):
     exit_code = 11
 
 
-class FlightStop(QuadtuneError):
-    """``quadtune fly`` stopped for a reason other than ``--duration``: see FLY_EXIT_CODES."""
+class InfeasibleDesign(QuadtuneError, ValueError):
+    """``design`` refused the request: a budget or the time-scale separation forbids it."""
 
-    exit_code = 12
+    exit_code = 20
 
 
 #: ``fly`` stop reason -> exit code; the one table the CLI and the README use.
