@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
 from quadtune.core.errors import SimulationDiverged
+from quadtune.core.params import Scenario
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
 
@@ -45,22 +46,35 @@ def run_simulation(
 
     A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
     """
-    from quadtune.commands.sim_ulog import write_sim_ulog
-    from quadtune.sim.metrics import compute_metrics
-    from quadtune.sim.run import simulate
-
     config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
+    return simulate_scenario(scenario, out, config.stem, progress, source=str(config))
+
+
+def simulate_scenario(
+    scenario: Scenario,
+    out: Path,
+    name: str,
+    progress: Callable[[float], None] | None = None,
+    source: str | None = None,
+) -> SimulationOutput:
+    """Fly a validated scenario; write ``out/<name>.ulg`` and ``out/metrics.json``.
+
+    A diverged run raises :class:`SimulationDiverged` (naming ``source``, default ``name``)
+    after writing, with the output attached.
+    """
+    from quadtune.commands.sim_ulog import write_sim_ulog
+    from quadtune.sim.metrics import fly
+
     out.mkdir(parents=True, exist_ok=True)
-    result = simulate(scenario, progress)
-    metrics = compute_metrics(result, scenario.controller.type)
-    files = [out / f"{config.stem}.ulg", out / "metrics.json"]
+    result, metrics = fly(scenario, progress)
+    files = [out / f"{name}.ulg", out / "metrics.json"]
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
     output = SimulationOutput(out, metrics, tuple(files), result)
     if metrics["diverged"]:
-        msg = f"{config}: simulation stopped {metrics['diverged']}; partial log kept"
+        msg = f"{source or name}: simulation stopped {metrics['diverged']}; partial log kept"
         raise SimulationDiverged(msg, partial=output)
     return output
 

@@ -13,9 +13,10 @@ describes it best, so callers may catch either::
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
     ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
-    └── LinkError(OSError)               MAVLink transport or protocol failure
-        ├── LinkTimeout(TimeoutError)    no answer within the timeout
-        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    ├── LinkError(OSError)               MAVLink transport or protocol failure
+    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
+    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    └── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
 
 Each subclass carries an ``exit_code`` that the CLI returns. ``quadtune fly`` ends with a stop
 reason rather than an exception; :data:`FLY_EXIT_CODES` gives each its exit code.
@@ -109,6 +110,12 @@ class InfeasibleDesign(QuadtuneError, ValueError):
     """``design`` refused the request: a budget or the time-scale separation forbids it."""
 
     exit_code = 20
+
+
+class ClusterError(QuadtuneError, OSError):
+    """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
+
+    exit_code = 21
 
 
 #: ``fly`` stop reason -> exit code; the one table the CLI and the README use.

@@ -8,6 +8,7 @@ same window reproduces them exactly. Definitions are in the README ("Metrics").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,8 @@ from quadtune.core.mixer import com_torque_frd_nm
 from quadtune.core.numbers import finite_or_none
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve
-from quadtune.sim.run import SimResult
+from quadtune.sim.plant import true_mass_kg
+from quadtune.sim.run import SimResult, simulate
 
 SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
 SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
@@ -41,10 +43,11 @@ def tracking(result: SimResult) -> TrackingErrors:
     )
 
 
-def deviations(result: SimResult) -> dict[str, np.ndarray]:
-    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
+def deviations(result: SimResult, err: TrackingErrors | None = None) -> dict[str, np.ndarray]:
+    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time
+    (``err``: the run's :func:`tracking`, if already computed)."""
     log = result.log
-    err = tracking(result)
+    err = tracking(result) if err is None else err
     pos = logged_float32(log["pos_ned_m"])
     return {
         "t_s": log["t_s"],
@@ -95,6 +98,14 @@ def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
     return out
 
 
+def fly(
+    scenario: Scenario, progress: Callable[[float], None] | None = None
+) -> tuple[SimResult, dict[str, Any]]:
+    """Fly the scenario and compute its metrics.json mapping, in memory (no files)."""
+    result = simulate(scenario, progress)
+    return result, compute_metrics(result, scenario.controller.type)
+
+
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     """The metrics.json mapping."""
     s = result.scenario
@@ -103,15 +114,15 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     duration = float(t[-1]) if len(t) else 0.0
     fine_t = np.linspace(0.0, s.simulation.duration_s, int(s.simulation.duration_s * 1000) + 1)
     g_settle = settle_times(guaranteed(result, fine_t))
-    actual = deviations(result)
+    err = tracking(result)
+    actual = deviations(result, err)
     m_settle = settle_times(actual) if len(t) else {"max": float("nan")}
     closed = guaranteed(result, t)
     gap = {k: float(np.max(np.abs(actual[k] - closed[k]))) if len(t) else None for k in "FZV"}
     t0, t1 = steady_window(result, g_settle["max"])
-    err = tracking(result)
     sel = (t >= t0) & (t <= t1)
     com = s.disturbances.com_offset_frd_m
-    weight = s.vehicle.mass_kg * G_M_S2
+    weight = true_mass_kg(s) * G_M_S2
     lim = result.limits
     return {
         "model": s.simulation.model,
