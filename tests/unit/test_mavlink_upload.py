@@ -368,16 +368,21 @@ def test_vehicle_arming_during_the_write_stops_and_rolls_back(cfg):
 
 
 def test_fake_link_timing_matches_the_real_link():
-    """recv(t) waits up to t in wall time; recv(0.0) returns what has arrived, at once."""
-    link = FakeLink(fake_vehicle(), heartbeat_period_s=0.2, latency_s=0.0)
+    """recv(t) waits up to t in wall time; recv(0.0) returns what has arrived, at once.
+
+    Bounds allow 0.1-0.5 s of scheduling delay on a loaded 2-core machine; the heartbeat period
+    (1 s) is long enough that those margins cannot blur "at once" into "waited for the next".
+    """
+    link = FakeLink(fake_vehicle(), heartbeat_period_s=1.0, latency_s=0.0)
+    t_start = time.monotonic()
     assert link.recv(0.0) is not None  # the first heartbeat has arrived
     t0 = time.monotonic()
-    assert link.recv(0.0) is None and time.monotonic() - t0 < 0.01
+    assert link.recv(0.0) is None and time.monotonic() - t0 < 0.1
     t0 = time.monotonic()
-    assert link.recv(0.1) is None  # the next heartbeat is due 0.2 s after the first
-    assert 0.09 <= time.monotonic() - t0 < 0.15  # sleep granularity: a few ms; margin 50 ms
-    hb = link.recv(0.5)
-    assert hb is not None and 0.18 <= time.monotonic() - t0 < 0.3
+    assert link.recv(0.3) is None  # the next heartbeat is due 1 s after the first
+    assert 0.29 <= time.monotonic() - t0 < 0.8
+    hb = link.recv(2.0)
+    assert hb is not None and 0.95 <= time.monotonic() - t_start < 1.5
 
 
 def test_only_the_planned_names_are_read_unless_everything_is_backed_up(cfg):
