@@ -468,6 +468,10 @@ def analyze(
         int | None,
         typer.Option("--jobs", "-j", min=1, help="Many logs: worker processes [default: CPUs]."),
     ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Many logs: Dask scheduler tcp://HOST:PORT."),
+    ] = None,
     band: Annotated[
         float | None,
         typer.Option(
@@ -520,8 +524,8 @@ def analyze(
     fetch = review_fetcher(review_url, cache_dir, quiet=json_out)
     paths = [fetch(x) for x in logs]
     many = len(paths) > 1 or paths[0].is_dir() or csv is not None or parquet is not None
-    if many:
-        analyze_many(paths, opts, compare, out, html, csv, parquet, jobs, json_out)
+    if many or scheduler is not None:
+        analyze_many(paths, opts, compare, out, html, csv, parquet, jobs, json_out, scheduler)
     else:
         other = None if compare is None else fetch(compare)
         analyze_one(paths[0], opts, other, out, html, json_out)

@@ -113,8 +113,10 @@ def analyze_many(
     parquet: Path | None,
     jobs: int | None,
     json_out: bool,
+    scheduler: str | None = None,
 ) -> None:
-    """Many logs: one table on stdout (or JSON records), ``--csv``/``--parquet`` exports."""
+    """Many logs: one table on stdout (or JSON records), ``--csv``/``--parquet`` exports; on
+    local worker processes (``jobs``) or a Dask cluster (``scheduler``)."""
     import json
 
     from quadtune.commands.analyze_many import analyze_many, expand_logs
@@ -125,11 +127,13 @@ def analyze_many(
     for option, value in (("--compare", compare), ("--out", out), ("--html", html)):
         if value is not None:
             raise ConfigError(f"{option} {value}: takes one log, not many")
+    if jobs is not None and scheduler is not None:
+        raise ConfigError(f"--jobs {jobs}: local worker processes, not with --scheduler")
     logs = expand_logs(paths)
     from quadtune.render.progress import count_bar
 
     with count_bar(enabled=not json_out, total=len(logs)) as bar:
-        res = analyze_many(logs, opts, jobs=jobs, on_done=bar)
+        res = analyze_many(logs, opts, jobs=jobs, on_done=bar, scheduler=scheduler)
     written = render_many.write_table(res.table, csv, parquet)
     if json_out:
         typer.echo(json.dumps(render_many.table_json(res), indent=2, allow_nan=False))

@@ -14,12 +14,14 @@ scheduler, the number of workers or the chunk size.
   thread of this process over dask's in-process transport (no process start, no pickling
   across processes), for ``fn`` that parallelises itself (``sweep``'s batch engine does).
 
-``fn`` must be importable by its module path (a module-level function), since worker processes
-unpickle it by reference. Typical use (``analyze`` over many logs is the same shape)::
+``fn`` must be importable by its module path (a module-level function, or a
+``functools.partial`` of one with picklable arguments), since worker processes unpickle it by
+reference. Both ``sweep`` (one in-process worker by default: its batch engine uses every core)
+and ``analyze`` over many logs (worker processes: pyulog's parsing holds the GIL) run here::
 
     from quadtune.parallel import map_chunks
 
-    rows = map_chunks(analyze_chunk, log_paths, scheduler=None, progress=bar.update)
+    rows = map_chunks(partial(rows_chunk, options=opts), log_paths, progress=bar)
 """
 
 from __future__ import annotations
@@ -167,7 +169,8 @@ def _run(
             res = fut.result()
             i = index[fut.key]
             if len(res) != len(parts[i]):
-                raise ValueError(f"{fn.__name__}: {len(res)} results for {len(parts[i])} items")
+                name = getattr(fn, "__name__", type(fn).__name__)  # a partial has none
+                raise ValueError(f"{name}: {len(res)} results for {len(parts[i])} items")
             out[i] = res
             done += len(res)
             if progress is not None:

@@ -1,18 +1,19 @@
 """``quadtune analyze`` over many logs: one pandas table, one row per log and per mode segment.
 
-Logs are analysed in worker processes (:func:`run_parallel`, a
-``concurrent.futures.ProcessPoolExecutor``; a shared executor can take its place by providing
-the same call). A log that cannot be analysed is one row with its error; the run goes on.
+Logs go through the project's executor (:func:`quadtune.parallel.map_chunks`): locally a private
+Dask cluster of single-threaded worker processes (pyulog's parsing holds the GIL, so threads
+would not run in parallel), or an existing cluster (``scheduler="tcp://HOST:PORT"``) whose
+workers read the logs by their absolute paths. A log that cannot be analysed is one row with
+its error; the run goes on.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any
 
 from quadtune.commands.analyze import AnalysisResult, AnalyzeOptions, TrackingStats, analyze_log
 from quadtune.core.errors import LogError, QuadtuneError
@@ -20,10 +21,7 @@ from quadtune.core.errors import LogError, QuadtuneError
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["COLUMNS", "ManyResult", "expand_logs", "log_rows", "analyze_many", "run_parallel"]
-
-T = TypeVar("T")
-R = TypeVar("R")
+__all__ = ["COLUMNS", "ManyResult", "expand_logs", "log_rows", "analyze_many", "rows_chunk"]
 
 #: The table's columns, in order (README: "Many logs").
 COLUMNS = (
@@ -110,43 +108,24 @@ def log_rows(path: Path, options: AnalyzeOptions) -> list[dict[str, Any]]:
         return [{"file": str(path), "is_segment": False, "error": msg}]
 
 
-def run_parallel(
-    fn: Callable[[T], R],
-    items: Sequence[T],
-    jobs: int | None = None,
-    on_done: Callable[[int, int], None] | None = None,
-) -> list[R]:
-    """``[fn(x) for x in items]`` in worker processes (``jobs``: default the CPU count), in order;
-    ``on_done(done, total)`` after each. One job, or one item, runs in this process."""
-    n = len(items)
-    jobs = jobs or os.cpu_count() or 1
-    if jobs <= 1 or n <= 1:
-        out = []
-        for k, x in enumerate(items):
-            out.append(fn(x))
-            if on_done:
-                on_done(k + 1, n)
-        return out
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    results: list[Any] = [None] * n
-    with ProcessPoolExecutor(max_workers=min(jobs, n)) as pool:
-        futures = {pool.submit(fn, x): k for k, x in enumerate(items)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if on_done:
-                on_done(done, n)
-    return results
+def rows_chunk(paths: list[str], options: AnalyzeOptions) -> list[list[dict[str, Any]]]:
+    """One executor task: the rows of each log in ``paths`` (absolute paths), in order."""
+    return [log_rows(Path(p), options) for p in paths]
 
 
-@dataclass(frozen=True)
-class _Job:
-    """One log and the options (a picklable callable for the workers)."""
+def _for_workers(options: AnalyzeOptions) -> AnalyzeOptions:
+    """``options`` with the config checked here once (a bad one is one error before any work)
+    and named so that any worker can read it: an absolute path, or a bundled scenario's name."""
+    if options.config is None:
+        return options
+    from quadtune.config import load_config
+    from quadtune.resources import bundled_dir, scenario_path
 
-    options: AnalyzeOptions
-
-    def __call__(self, path: Path) -> list[dict[str, Any]]:
-        return log_rows(path, self.options)
+    found = scenario_path(options.config)
+    load_config(found, options.overrides)
+    if found.parent == bundled_dir() and not options.config.exists():
+        return options  # a bundled name: each worker resolves its own installed copy
+    return replace(options, config=found.absolute())
 
 
 @dataclass(frozen=True)
@@ -163,12 +142,25 @@ def analyze_many(
     options: AnalyzeOptions,
     jobs: int | None = None,
     on_done: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
 ) -> ManyResult:
-    """Analyse every log (in parallel) into one table, a row per log and per mode segment."""
+    """Analyse every log in parallel into one table, a row per log and per mode segment.
+
+    ``jobs``: local worker processes (default: the usable cores, at most one per log; one runs
+    in this process); ``scheduler``: an existing Dask cluster instead (``jobs`` unused).
+    """
+    import functools
+
     import pandas as pd
 
-    logs = list(paths)
-    per_log = run_parallel(_Job(options), logs, jobs, on_done)
+    from quadtune.parallel import check_scheduler_url, map_chunks, usable_cores
+
+    if scheduler is not None:
+        check_scheduler_url(scheduler)
+    logs = [str(Path(p).absolute()) for p in paths]
+    task = functools.partial(rows_chunk, options=_for_workers(options))
+    workers = None if scheduler is not None else max(1, min(jobs or usable_cores(), len(logs)))
+    per_log = map_chunks(task, logs, scheduler=scheduler, workers=workers, progress=on_done)
     rows = [row for rows in per_log for row in rows]
     table = pd.DataFrame(rows, columns=list(COLUMNS))
     table["is_segment"] = table["is_segment"].astype(bool)
