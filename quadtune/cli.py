@@ -505,7 +505,8 @@ def analyze(
 
     Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
     corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed.
+    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed;
+    21 the Dask cluster (--scheduler) unreachable or lost.
     """
     from quadtune.commands.analyze import AnalyzeOptions
     from quadtune.commands.flown import FlownOptions

@@ -99,14 +99,19 @@ def dask_client(
     # one worker: in this process over dask's in-process transport (no sockets); more: TCP on
     # the loopback with ports the OS picks
     where = {"host": "127.0.0.1", "scheduler_port": 0} if n > 1 else {}
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=n > 1,
-        dashboard_address="127.0.0.1:0",  # its HTTP server: a free port, never 8787
-        silence_logs=logging.ERROR,
-        **where,
-    )
+    import dask
+
+    # the workers' statistical profiler samples every thread's stack every 10 ms: on
+    # Python-heavy tasks (pyulog, pandas) it cost about 15 % more CPU (40 logs of analyze)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=n > 1,
+            dashboard_address="127.0.0.1:0",  # its HTTP server: a free port, never 8787
+            silence_logs=logging.ERROR,
+            **where,
+        )
     with cluster, Client(cluster, set_as_default=False) as client:
         yield client
 

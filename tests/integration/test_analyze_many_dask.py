@@ -91,3 +91,13 @@ def test_bad_options_are_one_error_before_any_log_is_read(fleet, extra, words) -
     res = runner.invoke(app, ["analyze", str(fleet[0]), str(fleet[3]), *extra])
     assert res.exit_code == 2, res.output
     assert res.stderr.count("\n") == 1 and words in res.stderr and res.stdout == ""
+
+
+def test_the_config_is_named_so_that_any_worker_can_read_it(monkeypatch) -> None:
+    from quadtune.commands.analyze_many import _for_workers
+
+    monkeypatch.chdir(REPO)
+    relative = _for_workers(AnalyzeOptions(config=Path("configs/thesis_circle.yaml")))
+    assert relative.config == CIRCLE  # absolute: a worker's directory is not this one
+    bundled = _for_workers(AnalyzeOptions(config=Path("thesis_circle")))
+    assert bundled.config == Path("thesis_circle")  # each worker finds its installed copy
