@@ -73,10 +73,21 @@ MinDurationOpt = Annotated[
 TrimEndsOpt = Annotated[
     float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
 ]
+MaxSpikeOpt = Annotated[
+    float,
+    typer.Option(
+        "--max-spike", help="Hover: a criterion failing for less than this (s) is a spike."
+    ),
+]
 
 
 def _thresholds(
-    max_speed: float, max_rate: float, max_thrust_std: float, min_duration: float, trim_ends: float
+    max_speed: float,
+    max_rate: float,
+    max_thrust_std: float,
+    min_duration: float,
+    trim_ends: float,
+    max_spike: float,
 ) -> HoverThresholds:
     """The hover-detection thresholds from the shared command-line options."""
     from quadtune.ulog.segments import HoverThresholds
@@ -87,6 +98,7 @@ def _thresholds(
         max_thrust_std=max_thrust_std,
         min_duration_s=min_duration,
         trim_s=trim_ends,
+        max_spike_s=max_spike,
     )
 
 
@@ -197,11 +209,15 @@ def trim(
         Path | None,
         typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="--write even a read-only (0444) config.")
+    ] = False,
     max_speed: MaxSpeedOpt = 0.3,
     max_rate: MaxRateOpt = 20.0,
     max_thrust_std: MaxThrustStdOpt = 0.03,
     min_duration: MinDurationOpt = 5.0,
     trim_ends: TrimEndsOpt = 1.0,
+    max_spike: MaxSpikeOpt = 0.5,
 ) -> None:
     """Estimate preflight torque offsets and hover thrust from a hover log."""
     import json
@@ -213,10 +229,20 @@ def trim(
 
     if compare is not None and plot is None:
         raise ConfigError(f"--compare {compare} needs --plot FILE.png to draw the comparison")
+    if plot is not None:  # output paths are checked before the work
+        from quadtune.plots.trim import plot_path
+
+        plot = plot_path(plot)
+    if write is not None:
+        from quadtune.configedit import check_writable
+
+        check_writable(write, force=force)
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
-        thresholds=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        thresholds=_thresholds(
+            max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike
+        ),
     )
     run = trim_log(
         log,
@@ -229,9 +255,9 @@ def trim(
     if plot is not None:  # the plot is saved before the config is touched
         from quadtune.plots.trim import save_trim_plot
 
-        save_trim_plot(run, plot)
+        plot = save_trim_plot(run, plot)
     if write is not None:
-        run = store_trim(run, write, plot)
+        run = store_trim(run, write, plot, force=force)
     elif plot is not None:
         run = dataclasses.replace(run, plot_path=plot)
     for w in run.result.warnings:
@@ -274,6 +300,7 @@ def analyze(
     max_thrust_std: MaxThrustStdOpt = 0.03,
     min_duration: MinDurationOpt = 5.0,
     trim_ends: TrimEndsOpt = 1.0,
+    max_spike: MaxSpikeOpt = 0.5,
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
@@ -293,7 +320,7 @@ def analyze(
         config=config,
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
-        hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike),
     )
     result = analyze_log(log, opts)
     written = _analyze_files(result, out, html)

@@ -8,9 +8,14 @@ is safe against crashes and bad values:
    (a value the loader would reject is never stored);
 2. a backup of the previous file is written next to it (``<name>.<UTC time>.bak``), complete,
    with the config's permissions;
-3. the new text replaces the config through :func:`quadtune.fileio.atomic_write_text` (a temp
+3. the new text replaces the config through :func:`quadtune.fileio.atomic_write_bytes` (a temp
    file, fsync, ``os.replace``), so the config is always either the old or the new file, never
    half of one.
+
+A symlinked config is written through: the link's target gets the trim (and the backup sits
+beside the target), the link stays a link. A key that is a YAML alias of another value (``*zero``)
+gets a value of its own; the anchored value is left as it was. A read-only config (no write bit
+for its owner) is refused unless forced; CRLF line endings are kept.
 """
 
 from __future__ import annotations
@@ -23,9 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from quadtune.core.errors import ConfigError
-from quadtune.fileio import atomic_write_bytes, atomic_write_text
+from quadtune.fileio import atomic_write_bytes
 
-__all__ = ["TrimChange", "WriteSummary", "write_trim", "backup_path_for"]
+__all__ = ["TrimChange", "WriteSummary", "write_trim", "backup_path_for", "check_writable"]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
 TORQUE_DECIMALS = 6
@@ -48,6 +53,8 @@ class WriteSummary:
     path: Path
     backup_path: Path
     changes: tuple[TrimChange, ...]
+    target: Path | None = None  # the file written when ``path`` is a symlink
+    kept: tuple[str, ...] = ()  # keys (``torque_frd_nm[1]``) left as they were on purpose
 
 
 def backup_path_for(path: Path, now: datetime | None = None) -> Path:
@@ -110,30 +117,82 @@ def _load(path: Path, text: str) -> Any:
     return data
 
 
+def check_writable(path: Path | str, *, force: bool = False) -> Path:
+    """The file ``--write`` will replace (a symlink's target), or a :class:`ConfigError`.
+
+    Checked before any work: the config exists and is a regular file, it is not read-only
+    (unless ``force``), and its directory accepts the temp file and the backup.
+    """
+    import os
+
+    path = Path(path)
+    target = path.resolve() if path.is_symlink() else path
+    if not target.exists():
+        raise ConfigError(f"{path}: config file not found; --write needs an existing config")
+    if not target.is_file():
+        raise ConfigError(f"{path}: expected a regular file to --write, got a directory or device")
+    if not force and not stat.S_IMODE(target.stat().st_mode) & stat.S_IWUSR:
+        raise ConfigError(
+            f"{path}: the config is read-only (mode {stat.S_IMODE(target.stat().st_mode):04o});"
+            " make it writable or pass --force"
+        )
+    folder = target.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(
+            f"{path}: cannot write in {folder} (no write permission for the new file and its"
+            " backup); nothing was changed"
+        )
+    return target
+
+
+def _set_torque(section: Any, new: list[float | None]) -> tuple[TrimChange, list[str]]:
+    """Set ``section.torque_frd_nm`` (None: keep that axis); returns the change and kept keys."""
+    from ruamel.yaml.comments import CommentedSeq
+
+    old = section.get("torque_frd_nm")
+    old_plain = _plain(old)
+    base = old_plain if isinstance(old_plain, list) and len(old_plain) == 3 else [0.0, 0.0, 0.0]
+    merged = [
+        base[i] if v is None else round(float(v), TORQUE_DECIMALS) + 0.0 for i, v in enumerate(new)
+    ]
+    kept = [f"torque_frd_nm[{i}]" for i, v in enumerate(new) if v is None]
+    aliased = isinstance(old, CommentedSeq) and old.anchor.value is not None
+    if isinstance(old, CommentedSeq) and len(old) == 3 and not aliased:
+        for i, v in enumerate(merged):  # in place: keeps the sequence's style and comments
+            old[i] = v
+    else:  # a new sequence; an alias (*zero) no longer shares the anchored value
+        if aliased:  # the anchor stays in the file even if nothing refers to it any more
+            old.yaml_set_anchor(old.anchor.value, always_dump=True)
+        seq = CommentedSeq(merged)
+        seq.fa.set_flow_style()
+        section["torque_frd_nm"] = seq
+    return TrimChange("torque_frd_nm", old_plain, merged), kept
+
+
 def write_trim(
     path: Path | str,
-    torque_frd_nm: tuple[float, float, float] | None,
+    torque_frd_nm: tuple[float | None, float | None, float | None] | None,
     hover_thrust: float | None,
     *,
     backup_path: Path | None = None,
+    force: bool = False,
 ) -> WriteSummary:
     """Set the config's trim section to ``torque_frd_nm`` and ``hover_thrust`` (None: keep).
 
     Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a readable
-    YAML mapping or the new values would not load.
+    YAML mapping, is read-only (unless ``force``), its directory is not writable, or the new
+    values would not load.
     """
-    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+    from ruamel.yaml.comments import CommentedMap
 
     path = Path(path)
+    target = check_writable(path, force=force)
     try:
-        original = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(
-            f"{path}: config file not found; --write needs an existing config"
-        ) from None
+        original = target.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
-    _check_loads(path)
+    _check_loads(target)
+    crlf = b"\r\n" in original
     data = _load(path, original.decode("utf-8"))
     if data is None:
         data = CommentedMap()
@@ -145,21 +204,18 @@ def write_trim(
         data["trim"] = section
     elif not isinstance(section, dict):
         raise ConfigError(f"{path}: trim: expected a mapping, got {type(section).__name__}")
+    elif getattr(section, "anchor", None) is not None and section.anchor.value is not None:
+        raise ConfigError(
+            f"{path}: trim: is anchored (&{section.anchor.value}) and may be shared with other"
+            " sections; write the trim section out in full, then --write"
+        )
 
-    changes = []
+    changes, kept = [], []
     if torque_frd_nm is not None:
-        new = [round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
-        if len(new) != 3:
-            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(new)}")
-        old = section.get("torque_frd_nm")
-        changes.append(TrimChange("torque_frd_nm", _plain(old), new))
-        if isinstance(old, CommentedSeq) and len(old) == 3:
-            for i, v in enumerate(new):  # in place: keeps the sequence's style and comments
-                old[i] = v
-        else:
-            seq = CommentedSeq(new)
-            seq.fa.set_flow_style()
-            section["torque_frd_nm"] = seq
+        if len(torque_frd_nm) != 3:
+            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(torque_frd_nm)}")
+        change, kept = _set_torque(section, list(torque_frd_nm))
+        changes.append(change)
     if hover_thrust is not None:
         new_h = round(float(hover_thrust), THRUST_DECIMALS)
         changes.append(TrimChange("hover_thrust", _plain(section.get("hover_thrust")), new_h))
@@ -169,11 +225,21 @@ def write_trim(
     _yaml().dump(data, buf)
     text = buf.getvalue()
     _validate(text, path)
-    mode = stat.S_IMODE(path.stat().st_mode)
-    backup = backup_path or backup_path_for(path)
-    atomic_write_bytes(backup, original, mode)  # the backup first, complete
-    atomic_write_text(path, text, mode)  # then the config, in one os.replace
-    return WriteSummary(path, backup, tuple(changes))
+    if crlf:
+        text = text.replace("\r\n", "\n").replace("\n", "\r\n")
+    mode = stat.S_IMODE(target.stat().st_mode)
+    backup = backup_path or backup_path_for(target)
+    try:
+        atomic_write_bytes(backup, original, mode)  # the backup first, complete
+        atomic_write_bytes(target, text.encode("utf-8"), mode)  # then the config, in one os.replace
+    except OSError as exc:
+        raise ConfigError(
+            f"{path}: cannot write the config or its backup in {target.parent}"
+            f" ({exc.strerror}); the config is unchanged"
+        ) from None
+    return WriteSummary(
+        path, backup, tuple(changes), target if target != path else None, tuple(kept)
+    )
 
 
 def _check_loads(path: Path) -> None:

@@ -16,7 +16,8 @@ Two references:
 
 Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.euler_from_quat`);
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
-is setpoint - actual, yaw wrapped to (-pi, pi]. The static error of a hover segment is its mean
+is ``E`` = actual - setpoint, wrapped to (-pi, pi] (:func:`quadtune.core.frames.attitude_error_rad`,
+the sign ``trim`` uses too). The static error of a hover segment is its mean
 over the segment's armed, airborne samples, with a 95 % confidence interval from the integrated
 autocorrelation time (:func:`quadtune.estimate.stats.mean_ci`).
 """
@@ -87,7 +88,7 @@ class TrackingStats:
 
 @dataclass(frozen=True)
 class AttitudeStats:
-    """Setpoint - actual attitude per axis (roll, pitch, yaw) over kept samples [deg]."""
+    """Attitude error E = actual - setpoint per axis (roll, pitch, yaw) over kept samples [deg]."""
 
     n_samples: int
     mean_deg: tuple[float, float, float]
@@ -108,7 +109,7 @@ class ModeSegment:
 
 @dataclass(frozen=True)
 class HoverResult:
-    """A hover segment and its static attitude error (setpoint - actual) per axis [deg]."""
+    """A hover segment and its static attitude error (E = actual - setpoint) per axis [deg]."""
 
     t0_s: float
     t1_s: float
@@ -262,8 +263,7 @@ def _attitude_series(log: FlightLog, window: tuple[float, float] | None) -> Atti
     fresh = ok & (t - log.q_sp.t_s[ii] <= MAX_SETPOINT_AGE_S)
     eul_sp = frames.euler_from_quat(log.q_sp.values[ii])
     eul_sp[~fresh] = np.nan
-    err = eul_sp - eul
-    err[:, 2] = frames.wrap_pi(err[:, 2])
+    err = frames.attitude_error_rad(eul, eul_sp)
     kept = seg.flight_mask(log, t) & _in_window(t, window) & np.isfinite(err).all(axis=1)
     return AttitudeSeries(t, eul_sp, eul, err, kept)
 

@@ -106,6 +106,33 @@ class TrimResult:
     att_t_s: np.ndarray
     euler_rad: np.ndarray
     euler_ref_rad: np.ndarray | None
+    # hover thrust as PX4 has it: MPC_THR_HOVER and hover_thrust_estimate's mean in the window
+    hover_thrust_param: float | None = None
+    hover_thrust_px4_estimate: float | None = None
+    hover_thrust_predicted: float | None = None  # the config's m g / (4 T_max)
+    # method B, for the plot: the normalised torque setpoint averaged over the window
+    torque_t_s: np.ndarray | None = None
+    torque_sp_norm: np.ndarray | None = None
+
+    @property
+    def significant(self) -> tuple[bool, bool, bool] | None:
+        """Per axis: the correction's 95 % CI excludes zero (None without an estimate).
+
+        An axis whose correction CI contains zero is not significant: the log does not show
+        that the trim flown is wrong there, and ``--write`` leaves that axis as it is.
+        """
+        ci = self.correction_ci()
+        if ci is None:
+            return None
+        lo, hi = np.asarray(ci.ci_low), np.asarray(ci.ci_high)
+        x, y, z = (bool(v) for v in ~((lo <= 0.0) & (hi >= 0.0)))
+        return x, y, z
+
+    def correction_ci(self) -> core_trim.MeanCI | None:
+        """What the log shows on top of the trim flown (method B: the whole offset)."""
+        if self.estimate is not None:
+            return self.estimate.correction_frd_nm
+        return self.offset_norm
 
     @property
     def offset_frd_nm(self) -> np.ndarray | None:
@@ -369,6 +396,52 @@ def _hover_thrust(
     return core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
 
 
+#: PX4's hover-thrust parameter, compared with the measured hover thrust.
+HOVER_PARAM = "MPC_THR_HOVER"
+#: The config's predicted hover thrust is "far" from the measured one beyond this ratio.
+HOVER_PREDICTION_RATIO = 1.25
+
+
+def _px4_hover_thrust(
+    log: FlightLog, window: tuple[float, float]
+) -> tuple[float | None, float | None]:
+    """The log's ``MPC_THR_HOVER``, and PX4's mean valid hover-thrust estimate in the window."""
+    param = log.parameters.get(HOVER_PARAM)
+    est = None
+    s = log.hover_thrust_est
+    if s is not None and len(s):
+        v = np.asarray(s.values, dtype=float)[in_window(s.t_s, window)]
+        v = v[np.isfinite(v)]
+        est = float(v.mean()) if v.size else None
+    return (None if param is None else float(param)), est
+
+
+def _predicted_hover_thrust(
+    scenario: Scenario | None,
+    hover: core_trim.MeanCI | None,
+    warnings: list[str],
+    log_path: Path,
+) -> float | None:
+    """``m g / (4 T_max)`` of the config's vehicle; warns when far from the measured value."""
+    if scenario is None:
+        return None
+    from quadtune.core.params import G_M_S2
+
+    v = scenario.vehicle
+    predicted = v.mass_kg * G_M_S2 / (4.0 * v.motor_max_thrust_n)
+    measured = None if hover is None else float(hover.mean[0])
+    if measured is not None and measured > 0:
+        ratio = max(predicted / measured, measured / predicted)
+        if ratio > HOVER_PREDICTION_RATIO:
+            warnings.append(
+                f"{log_path}: the config's vehicle predicts a hover thrust of {predicted:.3f}"
+                f" (m g / (4 T_max) = {v.mass_kg:g} kg x {G_M_S2:g} / (4 x"
+                f" {v.motor_max_thrust_n:g} N)), the log shows {measured:.3f}: check"
+                " vehicle.mass_kg and vehicle.motor_max_thrust_n before trusting N*m offsets"
+            )
+    return predicted
+
+
 def run_trim(
     log_path: Path | str,
     config_path: Path | str | None = None,
@@ -389,6 +462,12 @@ def run_trim(
     log = load_flight(log_path)
     warnings = list(log.warnings)
     method, reason = choose_method(log, options.method, scenario)
+    if method == "A" and structural_marker() not in log.parameters:
+        warnings.append(
+            f"{log_path}: method A assumes the structural law flew this log, but it has no"
+            f" {structural_marker()} parameter (a stock PX4 log?); its attitude error then says"
+            " little about the torque offset: use --method B"
+        )
     chosen, cands, window_source = pick_window(log, options)
     window = (chosen.t0_s, chosen.t1_s)
 
@@ -406,6 +485,12 @@ def run_trim(
     else:
         off = _method_b(log, scenario, window, warnings)
     hover = _hover_thrust(log, window, warnings)
+    px4 = _px4_hover_thrust(log, window)
+    predicted = _predicted_hover_thrust(scenario, hover, warnings, log_path)
+    torque_t = torque = None
+    if method == "B" and log.torque_sp_norm is not None:
+        tsel = in_window(log.torque_sp_norm.t_s, window)
+        torque_t, torque = log.torque_sp_norm.t_s[tsel], log.torque_sp_norm.values[tsel]
 
     return TrimResult(
         log_path=log_path,
@@ -428,6 +513,11 @@ def run_trim(
         att_t_s=att_t,
         euler_rad=euler_from_quat(q_att),
         euler_ref_rad=None if q_ref is None else euler_from_quat(q_ref),
+        hover_thrust_param=px4[0],
+        hover_thrust_px4_estimate=px4[1],
+        hover_thrust_predicted=predicted,
+        torque_t_s=torque_t,
+        torque_sp_norm=torque,
     )
 
 
@@ -466,11 +556,21 @@ def trim_log(
     return TrimRun(result, before)
 
 
-def store_trim(run: TrimRun, write_path: Path | str, plot_path: Path | None = None) -> TrimRun:
-    """Store ``run``'s offsets and hover thrust in the config ``write_path`` (``--write``)."""
+def store_trim(
+    run: TrimRun, write_path: Path | str, plot_path: Path | None = None, *, force: bool = False
+) -> TrimRun:
+    """Store ``run``'s offsets and hover thrust in the config ``write_path`` (``--write``).
+
+    Axes whose correction is not significant (:attr:`TrimResult.significant`) keep the value
+    the config has; ``force`` allows writing a read-only (0444) config.
+    """
     result = run.result
     offset = result.offset_frd_nm
     hover = None if result.hover_thrust is None else float(result.hover_thrust.mean[0])
-    torque = None if offset is None else (float(offset[0]), float(offset[1]), float(offset[2]))
-    written = write_trim(write_path, torque, hover)
+    torque = None
+    sig = result.significant
+    if offset is not None and sig is not None:
+        x, y, z = (float(v) if ok else None for v, ok in zip(offset, sig, strict=True))
+        torque = (x, y, z)
+    written = write_trim(write_path, torque, hover, force=force)
     return dataclasses.replace(run, written=written, plot_path=plot_path)

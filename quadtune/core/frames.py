@@ -162,6 +162,16 @@ def euler_from_quat(q: ArrayLike) -> F64:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def attitude_error_rad(euler_rad: ArrayLike, euler_ref_rad: ArrayLike) -> F64:
+    """The attitude error ``E = eta - eta_ref`` (actual minus reference), every axis wrapped.
+
+    This is the control law's E (docs/control-law.md section 4) and the one sign convention of
+    every attitude error quadtune reports (``trim`` and ``analyze``): a positive pitch error
+    means the nose is above the reference. Z-Y-X Euler angles (roll, pitch, yaw), rad.
+    """
+    return wrap_pi(np.asarray(euler_rad, dtype=float) - np.asarray(euler_ref_rad, dtype=float))
+
+
 def euler_from_quat_s(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """Scalar :func:`euler_from_quat`."""
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))

@@ -32,7 +32,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadtune.core.errors import LogError
-from quadtune.core.frames import dcm_from_quat, euler_from_quat, wrap_pi
+from quadtune.core.frames import attitude_error_rad as frames_attitude_error_rad
+from quadtune.core.frames import dcm_from_quat, euler_from_quat
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import Gains, Vehicle
 from quadtune.estimate.stats import MIN_SAMPLES, MeanCI, mean_ci_columns
@@ -96,8 +97,8 @@ def hold(t_src_s: ArrayLike, values: ArrayLike, t_dst_s: ArrayLike) -> F64:
 
 
 def attitude_error_rad(q_att: ArrayLike, q_sp: ArrayLike) -> F64:
-    """``E = eta - eta_ref`` (N, 3): Z-Y-X Euler angles of actual minus reference, wrapped."""
-    return wrap_pi(euler_from_quat(q_att) - euler_from_quat(q_sp))
+    """``E = eta - eta_ref`` (N, 3) from quaternions (:func:`.frames.attitude_error_rad`)."""
+    return frames_attitude_error_rad(euler_from_quat(q_att), euler_from_quat(q_sp))
 
 
 def tilt_factor(q_att: ArrayLike) -> F64:

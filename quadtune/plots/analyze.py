@@ -194,7 +194,7 @@ def attitude_figure(r: AnalysisResult) -> Figure:
         ax.set_ylabel(f"{EULER_AXES[k]} [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="lower left", fontsize=8, ncol=2)
-    axes[-1].set_xlabel("t [s] since log start (green: hover segments, E = mean setpoint - actual)")
+    axes[-1].set_xlabel("t [s] since log start (green: hover segments, E = mean actual - setpoint)")
     axes[0].set_title(f"Attitude - {_title(r)}")
     return fig
 

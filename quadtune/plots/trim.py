@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -17,7 +18,7 @@ from quadtune.commands.trim import TrimResult, TrimRun
 from quadtune.core.errors import ConfigError
 from quadtune.core.frames import EULER_AXES, deg_from_rad, wrap_pi
 
-__all__ = ["trim_figure", "trim_comparison_figure", "save_trim_plot"]
+__all__ = ["trim_figure", "trim_comparison_figure", "save_trim_plot", "plot_path"]
 
 
 def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
@@ -53,12 +54,43 @@ def _title(result: TrimResult) -> str:
     return f"{result.log_path.name}: window {t0:.1f}-{t1:.1f} s, method {result.method}"
 
 
+def _draw_torque(ax: Any, result: TrimResult) -> None:
+    """Method B: the normalised torque setpoint over the window and the mean it averaged."""
+    t, sp = result.torque_t_s, result.torque_sp_norm
+    if t is None or sp is None:
+        return
+    for i, color in enumerate(("tab:red", "tab:green", "tab:purple")):
+        ax.plot(t, sp[:, i], color=color, lw=0.8, alpha=0.7, label=f"{'xyz'[i]} ({EULER_AXES[i]})")
+        mean = float(np.nanmean(sp[:, i]))
+        ax.axhline(mean, color=color, ls="--", lw=1.2)
+    ax.set_ylabel("torque setpoint [norm]")
+    ax.text(
+        0.01,
+        0.95,
+        "dashed: window mean = method B's offset",
+        transform=ax.transAxes,
+        va="top",
+        fontsize=8,
+        bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0},
+    )
+    ax.legend(loc="upper right", fontsize=8, ncol=3)
+    ax.grid(True, alpha=0.3)
+
+
 def trim_figure(result: TrimResult) -> Figure:
-    """Roll, pitch and yaw over the trim window: reference (dashed) against actual."""
-    fig = Figure(figsize=(8.0, 6.5), layout="constrained")
+    """Roll, pitch and yaw over the trim window: reference (dashed) against actual.
+
+    Method B adds a fourth panel: the torque setpoint it averaged, with its means.
+    """
+    with_torque = result.torque_sp_norm is not None
+    fig = Figure(figsize=(8.0, 8.5 if with_torque else 6.5), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 1, sharex=True)
-    _draw(axes, result, _title(result))
+    axes = fig.subplots(4 if with_torque else 3, 1, sharex=True)
+    _draw(axes[:3], result, _title(result))
+    if with_torque:
+        axes[2].set_xlabel("")
+        _draw_torque(axes[3], result)
+        axes[3].set_xlabel("time since log start [s]")
     return fig
 
 
@@ -72,14 +104,44 @@ def trim_comparison_figure(before: TrimResult, after: TrimResult) -> Figure:
     return fig
 
 
+#: Image formats ``--plot`` writes, by file suffix.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def plot_path(path: Path) -> Path:
+    """The file ``--plot PATH`` writes: PATH, with ``.png`` added when it has no suffix.
+
+    A suffix other than :data:`PLOT_FORMATS` or a missing directory is a :class:`ConfigError`
+    (checked before any work).
+    """
+    path = Path(path)
+    if not path.suffix:
+        path = path.with_name(path.name + ".png")
+    if path.suffix.lower().lstrip(".") not in PLOT_FORMATS:
+        raise ConfigError(f"--plot {path}: expected a .png, .pdf or .svg file, got {path.suffix!r}")
+    if not path.parent.is_dir():
+        raise ConfigError(f"--plot {path}: directory {path.parent} does not exist")
+    return path
+
+
 def save_trim_plot(run: TrimRun, path: Path) -> Path:
-    """Save ``run``'s plot (side by side with the earlier log under ``--compare``) as PNG."""
+    """Save ``run``'s plot (side by side with the earlier log under ``--compare``).
+
+    Returns the path written (:func:`plot_path`); the write is atomic.
+    """
+    import io
+
+    from quadtune.fileio import atomic_write_bytes
+
+    path = plot_path(path)
     if run.before is not None:
         fig = trim_comparison_figure(run.before, run.result)
     else:
         fig = trim_figure(run.result)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lower().lstrip("."), dpi=120)
     try:
-        fig.savefig(path, dpi=120)
+        atomic_write_bytes(path, buf.getvalue())
     except OSError as exc:
         raise ConfigError(f"--plot {path}: cannot write the plot ({exc.strerror})") from None
     return path

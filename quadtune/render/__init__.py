@@ -32,5 +32,8 @@ def print_renderables(items: Iterable[RenderableType], min_width: int = PIPE_WID
     from rich.text import Text
 
     out = console(min_width)
-    for item in items:
-        out.print(Text(item) if isinstance(item, str) else item)
+    for item in items:  # text lines are not wrapped when piped: a line stays one line
+        if isinstance(item, str):
+            out.print(Text(item), soft_wrap=not out.is_terminal)
+        else:
+            out.print(item)

@@ -218,7 +218,7 @@ def _attitude_table(att: AttitudeStats) -> RenderableType:
     from rich.markup import escape
     from rich.table import Table
 
-    at = Table(title=escape("Attitude setpoint - actual [deg]"), title_justify="left")
+    at = Table(title=escape("Attitude error E [deg]"), title_justify="left")
     for col in ("axis", "mean", "RMS", "max |e|"):
         at.add_column(col, justify="right")
     for k, name in enumerate(EULER_AXES):
@@ -231,7 +231,7 @@ def _hover_table(r: AnalysisResult) -> RenderableType:
     from rich.table import Table
 
     h = Table(
-        title=escape("Static attitude error per hover segment [deg], 95 % CI"),
+        title=escape("Static attitude error E = actual - setpoint per hover segment [deg], 95 % CI"),
         title_justify="left",
     )
     for col in ("t [s]", "source", "n", *EULER_AXES):

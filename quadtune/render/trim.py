@@ -31,14 +31,21 @@ def _ci_json(m: MeanCI | None) -> list[list[float | None]] | None:
     return [[_f(lo), _f(hi)] for lo, hi in zip(m.ci_low, m.ci_high, strict=True)]
 
 
+def _stat(key: str, v: float) -> float | int | None:
+    return int(v) if key == "n_samples" else _f(v)
+
+
 def _candidate(c: HoverCandidate, used: bool) -> dict[str, Any]:
+    steady = c.steady_s or (c.t0_s, c.t1_s)
     return {
         "t0_s": _f(c.t0_s),
         "t1_s": _f(c.t1_s),
+        "steady_s": [_f(steady[0]), _f(steady[1])],
         "kept": c.kept,
         "used": used,
         "reason": c.reason,
-        "stats": {k: _f(v) for k, v in c.stats.items()},
+        "ended_by": c.ended_by,
+        "stats": {k: _stat(k, v) for k, v in c.stats.items()},
     }
 
 
@@ -78,6 +85,10 @@ def result_json(r: TrimResult) -> dict[str, Any]:
         "hover_thrust": None if ht is None else _f(ht.mean[0]),
         "hover_thrust_ci": None if ht is None else [_f(ht.ci_low[0]), _f(ht.ci_high[0])],
         "hover_thrust_n_samples": None if ht is None else ht.n,
+        "hover_thrust_param": _f(r.hover_thrust_param),
+        "hover_thrust_px4_estimate": _f(r.hover_thrust_px4_estimate),
+        "hover_thrust_predicted": _f(r.hover_thrust_predicted),
+        "significant": None if r.significant is None else list(r.significant),
         "n_samples": r.n_samples,
         "n_eff": _vec(ci.n_eff if (ci := r.offset_ci_source()) else None),
         "candidates": [_candidate(c, c is r.chosen) for c in r.candidates],
@@ -91,8 +102,10 @@ def written_json(w: WriteSummary) -> dict[str, Any]:
     """What ``--write`` did: the config, its backup and each changed key."""
     return {
         "path": str(w.path),
+        "target": None if w.target is None else str(w.target),
         "backup": str(w.backup_path),
         "changes": [{"key": c.key, "old": c.old, "new": c.new} for c in w.changes],
+        "kept": list(w.kept),
     }
 
 
@@ -119,13 +132,23 @@ def trim_renderables(doc: Mapping[str, Any], plot_path: Path | None) -> list[Ren
     table = Table(
         title=f"window {t0:.2f}-{t1:.2f} s ({doc['window_source']}), {doc['n_samples']} samples"
     )
-    for col in ("axis", "offset (N m)", "95% CI (N m)", "normalised", "95% CI", "E (deg)"):
+    cols = (
+        "axis",
+        "offset (N m)",
+        "95% CI (N m)",
+        "normalised",
+        "95% CI",
+        "E (deg)",
+        "significant",
+    )
+    for col in cols:
         table.add_column(col, justify="right", no_wrap=True)
 
     def pick(key: str, i: int) -> Any:
         v = doc[key]
         return None if v is None else v[i]
 
+    sig = doc["significant"]
     for i, axis in enumerate(f"{a} ({n})" for a, n in zip("xyz", EULER_AXES, strict=True)):
         table.add_row(
             axis,
@@ -134,18 +157,46 @@ def trim_renderables(doc: Mapping[str, Any], plot_path: Path | None) -> list[Ren
             _num(pick("offset_norm", i)),
             _ci(pick("offset_norm_ci", i)),
             _num(pick("attitude_error_deg", i), "+.4f"),
+            "-" if sig is None else ("yes" if sig[i] else "no"),
         )
     out.append(table)
-    out.append(
-        f"hover thrust (MPC_THR_HOVER): {_num(doc['hover_thrust'], '.4f')}"
-        f" 95% CI {_ci(doc['hover_thrust_ci'], '.4f')}"
-    )
+    if sig is not None and not all(sig):
+        axes = ", ".join("xyz"[i] for i in range(3) if not sig[i])
+        out.append(
+            f"not significant ({axes}): the 95% CI of the correction holds 0;"
+            " --write keeps the config's value there"
+        )
+    out.extend(_hover_lines(doc))
     for c in doc["candidates"]:
         mark = "used" if c["used"] else ("kept" if c["kept"] else "rejected")
-        out.append(f"  candidate {c['t0_s']:.2f}-{c['t1_s']:.2f} s {mark}: {c['reason']}")
+        s0, s1 = c["steady_s"]
+        out.append(
+            f"  candidate {c['t0_s']:.2f}-{c['t1_s']:.2f} s (steady {s0:.2f}-{s1:.2f} s)"
+            f" {mark}: {c['reason']}"
+            + ("" if mark == "rejected" else f"; ended by {c['ended_by']}")
+        )
     if plot_path is not None:
         out.append(f"plot: {plot_path}")
     return out
+
+
+def _hover_lines(doc: Mapping[str, Any]) -> list[str]:
+    """The measured hover thrust next to PX4's parameter, PX4's estimate and the config's."""
+    h = doc["hover_thrust"]
+    lines = [
+        f"hover thrust (as MPC_THR_HOVER): {_num(h, '.4f')}"
+        f" 95% CI {_ci(doc['hover_thrust_ci'], '.4f')}"
+    ]
+    for key, label in (
+        ("hover_thrust_param", "log's MPC_THR_HOVER"),
+        ("hover_thrust_px4_estimate", "PX4's hover_thrust_estimate (mean in the window)"),
+        ("hover_thrust_predicted", "config's vehicle, m g / (4 T_max)"),
+    ):
+        v = doc[key]
+        if v is not None:
+            diff = "" if h is None else f" ({h - v:+.4f} measured - this)"
+            lines.append(f"  {label}: {v:.4f}{diff}")
+    return lines
 
 
 def _show(v: Any) -> str:
@@ -160,8 +211,15 @@ def _show(v: Any) -> str:
 
 def written_lines(summary: WriteSummary) -> list[str]:
     """Human lines: one ``trim.key: old -> new`` per change, then the backup."""
-    lines = [f"{summary.path}: trim written"]
+    where = summary.path if summary.target is None else f"{summary.path} -> {summary.target}"
+    lines = [f"{where}: trim written" + (" (through the symlink)" if summary.target else "")]
     for c in summary.changes:
         lines.append(f"  trim.{c.key}: {_show(c.old)} -> {_show(c.new)}")
+    if summary.kept:
+        lines.append(f"  kept (not significant): {', '.join('trim.' + k for k in summary.kept)}")
     lines.append(f"  backup of the previous file: {summary.backup_path}")
+    lines.append(
+        f"next: quadtune simulate {summary.path} to check the trimmed config, then"
+        f" quadtune upload {summary.path} --connect URL"
+    )
     return lines

@@ -55,6 +55,7 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "vehicle_local_position_setpoint",
     "vehicle_status",
     "vehicle_land_detected",
+    "hover_thrust_estimate",
 )
 
 #: Samples further than this outside the bulk of the log are absurd [s] (at least).
@@ -93,6 +94,7 @@ class FlightLog:
     arming_state: Series | None
     nav_state: Series | None
     landed: Series | None
+    hover_thrust_est: Series | None
     instances: Mapping[str, tuple[int, tuple[int, ...]]]
     parameters: Mapping[str, float]
     truncated: bool
@@ -123,6 +125,7 @@ _SIGNALS = (
     "arming_state",
     "nav_state",
     "landed",
+    "hover_thrust_est",
 )
 
 
@@ -297,6 +300,14 @@ def _q_d_valid(values: np.ndarray, d: Any) -> np.ndarray:
     return values
 
 
+def _valid_only(values: np.ndarray, d: Any) -> np.ndarray:
+    """NaN where the topic's ``valid`` flag is 0."""
+    if "valid" in d.data:
+        values = values.copy()
+        values[d.data["valid"] == 0] = np.nan
+    return values
+
+
 def _neg(values: np.ndarray, d: Any) -> np.ndarray:
     return -values
 
@@ -329,6 +340,7 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "arming_state": (_Variant("vehicle_status", ("arming_state",)),),
     "nav_state": (_Variant("vehicle_status", ("nav_state",)),),
     "landed": (_Variant("vehicle_land_detected", ("landed",)),),
+    "hover_thrust_est": (_Variant("hover_thrust_estimate", ("hover_thrust",), _valid_only),),
 }
 
 #: Signals kept as integer states rather than floats.

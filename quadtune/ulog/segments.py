@@ -59,6 +59,7 @@ class HoverThresholds:
     """Steady-hover criteria, checked at each local-position sample.
 
     Rate and thrust steadiness are averaged over the time since the previous position sample.
+    A criterion that fails for less than ``max_spike_s`` (a spike) does not end a hover.
     """
 
     max_speed_m_s: float = 0.3
@@ -67,6 +68,7 @@ class HoverThresholds:
     thrust_window_s: float = 1.0
     min_duration_s: float = 5.0
     trim_s: float = 1.0
+    max_spike_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -77,13 +79,25 @@ class HoverThresholds:
 
 @dataclass(frozen=True)
 class HoverCandidate:
-    """A candidate hover segment ``[t0_s, t1_s]`` (after trimming), kept or not, and why."""
+    """A candidate hover, kept or not, and why; every candidate's times mean the same.
+
+    ``steady_s`` is the steady run as detected; ``[t0_s, t1_s]`` is the window an estimate
+    uses: the run less ``trim_s`` at each end (collapsed to the run's midpoint when the run is
+    shorter than ``2 trim_s``). ``ended_by`` names what ended the run.
+    """
 
     t0_s: float
     t1_s: float
     kept: bool
     reason: str
     stats: dict[str, float] = field(default_factory=dict)
+    steady_s: tuple[float, float] | None = None
+    ended_by: str = ""
+
+    @property
+    def duration_s(self) -> float:
+        """The window's length, s."""
+        return self.t1_s - self.t0_s
 
 
 def nav_state_name(value: int) -> str:
@@ -261,6 +275,114 @@ def _ok(values: np.ndarray, limit: float) -> np.ndarray:
     return ~(values >= limit)
 
 
+#: The debounced criteria: (name, signal field, threshold field, unit).
+_CRITERIA = (
+    ("speed", "speed_m_s", "max_speed_m_s", "m/s"),
+    ("angular rate", "rate_deg_s", "max_rate_deg_s", "deg/s"),
+    ("thrust std", "thrust_std", "max_thrust_std", ""),
+)
+#: A run whose samples fail a criterion (spikes) in more than this fraction of it is rejected.
+MAX_SPIKE_FRACTION = 0.1
+
+
+def _debounce(t_s: np.ndarray, bad: np.ndarray, max_spike_s: float) -> np.ndarray:
+    """``bad`` without its spikes: interior runs lasting less than ``max_spike_s``.
+
+    A run lasts from its first failing sample to the next passing one.
+    """
+    out = bad.copy()
+    for i0, i1 in runs(bad):
+        if i0 > 0 and i1 < t_s.size and t_s[i1] - t_s[i0] < max_spike_s:
+            out[i0:i1] = False
+    return out
+
+
+@dataclass(frozen=True)
+class _Steadiness:
+    """Per sample: each criterion's failures (raw and debounced) and the steady mask."""
+
+    raw: dict[str, np.ndarray]
+    failing: dict[str, np.ndarray]
+    steady: np.ndarray
+
+
+def _steadiness(sig: _HoverSignals, th: HoverThresholds, scale: float = 1.0) -> _Steadiness:
+    """The steady mask at ``scale`` times every threshold, spikes debounced."""
+    raw, failing = {}, {}
+    steady = sig.flying.copy()
+    for name, sig_field, th_field, _unit in _CRITERIA:
+        raw[name] = ~_ok(getattr(sig, sig_field), scale * getattr(th, th_field))
+        failing[name] = _debounce(sig.t_s, raw[name], th.max_spike_s)
+        steady &= ~failing[name]
+    return _Steadiness(raw, failing, steady)
+
+
+def _ended_by(
+    sig: _HoverSignals, st: _Steadiness, th: HoverThresholds, i1: int, scale: float
+) -> str:
+    """What ended the steady run whose first non-steady sample is ``i1``."""
+    t = sig.t_s
+    if i1 >= t.size:
+        return "the end of the local-position data"
+    if not sig.flying[i1]:
+        return f"landing or disarming at {t[i1]:.2f} s"
+    parts = []
+    for name, _sig, th_field, unit in _CRITERIA:
+        bad = st.failing[name]
+        if bad[i1]:
+            j1 = i1 + int(np.argmin(bad[i1:])) if not bad[i1:].all() else t.size
+            dur = (t[j1] if j1 < t.size else t[-1]) - t[i1]
+            lim = scale * getattr(th, th_field)
+            parts.append(
+                f"{name} above {lim:g}{(' ' + unit) if unit else ''} for {dur:.1f} s"
+                f" from {t[i1]:.2f} s"
+            )
+    return " and ".join(parts)
+
+
+def _window(t0: float, t1: float, trim_s: float) -> tuple[float, float]:
+    """The run ``[t0, t1]`` less ``trim_s`` at each end, or its midpoint when that is empty."""
+    if t1 - t0 < 2 * trim_s:
+        mid = 0.5 * (t0 + t1)
+        return mid, mid
+    return t0 + trim_s, t1 - trim_s
+
+
+def _run_candidate(
+    sig: _HoverSignals, st: _Steadiness, th: HoverThresholds, i0: int, i1: int
+) -> HoverCandidate | None:
+    """The candidate of the steady run ``[i0, i1)``, or None for a run under 1 s."""
+    t = sig.t_s
+    run = (float(t[i0]), float(t[i1 - 1]))
+    w0, w1 = _window(*run, th.trim_s)
+    ended = _ended_by(sig, st, th, i1, 1.0)
+    spikes = np.zeros(t.shape, bool)
+    for raw in st.raw.values():
+        spikes[i0:i1] |= raw[i0:i1]
+    frac = np.count_nonzero(spikes) / (i1 - i0)
+    if w1 - w0 >= th.min_duration_s and frac <= MAX_SPIKE_FRACTION:
+        sel = (t >= w0) & (t <= w1)
+        reason = f"steady for {w1 - w0:.1f} s after trimming {th.trim_s:g} s at each end"
+        return HoverCandidate(w0, w1, True, reason, _stats(sig, sel), run, ended)
+    if run[1] - run[0] < 1.0:
+        return None
+    if w1 - w0 >= th.min_duration_s:
+        reason = (
+            f"spikes (a criterion failing for under {th.max_spike_s:g} s) in"
+            f" {100 * frac:.0f}% of it, more than {100 * MAX_SPIKE_FRACTION:.0f}%"
+        )
+    else:
+        reason = (
+            f"steady for only {run[1] - run[0]:.1f} s ({w1 - w0:.1f} s after trimming"
+            f" {th.trim_s:g} s at each end); needs {th.min_duration_s:g} s"
+        )
+    sel = np.zeros(t.shape, bool)
+    sel[i0:i1] = True
+    return HoverCandidate(
+        w0, w1, False, f"{reason}; ended by {ended}", _stats(sig, sel), run, ended
+    )
+
+
 def _stats(sig: _HoverSignals, sel: np.ndarray) -> dict[str, float]:
     def agg(fn: Callable[[np.ndarray], Any], x: np.ndarray) -> float:
         x = x[sel]
@@ -268,7 +390,7 @@ def _stats(sig: _HoverSignals, sel: np.ndarray) -> dict[str, float]:
         return float(fn(x)) if x.size else float("nan")
 
     return {
-        "n_samples": float(np.count_nonzero(sel)),
+        "n_samples": int(np.count_nonzero(sel)),
         "mean_speed_m_s": agg(np.mean, sig.speed_m_s),
         "max_speed_m_s": agg(np.max, sig.speed_m_s),
         "max_rate_deg_s": agg(np.max, sig.rate_deg_s),
@@ -281,11 +403,8 @@ def _failures(sig: _HoverSignals, sel: np.ndarray, th: HoverThresholds) -> str:
     """Which criteria fail in a selection, and how often."""
     n = max(int(np.count_nonzero(sel)), 1)
     parts = []
-    for name, x, lim, unit in (
-        ("speed", sig.speed_m_s, th.max_speed_m_s, "m/s"),
-        ("angular rate", sig.rate_deg_s, th.max_rate_deg_s, "deg/s"),
-        ("thrust std", sig.thrust_std, th.max_thrust_std, ""),
-    ):
+    for name, sig_field, th_field, unit in _CRITERIA:
+        x, lim = getattr(sig, sig_field), getattr(th, th_field)
         bad = sel & ~_ok(x, lim)
         if bad.any():
             worst = float(np.nanmax(x[bad]))
@@ -305,52 +424,32 @@ def hover_candidates(
 
     A sample is steady when the vehicle is armed and airborne, ``|v| < max_speed_m_s``, the
     mean body rate ``|omega|`` since the previous sample is below ``max_rate_deg_s`` and the
-    rolling std of the thrust setpoint is below ``max_thrust_std``. A run of steady samples,
-    trimmed by ``trim_s`` at both ends, is kept when it lasts ``min_duration_s`` or more.
-    Near misses (runs at up to twice every threshold lasting the minimum, holding no kept
-    segment) are listed as rejected with the criteria that failed.
+    rolling std of the thrust setpoint is below ``max_thrust_std``. A criterion failing for
+    less than ``max_spike_s`` inside a run (a spike) does not end it; a run with spikes in more
+    than :data:`MAX_SPIKE_FRACTION` of its samples is rejected. A run of steady samples, trimmed
+    by ``trim_s`` at both ends, is kept when it lasts ``min_duration_s`` or more. Near misses
+    (runs at up to twice every threshold lasting the minimum, holding no kept segment) are
+    listed as rejected with the criteria that failed. Each candidate names what ended its run.
     """
     th = thresholds or HoverThresholds()
     sig = _hover_signals(log, th)
     t = sig.t_s
-    steady = (
-        sig.flying
-        & _ok(sig.speed_m_s, th.max_speed_m_s)
-        & _ok(sig.rate_deg_s, th.max_rate_deg_s)
-        & _ok(sig.thrust_std, th.max_thrust_std)
-    )
-    out: list[HoverCandidate] = []
-    for i0, i1 in runs(steady):
-        raw = t[i1 - 1] - t[i0]
-        t0, t1 = t[i0] + th.trim_s, t[i1 - 1] - th.trim_s
-        sel = (t >= t0) & (t <= t1)
-        if t1 - t0 >= th.min_duration_s:
-            reason = f"steady for {t1 - t0:.1f} s after trimming {th.trim_s:g} s at each end"
-            out.append(HoverCandidate(float(t0), float(t1), True, reason, _stats(sig, sel)))
-        elif raw >= 1.0:
-            reason = (
-                f"steady for only {raw:.1f} s ({max(t1 - t0, 0):.1f} s after trimming"
-                f" {th.trim_s:g} s at each end); needs {th.min_duration_s:g} s"
-            )
-            sel = np.zeros(t.shape, bool)
-            sel[i0:i1] = True
-            out.append(
-                HoverCandidate(float(t[i0]), float(t[i1 - 1]), False, reason, _stats(sig, sel))
-            )
-    loose = (
-        sig.flying
-        & _ok(sig.speed_m_s, 2 * th.max_speed_m_s)
-        & _ok(sig.rate_deg_s, 2 * th.max_rate_deg_s)
-        & _ok(sig.thrust_std, 2 * th.max_thrust_std)
-    )
-    kept = [c for c in out if c.kept]
-    for i0, i1 in runs(loose):
+    st = _steadiness(sig, th)
+    out = [c for i0, i1 in runs(st.steady) if (c := _run_candidate(sig, st, th, i0, i1))]
+    loose = _steadiness(sig, th, scale=2.0)
+    # kept runs, and runs long enough but rejected for spikes, are judged already
+    kept = [c for c in out if c.kept or c.duration_s >= th.min_duration_s]
+    for i0, i1 in runs(loose.steady):
         t0, t1 = float(t[i0]), float(t[i1 - 1])
-        if t1 - t0 < th.min_duration_s or any(c.t0_s < t1 and c.t1_s > t0 for c in kept):
+        overlaps_kept = any(c.t0_s < t1 and c.t1_s > t0 for c in kept)
+        if t1 - t0 < th.min_duration_s or overlaps_kept:
             continue
         sel = np.zeros(t.shape, bool)
         sel[i0:i1] = True
-        out.append(HoverCandidate(t0, t1, False, _failures(sig, sel, th), _stats(sig, sel)))
+        w0, w1 = _window(t0, t1, th.trim_s)
+        ended = _ended_by(sig, loose, th, i1, 2.0)
+        reason = f"{_failures(sig, sel, th)}; ended by {ended}"
+        out.append(HoverCandidate(w0, w1, False, reason, _stats(sig, sel), (t0, t1), ended))
     return sorted(out, key=lambda c: (c.t0_s, not c.kept))
 
 
@@ -393,4 +492,5 @@ def window_candidate(
     reason = "given by --window"
     if not sig.flying[sel].all():
         reason += " (not armed and airborne throughout)"
-    return HoverCandidate(float(t0_s), float(t1_s), True, reason, stats)
+    span = (float(t0_s), float(t1_s))
+    return HoverCandidate(*span, True, reason, stats, span, "the end of --window")

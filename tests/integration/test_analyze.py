@@ -122,18 +122,19 @@ def test_static_attitude_error_and_ci(synthetic_flight):
     r = analyze_log(synthetic_flight(att_error_deg=(0.5, -0.25, 0.0)))
     (h,) = r.hover
     roll, pitch, yaw = h.static_error_deg
-    # setpoint - actual is exactly the offset up to float32 quaternions (1e-7 rad = 6e-6 deg)
-    assert roll.mean == pytest.approx(0.5, abs=1e-4)
-    assert pitch.mean == pytest.approx(-0.25, abs=1e-4)
-    assert roll.ci_low <= 0.5 <= roll.ci_high
+    # E = actual - setpoint (the sign trim uses): the setpoint is the actual attitude plus the
+    # offset, so E is minus the offset, exact up to float32 quaternions (1e-7 rad = 6e-6 deg)
+    assert roll.mean == pytest.approx(-0.5, abs=1e-4)
+    assert pitch.mean == pytest.approx(0.25, abs=1e-4)
+    assert roll.ci_low <= -0.5 <= roll.ci_high
     assert roll.n == h.n_samples and 0 < roll.n_eff <= roll.n
-    assert r.attitude.mean_deg[0] == pytest.approx(0.5, abs=1e-4)
+    assert r.attitude.mean_deg[0] == pytest.approx(-0.5, abs=1e-4)
 
 
 def test_yaw_error_is_wrapped(synthetic_flight):
     r = analyze_log(synthetic_flight(yaw_deg=179.0, att_error_deg=(0, 0, 3.0)))
-    # setpoint 182 deg = -178 deg against actual 179 deg: +3 deg, not -357
-    assert r.attitude.mean_deg[2] == pytest.approx(3.0, abs=1e-3)
+    # actual 179 deg against setpoint 182 deg = -178 deg: E = -3 deg, not +357
+    assert r.attitude.mean_deg[2] == pytest.approx(-3.0, abs=1e-3)
     assert r.attitude.max_deg[2] < 3.1
 
 

@@ -92,11 +92,16 @@ def test_write_stores_the_estimate_and_reports_old_to_new(ulog_samples, tmp_path
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     s = load_config(cfg)
-    np.testing.assert_allclose(s.trim.torque_frd_nm, doc["offset_nm"], atol=5e-7)
+    # an axis whose CI holds 0 is not significant: --write keeps the config's value (0) there
+    want = [v if ok else 0.0 for v, ok in zip(doc["offset_nm"], doc["significant"], strict=True)]
+    assert doc["significant"] == [False, True, True]
+    np.testing.assert_allclose(s.trim.torque_frd_nm, want, atol=5e-7)
+    assert doc["written"]["kept"] == ["torque_frd_nm[0]"]
     assert s.trim.hover_thrust == pytest.approx(doc["hover_thrust"], abs=5e-5)
     assert "# with camera" in cfg.read_text()
     assert Path(doc["written"]["backup"]).read_text().startswith("# my quad")
     assert "trim.hover_thrust: (unset) ->" in res.stderr
+    assert f"next: quadtune simulate {cfg}" in res.stderr and "quadtune upload" in res.stderr
 
 
 def test_bench_log_is_no_flight(ulog_samples):

@@ -82,7 +82,7 @@ def test_a_crash_before_the_replace_leaves_the_old_config_and_no_temp(tmp_path, 
         return real_replace(src, dst)
 
     monkeypatch.setattr(fileio.os, "replace", crash)
-    with pytest.raises(OSError):
+    with pytest.raises(ConfigError, match="No space left on device.*config is unchanged"):
         write_trim(cfg, (0.0, 0.05, 0.0), 0.41)
     assert cfg.read_text() == CONFIG
     left = sorted(p.name for p in tmp_path.iterdir())
