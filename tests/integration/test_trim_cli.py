@@ -201,3 +201,60 @@ def test_every_json_key_is_documented(trim_hover_log, tmp_path):
             assert f"`{key}`" in docs, key
         for key in doc["candidates"][0]["stats"]:
             assert f"`{key}`" in docs, key
+
+
+def test_hover_thrust_is_compared_with_px4s_parameter_and_estimate(ulog_samples, tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("{}\n")
+    doc = json.loads(trim(ulog_samples / NEW, "--json").stdout)
+    # v1.16: MPC_THR_HOVER 0.5 in the parameters, no hover_thrust_estimate topic logged
+    assert doc["hover_thrust_param"] == 0.5 and doc["hover_thrust_px4_estimate"] is None
+    assert doc["hover_thrust_predicted"] is None  # no config
+    res = trim(ulog_samples / NEW, "--config", cfg, "--json")
+    # the default vehicle (1 kg, 4 x 6 N) predicts 0.409, far from the 0.222 flown
+    assert json.loads(res.stdout)["hover_thrust_predicted"] == pytest.approx(0.4086, abs=1e-4)
+    assert "predicts a hover thrust of 0.409" in res.stderr and "0.222" in res.stderr
+
+
+def test_px4_hover_thrust_estimate_is_the_mean_of_the_valid_ones(ulog_samples):
+    # v1.15 SITL logs hover_thrust_estimate, valid from 22.5 s on (0.4897..0.4909 until 24 s);
+    # the log has no 5 s hover, so windows are given
+    doc = json.loads(trim(ulog_samples / TAKEOFF, "--window", "22:24", "--json").stdout)
+    assert doc["hover_thrust_param"] == 0.5
+    assert 0.4897 < doc["hover_thrust_px4_estimate"] < 0.4909
+    doc = json.loads(trim(ulog_samples / TAKEOFF, "--window", "21:22", "--json").stdout)
+    assert doc["hover_thrust_px4_estimate"] is None  # no valid estimate in the window
+
+
+def test_method_a_on_a_stock_px4_log_warns(ulog_samples, tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("{}\n")
+    res = trim(ulog_samples / NEW, "--config", cfg, "--method", "A", "--json")
+    assert res.exit_code == 0, res.output
+    assert "no TRJ_K_ROLL parameter" in res.stderr and "use --method B" in res.stderr
+
+
+def test_plot_reports_the_path_written_and_method_b_shows_the_torque(ulog_samples, tmp_path):
+    res = trim(ulog_samples / NEW, "--plot", tmp_path / "window", "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["plot"] == str(tmp_path / "window.png")
+    assert (tmp_path / "window.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "window").exists()
+
+
+def test_method_b_figure_has_the_torque_setpoint_panel(ulog_samples):
+    from quadtune.commands.trim import run_trim
+    from quadtune.plots.trim import trim_figure
+
+    r = run_trim(ulog_samples / NEW)
+    fig = trim_figure(r)
+    assert len(fig.axes) == 4
+    lines = fig.axes[3].get_lines()
+    means = sorted(ln.get_ydata()[0] for ln in lines if ln.get_linestyle() == "--")
+    assert means == pytest.approx(sorted(r.offset_norm.mean), abs=1e-9)
+
+
+def test_a_bad_plot_path_is_refused_before_the_work(tmp_path):
+    res = trim(tmp_path / "missing.ulg", "--plot", tmp_path / "no" / "p.png")
+    assert res.exit_code == 2 and "directory" in res.stderr and "does not exist" in res.stderr
