@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -22,8 +23,93 @@ if TYPE_CHECKING:
     from quadtune.ulog.segments import HoverThresholds
 
 
+#: Plain metavars for typer's type names (``<path>`` -> PATH); flags get none.
+_METAVARS = {"path": "PATH", "float": "FLOAT", "float range": "FLOAT", "int": "INT", "str": "TEXT"}
+
+
+def _suggest(name: str, possibilities: Sequence[str]) -> str:
+    """`` (did you mean --json?)`` for a close option name, else nothing.
+
+    Names are compared without their dashes, so ``--bogus`` does not "match" ``--out``.
+    """
+    import difflib
+
+    bare = {p.lstrip("-"): p for p in possibilities}
+    close = difflib.get_close_matches(name.lstrip("-"), list(bare), n=3, cutoff=0.6)
+    return f" (did you mean {' or '.join(bare[c] for c in close)}?)" if close else ""
+
+
+def _usage_line(exc: typer.TyperException, fallback_path: str) -> str:
+    """A usage error (bad option, missing argument) as one line, with where the help is."""
+    name = getattr(exc, "option_name", None)
+    if type(exc).__name__ == "NoSuchOption" and name:  # our own, stricter suggestions
+        msg = f"no such option: {name}{_suggest(name, getattr(exc, 'possibilities', ()) or ())}"
+    else:
+        msg = exc.format_message().strip().rstrip(".")
+        msg = msg[:1].lower() + msg[1:]
+    ctx = getattr(exc, "ctx", None)
+    where = ctx.command_path if ctx is not None else fallback_path
+    return f"error: {where}: {' '.join(msg.split())}; see '{where} --help'"
+
+
+def _command_path(group: TyperGroup, args: Sequence[str] | None) -> str:
+    """``quadtune <command>`` for the command named in ``args`` (sys.argv by default)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    name = next((a for a in argv if not a.startswith("-")), None)
+    return f"quadtune {name}" if name in group.commands else "quadtune"
+
+
+def _set_metavars(cmd: Any) -> None:
+    """PATH, FLOAT, TEXT instead of typer's ``<path>``, ``<list[str]>``; flags show none."""
+    for param in getattr(cmd, "params", ()):
+        if param.metavar is not None or getattr(param, "is_flag", False):
+            continue
+        if param.param_type_name == "argument":  # LOG, not {LOG} <path>
+            name = param.metavar = (param.name or "arg").upper()
+            shown = name if param.required else f"[{name}]"
+            param.display_type_rich = lambda ctx: None
+            param.get_usage_pieces = lambda ctx, shown=shown: [shown]
+            continue
+        shown = str(param.display_type(None) or "").strip("<>")
+        param.metavar = "TEXT" if shown.startswith("list") else _METAVARS.get(shown, "VALUE")
+
+
 class _Commands(TyperGroup):
-    """The command group: the one place where quadtune errors become ``error: ...`` lines."""
+    """The command group: the one place where errors become one ``error: ...`` line.
+
+    quadtune errors exit with their own code; usage errors (an unknown option, a missing
+    argument, a value of the wrong type) exit 2, also as one line on stderr.
+    """
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
+        for cmd in [self, *self.commands.values()]:
+            _set_metavars(cmd)
+        try:
+            rv = super().main(*args, standalone_mode=False, **kwargs)
+        except typer.TyperException as exc:  # click's exceptions (vendored by typer)
+            if not standalone_mode:
+                raise
+            code = getattr(exc, "exit_code", 1)
+            if type(exc).__name__ == "NoArgsIsHelpError":  # bare ``quadtune``: the help
+                exc.show()  # type: ignore[attr-defined]
+                sys.exit(code)
+            usage = code == 2 and hasattr(exc, "ctx")
+            argv = args[0] if args else kwargs.get("args")
+            line = (
+                _usage_line(exc, _command_path(self, argv))
+                if usage
+                else f"error: {exc.format_message()}"
+            )
+            typer.echo(line, err=True)
+            sys.exit(code)
+        except typer.Abort:
+            if not standalone_mode:
+                raise
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
         try:
@@ -38,8 +124,10 @@ app = typer.Typer(
     name="quadtune",
     help="Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain click help: "[default: ...]" and <angle> text stay as written
+    context_settings={"max_content_width": 100},
 )
 
 
@@ -120,7 +208,14 @@ def simulate(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
+    """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots.
+
+    \b
+    Exit codes:
+      0  the run completed (outputs written)
+      2  bad option, config, --set override or output directory
+      8  the simulated vehicle diverged (the partial ULog and metrics are written)
+    """
     from quadtune.commands.simulate import run_simulation
     from quadtune.core.errors import SimulationDiverged
 
@@ -219,7 +314,18 @@ def trim(
     trim_ends: TrimEndsOpt = 1.0,
     max_spike: MaxSpikeOpt = 0.5,
 ) -> None:
-    """Estimate preflight torque offsets and hover thrust from a hover log."""
+    """Estimate preflight torque offsets and hover thrust from a hover log.
+
+    \b
+    Exit codes:
+      0  estimated (and written with --write)
+      2  bad option or config; --window holds no sample; --write or --plot path refused
+      3  the log cannot be read (e.g. it does not exist)
+      4  not a ULog
+      5  truncated or corrupt beyond use
+      6  a needed topic is missing
+      7  never armed or airborne, no steady hover, or too few samples in the window
+    """
     import json
 
     from quadtune.commands.trim import TrimOptions, store_trim, trim_log
@@ -304,9 +410,15 @@ def analyze(
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
-    Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
-    corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne.
+    \b
+    Exit codes:
+      0  analysed
+      2  bad option or config; --window holds no sample
+      3  the log cannot be read (e.g. it does not exist)
+      4  not a ULog
+      5  truncated or corrupt (results of the valid part are printed when there are any)
+      6  a needed topic is missing
+      7  never armed or never airborne
     """
     import json
 
@@ -404,7 +516,17 @@ def upload(
     ] = 5.0,
     set_: SetOpt = None,
 ) -> None:
-    """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
+    """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback).
+
+    \b
+    Exit codes:
+      0   uploaded and verified, nothing to change, or a dry run / export
+      1   declined at the prompt: nothing written
+      2   bad option, config, map, value or .params file
+      9   link error (cannot open the URL)
+      10  timeout: no heartbeat, or the vehicle stopped answering
+      11  the vehicle refuses: armed, missing names, type mismatch, value read back different
+    """
     import json
 
     from quadtune.commands import upload as up
@@ -504,9 +626,13 @@ def sitl(
 ) -> None:
     """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
 
-    Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
-    config or output directory; 3 the ULog could not be written; 8 the simulated vehicle
-    diverged (ULog written); 9 a UDP port cannot be bound.
+    \b
+    Exit codes:
+      0  stopped by SIGINT/SIGTERM or --duration (ULog written)
+      2  bad option, config or output directory
+      3  the ULog could not be written
+      8  the simulated vehicle diverged (ULog written)
+      9  a UDP port cannot be bound
     """
     import json
     import signal

@@ -231,7 +231,9 @@ def _hover_table(r: AnalysisResult) -> RenderableType:
     from rich.table import Table
 
     h = Table(
-        title=escape("Static attitude error per hover segment [deg], 95 % CI, E = actual - setpoint"),
+        title=escape(
+            "Static attitude error per hover segment [deg], 95 % CI, E = actual - setpoint"
+        ),
         title_justify="left",
     )
     for col in ("t [s]", "source", "n", *EULER_AXES):

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.core.errors import ConfigError, LogError, NoFlightError
+from quadtune.core.errors import ConfigError, NoFlightError
 from quadtune.ulog.px4_msgs import ARMING_STATE_ARMED, NAV_STATE_NAMES
 from quadtune.ulog.reader import FlightLog, Series
 
@@ -482,8 +482,8 @@ def window_candidate(
     """A user-given window ``[t0_s, t1_s]`` (inclusive) as a kept candidate, bypassing detection."""
     t = log.pos_ned_m.t_s
     sel = in_window(t, (t0_s, t1_s))
-    if not sel.any():
-        raise LogError(
+    if not sel.any():  # a bad option value for this log: exit 2, as in analyze
+        raise ConfigError(
             f"{log.path}: --window {t0_s:g}:{t1_s:g} holds no local-position sample"
             f" (the log has them from {t[0]:.1f} to {t[-1]:.1f} s)"
         )

@@ -47,7 +47,8 @@ def test_flying_with_the_trim_drives_the_static_error_below_0_05_deg(trim_loop):
     # --write stored the significant axes (pitch); roll and yaw, whose CI holds 0, kept 0
     first = trim_loop["first"]
     assert first["significant"] == [False, True, False]
-    want = [v if ok else 0.0 for v, ok in zip(first["offset_nm"], first["significant"], strict=True)]
+    pairs = zip(first["offset_nm"], first["significant"], strict=True)
+    want = [v if ok else 0.0 for v, ok in pairs]
     np.testing.assert_allclose(second["trim_flown_nm"], want, atol=1e-6)
     assert np.all(np.abs(second["attitude_error_deg"]) < 0.05), second["attitude_error_deg"]
     # a second round changes the trim by far less than the first estimate's 2 % bound

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers.samples import BENCH, V18, V115, V116
 
-from quadtune.core.errors import ConfigError, LogError, NoFlightError
+from quadtune.core.errors import ConfigError, NoFlightError
 from quadtune.ulog import segments as seg
 from quadtune.ulog.reader import Series, load_flight
 
@@ -115,8 +115,9 @@ def test_window_bypasses_detection(synthetic_flight):
     c = seg.window_candidate(log, 10.0, 12.0)
     assert c.kept and c.reason == "given by --window"
     assert c.stats["n_samples"] == 101  # 50 Hz, both ends inclusive
-    with pytest.raises(LogError, match="holds no local-position sample"):
+    with pytest.raises(ConfigError, match="holds no local-position sample") as exc:
         seg.window_candidate(log, 100.0, 120.0)
+    assert exc.value.exit_code == 2  # the same code as analyze's
 
 
 def test_window_bounds_compare_in_microseconds():
