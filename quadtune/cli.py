@@ -84,6 +84,7 @@ class _Commands(TyperGroup):
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
         for cmd in [self, *self.commands.values()]:
             _set_metavars(cmd)
+        kwargs.setdefault("prog_name", "quadtune")  # also under ``python -m quadtune.cli``
         try:
             rv = super().main(*args, standalone_mode=False, **kwargs)
         except typer.TyperException as exc:  # click's exceptions (vendored by typer)

@@ -293,4 +293,5 @@ def test_usage_errors_are_short_and_never_a_traceback(args: list) -> None:
     )
     assert out.returncode == 2
     assert "Traceback" not in out.stderr + out.stdout
-    assert "Usage: " in out.stderr + out.stdout
+    (line,) = out.stderr.splitlines()  # one line, as every other error
+    assert line.startswith("error: quadtune") and line.endswith("--help'")

@@ -1,0 +1,66 @@
+"""One contract for every command: usage errors, exit codes in --help, help text, completion."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from typer.testing import CliRunner
+
+from quadtune.cli import app
+
+runner = CliRunner()
+COMMANDS = ("simulate", "trim", "analyze", "upload", "sitl")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_an_unknown_option_is_one_error_line_without_a_wrong_suggestion(command):
+    res = runner.invoke(app, [command, "x", "--bogus"])
+    assert res.exit_code == 2
+    assert res.stderr.splitlines() == [
+        f"error: quadtune {command}: no such option: --bogus; see 'quadtune {command} --help'"
+    ]
+
+
+def test_a_close_option_name_is_suggested():
+    res = runner.invoke(app, ["analyze", "x", "--jsno"])
+    assert res.exit_code == 2 and "(did you mean --json?)" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "what"),
+    [
+        (["trim", "x", "--method"], "option '--method' requires an argument"),
+        (["trim", "x", "--max-speed", "fast"], "invalid value for '--max-speed'"),
+        (["simulate"], "missing argument 'CONFIG'"),
+        (["nosuchcommand"], "no such command 'nosuchcommand'"),
+    ],
+)
+def test_every_usage_error_is_one_line_with_exit_2(args, what):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    (line,) = res.stderr.splitlines()
+    assert line.startswith("error: quadtune") and what in line, line
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_lists_exit_codes_defaults_and_no_type_names(command):
+    res = runner.invoke(app, [command, "--help"])
+    assert res.exit_code == 0
+    text = res.stdout
+    codes = text.split("Exit codes:", 1)[1].split("\n\n", 1)[0]
+    assert re.findall(r"^ +0 +\S", codes, re.M), codes  # one code per line, 0 first
+    assert "<" not in text.replace("<config name>", ""), text  # no <bool>, <list[str]>, <path>
+    assert "{" not in text
+
+
+def test_help_shows_defaults_markup_would_eat():
+    text = runner.invoke(app, ["simulate", "--help"]).stdout
+    assert "[default: logs/<config name>/]" in text
+    text = runner.invoke(app, ["trim", "--help"]).stdout
+    assert "[default: 0.3]" in text and "[default: 0.5]" in text  # --max-speed, --max-spike
+
+
+def test_shell_completion_is_on():
+    text = runner.invoke(app, ["--help"]).stdout
+    assert "--install-completion" in text and "--show-completion" in text
