@@ -81,12 +81,21 @@ class _Commands(TyperGroup):
     argument, a value of the wrong type) exit 2, also as one line on stderr.
     """
 
-    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        windows_expand_args: bool = True,
+        **extra: Any,
+    ) -> Any:
         for cmd in [self, *self.commands.values()]:
             _set_metavars(cmd)
-        kwargs.setdefault("prog_name", "quadtune")  # also under ``python -m quadtune.cli``
-        try:
-            rv = super().main(*args, standalone_mode=False, **kwargs)
+        try:  # prog_name: "quadtune" under ``python -m quadtune.cli`` too
+            rv = super().main(
+                args, prog_name or "quadtune", complete_var, False, windows_expand_args, **extra
+            )
         except typer.TyperException as exc:  # click's exceptions (vendored by typer)
             if not standalone_mode:
                 raise
@@ -95,9 +104,8 @@ class _Commands(TyperGroup):
                 exc.show()  # type: ignore[attr-defined]
                 sys.exit(code)
             usage = code == 2 and hasattr(exc, "ctx")
-            argv = args[0] if args else kwargs.get("args")
             line = (
-                _usage_line(exc, _command_path(self, argv))
+                _usage_line(exc, _command_path(self, args))
                 if usage
                 else f"error: {exc.format_message()}"
             )

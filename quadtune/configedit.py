@@ -204,13 +204,14 @@ def write_trim(
         data["trim"] = section
     elif not isinstance(section, dict):
         raise ConfigError(f"{path}: trim: expected a mapping, got {type(section).__name__}")
-    elif getattr(section, "anchor", None) is not None and section.anchor.value is not None:
+    elif (anchor := getattr(getattr(section, "anchor", None), "value", None)) is not None:
         raise ConfigError(
-            f"{path}: trim: is anchored (&{section.anchor.value}) and may be shared with other"
+            f"{path}: trim: is anchored (&{anchor}) and may be shared with other"
             " sections; write the trim section out in full, then --write"
         )
 
-    changes, kept = [], []
+    changes: list[TrimChange] = []
+    kept: list[str] = []
     if torque_frd_nm is not None:
         if len(torque_frd_nm) != 3:
             raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(torque_frd_nm)}")
