@@ -245,13 +245,19 @@ def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
         from quadtune.plots.simulate import save_run
 
         save_run(result)
+    from quadtune.render.simulate import simulate_renderables, simulate_warnings
+
     if json_out:
-        typer.echo(json.dumps(result.metrics, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
-        from quadtune.render.simulate import simulate_renderables
 
-        print_renderables(simulate_renderables(result.metrics, result.out_dir))
+        items = simulate_renderables(
+            result.metrics, result.out_dir, result.overrides, result.overwritten
+        )
+        print_renderables(items)
+    for w in simulate_warnings(result.metrics):
+        typer.echo(f"warning: {w}", err=True)
 
 
 def _progress(enabled: bool):  # type: ignore[no-untyped-def]
@@ -379,7 +385,7 @@ def trim(
         typer.echo(f"warning: {w}", err=True)
     doc = render_trim.trim_json(run)
     if json_out:
-        typer.echo(json.dumps(doc, indent=2))
+        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
 
@@ -582,7 +588,7 @@ def upload(
             on_event=say,
         )
     if json_out:
-        typer.echo(json.dumps(render_up.upload_json(res), indent=2))
+        typer.echo(json.dumps(render_up.upload_json(res), indent=2, allow_nan=False))
     else:
         if dry_run or not res.written:
             show_changes(res.changes)

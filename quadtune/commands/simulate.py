@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
 from quadtune.core.errors import SimulationDiverged
+from quadtune.core.numbers import json_safe
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
 
@@ -28,6 +29,8 @@ class SimulationOutput:
     metrics: dict[str, Any]
     files: tuple[Path, ...]
     sim: SimResult
+    overrides: tuple[str, ...] = ()  # the --set overrides applied, as given
+    overwritten: tuple[Path, ...] = ()  # files of an earlier run this one replaced
 
 
 def default_out_dir(config: Path) -> Path:
@@ -54,11 +57,12 @@ def run_simulation(
     out = out_dir if out_dir is not None else default_out_dir(config)
     out.mkdir(parents=True, exist_ok=True)
     result = simulate(scenario, progress)
-    metrics = compute_metrics(result, scenario.controller.type)
+    metrics = json_safe(compute_metrics(result, scenario.controller.type))
     files = [out / f"{config.stem}.ulg", out / "metrics.json"]
+    overwritten = tuple(f for f in files if f.exists())
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
-    output = SimulationOutput(out, metrics, tuple(files), result)
+    output = SimulationOutput(out, metrics, tuple(files), result, tuple(overrides), overwritten)
     if metrics["diverged"]:
         msg = f"{config}: simulation stopped {metrics['diverged']}; partial log kept"
         raise SimulationDiverged(msg, partial=output)
@@ -66,5 +70,5 @@ def run_simulation(
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON atomically, so a crash never leaves half a file."""
-    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+    """Write JSON atomically, so a crash never leaves half a file; NaN is never written."""
+    atomic_write_text(path, json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 from numpy.typing import ArrayLike
 
-__all__ = ["finite_or_none", "finite_list"]
+__all__ = ["finite_or_none", "finite_list", "json_safe"]
 
 
 def finite_or_none(x: float | None) -> float | None:
@@ -27,3 +28,26 @@ def finite_list(xs: Iterable[float] | ArrayLike) -> list[float | None]:
     import numpy as np
 
     return [finite_or_none(x) for x in np.asarray(xs, dtype=float).ravel()]
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float as ``None`` and numpy scalars as Python ones.
+
+    Integers stay integers (``2632``, not ``2632.0``); mappings and sequences are walked, so the
+    result always passes ``json.dumps(..., allow_nan=False)``.
+    """
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [json_safe(v) for v in value.tolist()]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return finite_or_none(float(value))
+    return value

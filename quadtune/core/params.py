@@ -196,6 +196,16 @@ class Wind:
     gust_tau_s: float = _pos(2.0)
     drag_coeff_n_s_m: float = field(default=0.0, metadata={"ge": 0.0})
 
+    def check(self) -> None:
+        """Wind acts on the vehicle only through the drag: wind without drag is refused."""
+        windy = any(v != 0.0 for v in self.mean_ned_m_s) or self.gust_std_m_s > 0.0
+        if windy and self.drag_coeff_n_s_m == 0.0:
+            raise ConfigError(
+                "drag_coeff_n_s_m: expected > 0 when the wind is set (wind pushes the vehicle"
+                " only through the drag; about 0.1-1 N s/m for a small quad, PX4 SIH uses 1.0),"
+                " got 0"
+            )
+
 
 @dataclass(frozen=True)
 class Disturbances:

@@ -85,6 +85,7 @@ def _log_json(r: AnalysisResult) -> dict[str, Any]:
     return {
         "file": str(log.path),
         "px4_version": log.px4_version,
+        "written_by": log.written_by,
         "start_timestamp_us": log.start_timestamp_us,
         "duration_s": _num(log.duration_s),
         "truncated": log.truncated,
@@ -168,7 +169,7 @@ def _header(r: AnalysisResult, win: str) -> RenderableType:
     head = Text()
     head.append(f"{log.path}", style="bold")
     head.append(
-        f"  PX4 {log.px4_version or '?'}, {log.duration_s:.1f} s\n"
+        f"  {log.written_by or 'PX4 ' + (log.px4_version or '?')}, {log.duration_s:.1f} s\n"
         f"reference: {r.reference} ({r.reference_source or 'none'}), window {win} s,"
         f" {r.tracking.n_samples} samples kept\n"
         f"flight (armed & airborne): "

@@ -100,6 +100,7 @@ class FlightLog:
     truncated: bool
     corrupt: bool
     warnings: tuple[str, ...] = field(default=())
+    written_by: str | None = None  # "quadtune 0.1.0" for logs quadtune wrote (no PX4 version)
 
     @property
     def sources(self) -> dict[str, str]:
@@ -381,8 +382,21 @@ def _signal(name: str, datasets: Mapping[str, tuple], topics: Sequence[str]) -> 
     return None
 
 
+def _written_by(ulog: Any) -> str | None:
+    """``quadtune 0.1.0`` (``sys_name`` and ``ver_sw``) for a log quadtune wrote, else None."""
+    name = str(ulog.msg_info_dict.get("sys_name") or "")
+    if not name.startswith("quadtune"):
+        return None
+    return f"{name} {ulog.msg_info_dict.get('ver_sw') or ''}".strip()
+
+
 def _version(ulog: Any) -> str | None:
-    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded."""
+    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded.
+
+    None for a log quadtune wrote: its ``ver_sw`` is quadtune's version, not PX4's.
+    """
+    if _written_by(ulog) is not None:
+        return None
     with contextlib.suppress(Exception):
         v = ulog.get_version_info_str()
         if v:
@@ -443,6 +457,7 @@ def load_flight(
         truncated=truncated,
         corrupt=bool(ulog.file_corruption),
         warnings=tuple(warnings),
+        written_by=_written_by(ulog),
         **signals,  # the optional signals, by field name
     )
 

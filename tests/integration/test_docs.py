@@ -39,12 +39,29 @@ def test_every_command_has_help_and_a_readme_section(command: str) -> None:
     assert f"quadtune {command}" in README
 
 
-def test_readme_quick_start_is_two_commands_and_ci_runs_the_second_verbatim() -> None:
+def test_readme_quick_start_makes_a_venv_then_two_commands_and_ci_runs_the_last() -> None:
     quick = README.split("## Quick start", 1)[1].split("\n## ", 1)[0]
     blocks = re.findall(r"```bash\n(.*?)\n```", quick, flags=re.S)
-    assert len(blocks) == 2 and all("\n" not in b for b in blocks)
-    assert "quadtune simulate configs/thesis_circle.yaml" in blocks[0]
-    assert blocks[1] in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert len(blocks) == 3 and all("\n" not in b for b in blocks)
+    assert blocks[0].startswith("python3 -m venv .venv")
+    assert "quadtune simulate configs/thesis_circle.yaml" in blocks[1]
+    assert blocks[2] in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+
+
+def test_files_the_readme_examples_leave_behind_are_ignored(tmp_path) -> None:
+    import subprocess
+
+    names = ["logs/x/a.ulg", "report/a.png", "report.html", "before_after.png"]
+    names += ["hover_trimmed.yaml", "configs/hover.yaml.20261215T211234Z.bak"]
+    names += ["configs/thesis_circle.yaml.backup-20261215T211234Z.params", "planned.params"]
+    out = subprocess.run(
+        ["git", "check-ignore", "--no-index", *names],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert sorted(out.stdout.split()) == sorted(names)
 
 
 def test_every_metrics_json_key_is_defined_in_the_readme(tmp_path) -> None:
