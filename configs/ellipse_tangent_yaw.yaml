@@ -1,5 +1,7 @@
 # An ellipse 1.2 m x 0.6 m, rotated 30 deg, flown clockwise with the nose along the tangent and
-# the speed lowered by curvature (docs/control-law.md section 8).
+# the speed lowered by curvature (docs/control-law.md section 8). A demanding case: the yaw turns
+# at the tips saturate the motors for about 5.5 s of the 30 s (simulate warns), so the measured
+# settle time is far above the guaranteed one.
 trajectory:
   shape: ellipse
   center_m: [0.0, 0.0]

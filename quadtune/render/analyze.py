@@ -125,12 +125,15 @@ def _hover_json(h: HoverResult) -> dict[str, Any]:
 
 
 def _candidate_json(c: HoverCandidate) -> dict[str, Any]:
+    steady = c.steady_s or (c.t0_s, c.t1_s)
     return {
         "t0_s": _num(c.t0_s),
         "t1_s": _num(c.t1_s),
+        "steady_s": [_num(steady[0]), _num(steady[1])],
         "kept": c.kept,
         "reason": c.reason,
-        "stats": {k: _num(v) for k, v in c.stats.items()},
+        "ended_by": c.ended_by,
+        "stats": {k: int(v) if k == "n_samples" else _num(v) for k, v in c.stats.items()},
     }
 
 

@@ -84,6 +84,13 @@ def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
     return out
 
 
+def _time(t_s: float) -> float | None:
+    """A sample time in whole microseconds, as the log stores it (``3.76``, not
+    ``3.7600000000000002``); None when not finite (never settled)."""
+    v = finite_or_none(t_s)
+    return None if v is None else round(v, 6)
+
+
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     """The metrics.json mapping."""
     s = result.scenario
@@ -115,12 +122,10 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
         "max_xy_m": float(np.max(err.cross_track_m[sel])) if sel.any() else None,
         "rms_z_m": finite_or_none(rms(err.alt_err_m[sel])),
         "rms_speed_m_s": finite_or_none(rms(err.speed_err_m_s[sel])),
-        "settle_time_s": finite_or_none(m_settle["max"]),
-        "settle_time_guaranteed_s": finite_or_none(g_settle["max"]),
-        "settle_times_s": {k: finite_or_none(v) for k, v in m_settle.items() if k != "max"},
-        "settle_times_guaranteed_s": {
-            k: finite_or_none(v) for k, v in g_settle.items() if k != "max"
-        },
+        "settle_time_s": _time(m_settle["max"]),
+        "settle_time_guaranteed_s": _time(g_settle["max"]),
+        "settle_times_s": {k: _time(v) for k, v in m_settle.items() if k != "max"},
+        "settle_times_guaranteed_s": {k: _time(v) for k, v in g_settle.items() if k != "max"},
         "transient_gap_max": gap,
         "saturation": {
             "tilt": lim["tilt"],

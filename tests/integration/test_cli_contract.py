@@ -64,3 +64,14 @@ def test_help_shows_defaults_markup_would_eat():
 def test_shell_completion_is_on():
     text = runner.invoke(app, ["--help"]).stdout
     assert "--install-completion" in text and "--show-completion" in text
+
+
+def test_piped_text_is_not_wrapped_at_80_columns(ulog_samples):
+    res = runner.invoke(
+        app, ["trim", str(ulog_samples / "px4v1.16_real_quad_offboard_hover_gps_interference.ulg")]
+    )
+    assert res.exit_code == 0
+    lines = res.stdout.splitlines()
+    cands = [ln for ln in lines if ln.startswith("  candidate ")]
+    assert len(cands) == 4 and all("ended by" in ln for ln in cands)  # one line each
+    assert max(len(ln) for ln in lines) > 100

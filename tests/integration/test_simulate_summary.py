@@ -46,6 +46,9 @@ def test_json_is_strict_and_counts_are_integers(tmp_path):
     m = json.loads(res.stdout, parse_constant=lambda c: pytest.fail(c))
     assert isinstance(m["n_samples"], int)
     assert isinstance(m["saturation"]["motors"]["steps"], int)
+    # times are whole microseconds, as logged: no float noise such as 3.7600000000000002
+    t = m["settle_time_guaranteed_s"]
+    assert t == round(t, 6) and len(repr(t)) <= 10
 
 
 def test_wind_without_drag_is_refused(tmp_path):
