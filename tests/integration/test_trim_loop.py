@@ -76,3 +76,19 @@ def test_hover_thrust_is_weight_over_full_thrust(trim_loop):
     lo, hi = first["hover_thrust_ci"]
     assert lo <= expected <= hi
     assert first["hover_thrust"] == pytest.approx(expected, rel=1e-3)
+
+
+def test_trim_and_analyze_report_the_attitude_error_with_one_sign(trim_loop):
+    """E = actual - reference in both: the CoM 5 mm forward pitches the nose down (E < 0)."""
+    first = trim_loop["first"]
+    t0, t1 = first["window_s"]
+    res = runner.invoke(
+        app, ["analyze", str(trim_loop["before_log"]), "--window", f"{t0}:{t1}", "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    (hover,) = json.loads(res.stdout)["hover_segments"]
+    pitch_trim = first["attitude_error_deg"][1]
+    pitch_analyze = hover["attitude_static_error_deg"][1]
+    assert pitch_trim < -5.0  # about -10 deg
+    # the same samples up to the setpoint hold (analyze drops setpoints older than 1 s)
+    assert pitch_analyze == pytest.approx(pitch_trim, rel=1e-3)

@@ -1,0 +1,125 @@
+"""The command group behind ``quadtune``: one ``error: ...`` line for every error.
+
+quadtune's own errors (:class:`~quadtune.core.errors.QuadtuneError`) exit with their code; usage
+errors (an unknown option, a missing argument, a value of the wrong type) exit 2. Both are one
+line on stderr, never typer's multi-line box or a traceback. Help shows plain metavars (PATH,
+FLOAT) instead of typer's ``<path>`` type names.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import typer
+from typer.core import TyperGroup
+
+from quadtune.core.errors import QuadtuneError
+
+__all__ = ["Commands"]
+
+
+#: Plain metavars for typer's type names (``<path>`` -> PATH); flags get none.
+_METAVARS = {"path": "PATH", "float": "FLOAT", "float range": "FLOAT", "int": "INT", "str": "TEXT"}
+
+
+def _suggest(name: str, possibilities: Sequence[str]) -> str:
+    """`` (did you mean --json?)`` for a close option name, else nothing.
+
+    Names are compared without their dashes, so ``--bogus`` does not "match" ``--out``.
+    """
+    import difflib
+
+    bare = {p.lstrip("-"): p for p in possibilities}
+    close = difflib.get_close_matches(name.lstrip("-"), list(bare), n=3, cutoff=0.6)
+    return f" (did you mean {' or '.join(bare[c] for c in close)}?)" if close else ""
+
+
+def _usage_line(exc: typer.TyperException, fallback_path: str) -> str:
+    """A usage error (bad option, missing argument) as one line, with where the help is."""
+    name = getattr(exc, "option_name", None)
+    if type(exc).__name__ == "NoSuchOption" and name:  # our own, stricter suggestions
+        msg = f"no such option: {name}{_suggest(name, getattr(exc, 'possibilities', ()) or ())}"
+    else:
+        msg = exc.format_message().strip().rstrip(".")
+        msg = msg[:1].lower() + msg[1:]
+    ctx = getattr(exc, "ctx", None)
+    where = ctx.command_path if ctx is not None else fallback_path
+    return f"error: {where}: {' '.join(msg.split())}; see '{where} --help'"
+
+
+def _command_path(group: TyperGroup, args: Sequence[str] | None) -> str:
+    """``quadtune <command>`` for the command named in ``args`` (sys.argv by default)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    name = next((a for a in argv if not a.startswith("-")), None)
+    return f"quadtune {name}" if name in group.commands else "quadtune"
+
+
+def _set_metavars(cmd: Any) -> None:
+    """PATH, FLOAT, TEXT instead of typer's ``<path>``, ``<list[str]>``; flags show none."""
+    for param in getattr(cmd, "params", ()):
+        if param.metavar is not None or getattr(param, "is_flag", False):
+            continue
+        if param.param_type_name == "argument":  # LOG, not {LOG} <path>
+            name = param.metavar = (param.name or "arg").upper()
+            shown = name if param.required else f"[{name}]"
+            param.display_type_rich = lambda ctx: None
+            param.get_usage_pieces = lambda ctx, shown=shown: [shown]
+            continue
+        shown = str(param.display_type(None) or "").strip("<>")
+        param.metavar = "TEXT" if shown.startswith("list") else _METAVARS.get(shown, "VALUE")
+
+
+class Commands(TyperGroup):
+    """The command group: the one place where errors become one ``error: ...`` line.
+
+    quadtune errors exit with their own code; usage errors (an unknown option, a missing
+    argument, a value of the wrong type) exit 2, also as one line on stderr.
+    """
+
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        windows_expand_args: bool = True,
+        **extra: Any,
+    ) -> Any:
+        for cmd in [self, *self.commands.values()]:
+            _set_metavars(cmd)
+        try:  # prog_name: "quadtune" under ``python -m quadtune.cli`` too
+            rv = super().main(
+                args, prog_name or "quadtune", complete_var, False, windows_expand_args, **extra
+            )
+        except typer.TyperException as exc:  # click's exceptions (vendored by typer)
+            if not standalone_mode:
+                raise
+            code = getattr(exc, "exit_code", 1)
+            if type(exc).__name__ == "NoArgsIsHelpError":  # bare ``quadtune``: the help
+                exc.show()  # type: ignore[attr-defined]
+                sys.exit(code)
+            usage = code == 2 and hasattr(exc, "ctx")
+            line = (
+                _usage_line(exc, _command_path(self, args))
+                if usage
+                else f"error: {exc.format_message()}"
+            )
+            typer.echo(line, err=True)
+            sys.exit(code)
+        except typer.Abort:
+            if not standalone_mode:
+                raise
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+    def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
+        try:
+            return super().invoke(ctx)
+        except QuadtuneError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            ctx.exit(exc.exit_code)
