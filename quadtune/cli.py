@@ -9,17 +9,26 @@ turned into one ``error: ...`` line and its exit code in one place,
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from quadtune.cli_group import Commands
+from quadtune.cli_group import (
+    Commands,
+    MaxRateOpt,
+    MaxSpeedOpt,
+    MaxSpikeOpt,
+    MaxThrustStdOpt,
+    MinDurationOpt,
+    SetOpt,
+    TrimEndsOpt,
+    progress_bar,
+    thresholds,
+)
 
 if TYPE_CHECKING:
     from quadtune.commands.analyze import AnalysisResult
-    from quadtune.ulog.segments import HoverThresholds
 
 
 app = typer.Typer(
@@ -51,54 +60,6 @@ def _root(
     """Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights."""
 
 
-MaxSpeedOpt = Annotated[float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")]
-MaxRateOpt = Annotated[
-    float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
-]
-MaxThrustStdOpt = Annotated[
-    float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
-]
-MinDurationOpt = Annotated[
-    float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
-]
-TrimEndsOpt = Annotated[
-    float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
-]
-MaxSpikeOpt = Annotated[
-    float,
-    typer.Option(
-        "--max-spike", help="Hover: a criterion failing for less than this (s) is a spike."
-    ),
-]
-
-
-def _thresholds(
-    max_speed: float,
-    max_rate: float,
-    max_thrust_std: float,
-    min_duration: float,
-    trim_ends: float,
-    max_spike: float,
-) -> HoverThresholds:
-    """The hover-detection thresholds from the shared command-line options."""
-    from quadtune.ulog.segments import HoverThresholds
-
-    return HoverThresholds(
-        max_speed_m_s=max_speed,
-        max_rate_deg_s=max_rate,
-        max_thrust_std=max_thrust_std,
-        min_duration_s=min_duration,
-        trim_s=trim_ends,
-        max_spike_s=max_spike,
-    )
-
-
-SetOpt = Annotated[
-    list[str] | None,
-    typer.Option("--set", help="Override a config value: key.path=value (repeatable)."),
-]
-
-
 @app.command()
 def simulate(
     config: Annotated[
@@ -123,7 +84,7 @@ def simulate(
     from quadtune.core.errors import SimulationDiverged
 
     try:
-        with _progress(enabled=not json_out) as progress:
+        with progress_bar(enabled=not json_out) as progress:
             result = run_simulation(config, out, set_ or (), progress=progress)
     except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
         _show_simulation(exc.partial, json_out, plots=not no_plots)
@@ -154,28 +115,68 @@ def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
         typer.echo(f"warning: {w}", err=True)
 
 
-def _progress(enabled: bool):  # type: ignore[no-untyped-def]
-    """A rich progress bar for runs over about a second (none for --json or non-TTY)."""
-    import contextlib
-    import time
+@app.command()
+def design(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (thesis_circle).")
+    ],
+    settle_time: Annotated[
+        float | None,
+        typer.Option(
+            "--settle-time", min=0.0, help="Settle time of the path and altitude errors, s."
+        ),
+    ] = None,
+    speed: Annotated[
+        float | None,
+        typer.Option("--speed", min=0.0, help="Reference speed v_ref, m/s [default: config's]."),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the gains in this config (comments kept, backup)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    verify: Annotated[
+        bool, typer.Option("--verify", help="Simulate the result: predicted vs simulated.")
+    ] = False,
+    optimize: Annotated[
+        bool,
+        typer.Option("--optimize", help="Refine the poles over short simulated flights (scipy)."),
+    ] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Gains and limits from a settle time and a speed; the speed envelope of the curve.
 
-    if not enabled or not sys.stderr.isatty():
-        return contextlib.nullcontext(None)
-    from rich.progress import Progress
+    \b
+    Exit codes:
+      0   feasible (and written with --write)
+      2   bad option or config; --write path refused
+      20  infeasible request, refused: the binding constraint and the largest feasible
+          value are printed (also with --json)
+    """
+    import json
 
-    @contextlib.contextmanager
-    def bar():  # type: ignore[no-untyped-def]
-        start = time.perf_counter()
-        with Progress(transient=True, disable=False) as prog:
-            task = prog.add_task("simulating", total=1.0, visible=False)
+    from quadtune.commands.design import DesignOptions, run_design
+    from quadtune.core.errors import InfeasibleDesign
+    from quadtune.render.design import design_json, design_renderables, written_lines
 
-            def update(frac: float) -> None:
-                if time.perf_counter() - start > 1.0:
-                    prog.update(task, completed=frac, visible=True)
+    opts = DesignOptions(
+        settle_time_s=settle_time,
+        speed_m_s=speed,
+        verify=verify,
+        optimize=optimize,
+        write_path=write,
+    )
+    result = run_design(config, tuple(set_ or ()), opts)
+    if json_out:
+        typer.echo(json.dumps(design_json(result), indent=2, allow_nan=False))
+    else:
+        from quadtune.render import print_renderables
 
-            yield update
-
-    return bar()
+        print_renderables(design_renderables(result))
+    for line in written_lines(result):
+        typer.echo(line, err=json_out)
+    if not result.feasible:
+        raise InfeasibleDesign(f"{result.config}: {result.refusal}")
 
 
 @app.command()
@@ -255,7 +256,7 @@ def trim(
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
-        thresholds=_thresholds(
+        thresholds=thresholds(
             max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike
         ),
     )
@@ -341,7 +342,7 @@ def analyze(
         config=config,
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
-        hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike),
+        hover=thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike),
     )
     result = analyze_log(log, opts)
     written = _analyze_files(result, out, html)
@@ -384,7 +385,8 @@ def upload(
         str | None,
         typer.Option(
             "--connect",
-            help="pymavlink URL: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
+            help="pymavlink URL: udpin:0.0.0.0:14550 for PX4 (SITL or a telemetry radio's "
+            "UDP bridge), udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
         ),
     ] = None,
     map_file: Annotated[
@@ -396,11 +398,16 @@ def upload(
     ] = False,
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
     backup: Annotated[
-        Path | None,
+        str | None,
         typer.Option(
-            "--backup", help="Backup .params path (default: next to CONFIG, timestamped)."
+            "--backup",
+            help="Backup .params FILE (default: next to CONFIG, timestamped), or 'all' to back "
+            "up every parameter of the vehicle at the default path.",
         ),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Let --backup FILE replace an existing file.")
+    ] = False,
     allow_armed: Annotated[
         bool, typer.Option("--allow-armed", help="Write even if the vehicle is armed.")
     ] = False,
@@ -411,7 +418,10 @@ def upload(
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     export: Annotated[
         Path | None,
-        typer.Option("--export", help="Write the values to upload as a QGC .params file."),
+        typer.Option(
+            "--export",
+            help="Write the values to upload as a QGC .params file (offline, or with --dry-run).",
+        ),
     ] = None,
     restore: Annotated[
         Path | None,
@@ -420,7 +430,7 @@ def upload(
     timeout: Annotated[
         float,
         typer.Option(
-            "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
+            "--timeout", help="Seconds to wait for each answer, 0.05..600 (heartbeat: >= 1.5 s)."
         ),
     ] = 5.0,
     set_: SetOpt = None,
@@ -450,16 +460,19 @@ def upload(
         for line in render_up.format_changes(changes):
             typer.echo(line, err=json_out)
 
-    def confirm(changes: list[Change]) -> bool:
+    def ask(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
-        return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+        return typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
 
+    confirm = None if yes else ask  # no prompt: no wait for a heartbeat after it either
     opts = up.UploadOptions(
         dry_run=dry_run,
         allow_armed=allow_armed,
         no_rollback=no_rollback,
-        backup_path=backup,
+        backup_path=None if backup in (None, "all") else Path(backup),
+        backup_all=backup == "all",
+        force=force,
         export_path=export,
         timeout_s=timeout,
     )
@@ -484,7 +497,7 @@ def upload(
     if json_out:
         typer.echo(json.dumps(render_up.upload_json(res), indent=2, allow_nan=False))
     else:
-        if dry_run or not res.written:
+        if res.target is not None and (dry_run or yes or not res.written):
             show_changes(res.changes)
         for line in render_up.format_summary(res):
             typer.echo(line)

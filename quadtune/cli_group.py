@@ -1,4 +1,6 @@
-"""The command group behind ``quadtune``: one ``error: ...`` line for every error.
+"""The command group behind ``quadtune`` and the options its commands share.
+
+Every error is one ``error: ...`` line.
 
 quadtune's own errors (:class:`~quadtune.core.errors.QuadtuneError`) exit with their code; usage
 errors (an unknown option, a missing argument, a value of the wrong type) exit 2. Both are one
@@ -10,14 +12,28 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from typer.core import TyperGroup
 
 from quadtune.core.errors import QuadtuneError
 
-__all__ = ["Commands"]
+if TYPE_CHECKING:
+    from quadtune.ulog.segments import HoverThresholds
+
+__all__ = [
+    "Commands",
+    "MaxRateOpt",
+    "MaxSpeedOpt",
+    "MaxSpikeOpt",
+    "MaxThrustStdOpt",
+    "MinDurationOpt",
+    "SetOpt",
+    "TrimEndsOpt",
+    "progress_bar",
+    "thresholds",
+]
 
 
 #: Plain metavars for typer's type names (``<path>`` -> PATH); flags get none.
@@ -123,3 +139,77 @@ class Commands(TyperGroup):
         except QuadtuneError as exc:
             typer.echo(f"error: {exc}", err=True)
             ctx.exit(exc.exit_code)
+
+
+# --- options shared by several commands ---------------------------------------------------
+
+MaxSpeedOpt = Annotated[float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")]
+MaxRateOpt = Annotated[
+    float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
+]
+MaxThrustStdOpt = Annotated[
+    float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
+]
+MinDurationOpt = Annotated[
+    float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
+]
+TrimEndsOpt = Annotated[
+    float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
+]
+MaxSpikeOpt = Annotated[
+    float,
+    typer.Option(
+        "--max-spike", help="Hover: a criterion failing for less than this (s) is a spike."
+    ),
+]
+
+
+def thresholds(
+    max_speed: float,
+    max_rate: float,
+    max_thrust_std: float,
+    min_duration: float,
+    trim_ends: float,
+    max_spike: float,
+) -> HoverThresholds:
+    """The hover-detection thresholds from the shared command-line options."""
+    from quadtune.ulog.segments import HoverThresholds
+
+    return HoverThresholds(
+        max_speed_m_s=max_speed,
+        max_rate_deg_s=max_rate,
+        max_thrust_std=max_thrust_std,
+        min_duration_s=min_duration,
+        trim_s=trim_ends,
+        max_spike_s=max_spike,
+    )
+
+
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a config value: key.path=value (repeatable)."),
+]
+
+
+def progress_bar(enabled: bool):  # type: ignore[no-untyped-def]
+    """A rich progress bar for runs over about a second (none for --json or non-TTY)."""
+    import contextlib
+    import time
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.progress import Progress
+
+    @contextlib.contextmanager
+    def bar():  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        with Progress(transient=True, disable=False) as prog:
+            task = prog.add_task("simulating", total=1.0, visible=False)
+
+            def update(frac: float) -> None:
+                if time.perf_counter() - start > 1.0:
+                    prog.update(task, completed=frac, visible=True)
+
+            yield update
+
+    return bar()

@@ -1,6 +1,7 @@
-"""Store trim values in a scenario YAML without disturbing the rest of it.
+"""Store values (trim, designed gains) in a scenario YAML without disturbing the rest of it.
 
-:func:`write_trim` sets ``trim.torque_frd_nm`` and ``trim.hover_thrust`` with a ruamel.yaml
+:func:`write_values` sets dotted keys (:func:`write_trim`: ``trim.torque_frd_nm`` and
+``trim.hover_thrust``; ``design --write``: gains and controller options) with a ruamel.yaml
 round trip, so comments, key order, quoting and every other value stay as they were. The write
 is safe against crashes and bad values:
 
@@ -12,16 +13,19 @@ is safe against crashes and bad values:
    file, fsync, ``os.replace``), so the config is always either the old or the new file, never
    half of one.
 
-A symlinked config is written through: the link's target gets the trim (and the backup sits
-beside the target), the link stays a link. A key that is a YAML alias of another value (``*zero``)
-gets a value of its own; the anchored value is left as it was. A read-only config (no write bit
-for its owner) is refused unless forced; CRLF line endings are kept.
+A symlinked config is written through: the link's target gets the values (and the backup sits
+beside the target), the link stays a link. A key that is a YAML alias of another value
+(``*zero``) gets a value of its own; the anchored value is left as it was, and an anchored
+section is refused. A read-only config (no write bit for its owner) is refused unless forced;
+CRLF line endings are kept. :func:`check_writable` runs the file checks alone, before any work.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import stat
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -30,7 +34,14 @@ from typing import Any
 from quadtune.core.errors import ConfigError
 from quadtune.fileio import atomic_write_bytes
 
-__all__ = ["TrimChange", "WriteSummary", "write_trim", "backup_path_for", "check_writable"]
+__all__ = [
+    "TrimChange",
+    "WriteSummary",
+    "write_trim",
+    "write_values",
+    "backup_path_for",
+    "check_writable",
+]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
 TORQUE_DECIMALS = 6
@@ -39,11 +50,17 @@ THRUST_DECIMALS = 4
 
 @dataclass(frozen=True)
 class TrimChange:
-    """One key of the trim section, before and after."""
+    """One key of a section (``trim``, ``gains``, ...), before and after."""
 
-    key: str
+    key: str  # within the section: ``torque_frd_nm``, ``k_f``
     old: Any
     new: Any
+    section: str = ""
+
+    @property
+    def keypath(self) -> str:
+        """The dotted key path (``gains.k_f``)."""
+        return f"{self.section}.{self.key}" if self.section else self.key
 
 
 @dataclass(frozen=True)
@@ -90,6 +107,11 @@ def _represent_float(representer: Any, value: float) -> Any:
     return representer.represent_scalar("tag:yaml.org,2002:float", _float_text(value))
 
 
+def _represent_none(representer: Any, value: None) -> Any:
+    """``null`` spelled out (ruamel would leave the value empty, ``key:``)."""
+    return representer.represent_scalar("tag:yaml.org,2002:null", "null")
+
+
 def _yaml() -> Any:
     from ruamel.yaml import YAML
     from ruamel.yaml.representer import RoundTripRepresenter
@@ -98,6 +120,7 @@ def _yaml() -> Any:
         pass
 
     _Representer.add_representer(float, _represent_float)
+    _Representer.add_representer(type(None), _represent_none)
     y = YAML(typ="rt")
     y.Representer = _Representer
     y.preserve_quotes = True
@@ -105,7 +128,8 @@ def _yaml() -> Any:
     return y
 
 
-def _load(path: Path, text: str) -> Any:
+def _load(path: Path, text: str, what: str) -> Any:
+    from ruamel.yaml.comments import CommentedMap
     from ruamel.yaml.error import YAMLError
 
     try:
@@ -113,7 +137,11 @@ def _load(path: Path, text: str) -> Any:
     except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: YAML syntax error{where}; the trim was not written") from None
+        raise ConfigError(f"{path}: YAML syntax error{where}; the {what} was not written") from None
+    if data is None:
+        return CommentedMap()
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
     return data
 
 
@@ -131,10 +159,10 @@ def check_writable(path: Path | str, *, force: bool = False) -> Path:
         raise ConfigError(f"{path}: config file not found; --write needs an existing config")
     if not target.is_file():
         raise ConfigError(f"{path}: expected a regular file to --write, got a directory or device")
-    if not force and not stat.S_IMODE(target.stat().st_mode) & stat.S_IWUSR:
+    mode = stat.S_IMODE(target.stat().st_mode)
+    if not force and not mode & stat.S_IWUSR:
         raise ConfigError(
-            f"{path}: the config is read-only (mode {stat.S_IMODE(target.stat().st_mode):04o});"
-            " make it writable or pass --force"
+            f"{path}: the config is read-only (mode {mode:04o}); make it writable or pass --force"
         )
     folder = target.parent
     if not os.access(folder, os.W_OK | os.X_OK):
@@ -143,30 +171,6 @@ def check_writable(path: Path | str, *, force: bool = False) -> Path:
             " backup); nothing was changed"
         )
     return target
-
-
-def _set_torque(section: Any, new: list[float | None]) -> tuple[TrimChange, list[str]]:
-    """Set ``section.torque_frd_nm`` (None: keep that axis); returns the change and kept keys."""
-    from ruamel.yaml.comments import CommentedSeq
-
-    old = section.get("torque_frd_nm")
-    old_plain = _plain(old)
-    base = old_plain if isinstance(old_plain, list) and len(old_plain) == 3 else [0.0, 0.0, 0.0]
-    merged = [
-        base[i] if v is None else round(float(v), TORQUE_DECIMALS) + 0.0 for i, v in enumerate(new)
-    ]
-    kept = [f"torque_frd_nm[{i}]" for i, v in enumerate(new) if v is None]
-    aliased = isinstance(old, CommentedSeq) and old.anchor.value is not None
-    if isinstance(old, CommentedSeq) and len(old) == 3 and not aliased:
-        for i, v in enumerate(merged):  # in place: keeps the sequence's style and comments
-            old[i] = v
-    else:  # a new sequence; an alias (*zero) no longer shares the anchored value
-        if aliased:  # the anchor stays in the file even if nothing refers to it any more
-            old.yaml_set_anchor(old.anchor.value, always_dump=True)
-        seq = CommentedSeq(merged)
-        seq.fa.set_flow_style()
-        section["torque_frd_nm"] = seq
-    return TrimChange("torque_frd_nm", old_plain, merged), kept
 
 
 def write_trim(
@@ -179,81 +183,140 @@ def write_trim(
 ) -> WriteSummary:
     """Set the config's trim section to ``torque_frd_nm`` and ``hover_thrust`` (None: keep).
 
-    Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a readable
-    YAML mapping, is read-only (unless ``force``), its directory is not writable, or the new
-    values would not load.
+    An axis given as None keeps the config's value (0 when it has none). Raises
+    :class:`ConfigError` (and leaves the file untouched) when the file is not a readable YAML
+    mapping, is read-only (unless ``force``), its directory is not writable, or the new values
+    would not load.
     """
-    from ruamel.yaml.comments import CommentedMap
+    values: dict[str, Any] = {}
+    kept: tuple[str, ...] = ()
+    if torque_frd_nm is not None:
+        if len(torque_frd_nm) != 3:
+            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(torque_frd_nm)}")
+        new = [None if v is None else round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
+        values["trim.torque_frd_nm"] = new
+        kept = tuple(f"torque_frd_nm[{i}]" for i, v in enumerate(new) if v is None)
+    if hover_thrust is not None:
+        values["trim.hover_thrust"] = round(float(hover_thrust), THRUST_DECIMALS)
+    summary = write_values(path, values, "trim", backup_path=backup_path, force=force)
+    return WriteSummary(summary.path, summary.backup_path, summary.changes, summary.target, kept)
 
+
+def write_values(
+    path: Path | str,
+    values: Mapping[str, Any],
+    what: str,
+    *,
+    backup_path: Path | None = None,
+    force: bool = False,
+) -> WriteSummary:
+    """Set dotted keys (``gains.k_f``, ``trim.torque_frd_nm``) in a config, comments kept.
+
+    Sections are created when missing; a list replaces an existing list of the same length in
+    place (its flow style and comments stay). ``what`` names the values in messages ("trim",
+    "design"). Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a
+    readable YAML mapping, fails :func:`check_writable`, or the new values would not load;
+    otherwise the backup is written first, then the config. A list value may hold None: that
+    element keeps the config's value.
+    """
     path = Path(path)
     target = check_writable(path, force=force)
     try:
         original = target.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
-    _check_loads(target)
+    _check_loads(target, what)
     crlf = b"\r\n" in original
-    data = _load(path, original.decode("utf-8"))
-    if data is None:
-        data = CommentedMap()
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
-    section = data.get("trim")
-    if section is None:
-        section = CommentedMap()
-        data["trim"] = section
-    elif not isinstance(section, dict):
-        raise ConfigError(f"{path}: trim: expected a mapping, got {type(section).__name__}")
-    elif (anchor := getattr(getattr(section, "anchor", None), "value", None)) is not None:
-        raise ConfigError(
-            f"{path}: trim: is anchored (&{anchor}) and may be shared with other"
-            " sections; write the trim section out in full, then --write"
-        )
-
-    changes: list[TrimChange] = []
-    kept: list[str] = []
-    if torque_frd_nm is not None:
-        if len(torque_frd_nm) != 3:
-            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(torque_frd_nm)}")
-        change, kept = _set_torque(section, list(torque_frd_nm))
-        changes.append(change)
-    if hover_thrust is not None:
-        new_h = round(float(hover_thrust), THRUST_DECIMALS)
-        changes.append(TrimChange("hover_thrust", _plain(section.get("hover_thrust")), new_h))
-        section["hover_thrust"] = new_h
-
+    data = _load(path, original.decode("utf-8"), what)
+    changes = tuple(_set(data, path, key, value) for key, value in values.items())
     buf = io.StringIO()
     _yaml().dump(data, buf)
     text = buf.getvalue()
-    _validate(text, path)
+    _validate(text, path, what)
     if crlf:
         text = text.replace("\r\n", "\n").replace("\n", "\r\n")
     mode = stat.S_IMODE(target.stat().st_mode)
     backup = backup_path or backup_path_for(target)
     try:
         atomic_write_bytes(backup, original, mode)  # the backup first, complete
-        atomic_write_bytes(target, text.encode("utf-8"), mode)  # then the config, in one os.replace
+        atomic_write_bytes(target, text.encode("utf-8"), mode)  # then the config: one os.replace
     except OSError as exc:
         raise ConfigError(
             f"{path}: cannot write the config or its backup in {target.parent}"
             f" ({exc.strerror}); the config is unchanged"
         ) from None
-    return WriteSummary(
-        path, backup, tuple(changes), target if target != path else None, tuple(kept)
+    return WriteSummary(path, backup, changes, target if target != path else None)
+
+
+def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
+    """Set one dotted key in the round-trip tree; the change, before and after."""
+    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+
+    *sections, name = key.split(".")
+    node = data
+    for depth, part in enumerate(sections):
+        child = node.get(part)
+        if child is None:
+            child = CommentedMap()
+            node[part] = child
+        elif not isinstance(child, dict):
+            where = ".".join(sections[: depth + 1])
+            raise ConfigError(f"{path}: {where}: expected a mapping, got {type(child).__name__}")
+        elif (anchor := _anchor(child)) is not None:
+            where = ".".join(sections[: depth + 1])
+            raise ConfigError(
+                f"{path}: {where}: is anchored (&{anchor}) and may be shared with other"
+                f" sections; write {where} out in full, then --write"
+            )
+        node = child
+    old = node.get(name)
+    section, _, rest = key.partition(".")
+    change = (
+        TrimChange(rest, _plain(old), value, section)
+        if sections
+        else TrimChange(key, _plain(old), value)
     )
+    if isinstance(value, list | tuple):
+        value = _merged(old, value)
+        change = dataclasses.replace(change, new=value)
+        aliased = _anchor(old) is not None
+        if isinstance(old, CommentedSeq) and len(old) == len(value) and not aliased:
+            for i, v in enumerate(value):  # in place: keeps the sequence's style and comments
+                old[i] = v
+        else:  # a new sequence; an alias (*zero) no longer shares the anchored value
+            if aliased:  # the anchor stays in the file even if nothing refers to it any more
+                old.yaml_set_anchor(_anchor(old), always_dump=True)
+            seq = CommentedSeq(list(value))
+            seq.fa.set_flow_style()
+            node[name] = seq
+    else:
+        node[name] = value
+    return change
 
 
-def _check_loads(path: Path) -> None:
+def _anchor(node: Any) -> str | None:
+    """The YAML anchor (``&zero``) of a round-trip node, or None."""
+    value = getattr(getattr(node, "anchor", None), "value", None)
+    return None if value is None else str(value)
+
+
+def _merged(old: Any, value: Sequence[Any]) -> list[Any]:
+    """``value`` with each None replaced by the old element (0.0 without one)."""
+    base = _plain(old) if isinstance(old, list) and len(old) == len(value) else None
+    return [(0.0 if base is None else base[i]) if v is None else v for i, v in enumerate(value)]
+
+
+def _check_loads(path: Path, what: str) -> None:
     """The config as it is must load; otherwise its own error, and nothing is written."""
     from quadtune.config import load_config
 
     try:
         load_config(path)
     except ConfigError as exc:
-        raise ConfigError(f"{exc} (fix the config first; the trim was not written)") from None
+        raise ConfigError(f"{exc} (fix the config first; the {what} was not written)") from None
 
 
-def _validate(text: str, path: Path) -> None:
+def _validate(text: str, path: Path, what: str) -> None:
     """Read the new text as the config loader would (its YAML reader, then the typed build)."""
     from quadtune.config import build_scenario, parse_yaml
 
@@ -264,4 +327,4 @@ def _validate(text: str, path: Path) -> None:
     try:
         build_scenario(raw or {}, source=str(path))
     except ConfigError as exc:
-        raise ConfigError(f"{exc} (new trim values rejected; {path} left unchanged)") from None
+        raise ConfigError(f"{exc} (new {what} values rejected; {path} left unchanged)") from None
