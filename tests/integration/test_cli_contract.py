@@ -61,9 +61,19 @@ def test_help_shows_defaults_markup_would_eat():
     assert "[default: 0.3]" in text and "[default: 0.5]" in text  # --max-speed, --max-spike
 
 
-def test_shell_completion_is_on():
+def test_shell_completion_is_on_and_completes():
+    import os
+    import subprocess
+    import sys
+
     text = runner.invoke(app, ["--help"]).stdout
     assert "--install-completion" in text and "--show-completion" in text
+    env = dict(os.environ, _QUADTUNE_COMPLETE="complete_bash")
+    env.update(COMP_WORDS="quadtune trim x --max-sp", COMP_CWORD="3")
+    out = subprocess.run(
+        [sys.executable, "-m", "quadtune.cli"], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0 and out.stdout.split() == ["--max-speed", "--max-spike"]
 
 
 def test_piped_text_is_not_wrapped_at_80_columns(ulog_samples):
