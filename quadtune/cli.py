@@ -23,6 +23,7 @@ from quadtune.cli_group import (
     MinDurationOpt,
     SetOpt,
     TrimEndsOpt,
+    count_progress,
     progress_bar,
     thresholds,
 )
@@ -113,6 +114,111 @@ def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
         print_renderables(items)
     for w in simulate_warnings(result.metrics):
         typer.echo(f"warning: {w}", err=True)
+
+
+@app.command()
+def sweep(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, the base of every run.")],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--grid", help="key.path=START:STOP:N or key.path=log:START:STOP:N (repeatable)."
+        ),
+    ] = None,
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--vary",
+            help="key.path=normal(mu,sigma) | uniform(a,b) | choice(a,b,...) (repeatable).",
+        ),
+    ] = None,
+    n: Annotated[int, typer.Option("-n", help="Monte Carlo draws per grid point.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws and run seeds.")] = 0,
+    metric: Annotated[
+        str, typer.Option("--metric", help="Rank runs by this metric (lower is better).")
+    ] = "rms_xy_m",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write results.parquet, results.csv, summary.json, plots."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT [default: local]."),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers", min=1, help="Local Dask workers; > 1: processes [default: 1, threads]."
+        ),
+    ] = None,
+    chunk: Annotated[
+        int | None, typer.Option("--chunk", min=1, help="Runs per task [default: automatic].")
+    ] = None,
+    rerun: Annotated[
+        int | None,
+        typer.Option("--rerun", help="Fly run ROW through simulate: ULog, metrics.json, plots."),
+    ] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Fly many simulations over a grid and Monte Carlo draws; one results table.
+
+    \b
+    Exit codes:
+      0   every run flown (a run that diverged is a row of the table, not a failure)
+      2   bad option, config, --grid/--vary value or output directory
+      8   --rerun ROW: that run diverged (its partial outputs are written)
+      21  Dask cluster unreachable, without workers, or lost mid-run
+    """
+    from quadtune.commands import sweep as sw
+    from quadtune.resources import scenario_path
+
+    spec = sw.SweepSpec(
+        config=scenario_path(config),
+        overrides=tuple(set_ or ()),
+        grid=tuple(sw.parse_grid(g) for g in grid or ()),
+        vary=tuple(sw.parse_vary(v) for v in vary or ()),
+        draws=n,
+        seed=seed,
+        metric=metric,
+    )
+    if rerun is not None:
+        _rerun(spec, rerun, out, json_out, not no_plots)
+        return
+    with count_progress(enabled=not json_out) as progress:
+        result = sw.sweep(
+            spec, out, scheduler=scheduler, workers=workers, chunk_size=chunk, progress=progress
+        )
+    files = list(result.files)
+    if out is not None and not no_plots:
+        from quadtune.plots.sweep import save_all
+
+        files += save_all(result, out)
+    from quadtune.render.sweep import summary_json, summary_renderables
+
+    if json_out:
+        typer.echo(summary_json(result.summary, files))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(summary_renderables(result.summary, files))
+
+
+def _rerun(spec, row: int, out: Path | None, json_out: bool, plots: bool) -> None:  # type: ignore[no-untyped-def]
+    """``sweep --rerun ROW``: the row's scenario through the simulate path, shown as simulate
+    shows a run (a diverged row: its partial run, then exit 8)."""
+    from quadtune.commands.simulate import default_out_dir
+    from quadtune.commands.sweep import rerun
+    from quadtune.core.errors import SimulationDiverged
+
+    where = (out if out is not None else default_out_dir(spec.config) / "sweep") / f"run_{row}"
+    try:
+        result = rerun(spec, row, where)
+    except SimulationDiverged as exc:
+        _show_simulation(exc.partial, json_out, plots)
+        raise
+    _show_simulation(result, json_out, plots)
 
 
 @app.command()

@@ -31,13 +31,14 @@ __all__ = [
     "MinDurationOpt",
     "SetOpt",
     "TrimEndsOpt",
+    "count_progress",
     "progress_bar",
     "thresholds",
 ]
 
 
 #: Plain metavars for typer's type names (``<path>`` -> PATH); flags get none.
-_METAVARS = {"path": "PATH", "float": "FLOAT", "float range": "FLOAT", "int": "INT", "str": "TEXT"}
+_METAVARS = {"path": "PATH", "float": "FLOAT", "int": "INT", "str": "TEXT"}
 
 
 def _suggest(name: str, possibilities: Sequence[str]) -> str:
@@ -83,7 +84,8 @@ def _set_metavars(cmd: Any) -> None:
             param.display_type_rich = lambda ctx: None
             param.get_usage_pieces = lambda ctx, shown=shown: [shown]
             continue
-        shown = str(param.display_type(None) or "").strip("<>")
+        shown = str(param.display_type(None) or "").strip("<>").split("|")[0].strip()
+        shown = shown.removesuffix(" range")
         param.metavar = "TEXT" if shown.startswith("list") else _METAVARS.get(shown, "VALUE")
 
 
@@ -209,6 +211,29 @@ def progress_bar(enabled: bool):  # type: ignore[no-untyped-def]
             def update(frac: float) -> None:
                 if time.perf_counter() - start > 1.0:
                     prog.update(task, completed=frac, visible=True)
+
+            yield update
+
+    return bar()
+
+
+def count_progress(enabled: bool):  # type: ignore[no-untyped-def]
+    """A rich progress bar with an ETA over runs (none for --json or when not on a terminal)."""
+    import contextlib
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    @contextlib.contextmanager
+    def bar():  # type: ignore[no-untyped-def]
+        columns = ("runs", BarColumn(), MofNCompleteColumn(), "ETA", TimeRemainingColumn())
+        with Progress(*columns, console=Console(stderr=True), transient=True) as prog:
+            task = prog.add_task("sweep", total=None)
+
+            def update(done: int, total: int) -> None:
+                prog.update(task, completed=done, total=total)
 
             yield update
 

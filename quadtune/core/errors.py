@@ -13,9 +13,10 @@ describes it best, so callers may catch either::
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
     ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
-    └── LinkError(OSError)               MAVLink transport or protocol failure
-        ├── LinkTimeout(TimeoutError)    no answer within the timeout
-        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    ├── LinkError(OSError)               MAVLink transport or protocol failure
+    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
+    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    └── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
 
 Each subclass carries an ``exit_code`` that the CLI returns.
 """
@@ -108,3 +109,9 @@ class InfeasibleDesign(QuadtuneError, ValueError):
     """``design`` refused the request: a budget or the time-scale separation forbids it."""
 
     exit_code = 20
+
+
+class ClusterError(QuadtuneError, OSError):
+    """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
+
+    exit_code = 21

@@ -21,10 +21,10 @@ def _fmt(v: object, unit: str = "") -> str:
 
 
 def _steady(m: Mapping[str, Any]) -> str:
-    win = m["steady_window_s"]
-    if win is None:
-        return f"never reached (the run stopped at {m['duration_s']:.4g} s)"
-    return f"{win[0]:.4g}-{win[1]:.4g} s"
+    t0, t1 = m["steady_window_s"]
+    if t1 < t0:
+        return f"never reached (from {t0:.4g} s; the run stopped at {m['duration_s']:.4g} s)"
+    return f"{t0:.4g}-{t1:.4g} s"
 
 
 def _motors(m: Mapping[str, Any]) -> str:

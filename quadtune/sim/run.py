@@ -23,10 +23,24 @@ from typing import Any
 import numpy as np
 
 from quadtune.core import frames
-from quadtune.core.controller import Controller, TrajectoryController, build_controller
+from quadtune.core.controller import (
+    Controller,
+    Se3Controller,
+    TrajectoryController,
+    build_controller,
+)
+from quadtune.core.limits import LimitCounter
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.position import grad_error
 from quadtune.core.trajectory import Curve, build_curve
+from quadtune.sim.kernels import (
+    DIVERGED_BOX,
+    DIVERGED_FLIP,
+    DIVERGED_NAN,
+    divergence_code,
+    noisy_quat_s,
+)
 from quadtune.sim.plant import (
     IdealInnerLoop,
     RigidBody,
@@ -82,6 +96,15 @@ def initial_state(s: Scenario) -> VehicleState:
         i.omega_frd_rad_s,
         (hover,) * 4,
     )
+
+
+def scenario_curve(s: Scenario) -> Curve:
+    """The scenario's curve, traced from its initial position, with the compiled polyline
+    search (the same feet as the numpy one)."""
+    from quadtune.sim.engine import nearest_on_polyline
+
+    start = s.initial.pos_ned_m
+    return build_curve(s.trajectory, (start[0], start[1]), polyline_search=nearest_on_polyline)
 
 
 class _Sensor:
@@ -147,10 +170,7 @@ class _Sensors:
 
 def _noisy_quat(q: tuple[float, ...], n: np.ndarray) -> tuple[float, float, float, float]:
     """q * dq(n) for a small rotation vector n (rad), renormalised."""
-    dq = (1.0, float(n[0]) * 0.5, float(n[1]) * 0.5, float(n[2]) * 0.5)
-    qw, qx, qy, qz = frames.quat_multiply_s((q[0], q[1], q[2], q[3]), dq)
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    return qw / norm, qx / norm, qy / norm, qz / norm
+    return noisy_quat_s(q[0], q[1], q[2], q[3], float(n[0]), float(n[1]), float(n[2]))
 
 
 class _Gusts:
@@ -180,26 +200,45 @@ def _noise(rng: np.random.Generator, n: int, stds: tuple[float, ...]) -> np.ndar
     return rng.standard_normal((n, len(stds))) * np.array(stds)
 
 
-def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> SimResult:
-    """Fly the scenario; ``progress`` gets the simulated fraction now and then."""
+def simulate(
+    scenario: Scenario,
+    progress: Callable[[float], None] | None = None,
+    *,
+    compiled: bool | None = None,
+    curve: Curve | None = None,
+) -> SimResult:
+    """Fly the scenario; ``progress`` gets the simulated fraction now and then.
+
+    ``compiled``: fly the compiled loop (:mod:`quadtune.sim.engine`; the default wherever it
+    covers the scenario) or the Python loop (False), which gives the same flight. ``curve``:
+    the scenario's curve if already built (:func:`scenario_curve`).
+    """
     s = scenario
     sim = s.simulation
     start = initial_state(s)
-    curve = build_curve(s.trajectory, (start.pos_ned_m[0], start.pos_ned_m[1]))
+    curve = scenario_curve(s) if curve is None else curve
     dt = sim.dt_s
     n_steps = int(round(sim.duration_s / dt))
     ctrl_every = int(round(1.0 / (sim.control_rate_hz * dt)))
     ctrl = build_controller(s, curve, ctrl_every * dt)
     mixer = Mixer(s.vehicle)
-    loop = _ideal_loop if sim.model == "ideal" else _flight_loop
-    rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
+    if compiled is None:
+        from quadtune.sim import engine
+
+        compiled = engine.supported(s)
+    if compiled:
+        log, run = _compiled_loop(s, start, curve, ctrl, mixer, n_steps, ctrl_every)
+    else:
+        loop = _ideal_loop if sim.model == "ideal" else _flight_loop
+        rows, run = loop(s, start, ctrl, mixer, n_steps, ctrl_every, progress)
+        log = _columns(rows)
     if progress is not None:
         progress(1.0)
     return SimResult(
         scenario=s,
         curve=curve,
-        log=_columns(rows),
-        limits={k: v.as_dict() for k, v in ctrl.limits.items()},
+        log=log,
+        limits={k: v.as_dict() for k, v in run.limits.items()},
         motor_saturation={
             "steps": run.sat_steps,
             "time_s": round(run.sat_steps * ctrl_every * dt, 9),
@@ -219,6 +258,7 @@ class _Run:
     wall_s: float = 0.0
     sat_steps: int = 0
     diverged: str | None = None
+    limits: dict[str, LimitCounter] = field(default_factory=dict)
 
 
 def _every(rate_hz: float, dt: float) -> int:
@@ -264,7 +304,7 @@ class _ThesisPlant:
         self.x0 = self.model.initial(start)
         self.model.set_input((0.0, 0.0, 0.0), s.vehicle.mass_kg * G_M_S2)
 
-    def read(self, x: list[float]) -> tuple:
+    def read(self, x: np.ndarray) -> tuple:
         st = self.model.state(x)
         return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
@@ -272,7 +312,7 @@ class _ThesisPlant:
         self.model.set_input(controls[:3], controls[3])
         return False
 
-    def advance(self, t: float, x: list[float], h: float) -> list[float]:
+    def advance(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
         return self.model.step(t, x, h)
 
     def set_wind(self, wind_ned_m_s: np.ndarray) -> None:
@@ -333,7 +373,45 @@ def _flight_loop(
         if progress is not None and i % report_every == 0:
             progress(i / n_steps)
     run.wall_s = time.perf_counter() - wall0
+    run.limits = ctrl.limits
     return rows, run
+
+
+def _compiled_loop(
+    s: Scenario,
+    start: VehicleState,
+    curve: Curve,
+    ctrl: Controller,
+    mixer: Mixer,
+    n_steps: int,
+    ctrl_every: int,
+) -> tuple[dict[str, np.ndarray], _Run]:
+    """The same flight as :func:`_flight_loop`, in the compiled loop (same noise draws)."""
+    from quadtune.core.errors import ConfigError
+    from quadtune.sim import engine
+
+    if not isinstance(ctrl, TrajectoryController | Se3Controller) or not engine.supported(s):
+        raise ConfigError(
+            "simulation.model: the compiled loop flies the rigid_body and thesis models; "
+            f"{s.simulation.model!r} flies the Python loop"
+        )
+    dt = s.simulation.dt_s
+    rng = np.random.default_rng(s.simulation.seed)
+    sensors = _Sensors(s, rng)
+    gusts = _Gusts(s, rng, n_steps // ctrl_every + 1, ctrl_every * dt)
+    noise = engine.Noise(sensors.pv.noise, sensors.att.noise, sensors.angle_noise, gusts.kicks)
+    if s.simulation.model == "thesis":
+        x0, cmd0 = _ThesisPlant(s, start).x0, (0.0, 0.0, 0.0, 0.0)
+    else:
+        x0, cmd0 = RigidBody(s).initial(start), start.motor_thrust_n
+    flight = engine.fly(s, x0, cmd0, curve, ctrl, mixer, n_steps, ctrl_every, noise)
+    run = _Run(wall_s=flight.wall_s, sat_steps=flight.sat_steps, limits=flight.limits)
+    if flight.status == engine.STATUS_GRAD:
+        raise grad_error(*flight.stop_xy_m)
+    if flight.status:
+        reason = divergence_reason(flight.status, s.simulation.bound_m)
+        run.diverged = f"at t={flight.stop_t_s:.3f} s: {reason}"
+    return flight.log, run
 
 
 def _ideal_loop(
@@ -382,6 +460,7 @@ def _ideal_loop(
             break
         x = plant.step(t, x, dt)
     run.wall_s = time.perf_counter() - wall0
+    run.limits = ctrl.limits
     return rows, run
 
 
@@ -390,25 +469,37 @@ def _read(plant: IdealInnerLoop, x: list[float]) -> tuple:
     return st.pos_ned_m, st.vel_ned_m_s, st.q_ned_frd, st.omega_frd_rad_s
 
 
-def _diverged(st: tuple, bound: float) -> str | None:
-    pos, _, q, _ = st
-    x, y, z = pos
-    b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
-    # one comparison chain: NaN fails every comparison, so it lands in the slow path too
-    if abs(x) <= bound and abs(y) <= bound and abs(z) <= bound and b3z >= 0.0:
-        return None
-    if not all(math.isfinite(v) for v in (*pos, *q)):
+def divergence_reason(code: int, bound: float) -> str | None:
+    """The message of a :func:`~quadtune.sim.kernels.divergence_code`."""
+    if code == DIVERGED_NAN:
         return "the state became NaN"
-    b3z = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])
-    if b3z < 0.0:
+    if code == DIVERGED_FLIP:
         return "the vehicle flipped past 90 deg of tilt"
-    if max(abs(pos[0]), abs(pos[1]), abs(pos[2])) > bound:
+    if code == DIVERGED_BOX:
         return f"the vehicle left the bounding box |x|, |y|, |z| <= {bound:g} m"
     return None
 
 
+def _diverged(st: tuple, bound: float) -> str | None:
+    (x, y, z), _, q, _ = st
+    code = divergence_code(x, y, z, q[0], q[1], q[2], q[3], bound)
+    return divergence_reason(code, bound) if code else None
+
+
+_WIDTHS = {
+    "pos_ned_m": (3,),
+    "vel_ned_m_s": (3,),
+    "q_ned_frd": (4,),
+    "omega_frd_rad_s": (3,),
+    "euler_ref_rad": (3,),
+    "torque_frd_nm": (3,),
+    "motor_thrust_n": (4,),
+    "att_err_rad": (3,),
+}
+
+
 def _columns(rows: list[tuple]) -> dict[str, np.ndarray]:
-    if not rows:
-        return {k: np.zeros((0,)) for k in LOG_FIELDS}
+    if not rows:  # stopped before the first sample: empty columns of the usual widths
+        return {k: np.zeros((0, *_WIDTHS.get(k, ()))) for k in LOG_FIELDS}
     cols = list(zip(*rows, strict=True))
     return {k: np.array(c, dtype=float) for k, c in zip(LOG_FIELDS, cols, strict=True)}

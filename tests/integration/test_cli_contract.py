@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from quadtune.cli import app
 
 runner = CliRunner()
-COMMANDS = ("simulate", "design", "trim", "analyze", "upload", "sitl")
+COMMANDS = ("simulate", "design", "sweep", "trim", "analyze", "upload", "sitl")
 
 
 @pytest.mark.parametrize("command", COMMANDS)

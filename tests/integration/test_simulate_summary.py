@@ -33,11 +33,12 @@ def test_a_diverged_run_says_what_happened_and_writes_no_nan(tmp_path):
     assert res.exit_code == 8
     out = res.stdout
     assert "DIVERGED" in out and "left the bounding box" in out
-    assert "never reached (the run stopped at" in out
+    assert "never reached (from 3.7 s; the run stopped at 2.12 s)" in out
     assert "nan" not in out.lower() and "RMS cross-track" not in out
     text = (tmp_path / "metrics.json").read_text()
     m = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in metrics.json"))
-    assert m["steady_window_s"] is None and m["rms_xy_m"] is None and m["n_samples"] == 0
+    t0, t1 = m["steady_window_s"]
+    assert t1 < t0 and m["rms_xy_m"] is None and m["n_samples"] == 0
     assert m["duration_planned_s"] == 30.0 and m["duration_s"] < 3.0
 
 
