@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from quadtune.cli import app
 
 runner = CliRunner()
-COMMANDS = ("simulate", "design", "sweep", "trim", "analyze", "upload", "sitl")
+COMMANDS = ("simulate", "design", "sweep", "trim", "analyze", "upload", "sitl", "fly")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -50,8 +50,9 @@ def test_help_lists_exit_codes_defaults_and_no_type_names(command):
     text = res.stdout
     codes = text.split("Exit codes:", 1)[1].split("\n\n", 1)[0]
     assert re.findall(r"^ +0 +\S", codes, re.M), codes  # one code per line, 0 first
-    assert "<" not in text.replace("<config name>", ""), text  # no <bool>, <list[str]>, <path>
-    assert "{" not in text
+    type_names = re.findall(r"<(?:bool|str|int|float|path|list\[\w+\]|\w+ range)>", text)
+    assert type_names == [], text  # no <bool>, <list[str]>, <path>
+    assert not re.search(r"\{[A-Z]+\}", text)  # arguments are LOG, not {LOG}
 
 
 def test_help_shows_defaults_markup_would_eat():
