@@ -17,7 +17,8 @@ A symlinked config is written through: the link's target gets the values (and th
 beside the target), the link stays a link. A key that is a YAML alias of another value
 (``*zero``) gets a value of its own; the anchored value is left as it was, and an anchored
 section is refused. A read-only config (no write bit for its owner) is refused unless forced;
-CRLF line endings are kept. :func:`check_writable` runs the file checks alone, before any work.
+CRLF line endings are kept. :func:`check_config_writable` runs the file checks alone, before
+any work.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ __all__ = [
     "write_trim",
     "write_values",
     "backup_path_for",
-    "check_writable",
+    "check_config_writable",
 ]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
@@ -145,7 +146,7 @@ def _load(path: Path, text: str, what: str) -> Any:
     return data
 
 
-def check_writable(path: Path | str, *, force: bool = False) -> Path:
+def check_config_writable(path: Path | str, *, force: bool = False) -> Path:
     """The file ``--write`` will replace (a symlink's target), or a :class:`ConfigError`.
 
     Checked before any work: the config exists and is a regular file, it is not read-only
@@ -215,12 +216,12 @@ def write_values(
     Sections are created when missing; a list replaces an existing list of the same length in
     place (its flow style and comments stay). ``what`` names the values in messages ("trim",
     "design"). Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a
-    readable YAML mapping, fails :func:`check_writable`, or the new values would not load;
+    readable YAML mapping, fails :func:`check_config_writable`, or the new values would not load;
     otherwise the backup is written first, then the config. A list value may hold None: that
     element keeps the config's value.
     """
     path = Path(path)
-    target = check_writable(path, force=force)
+    target = check_config_writable(path, force=force)
     try:
         original = target.read_bytes()
     except OSError as exc:

@@ -121,6 +121,9 @@ def plot_path(path: Path) -> Path:
         raise ConfigError(f"--plot {path}: expected a .png, .pdf or .svg file, got {path.suffix!r}")
     if not path.parent.is_dir():
         raise ConfigError(f"--plot {path}: directory {path.parent} does not exist")
+    from quadtune.fileio import check_writable
+
+    check_writable(path, "plot", ConfigError)  # a regular file, in a directory we may write
     return path
 
 
