@@ -16,7 +16,7 @@ import numpy as np
 from quadtune.core.errors import LogError
 from quadtune.ulog.writer import ULOG_TYPES, TopicData, flat_names
 
-__all__ = ["PX4_TOPICS", "NAV_STATE_NAMES", "ARMING_STATE_ARMED", "topic"]
+__all__ = ["PX4_TOPICS", "NAV_STATE_NAMES", "ARMING_STATE_ARMED", "topic", "local_position"]
 
 F = tuple[tuple[str, str], ...]
 
@@ -252,3 +252,37 @@ def topic(name: str, columns: Mapping[str, np.ndarray], multi_id: int = 0) -> To
             kind = np.dtype(ULOG_TYPES[base]).kind
             full[col] = np.full(n, np.nan if (fill_nan and kind == "f") else 0, ULOG_TYPES[base])
     return TopicData(name=name, fields=fields, columns=full, multi_id=multi_id)
+
+
+def local_position(
+    ts: np.ndarray,
+    pos_ned_m: np.ndarray,
+    vel_ned_m_s: np.ndarray,
+    acc_ned_m_s2: np.ndarray,
+    heading_rad: np.ndarray,
+) -> TopicData:
+    """``vehicle_local_position`` with every validity flag set: NED position (m), velocity
+    (m/s), acceleration (m/s^2), each (N, 3), and heading (rad, N) at timestamps ``ts`` (us)."""
+    ones = np.ones(len(ts), dtype=np.uint8)
+    return topic(
+        "vehicle_local_position",
+        {
+            "timestamp": ts,
+            "xy_valid": ones,
+            "z_valid": ones,
+            "v_xy_valid": ones,
+            "v_z_valid": ones,
+            "x": pos_ned_m[:, 0],
+            "y": pos_ned_m[:, 1],
+            "z": pos_ned_m[:, 2],
+            "vx": vel_ned_m_s[:, 0],
+            "vy": vel_ned_m_s[:, 1],
+            "vz": vel_ned_m_s[:, 2],
+            "z_deriv": vel_ned_m_s[:, 2],
+            "ax": acc_ned_m_s2[:, 0],
+            "ay": acc_ned_m_s2[:, 1],
+            "az": acc_ned_m_s2[:, 2],
+            "heading": heading_rad,
+            "heading_good_for_control": ones,
+        },
+    )
