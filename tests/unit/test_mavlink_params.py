@@ -142,20 +142,29 @@ def test_params_file_reads_qgc_format():
 
 
 @pytest.mark.parametrize(
-    ("text", "match"),
+    ("data", "match"),
     [
-        ("1\t1\tA\t1.0\n", r"f\.params:1: expected 5 fields"),
-        ("1\t1\tA\tone\t9\n", r"f\.params:1: A: expected a number, found 'one'"),
-        ("1\t1\tA\t1.5\t6\n", "expected an integer"),
-        ("x\t1\tA\t1.0\t9\n", "vehicle id, component id and type as integers 0..255"),
-        ("1\t1\tA\t1.0\t42\n", "MAV_PARAM_TYPE"),
-        ("1\t1\tTHIS_NAME_IS_TOO_LONG\t1.0\t9\n", "1..16"),
-        ("1\t1\tA\t1.0\t9\n1\t1\tA\t2.0\t9\n", r":2: A appears twice"),
+        (b"1\t1\tA\t1.0\n", r"f\.params:1: expected 5 fields"),
+        (b"1\t1\tA\tone\t9\n", r"f\.params:1: A: expected a number, found 'one'"),
+        (b"1\t1\tA\t1.5\t6\n", "expected an integer"),
+        (b"x\t1\tA\t1.0\t9\n", "vehicle id, component id and type as integers 0..255"),
+        (b"1\t1\tA\t1.0\t42\n", "MAV_PARAM_TYPE"),
+        (b"1\t1\tTHIS_NAME_IS_TOO_LONG\t1.0\t9\n", "1..16"),
+        (b"1\t1\tA\t1.0\t9\n1\t1\tA\t2.0\t9\n", r":2: A appears twice"),
+        # what export cannot write
+        (b"1\t1\tTRJ\0K\t1.0\t9\n", "control character"),
+        (b"1\t1\tA\t1.0\t9\n" + b"#" * 5000 + b"\n", ":2: line of 5000 characters"),
+        (b"1\t1\tA\t1_0\t9\n", "expected a number, found '1_0'"),
+        (b"1\t1\tA\tinfinity\t9\n", "expected a number"),
+        (b"1\t1\tA\t0x10\t6\n", "expected an integer"),
+        (b"1\t1\tA\xc3\xa9\t1.0\t9\n", "printable ASCII"),
+        (b"1\t1\tA\t1.0\t9\n\xff\n", r"not UTF-8 text \(byte 0xff at offset 12, line 2\)"),
+        (b"1\t999\tA\t1.0\t9\n", "integers 0..255"),
     ],
 )
-def test_malformed_params_file_names_file_line_and_problem(tmp_path, text, match):
+def test_malformed_params_file_names_file_line_and_problem(tmp_path, data, match):
     p = tmp_path / "f.params"
-    p.write_text(text)
+    p.write_bytes(data)
     with pytest.raises(ConfigError, match=match):
         paramfile.read(p)
 

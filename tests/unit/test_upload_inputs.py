@@ -116,26 +116,6 @@ def test_restore_plan_values_are_checked_before_connecting(tmp_path, text, match
     assert code == 2 and match in msg and msg.endswith("(nothing written)")
 
 
-@pytest.mark.parametrize(
-    ("data", "match"),
-    [
-        (b"1\t1\tTRJ\0K\t1.0\t9\n", "control character"),
-        (b"1\t1\tA\t1.0\t9\n" + b"#" * 5000 + b"\n", ":2: line of 5000 characters"),
-        (b"1\t1\tA\t1_0\t9\n", "expected a number, found '1_0'"),
-        (b"1\t1\tA\tinfinity\t9\n", "expected a number"),
-        (b"1\t1\tA\t0x10\t6\n", "expected an integer"),
-        (b"1\t1\tA\xc3\xa9\t1.0\t9\n", "printable ASCII"),
-        (b"1\t1\tA\t1.0\t9\n\xff\n", r"not UTF-8 text \(byte 0xff at offset 12, line 2\)"),
-        (b"1\t999\tA\t1.0\t9\n", "integers 0..255"),
-    ],
-)
-def test_params_parser_refuses_what_export_cannot_write(tmp_path, data, match):
-    p = tmp_path / "f.params"
-    p.write_bytes(data)
-    with pytest.raises(ConfigError, match=match):
-        paramfile.read(p)
-
-
 def test_params_file_size_is_bounded(tmp_path):
     p = tmp_path / "big.params"
     p.write_bytes((b"# " + b"x" * 200 + b"\n") * (paramfile.MAX_FILE_BYTES // 200 + 10))
