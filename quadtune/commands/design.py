@@ -68,6 +68,7 @@ class DesignResult:
     refusal: str | None
     binding_constraint: str
     max_speed_m_s: float
+    max_speed_binding: str  # the budget that binds at max_speed_m_s, refused or not
     gains: Gains
     position_delay_s: float
     settle_time_s: float
@@ -283,6 +284,7 @@ def run_design(
         gains, ctx, regions, v_max, binding = _assess(config, scenario, opts, p_att, p_pos)
         settle = settle_pole(1.0, opts.rules.settle_fraction) / p_pos
     bad = _refusal(regions)
+    envelope_binding = binding
     if refusal is not None:
         binding = "time_scale_separation"
     elif bad is not None:
@@ -293,6 +295,7 @@ def run_design(
         refusal=refusal,
         binding_constraint=binding,
         max_speed_m_s=v_max,
+        max_speed_binding=envelope_binding,
         gains=gains,
         position_delay_s=ctx.delay_s,
         settle_time_s=settle,

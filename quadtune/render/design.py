@@ -131,9 +131,7 @@ def design_renderables(r: DesignResult) -> list[RenderableType]:
     g.add_row(*(f"{v:.4g}" for v in (gg.k_f, gg.alpha_f, gg.k_z, gg.alpha_z, gg.alpha_v,
                                        gg.k_roll, gg.alpha_roll)))  # fmt: skip
     out += [g, _envelope_table(r)]
-    out.append(
-        f"speed envelope for the whole path: {_speed(r.max_speed_m_s, r.binding_constraint)}"
-    )
+    out.append(f"speed envelope for the whole path: {_speed(r.max_speed_m_s, r.max_speed_binding)}")
     if r.optimize is not None:
         o = r.optimize
         out.append(

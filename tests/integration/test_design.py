@@ -144,6 +144,10 @@ def test_a_settle_time_faster_than_separation_allows_is_refused() -> None:
     code, doc = design(THESIS, "--settle-time", 0.5)
     assert code == 20 and doc["binding_constraint"] == "time_scale_separation"
     assert doc["min_settle_time_s"] == pytest.approx(1.2808, abs=1e-3)
+    # the text's envelope line names the budget that bounds the speed, not the refusal
+    res = runner.invoke(app, ["design", str(THESIS), "--settle-time", "0.5"])
+    assert res.exit_code == 20 and "time-scale separation" in res.stderr
+    assert "speed envelope for the whole path: 1.528 m/s (tilt binds)" in res.stdout
     code, slow = design(THESIS, "--settle-time", 3.0)
     assert code == 0 and slow["settle_time_s"] == 3.0
     assert slow["position_pole_1_s"] < doc["position_pole_1_s"]
