@@ -41,8 +41,8 @@ controller:
   ref_derivatives: analytic    # filtered numerical derivatives of the references, zero
                                # (the PD form): RMS XY 1.4 mm against 6-12 mm here, or
                                # analytic (exact, from the law; what `quadtune design` writes)
-
   position_delay_s: 0.03
+
 trim:
   torque_frd_nm: [0.0, 0.0, 0.0]
   hover_thrust: null
