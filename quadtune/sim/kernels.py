@@ -11,7 +11,10 @@ import math
 import numpy as np
 from numba import njit
 
+from quadtune.core.frames import quat_from_euler_s, quat_multiply_s
 from quadtune.core.mixer import com_torque_frd_nm
+
+Vec3 = tuple[float, float, float]
 
 _com_torque = njit(cache=True)(com_torque_frd_nm)
 
@@ -34,9 +37,11 @@ P_M, P_IXX, P_IYY, P_IZZ, P_TAU, P_RX, P_RY, P_KM, P_COM, P_DRAG, P_WIND, P_G = 
 P_SIZE = 25
 
 
-@njit(cache=True)
-def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI)."""
+@njit(cache=True, nogil=True)
+def rigid_rhs_into(
+    x: np.ndarray, cmd: np.ndarray, p: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover
+    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI) into ``out``."""
     vx, vy, vz = x[3], x[4], x[5]
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wp, wq, wr = x[10], x[11], x[12]
@@ -63,7 +68,6 @@ def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # p
         ay -= k * (vy - p[22])
         az -= k * (vz - p[23])
     ixx, iyy, izz = p[1], p[2], p[3]
-    out = np.empty(17)
     out[0] = vx
     out[1] = vy
     out[2] = vz
@@ -80,27 +84,140 @@ def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # p
     tau = p[4]
     for i in range(4):
         out[13 + i] = (cmd[i] - x[13 + i]) / tau if tau > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def rigid_rhs(x: np.ndarray, cmd: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """d/dt of [pos(3), vel(3), q(4), omega(3), motor thrust(4)] (NED/FRD, SI)."""
+    out = np.empty(17)
+    rigid_rhs_into(x, cmd, p, out)
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def rigid_rk4_into(
+    x: np.ndarray, cmd: np.ndarray, p: np.ndarray, h: float, work: np.ndarray
+) -> None:  # pragma: no cover
+    """One RK4 step of size h with the motor commands held, in place on x (work: (5, 17));
+    the quaternion renormalised."""
+    if p[4] <= 0.0:
+        for i in range(4):
+            x[13 + i] = cmd[i]
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    rigid_rhs_into(x, cmd, p, k1)
+    for i in range(17):
+        xs[i] = x[i] + 0.5 * h * k1[i]
+    rigid_rhs_into(xs, cmd, p, k2)
+    for i in range(17):
+        xs[i] = x[i] + 0.5 * h * k2[i]
+    rigid_rhs_into(xs, cmd, p, k3)
+    for i in range(17):
+        xs[i] = x[i] + h * k3[i]
+    rigid_rhs_into(xs, cmd, p, k4)
+    h6 = h / 6.0
+    for i in range(17):
+        x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    for i in range(6, 10):
+        x[i] /= n
+
+
+@njit(cache=True, nogil=True)
 def rigid_rk4(
     x: np.ndarray, cmd: np.ndarray, p: np.ndarray, h: float
 ) -> np.ndarray:  # pragma: no cover
     """One RK4 step of size h with the motor commands held; the quaternion renormalised."""
-    if p[4] <= 0.0:
-        x = x.copy()
-        for i in range(4):
-            x[13 + i] = cmd[i]
-    k1 = rigid_rhs(x, cmd, p)
-    k2 = rigid_rhs(x + 0.5 * h * k1, cmd, p)
-    k3 = rigid_rhs(x + 0.5 * h * k2, cmd, p)
-    k4 = rigid_rhs(x + h * k3, cmd, p)
-    y = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-    for i in range(6, 10):
-        y[i] /= n
+    y = x.copy()
+    rigid_rk4_into(y, cmd, p, h, np.empty((5, 17)))
     return y
+
+
+# parameter vector layout of the thesis model (see ThesisModel.params)
+T_M, T_IXX, T_IYY, T_IZZ, T_G = range(5)
+T_SIZE = 5
+
+
+@njit(cache=True)
+def thesis_rhs(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """d/dt of the thesis's [pos, vel (NWU), Euler angles, their rates] for u = (u_x, u_y, u_z
+    (FLU, N m), thrust (N)), exactly as printed (thesis 1.1.1)."""
+    phi, theta, psi = x[6], x[7], x[8]
+    dphi, dtheta, dpsi = x[9], x[10], x[11]
+    ux, uy, uz, thrust = u[0], u[1], u[2], u[3]
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    m, ixx, iyy, izz = p[0], p[1], p[2], p[3]
+    out = np.empty(12)
+    out[0], out[1], out[2] = x[3], x[4], x[5]
+    out[3] = (sp * sf + cp * cf * st) * thrust / m
+    out[4] = (-cp * sf + sp * cf * st) * thrust / m
+    out[5] = cf * ct * thrust / m - p[4]
+    out[6], out[7], out[8] = dphi, dtheta, dpsi
+    out[9] = (ux - (izz - iyy) * dtheta * dpsi) / ixx
+    out[10] = (uy - (ixx - izz) * dphi * dpsi) / iyy
+    out[11] = uz / izz
+    return out
+
+
+@njit(cache=True)
+def thesis_rk4(
+    x: np.ndarray, u: np.ndarray, p: np.ndarray, h: float
+) -> np.ndarray:  # pragma: no cover
+    """One classical RK4 step of size h of the thesis model with the inputs held."""
+    k1 = thesis_rhs(x, u, p)
+    k2 = thesis_rhs(x + 0.5 * h * k1, u, p)
+    k3 = thesis_rhs(x + 0.5 * h * k2, u, p)
+    k4 = thesis_rhs(x + h * k3, u, p)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def thesis_state_s(
+    x: np.ndarray,
+) -> tuple[Vec3, Vec3, tuple[float, float, float, float], Vec3]:
+    """(pos, vel (NED), q_ned_frd, omega_frd) of a thesis-model state; the Euler-angle rates
+    stand in for body rates. Plain float code (compiled by the closed loop)."""
+    q = quat_from_euler_s(x[6], -x[7], -x[8])
+    return (x[0], -x[1], -x[2]), (x[3], -x[4], -x[5]), q, (x[9], -x[10], -x[11])
+
+
+def thesis_input_s(
+    tx: float, ty: float, tz: float, thrust_n: float, com_x: float, com_y: float
+) -> tuple[float, float, float, float]:
+    """Thesis-model inputs (u_x, u_y, u_z in FLU, thrust) for FRD torques (N m) and thrust (N),
+    the CoM offset's torque (r_y T, -r_x T, 0) included. Plain float code."""
+    return (tx + com_y * thrust_n, -ty + -(-com_x * thrust_n), -tz + -0.0, thrust_n)
+
+
+def noisy_quat_s(
+    w: float, x: float, y: float, z: float, a: float, b: float, c: float
+) -> tuple[float, float, float, float]:
+    """q * dq(n) for a small rotation vector n = (a, b, c) (rad), renormalised. Plain float code."""
+    qw, qx, qy, qz = quat_multiply_s((w, x, y, z), (1.0, a * 0.5, b * 0.5, c * 0.5))
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return qw / norm, qx / norm, qy / norm, qz / norm
+
+
+DIVERGED_NAN, DIVERGED_FLIP, DIVERGED_BOX = 1, 2, 3
+
+
+def divergence_code(
+    x: float, y: float, z: float, qw: float, qx: float, qy: float, qz: float, bound: float
+) -> int:
+    """0 while the state is fine, else DIVERGED_NAN, _FLIP (past 90 deg of tilt) or _BOX
+    (|x|, |y| or |z| > bound, m). Plain float code."""
+    b3z = 1.0 - 2.0 * (qx * qx + qy * qy)
+    # one comparison chain: NaN fails every comparison, so it lands in the slow path too
+    if abs(x) <= bound and abs(y) <= bound and abs(z) <= bound and b3z >= 0.0:
+        return 0
+    for v in (x, y, z, qw, qx, qy, qz):
+        if not math.isfinite(v):
+            return DIVERGED_NAN
+    if b3z < 0.0:
+        return DIVERGED_FLIP
+    if max(abs(x), abs(y), abs(z)) > bound:
+        return DIVERGED_BOX
+    return 0
 
 
 def warm_up() -> None:
@@ -110,3 +227,48 @@ def warm_up() -> None:
     x = np.zeros(17)
     x[6] = 1.0
     rigid_rk4(x, np.zeros(4), p, 0.001)
+
+
+@njit(cache=True, nogil=True)
+def nearest_on_polyline(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Nearest points on a polyline (M, 2) to points (N, 2): bit for bit the brute-force
+    search of :mod:`quadtune.core.trajectory` (same formulas, first segment on ties), but only
+    segments that can be nearest are measured: one is skipped when its midpoint is farther than
+    the best distance so far (from the previous point's neighbourhood) plus half its length."""
+    m, n = poly.shape[0] - 1, pts.shape[0]
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    abx, aby = poly[1:, 0] - ax, poly[1:, 1] - ay
+    ab2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    mx, my = ax + 0.5 * abx, ay + 0.5 * aby
+    half = 0.5 * np.sqrt(abx * abx + aby * aby)
+    out = np.empty((n, 2))
+    prev = 0
+    for i in range(n):
+        qx, qy = pts[i, 0], pts[i, 1]
+        bound = np.inf
+        for k in range(max(0, prev - 8), min(m, prev + 9)):
+            bound = min(bound, _seg_d2(qx, qy, ax[k], ay[k], abx[k], aby[k], ab2[k])[0])
+        r = math.sqrt(bound) * (1.0 + 1e-9) + 1e-12
+        best, best_d2, fx, fy = 0, np.inf, np.nan, np.nan
+        for k in range(m):
+            dx, dy, lim = qx - mx[k], qy - my[k], r + half[k]
+            if dx * dx + dy * dy > lim * lim:
+                continue
+            d2, x, y = _seg_d2(qx, qy, ax[k], ay[k], abx[k], aby[k], ab2[k])
+            if d2 < best_d2:
+                best, best_d2, fx, fy = k, d2, x, y
+        if not best_d2 < np.inf:  # a NaN point: what the brute force returns
+            _, fx, fy = _seg_d2(qx, qy, ax[0], ay[0], abx[0], aby[0], ab2[0])
+        out[i, 0], out[i, 1] = fx, fy
+        prev = best
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _seg_d2(
+    qx: float, qy: float, ax: float, ay: float, abx: float, aby: float, ab2: float
+) -> tuple[float, float, float]:
+    t = ((qx - ax) * abx + (qy - ay) * aby) / ab2
+    t = min(max(t, 0.0), 1.0) if t == t else t
+    fx, fy = ax + t * abx, ay + t * aby
+    return (qx - fx) ** 2 + (qy - fy) ** 2, fx, fy
