@@ -18,7 +18,6 @@ from typer.core import TyperGroup
 from quadtune.core.errors import QuadtuneError
 
 if TYPE_CHECKING:
-    from quadtune.commands.analyze import AnalysisResult
     from quadtune.ulog.segments import HoverThresholds
 
 
@@ -430,7 +429,13 @@ def trim(
 
 @app.command()
 def analyze(
-    log: Annotated[Path, typer.Argument(help="A PX4 ULog.")],
+    logs: Annotated[
+        list[str],
+        typer.Argument(
+            help="PX4 ULog(s), a directory of them, review:ID or a Flight Review URL.",
+            show_default=False,
+        ),
+    ],
     config: Annotated[
         Path | None,
         typer.Option(
@@ -449,6 +454,41 @@ def analyze(
     html: Annotated[
         Path | None, typer.Option("--html", help="Write one self-contained HTML report.")
     ] = None,
+    compare: Annotated[
+        str | None,
+        typer.Option("--compare", help="A second log: overlay both and print metric deltas."),
+    ] = None,
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="Many logs: write the table as CSV.")
+    ] = None,
+    parquet: Annotated[
+        Path | None, typer.Option("--parquet", help="Many logs: write the table as Parquet.")
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", "-j", min=1, help="Many logs: worker processes [default: CPUs]."),
+    ] = None,
+    band: Annotated[
+        float | None,
+        typer.Option(
+            "--band", min=0.0, help="Band around the curve, m [default: automatic, per axis]."
+        ),
+    ] = None,
+    hold: Annotated[
+        float, typer.Option("--hold", min=0.0, help="Seconds in the band that make it steady.")
+    ] = 3.0,
+    review_url: Annotated[
+        str | None,
+        typer.Option(
+            "--review-url", help="Flight Review server for review:ID [env QUADTUNE_REVIEW_URL]."
+        ),
+    ] = None,
+    cache_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--cache-dir", help="Where downloaded logs are kept [env QUADTUNE_CACHE_DIR]."
+        ),
+    ] = None,
     max_speed: MaxSpeedOpt = 0.3,
     max_rate: MaxRateOpt = 20.0,
     max_thrust_std: MaxThrustStdOpt = 0.03,
@@ -457,16 +497,14 @@ def analyze(
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
+    Several logs or a directory give one table (one row per log and per mode segment).
+
     Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
     corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne.
+    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed.
     """
-    import json
-
-    from quadtune.commands.analyze import AnalyzeOptions, analyze_log
-    from quadtune.core.errors import CorruptLogError
-    from quadtune.render import analyze as render_analyze
-    from quadtune.render import print_renderables
+    from quadtune.commands.analyze import AnalyzeOptions
+    from quadtune.commands.flown import FlownOptions
     from quadtune.ulog.segments import parse_window
 
     opts = AnalyzeOptions(
@@ -474,36 +512,19 @@ def analyze(
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
         hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        flown=FlownOptions(band_m=band, hold_s=hold),
     )
-    result = analyze_log(log, opts)
-    written = _analyze_files(result, out, html)
-    if json_out:
-        doc = render_analyze.result_to_json(result)
-        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
+    from quadtune.cli_analyze import analyze_many, analyze_one, check_outputs, review_fetcher
+
+    check_outputs(out, html, csv, parquet)
+    fetch = review_fetcher(review_url, cache_dir, quiet=json_out)
+    paths = [fetch(x) for x in logs]
+    many = len(paths) > 1 or paths[0].is_dir() or csv is not None or parquet is not None
+    if many:
+        analyze_many(paths, opts, compare, out, html, csv, parquet, jobs, json_out)
     else:
-        items = render_analyze.text_renderables(result)
-        print_renderables(items, min_width=render_analyze.TEXT_WIDTH)
-    for path in written:
-        typer.echo(f"wrote {path}", err=True)
-    for w in result.warnings:
-        typer.echo(f"warning: {w}", err=True)
-    if result.damaged:
-        raise typer.Exit(CorruptLogError.exit_code)
-
-
-def _analyze_files(result: AnalysisResult, out: Path | None, html: Path | None) -> list[Path]:
-    """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
-    if out is None and html is None:
-        return []
-    from quadtune.plots.analyze import figures
-    from quadtune.plots.files import pngs, write_pngs
-    from quadtune.render.analyze import write_html
-
-    images = pngs(figures(result))
-    written = write_pngs(images, out) if out is not None else []
-    if html is not None:
-        written.append(write_html(result, images, html))
-    return written
+        other = None if compare is None else fetch(compare)
+        analyze_one(paths[0], opts, other, out, html, json_out)
 
 
 @app.command()

@@ -189,6 +189,17 @@ class Curve:
         q = self.project(p)
         return np.hypot(p[:, 0] - q[:, 0], p[:, 1] - q[:, 1])
 
+    def arc_position_m(self, pos_ne_m: F64) -> F64:
+        """Arc length [m] from the traced start to the polyline foot of each point (N, 2), along
+        the traced direction (see :meth:`trace_sign`); in ``[0, length_m]``."""
+        p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
+        return _polyline_foot(self.points_m, p)[1]
+
+    def trace_sign(self, direction: str) -> float:
+        """+1 if the traced polyline runs in the direction of travel ``direction``, else -1."""
+        tau = self.tangent(self.points_m[:1], self.sigma(direction))[0]
+        return 1.0 if float(tau @ (self.points_m[1] - self.points_m[0])) >= 0 else -1.0
+
     def tangent(self, pos_ne_m: F64, sigma: float) -> F64:
         """Unit tangent sigma J grad f / |grad f| (N, 2) at points (N, 2)."""
         p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
@@ -384,16 +395,26 @@ def _segments_cross(p1: F64, p2: F64, q1: F64, q2: F64) -> NDArray[np.bool_]:
 
 def _nearest_on_polyline(poly: F64, p: F64) -> F64:
     """Nearest points on a polyline (M, 2) to query points (N, 2), in memory-bounded chunks."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
+    return _polyline_foot(poly, p)[0]
+
+
+def _polyline_foot(poly: F64, p: F64) -> tuple[F64, F64]:
+    """Nearest points on a polyline (M, 2) to points (N, 2) and their arc length along it [m]."""
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    abx, aby = poly[1:, 0] - ax, poly[1:, 1] - ay
+    ab2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    cum = np.concatenate([[0.0], np.cumsum(np.sqrt(abx * abx + aby * aby))])
     out = np.empty_like(p)
-    chunk = max(1, 2_000_000 // max(len(a), 1))
+    arc = np.empty(len(p))
+    chunk = max(1, 2_000_000 // max(len(ax), 1))
     for s in range(0, len(p), chunk):
-        q = p[s : s + chunk, None, :]
-        t = np.clip(((q - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
-        foot = a + t[..., None] * ab
-        d2 = ((q - foot) ** 2).sum(axis=2)
-        k = np.argmin(d2, axis=1)
-        out[s : s + chunk] = foot[np.arange(len(k)), k]
-    return out
+        qx, qy = p[s : s + chunk, 0:1], p[s : s + chunk, 1:2]
+        t = np.clip(((qx - ax) * abx + (qy - ay) * aby) / ab2, 0.0, 1.0)
+        dx = qx - ax - t * abx
+        dy = qy - ay - t * aby
+        k = np.argmin(dx * dx + dy * dy, axis=1)
+        tk = t[np.arange(len(k)), k]
+        out[s : s + chunk, 0] = ax[k] + tk * abx[k]
+        out[s : s + chunk, 1] = ay[k] + tk * aby[k]
+        arc[s : s + chunk] = cum[k] + tk * (cum[k + 1] - cum[k])
+    return out, arc
