@@ -22,6 +22,19 @@ def default_mode() -> int:
     return 0o666 & ~mask
 
 
+def make_out_dir(out_dir: Path, option: str, error: type[Exception] = ValueError) -> None:
+    """Create the output directory ``out_dir`` (and its parents) before any work, or raise
+    ``error`` naming ``option``: an existing non-directory, a failed mkdir, no write access."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise error(f"{option} {out_dir}: exists and is not a directory")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise error(f"{option} {out_dir}: cannot create the directory ({exc.strerror})") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise error(f"{option} {out_dir}: directory is not writable")
+
+
 @contextlib.contextmanager
 def atomic_open(
     path: Path | str, mode: int | None = None, exclusive: bool = False

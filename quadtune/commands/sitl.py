@@ -28,6 +28,7 @@ import numpy as np
 from quadtune.config import load_config, validate
 from quadtune.core.errors import ConfigError, LogError, SimulationDiverged
 from quadtune.core.params import Px4, Scenario
+from quadtune.fileio import make_out_dir
 from quadtune.mavlink import px4_modes
 from quadtune.mavlink import sitl_link as sl
 from quadtune.mavlink.param_server import ListRequest, ParamServer, decode_request
@@ -317,21 +318,6 @@ def ulog_path_for(out_dir: Path, config: Path) -> Path:
     return out_dir / f"sitl-{config.stem}-{stamp}.ulg"
 
 
-def _check_out_dir(out_dir: Path) -> None:
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(
-            f"--out {out_dir}: cannot create the directory ({exc.strerror})"
-        ) from None
-    probe = out_dir / ".quadtune-write-test"
-    try:
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"--out {out_dir}: not writable ({exc.strerror})") from None
-
-
 def _run_loop(sim: _Sitl, opts: SitlOptions, stop: threading.Event) -> tuple[str, str | None]:
     """Step in scaled real time until stopped; (stop reason, divergence or None)."""
     dt = sim.v.dt_s
@@ -366,7 +352,7 @@ def run_sitl(
     opts.check()
     config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
-    _check_out_dir(opts.out_dir)
+    make_out_dir(opts.out_dir, "--out", ConfigError)
     path = ulog_path_for(opts.out_dir, config)
     stop = stop or threading.Event()
     sim = _Sitl(scenario, opts, say)

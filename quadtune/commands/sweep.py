@@ -24,6 +24,7 @@ import numpy as np
 from quadtune.config import build_scenario, field_type, parse_yaml, read_yaml, set_value
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
+from quadtune.fileio import make_out_dir
 
 SEED_KEY = "simulation.seed"
 SEED_MAX = 2**31 - 1
@@ -251,7 +252,7 @@ def sweep(
     t0 = time.perf_counter()
     runs, scenarios = build_runs(spec)  # every run validated: a bad one leaves no directory
     if out_dir is not None:
-        check_out_dir(out_dir)
+        make_out_dir(out_dir, "--out", ConfigError)
     batch = map_chunks(
         run_chunk,
         scenarios,
@@ -383,22 +384,6 @@ def robust_choice(spec: SweepSpec, table: Any) -> dict[str, Any] | None:
 # --- files --------------------------------------------------------------------------------
 
 
-def check_out_dir(out_dir: Path) -> None:
-    """Make ``out_dir`` (or fail with one error line) before any run flies."""
-    import os
-
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(f"--out {out_dir}: exists and is not a directory")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(
-            f"--out {out_dir}: cannot create the directory ({exc.strerror})"
-        ) from None
-    if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out {out_dir}: directory is not writable")
-
-
 def write_results(table: Any, summary: Mapping[str, Any], out_dir: Path) -> tuple[Path, ...]:
     """results.parquet, results.csv and summary.json in ``out_dir``, each written atomically."""
     import io
@@ -425,7 +410,7 @@ def rerun(spec: SweepSpec, row: int, out_dir: Path) -> Any:
     runs = plan_runs(spec)
     if not 0 <= row < len(runs):
         raise ConfigError(f"--rerun {row}: expected a run index 0..{len(runs) - 1}")
-    check_out_dir(out_dir)
+    make_out_dir(out_dir, "--out", ConfigError)
     scenario = build_run(base_mapping(spec), runs[row], str(spec.config))
     name = f"{spec.config.stem}_run{row}"
     return simulate_scenario(scenario, out_dir, name, source=f"{spec.config} run {row}")

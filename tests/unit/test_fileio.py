@@ -31,3 +31,17 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_make_out_dir_creates_parents_and_names_the_option(tmp_path) -> None:
+    from quadtune.core.errors import ConfigError
+    from quadtune.fileio import make_out_dir
+
+    make_out_dir(tmp_path / "a" / "b", "--out", ConfigError)
+    assert (tmp_path / "a" / "b").is_dir()
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ConfigError, match=r"^--out .*file: exists and is not a directory$"):
+        make_out_dir(blocker, "--out", ConfigError)
+    with pytest.raises(ConfigError, match=r"^--out .*file/x: cannot create the directory"):
+        make_out_dir(blocker / "x", "--out", ConfigError)
