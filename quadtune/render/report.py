@@ -163,7 +163,7 @@ def _segments(r: AnalysisResult) -> list[str]:
             ]
             out.append(
                 _table(
-                    f"{s.mode}: attitude setpoint - actual [deg]",
+                    f"{s.mode}: attitude error E = actual - setpoint [deg]",
                     ("axis", "mean", "RMS", "max"),
                     rows,
                 )
@@ -217,7 +217,9 @@ def _attitude_hover(r: AnalysisResult) -> list[str]:
         out += [
             "<section><h2>Hover segments</h2>",
             _table(
-                "Static attitude error [deg], 95 % CI", ("t [s]", "source", "n", *EULER_AXES), rows
+                "Static attitude error E = actual - setpoint [deg], 95 % CI",
+                ("t [s]", "source", "n", *EULER_AXES),
+                rows,
             ),
             "</section>",
         ]
