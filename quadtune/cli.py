@@ -1,44 +1,42 @@
 """The ``quadtune`` command line: parse arguments, call one library function, format the result.
 
 Heavy modules (scipy, matplotlib, pandas, pymavlink) are imported inside the commands so that
-``quadtune --help`` stays instant. Every :class:`~quadtune.core.errors.QuadtuneError` is turned
-into one ``error: ...`` line and the error's exit code, in :func:`main` only.
+``quadtune --help`` stays instant. Every error, quadtune's own and typer's usage errors, is
+turned into one ``error: ...`` line and its exit code in one place,
+:class:`quadtune.cli_group.Commands`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
-from typer.core import TyperGroup
 
-from quadtune.core.errors import QuadtuneError
-
-if TYPE_CHECKING:
-    from quadtune.ulog.segments import HoverThresholds
-
-
-class _Commands(TyperGroup):
-    """The command group: the one place where quadtune errors become ``error: ...`` lines."""
-
-    def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
-        try:
-            return super().invoke(ctx)
-        except QuadtuneError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            ctx.exit(exc.exit_code)
-
+from quadtune.cli_group import (
+    Commands,
+    MaxRateOpt,
+    MaxSpeedOpt,
+    MaxSpikeOpt,
+    MaxThrustStdOpt,
+    MinDurationOpt,
+    SetOpt,
+    TrimEndsOpt,
+    count_progress,
+    progress_bar,
+    thresholds,
+)
 
 app = typer.Typer(
-    cls=_Commands,
+    cls=Commands,
     name="quadtune",
     help="Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain click help: "[default: ...]" and <angle> text stay as written
+    context_settings={"max_content_width": 100},
 )
 
 
@@ -59,42 +57,6 @@ def _root(
     """Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights."""
 
 
-MaxSpeedOpt = Annotated[float, typer.Option("--max-speed", help="Hover: max speed |v|, m/s.")]
-MaxRateOpt = Annotated[
-    float, typer.Option("--max-rate", help="Hover: max body rate |omega|, deg/s.")
-]
-MaxThrustStdOpt = Annotated[
-    float, typer.Option("--max-thrust-std", help="Hover: max rolling std of the thrust.")
-]
-MinDurationOpt = Annotated[
-    float, typer.Option("--min-duration", help="Hover: min duration after trimming, s.")
-]
-TrimEndsOpt = Annotated[
-    float, typer.Option("--trim-ends", help="Hover: seconds cut at each end (transients).")
-]
-
-
-def _thresholds(
-    max_speed: float, max_rate: float, max_thrust_std: float, min_duration: float, trim_ends: float
-) -> HoverThresholds:
-    """The hover-detection thresholds from the shared command-line options."""
-    from quadtune.ulog.segments import HoverThresholds
-
-    return HoverThresholds(
-        max_speed_m_s=max_speed,
-        max_rate_deg_s=max_rate,
-        max_thrust_std=max_thrust_std,
-        min_duration_s=min_duration,
-        trim_s=trim_ends,
-    )
-
-
-SetOpt = Annotated[
-    list[str] | None,
-    typer.Option("--set", help="Override a config value: key.path=value (repeatable)."),
-]
-
-
 @app.command()
 def simulate(
     config: Annotated[
@@ -107,12 +69,19 @@ def simulate(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
+    """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots.
+
+    \b
+    Exit codes:
+      0  the run completed (outputs written)
+      2  bad option, config, --set override or output directory
+      8  the simulated vehicle diverged (the partial ULog and metrics are written)
+    """
     from quadtune.commands.simulate import run_simulation
     from quadtune.core.errors import SimulationDiverged
 
     try:
-        with _progress(enabled=not json_out) as progress:
+        with progress_bar(enabled=not json_out) as progress:
             result = run_simulation(config, out, set_ or (), progress=progress)
     except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
         _show_simulation(exc.partial, json_out, plots=not no_plots)
@@ -128,37 +97,19 @@ def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
         from quadtune.plots.simulate import save_run
 
         save_run(result)
+    from quadtune.render.simulate import simulate_renderables, simulate_warnings
+
     if json_out:
-        typer.echo(json.dumps(result.metrics, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
-        from quadtune.render.simulate import simulate_renderables
 
-        print_renderables(simulate_renderables(result.metrics, result.out_dir))
-
-
-def _progress(enabled: bool):  # type: ignore[no-untyped-def]
-    """A rich progress bar for runs over about a second (none for --json or non-TTY)."""
-    import contextlib
-    import time
-
-    if not enabled or not sys.stderr.isatty():
-        return contextlib.nullcontext(None)
-    from rich.progress import Progress
-
-    @contextlib.contextmanager
-    def bar():  # type: ignore[no-untyped-def]
-        start = time.perf_counter()
-        with Progress(transient=True, disable=False) as prog:
-            task = prog.add_task("simulating", total=1.0, visible=False)
-
-            def update(frac: float) -> None:
-                if time.perf_counter() - start > 1.0:
-                    prog.update(task, completed=frac, visible=True)
-
-            yield update
-
-    return bar()
+        items = simulate_renderables(
+            result.metrics, result.out_dir, result.overrides, result.overwritten
+        )
+        print_renderables(items)
+    for w in simulate_warnings(result.metrics):
+        typer.echo(f"warning: {w}", err=True)
 
 
 @app.command()
@@ -207,7 +158,15 @@ def sweep(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Fly many simulations over a grid and Monte Carlo draws; one results table."""
+    """Fly many simulations over a grid and Monte Carlo draws; one results table.
+
+    \b
+    Exit codes:
+      0   every run flown (a run that diverged is a row of the table, not a failure)
+      2   bad option, config, --grid/--vary value or output directory
+      8   --rerun ROW: that run diverged (its partial outputs are written)
+      21  Dask cluster unreachable, without workers, or lost mid-run
+    """
     from quadtune.commands import sweep as sw
     from quadtune.resources import scenario_path
 
@@ -223,7 +182,7 @@ def sweep(
     if rerun is not None:
         _rerun(spec, rerun, out, json_out, not no_plots)
         return
-    with _count_progress(enabled=not json_out) as progress:
+    with count_progress(enabled=not json_out) as progress:
         result = sw.sweep(
             spec, out, scheduler=scheduler, workers=workers, chunk_size=chunk, progress=progress
         )
@@ -258,29 +217,6 @@ def _rerun(spec, row: int, out: Path | None, json_out: bool, plots: bool) -> Non
     _show_simulation(result, json_out, plots)
 
 
-def _count_progress(enabled: bool):  # type: ignore[no-untyped-def]
-    """A rich progress bar with an ETA over runs (none for --json or when not on a terminal)."""
-    import contextlib
-
-    if not enabled or not sys.stderr.isatty():
-        return contextlib.nullcontext(None)
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-
-    @contextlib.contextmanager
-    def bar():  # type: ignore[no-untyped-def]
-        columns = ("runs", BarColumn(), MofNCompleteColumn(), "ETA", TimeRemainingColumn())
-        with Progress(*columns, console=Console(stderr=True), transient=True) as prog:
-            task = prog.add_task("sweep", total=None)
-
-            def update(done: int, total: int) -> None:
-                prog.update(task, completed=done, total=total)
-
-            yield update
-
-    return bar()
-
-
 @app.command()
 def design(
     config: Annotated[
@@ -312,8 +248,12 @@ def design(
 ) -> None:
     """Gains and limits from a settle time and a speed; the speed envelope of the curve.
 
-    Exit codes: 0 feasible; 2 bad option or config; 20 infeasible request (refused: the binding
-    constraint and the largest feasible value are printed, also with --json).
+    \b
+    Exit codes:
+      0   feasible (and written with --write)
+      2   bad option or config; --write path refused
+      20  infeasible request, refused: the binding constraint and the largest feasible
+          value are printed (also with --json)
     """
     import json
 
@@ -376,13 +316,28 @@ def trim(
         Path | None,
         typer.Option("--write", help="Store the offsets and hover thrust in this config's trim."),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="--write even a read-only (0444) config.")
+    ] = False,
     max_speed: MaxSpeedOpt = 0.3,
     max_rate: MaxRateOpt = 20.0,
     max_thrust_std: MaxThrustStdOpt = 0.03,
     min_duration: MinDurationOpt = 5.0,
     trim_ends: TrimEndsOpt = 1.0,
+    max_spike: MaxSpikeOpt = 0.5,
 ) -> None:
-    """Estimate preflight torque offsets and hover thrust from a hover log."""
+    """Estimate preflight torque offsets and hover thrust from a hover log.
+
+    \b
+    Exit codes:
+      0  estimated (and written with --write)
+      2  bad option or config; --window holds no sample; --write or --plot path refused
+      3  the log cannot be read (e.g. it does not exist)
+      4  not a ULog
+      5  truncated or corrupt beyond use
+      6  a needed topic is missing
+      7  never armed or airborne, no steady hover, or too few samples in the window
+    """
     import json
 
     from quadtune.commands.trim import TrimOptions, store_trim, trim_log
@@ -392,10 +347,20 @@ def trim(
 
     if compare is not None and plot is None:
         raise ConfigError(f"--compare {compare} needs --plot FILE.png to draw the comparison")
+    if plot is not None:  # output paths are checked before the work
+        from quadtune.plots.trim import plot_path
+
+        plot = plot_path(plot)
+    if write is not None:
+        from quadtune.configedit import check_config_writable
+
+        check_config_writable(write, force=force)
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
-        thresholds=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        thresholds=thresholds(
+            max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike
+        ),
     )
     run = trim_log(
         log,
@@ -408,16 +373,16 @@ def trim(
     if plot is not None:  # the plot is saved before the config is touched
         from quadtune.plots.trim import save_trim_plot
 
-        save_trim_plot(run, plot)
+        plot = save_trim_plot(run, plot)
     if write is not None:
-        run = store_trim(run, write, plot)
+        run = store_trim(run, write, plot, force=force)
     elif plot is not None:
         run = dataclasses.replace(run, plot_path=plot)
     for w in run.result.warnings:
         typer.echo(f"warning: {w}", err=True)
     doc = render_trim.trim_json(run)
     if json_out:
-        typer.echo(json.dumps(doc, indent=2))
+        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
 
@@ -498,15 +463,23 @@ def analyze(
     max_thrust_std: MaxThrustStdOpt = 0.03,
     min_duration: MinDurationOpt = 5.0,
     trim_ends: TrimEndsOpt = 1.0,
+    max_spike: MaxSpikeOpt = 0.5,
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
     Several logs or a directory give one table (one row per log and per mode segment).
 
-    Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
-    corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed;
-    21 the Dask cluster (--scheduler) unreachable or lost.
+    \b
+    Exit codes:
+      0   analysed
+      2   bad option or config; --window holds no sample
+      3   the log cannot be read (e.g. it does not exist)
+      4   not a ULog
+      5   truncated or corrupt (results of the valid part are printed when there are any)
+      6   a needed topic is missing
+      7   never armed or never airborne
+      12  many logs: some could not be analysed
+      21  many logs, --scheduler: the Dask cluster is unreachable or lost the work
     """
     from quadtune.commands.analyze import AnalyzeOptions
     from quadtune.commands.flown import FlownOptions
@@ -516,7 +489,7 @@ def analyze(
         config=config,
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
-        hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        hover=thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends, max_spike),
         flown=FlownOptions(band_m=band, hold_s=hold),
     )
     from quadtune.cli_analyze import analyze_many, analyze_one, check_outputs, review_fetcher
@@ -601,7 +574,17 @@ def upload(
     ] = None,
     set_: SetOpt = None,
 ) -> None:
-    """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
+    """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback).
+
+    \b
+    Exit codes:
+      0   uploaded and verified, nothing to change, or a dry run / export
+      1   declined at the prompt: nothing written
+      2   bad option, config, map, value or .params file
+      9   link error (cannot open the URL)
+      10  timeout: no heartbeat, or the vehicle stopped answering
+      11  the vehicle refuses: armed, missing names, type mismatch, value read back different
+    """
     import json
 
     from quadtune.commands import upload as up
@@ -652,7 +635,7 @@ def upload(
             on_event=say,
         )
     if json_out:
-        typer.echo(json.dumps(render_up.upload_json(res), indent=2))
+        typer.echo(json.dumps(render_up.upload_json(res), indent=2, allow_nan=False))
     else:
         if res.target is not None and (dry_run or yes or not res.written):
             show_changes(res.changes)
@@ -725,7 +708,20 @@ def fly(
     ] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Fly the law on PX4 in OFFBOARD mode (SET_ATTITUDE_TARGET), serving TRJ_* live."""
+    """Fly the law on PX4 in OFFBOARD mode (SET_ATTITUDE_TARGET), serving TRJ_* live.
+
+    Every stop is printed with its time and reason.
+
+    \b
+    Exit codes:
+      0    --duration reached
+      2    bad option or config
+      9    link error;  10 no heartbeat;  11 the vehicle refuses
+      12   mode change (pilot, ground station or failsafe): fly stops at once
+      13   position stream lost;  14 estimate invalid;  15 outside the fence
+      16   tilt or thrust limit held too long;  17 engaging failed
+      130  interrupted (SIGINT/SIGTERM)
+    """
     import json
 
     from quadtune.commands.fly import FlyOptions
@@ -797,9 +793,13 @@ def sitl(
 ) -> None:
     """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
 
-    Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
-    config or output directory; 3 the ULog could not be written; 8 the simulated vehicle
-    diverged (ULog written); 9 a UDP port cannot be bound.
+    \b
+    Exit codes:
+      0  stopped by SIGINT/SIGTERM or --duration (ULog written)
+      2  bad option, config or output directory
+      3  the ULog could not be written
+      8  the simulated vehicle diverged (ULog written)
+      9  a UDP port cannot be bound
     """
     import json
     import signal
@@ -844,7 +844,7 @@ def sitl(
 
 
 def main() -> None:
-    """Console-script entry point; usage errors are typer's, quadtune errors :class:`_Commands`'."""
+    """Console-script entry point; every error becomes one line in :class:`Commands`."""
     app()
 
 

@@ -9,25 +9,40 @@ is safe against crashes and bad values:
    (a value the loader would reject is never stored);
 2. a backup of the previous file is written next to it (``<name>.<UTC time>.bak``), complete,
    with the config's permissions;
-3. the new text replaces the config through :func:`quadtune.fileio.atomic_write_text` (a temp
+3. the new text replaces the config through :func:`quadtune.fileio.atomic_write_bytes` (a temp
    file, fsync, ``os.replace``), so the config is always either the old or the new file, never
    half of one.
+
+A symlinked config is written through: the link's target gets the values (and the backup sits
+beside the target), the link stays a link. A key that is a YAML alias of another value
+(``*zero``) gets a value of its own; the anchored value is left as it was, and an anchored
+section is refused. A read-only config (no write bit for its owner) is refused unless forced;
+CRLF line endings are kept. :func:`check_config_writable` runs the file checks alone, before
+any work.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import stat
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from quadtune.core.errors import ConfigError
-from quadtune.fileio import atomic_write_bytes, atomic_write_text
+from quadtune.fileio import atomic_write_bytes
 
-__all__ = ["TrimChange", "WriteSummary", "write_trim", "write_values", "backup_path_for"]
+__all__ = [
+    "TrimChange",
+    "WriteSummary",
+    "write_trim",
+    "write_values",
+    "backup_path_for",
+    "check_config_writable",
+]
 
 #: Decimals stored: torques to 1e-6 N*m, hover thrust to 1e-4.
 TORQUE_DECIMALS = 6
@@ -56,6 +71,8 @@ class WriteSummary:
     path: Path
     backup_path: Path
     changes: tuple[TrimChange, ...]
+    target: Path | None = None  # the file written when ``path`` is a symlink
+    kept: tuple[str, ...] = ()  # keys (``torque_frd_nm[1]``) left as they were on purpose
 
 
 def backup_path_for(path: Path, now: datetime | None = None) -> Path:
@@ -129,27 +146,61 @@ def _load(path: Path, text: str, what: str) -> Any:
     return data
 
 
+def check_config_writable(path: Path | str, *, force: bool = False) -> Path:
+    """The file ``--write`` will replace (a symlink's target), or a :class:`ConfigError`.
+
+    Checked before any work: the config exists and is a regular file, it is not read-only
+    (unless ``force``), and its directory accepts the temp file and the backup.
+    """
+    import os
+
+    path = Path(path)
+    target = path.resolve() if path.is_symlink() else path
+    if not target.exists():
+        raise ConfigError(f"{path}: config file not found; --write needs an existing config")
+    if not target.is_file():
+        raise ConfigError(f"{path}: expected a regular file to --write, got a directory or device")
+    mode = stat.S_IMODE(target.stat().st_mode)
+    if not force and not mode & stat.S_IWUSR:
+        raise ConfigError(
+            f"{path}: the config is read-only (mode {mode:04o}); make it writable or pass --force"
+        )
+    folder = target.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(
+            f"{path}: cannot write in {folder} (no write permission for the new file and its"
+            " backup); nothing was changed"
+        )
+    return target
+
+
 def write_trim(
     path: Path | str,
-    torque_frd_nm: tuple[float, float, float] | None,
+    torque_frd_nm: tuple[float | None, float | None, float | None] | None,
     hover_thrust: float | None,
     *,
     backup_path: Path | None = None,
+    force: bool = False,
 ) -> WriteSummary:
     """Set the config's trim section to ``torque_frd_nm`` and ``hover_thrust`` (None: keep).
 
-    Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a readable
-    YAML mapping or the new values would not load.
+    An axis given as None keeps the config's value (0 when it has none). Raises
+    :class:`ConfigError` (and leaves the file untouched) when the file is not a readable YAML
+    mapping, is read-only (unless ``force``), its directory is not writable, or the new values
+    would not load.
     """
     values: dict[str, Any] = {}
+    kept: tuple[str, ...] = ()
     if torque_frd_nm is not None:
-        new = [round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
-        if len(new) != 3:
-            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(new)}")
+        if len(torque_frd_nm) != 3:
+            raise ConfigError(f"trim.torque_frd_nm: expected 3 values, got {len(torque_frd_nm)}")
+        new = [None if v is None else round(float(v), TORQUE_DECIMALS) + 0.0 for v in torque_frd_nm]
         values["trim.torque_frd_nm"] = new
+        kept = tuple(f"torque_frd_nm[{i}]" for i, v in enumerate(new) if v is None)
     if hover_thrust is not None:
         values["trim.hover_thrust"] = round(float(hover_thrust), THRUST_DECIMALS)
-    return write_values(path, values, "trim", backup_path=backup_path)
+    summary = write_values(path, values, "trim", backup_path=backup_path, force=force)
+    return WriteSummary(summary.path, summary.backup_path, summary.changes, summary.target, kept)
 
 
 def write_values(
@@ -158,36 +209,44 @@ def write_values(
     what: str,
     *,
     backup_path: Path | None = None,
+    force: bool = False,
 ) -> WriteSummary:
     """Set dotted keys (``gains.k_f``, ``trim.torque_frd_nm``) in a config, comments kept.
 
     Sections are created when missing; a list replaces an existing list of the same length in
     place (its flow style and comments stay). ``what`` names the values in messages ("trim",
     "design"). Raises :class:`ConfigError` (and leaves the file untouched) when the file is not a
-    readable YAML mapping or the new values would not load; otherwise the backup is written
-    first, then the config.
+    readable YAML mapping, fails :func:`check_config_writable`, or the new values would not load;
+    otherwise the backup is written first, then the config. A list value may hold None: that
+    element keeps the config's value.
     """
     path = Path(path)
+    target = check_config_writable(path, force=force)
     try:
-        original = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(
-            f"{path}: config file not found; --write needs an existing config"
-        ) from None
+        original = target.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
-    _check_loads(path, what)
+    _check_loads(target, what)
+    crlf = b"\r\n" in original
     data = _load(path, original.decode("utf-8"), what)
     changes = tuple(_set(data, path, key, value) for key, value in values.items())
     buf = io.StringIO()
     _yaml().dump(data, buf)
     text = buf.getvalue()
     _validate(text, path, what)
-    mode = stat.S_IMODE(path.stat().st_mode)
-    backup = backup_path or backup_path_for(path)
-    atomic_write_bytes(backup, original, mode)  # the backup first, complete
-    atomic_write_text(path, text, mode)  # then the config, in one os.replace
-    return WriteSummary(path, backup, changes)
+    if crlf:
+        text = text.replace("\r\n", "\n").replace("\n", "\r\n")
+    mode = stat.S_IMODE(target.stat().st_mode)
+    backup = backup_path or backup_path_for(target)
+    try:
+        atomic_write_bytes(backup, original, mode)  # the backup first, complete
+        atomic_write_bytes(target, text.encode("utf-8"), mode)  # then the config: one os.replace
+    except OSError as exc:
+        raise ConfigError(
+            f"{path}: cannot write the config or its backup in {target.parent}"
+            f" ({exc.strerror}); the config is unchanged"
+        ) from None
+    return WriteSummary(path, backup, changes, target if target != path else None)
 
 
 def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
@@ -204,6 +263,12 @@ def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
         elif not isinstance(child, dict):
             where = ".".join(sections[: depth + 1])
             raise ConfigError(f"{path}: {where}: expected a mapping, got {type(child).__name__}")
+        elif (anchor := _anchor(child)) is not None:
+            where = ".".join(sections[: depth + 1])
+            raise ConfigError(
+                f"{path}: {where}: is anchored (&{anchor}) and may be shared with other"
+                f" sections; write {where} out in full, then --write"
+            )
         node = child
     old = node.get(name)
     section, _, rest = key.partition(".")
@@ -213,16 +278,33 @@ def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
         else TrimChange(key, _plain(old), value)
     )
     if isinstance(value, list | tuple):
-        if isinstance(old, CommentedSeq) and len(old) == len(value):
+        value = _merged(old, value)
+        change = dataclasses.replace(change, new=value)
+        aliased = _anchor(old) is not None
+        if isinstance(old, CommentedSeq) and len(old) == len(value) and not aliased:
             for i, v in enumerate(value):  # in place: keeps the sequence's style and comments
                 old[i] = v
-        else:
+        else:  # a new sequence; an alias (*zero) no longer shares the anchored value
+            if aliased:  # the anchor stays in the file even if nothing refers to it any more
+                old.yaml_set_anchor(_anchor(old), always_dump=True)
             seq = CommentedSeq(list(value))
             seq.fa.set_flow_style()
             node[name] = seq
     else:
         node[name] = value
     return change
+
+
+def _anchor(node: Any) -> str | None:
+    """The YAML anchor (``&zero``) of a round-trip node, or None."""
+    value = getattr(getattr(node, "anchor", None), "value", None)
+    return None if value is None else str(value)
+
+
+def _merged(old: Any, value: Sequence[Any]) -> list[Any]:
+    """``value`` with each None replaced by the old element (0.0 without one)."""
+    base = _plain(old) if isinstance(old, list) and len(old) == len(value) else None
+    return [(0.0 if base is None else base[i]) if v is None else v for i, v in enumerate(value)]
 
 
 def _check_loads(path: Path, what: str) -> None:

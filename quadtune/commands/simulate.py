@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
 from quadtune.core.errors import SimulationDiverged
+from quadtune.core.numbers import json_safe
 from quadtune.core.params import Scenario
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
@@ -29,6 +30,8 @@ class SimulationOutput:
     metrics: dict[str, Any]
     files: tuple[Path, ...]
     sim: SimResult
+    overrides: tuple[str, ...] = ()  # the --set overrides applied, as given
+    overwritten: tuple[Path, ...] = ()  # files of an earlier run this one replaced
 
 
 def default_out_dir(config: Path) -> Path:
@@ -49,7 +52,9 @@ def run_simulation(
     config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
-    return simulate_scenario(scenario, out, config.stem, progress, source=str(config))
+    return simulate_scenario(
+        scenario, out, config.stem, progress, source=str(config), overrides=overrides
+    )
 
 
 def simulate_scenario(
@@ -58,6 +63,7 @@ def simulate_scenario(
     name: str,
     progress: Callable[[float], None] | None = None,
     source: str | None = None,
+    overrides: Sequence[str] = (),
 ) -> SimulationOutput:
     """Fly a validated scenario; write ``out/<name>.ulg`` and ``out/metrics.json``.
 
@@ -68,11 +74,13 @@ def simulate_scenario(
     from quadtune.sim.metrics import fly
 
     out.mkdir(parents=True, exist_ok=True)
-    result, metrics = fly(scenario, progress)
+    result, raw = fly(scenario, progress)
+    metrics = json_safe(raw)
     files = [out / f"{name}.ulg", out / "metrics.json"]
+    overwritten = tuple(f for f in files if f.exists())
     write_sim_ulog(result, files[0])
     write_json_atomic(files[1], metrics)
-    output = SimulationOutput(out, metrics, tuple(files), result)
+    output = SimulationOutput(out, metrics, tuple(files), result, tuple(overrides), overwritten)
     if metrics["diverged"]:
         msg = f"{source or name}: simulation stopped {metrics['diverged']}; partial log kept"
         raise SimulationDiverged(msg, partial=output)
@@ -80,5 +88,5 @@ def simulate_scenario(
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON atomically, so a crash never leaves half a file."""
-    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+    """Write JSON atomically, so a crash never leaves half a file; NaN is never written."""
+    atomic_write_text(path, json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
