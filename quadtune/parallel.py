@@ -103,7 +103,13 @@ def dask_client(
 
     # the workers' statistical profiler samples every thread's stack every 10 ms: on
     # Python-heavy tasks (pyulog, pandas) it cost about 15 % more CPU (40 logs of analyze)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # fork, not spawn: a forked worker inherits the imported modules (numba, pyulog, pandas)
+    # instead of importing them again (1.5-2 s of CPU per worker, measured on analyze)
+    settings = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.worker.multiprocessing-method": "fork",
+    }
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
