@@ -107,6 +107,12 @@ def simulate(
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json on stdout.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
     set_: SetOpt = None,
+    no_limits: Annotated[
+        bool,
+        typer.Option(
+            "--no-limits", help="Run even when the estimate is beyond the memory or time limit."
+        ),
+    ] = False,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots."""
     from quadtune.commands.simulate import run_simulation
@@ -114,7 +120,9 @@ def simulate(
 
     try:
         with _progress(enabled=not json_out) as progress:
-            result = run_simulation(config, out, set_ or (), progress=progress)
+            result = run_simulation(
+                config, out, set_ or (), progress=progress, limits=not no_limits
+            )
     except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
         _show_simulation(exc.partial, json_out, plots=not no_plots)
         raise
@@ -130,7 +138,7 @@ def _show_simulation(result: Any, json_out: bool, plots: bool) -> None:
 
         save_run(result)
     if json_out:
-        typer.echo(json.dumps(result.metrics, indent=2))
+        typer.echo(json.dumps(result.metrics, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
         from quadtune.render.simulate import simulate_renderables
@@ -238,7 +246,7 @@ def trim(
         typer.echo(f"warning: {w}", err=True)
     doc = render_trim.trim_json(run)
     if json_out:
-        typer.echo(json.dumps(doc, indent=2))
+        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
     else:
         from quadtune.render import print_renderables
 

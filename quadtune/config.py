@@ -21,8 +21,10 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin
@@ -52,33 +54,85 @@ def _yaml() -> Any:
     return y
 
 
+#: The guard of every YAML file quadtune reads (scenarios, the parameter map): at most this
+#: many bytes, this many levels of nesting and this many values once aliases are expanded.
+MAX_YAML_BYTES = 1 << 20
+MAX_YAML_DEPTH = 50
+MAX_YAML_VALUES = 100_000
+
+
 def parse_yaml(text: str, source: str) -> Any:
-    """The data of a YAML text, or a ConfigError naming ``source`` and the line."""
+    """The data of a YAML text, or a ConfigError naming ``source`` and the line.
+
+    Bounded: nesting deeper than :data:`MAX_YAML_DEPTH`, aliases that refer to themselves and
+    more than :data:`MAX_YAML_VALUES` values with aliases expanded (an alias bomb) are refused.
+    """
     from ruamel.yaml.error import YAMLError
 
+    y = _yaml()
+    y.max_depth = MAX_YAML_DEPTH
     try:
-        return _yaml().load(text)
+        with warnings.catch_warnings():  # YAML 1.1's "1e9" is taken as the number it spells
+            warnings.simplefilter("ignore")
+            data = y.load(text)
     except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "invalid YAML"
+        if "maximum depth" in problem:
+            problem = f"nested deeper than {MAX_YAML_DEPTH} levels"
         raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: nested deeper than {MAX_YAML_DEPTH} levels") from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
+        raise ConfigError(f"{source}: a value cannot be read ({_clip(str(exc))})") from None
+    _check_shape(data, source)
+    return data
+
+
+def _check_shape(data: Any, source: str) -> None:
+    """Refuse a self-referring alias, and more than MAX_YAML_VALUES values (aliases expanded)."""
+    count = 0
+    stack: list[tuple[Any, tuple[int, ...]]] = [(data, ())]
+    while stack:
+        node, ancestors = stack.pop()
+        count += 1
+        if count > MAX_YAML_VALUES:
+            raise ConfigError(
+                f"{source}: more than {MAX_YAML_VALUES} values once aliases are expanded"
+                " (an alias bomb?)"
+            )
+        if isinstance(node, dict | list):
+            if id(node) in ancestors:
+                raise ConfigError(f"{source}: an alias refers to itself (a recursive anchor)")
+            inner = (*ancestors, id(node))
+            items = [*node.keys(), *node.values()] if isinstance(node, dict) else node
+            stack.extend((v, inner) for v in items)
 
 
 def read_yaml(path: Path, what: str = "config file") -> dict[str, Any]:
-    """The YAML mapping at ``path``, or a ConfigError naming the file (``what`` it is)."""
+    """The YAML mapping at ``path``, or a ConfigError naming the file (``what`` it is).
+
+    The one function that reads a YAML file: a regular file of at most :data:`MAX_YAML_BYTES`,
+    UTF-8 (a byte-order mark is allowed), then :func:`parse_yaml`'s bounds.
+    """
+    from quadtune.fileio import read_regular
+
+    data = read_regular(path, what, MAX_YAML_BYTES, ConfigError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: {what} not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror})") from None
-    data = parse_yaml(text, str(path))
-    if data is None:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"{path}: the {what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset"
+            f" {exc.start}, line {line})"
+        ) from None
+    raw = parse_yaml(text, str(path))
+    if raw is None:
         return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of sections, got {type(data).__name__}")
-    return data
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections, got {type(raw).__name__}")
+    return raw
 
 
 def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set") -> None:
@@ -237,11 +291,7 @@ def _convert(tp: Any, value: Any, keypath: str, source: str) -> Any:
             for k, v in value.items()
         }
     if tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{source}: {keypath}: expected a number, got {_show(value)}")
-        if not math.isfinite(value):
-            raise ConfigError(f"{source}: {keypath}: expected a finite number, got {value}")
-        return float(value)
+        return _convert_float(value, keypath, source)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{source}: {keypath}: expected an integer, got {_show(value)}")
@@ -255,6 +305,27 @@ def _convert(tp: Any, value: Any, keypath: str, source: str) -> Any:
             raise ConfigError(f"{source}: {keypath}: expected a string, got {_show(value)}")
         return value
     raise ConfigError(f"{source}: {keypath}: unsupported type {tp}")  # pragma: no cover
+
+
+#: A decimal number as a person writes it; YAML 1.1 (``%YAML 1.1``) reads ``1e9`` as a string.
+_NUMBER_TEXT = re.compile(r"[-+]?(?:\d[\d_]*\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _convert_float(value: Any, keypath: str, source: str) -> float:
+    """A finite float from a number, or from a string that spells a decimal number."""
+    if isinstance(value, str) and _NUMBER_TEXT.fullmatch(value.strip()):
+        value = float(value.replace("_", ""))
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{source}: {keypath}: expected a number, got {_show(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ConfigError(
+            f"{source}: {keypath}: expected a finite number (|x| < 1.8e308), got {_show(value)}"
+        )
+    return number
 
 
 def _convert_tuple(args: tuple[Any, ...], value: Any, keypath: str, source: str) -> tuple[Any, ...]:
@@ -295,10 +366,17 @@ def _check_range(meta: Mapping[str, Any], value: Any, keypath: str, source: str)
 
 
 def _show(value: Any) -> str:
+    """A value for an error line, at most about 80 characters."""
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
+        return _clip("[" + ", ".join(_show(v) for v in value[:8]) + "]")
     if isinstance(value, float):
         return f"{value:g}"
     if isinstance(value, dict):
         return "a mapping"
-    return repr(value)
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    return _clip(repr(value))
+
+
+def _clip(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."

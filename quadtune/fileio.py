@@ -48,3 +48,54 @@ def atomic_write_bytes(path: Path | str, data: bytes, mode: int | None = None) -
 def atomic_write_text(path: Path | str, text: str, mode: int | None = None) -> None:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"), mode)
+
+
+def read_regular(
+    path: Path | str, what: str, max_bytes: int, error: type[Exception] = ValueError
+) -> bytes:
+    """The bytes of the regular file at ``path``, at most ``max_bytes``, or ``error``.
+
+    Refuses what is not a regular file (a FIFO or a device would block or never end) before
+    opening it, opens without blocking, checks again on the open handle and never reads more
+    than ``max_bytes + 1`` bytes. Messages name the file and ``what`` it is.
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: the {what} is not a regular file ({_kind(st.st_mode)})")
+    if st.st_size > max_bytes:
+        raise error(f"{path}: the {what} is {st.st_size} bytes; the limit is {max_bytes} bytes")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # replaced since the stat
+            raise error(f"{path}: the {what} is not a regular file")
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: the {what} is over the limit of {max_bytes} bytes")
+    return data
+
+
+def _kind(mode: int) -> str:
+    import stat
+
+    kinds = (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "not a plain file")

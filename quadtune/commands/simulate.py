@@ -12,11 +12,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
-from quadtune.core.errors import SimulationDiverged
+from quadtune.core.errors import ConfigError, SimulationDiverged
 from quadtune.fileio import atomic_write_text
 from quadtune.resources import scenario_path
 
 if TYPE_CHECKING:
+    from quadtune.core.params import Scenario
     from quadtune.sim.run import SimResult
 
 
@@ -40,10 +41,12 @@ def run_simulation(
     out_dir: Path | None = None,
     overrides: Sequence[str] = (),
     progress: Callable[[float], None] | None = None,
+    limits: bool = True,
 ) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged.
 
     A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
+    With ``limits``, a run estimated beyond the memory or time limit is refused before it starts.
     """
     from quadtune.commands.sim_ulog import write_sim_ulog
     from quadtune.sim.metrics import compute_metrics
@@ -51,6 +54,8 @@ def run_simulation(
 
     config = scenario_path(Path(config))
     scenario = load_config(config, overrides)
+    if limits:
+        check_run_size(scenario, str(config))
     out = out_dir if out_dir is not None else default_out_dir(config)
     out.mkdir(parents=True, exist_ok=True)
     result = simulate(scenario, progress)
@@ -65,6 +70,21 @@ def run_simulation(
     return output
 
 
+def check_run_size(scenario: Scenario, source: str) -> None:
+    """A ConfigError with the estimate when the run is beyond the memory or time limit."""
+    from quadtune.sim.run import estimate_run
+
+    est = estimate_run(scenario)
+    over = est.over_limits()
+    if over is not None:
+        sim = scenario.simulation
+        raise ConfigError(
+            f"{source}: the run would need {over}: {est.steps:.3g} steps of dt_s={sim.dt_s:g} s"
+            f" over duration_s={sim.duration_s:g} s, {est.log_rows:.3g} logged rows;"
+            " shorten it, or pass --no-limits to run it anyway"
+        )
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     """Write JSON atomically, so a crash never leaves half a file."""
-    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")

@@ -44,10 +44,17 @@ def parse(text: str, where: str = "trajectory.expression") -> Node:
         raise ConfigError(f"{where}: formula longer than {MAX_LENGTH} characters")
     try:
         tree = ast.parse(text.strip(), mode="eval")
-    except (SyntaxError, ValueError) as exc:
-        msg = getattr(exc, "msg", str(exc))
+    except (SyntaxError, ValueError, MemoryError, RecursionError) as exc:
+        msg = getattr(exc, "msg", None) or "nested too deeply"
         raise ConfigError(f"{where}: cannot parse {text!r}: {msg}") from None
-    return _convert(tree.body, where, 0)
+    try:
+        return _convert(tree.body, where, 0)
+    except FoldError as exc:
+        raise ConfigError(f"{where}: {text!r}: {exc}") from None
+
+
+class FoldError(ConfigError):
+    """A constant part of a formula has no finite real value (overflow, domain, 1/0)."""
 
 
 def _refuse(node: ast.AST, where: str, what: str) -> ConfigError:
@@ -66,7 +73,13 @@ def _convert(node: ast.AST, where: str, depth: int) -> Node:
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, int | float):
             raise _refuse(node, where, f"constant {node.value!r}")
-        return ("c", float(node.value))
+        try:
+            value = float(node.value)
+        except OverflowError:  # an integer literal beyond the float range
+            value = math.inf
+        if not math.isfinite(value):
+            raise FoldError(f"the number at column {node.col_offset + 1} overflows")
+        return ("c", value)
     if isinstance(node, ast.Name):
         if node.id in ("x", "y"):
             return (node.id,)
@@ -133,20 +146,31 @@ def simplify(n: Node) -> Node:
             return ("c", -a[1])
         return a[1] if a[0] == "neg" else n
     if op == "fn" and _is_c(n[2]):
-        return ("c", float(_MATH1[n[1]](n[2][1])))
+        return ("c", _finite(_MATH1[n[1]](n[2][1]), n))
     return n
 
 
+def _finite(value: float, n: Node) -> float:
+    """A folded constant, or a FoldError naming the subexpression ``n``."""
+    if not math.isfinite(value):
+        what = "is not a finite real number" if math.isnan(value) else "overflows"
+        raise FoldError(f"the constant part {to_text(n)} {what}")
+    return value
+
+
 def _apply2(op: str, a: float, b: float) -> float:
+    n = (op, ("c", a), ("c", b))
     if op == "+":
-        return a + b
+        return _finite(a + b, n)
     if op == "-":
-        return a - b
+        return _finite(a - b, n)
     if op == "*":
-        return a * b
+        return _finite(a * b, n)
     if op == "/":
-        return a / b if b != 0.0 else math.copysign(math.inf, a) if a else math.nan
-    return float(a**b) if not (a < 0 and b != int(b)) else math.nan
+        if b == 0.0:
+            raise FoldError(f"the constant part {to_text(n)} divides by zero")
+        return _finite(_div_s(a, b), n)
+    return _finite(_pow_s(a, b), n)
 
 
 def _add(a: Node, b: Node) -> Node:
@@ -246,17 +270,50 @@ def _sign(v: float) -> float:
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
+def _ieee(g: Callable[[float], float]) -> Callable[[float], float]:
+    """``g`` with IEEE results instead of exceptions: NaN off its domain, inf on overflow."""
+
+    def f(u: float) -> float:
+        try:
+            return g(u)
+        except ValueError:  # math domain error: log(-1), sqrt(-1)
+            return math.nan
+        except OverflowError:  # exp(1000), sinh(-1000)
+            return math.copysign(math.inf, u) if g is math.sinh else math.inf
+
+    return f
+
+
+def _div_s(a: float, b: float) -> float:
+    """a / b for floats with IEEE results (inf or NaN for b = 0)."""
+    try:
+        return a / b
+    except ZeroDivisionError:
+        return math.copysign(math.inf, a) * math.copysign(1.0, b) if a else math.nan
+
+
+def _pow_s(a: float, b: float) -> float:
+    """a ** b for floats, real like numpy's: NaN for a < 0 and fractional b, inf on overflow."""
+    try:
+        r = a**b
+    except OverflowError:
+        return math.inf if a > 0 or float(b).is_integer() and b % 2 == 0 else -math.inf
+    except ZeroDivisionError:  # 0 ** negative
+        return math.inf
+    return math.nan if isinstance(r, complex) else float(r)
+
+
 _MATH1: dict[str, Callable[[float], float]] = {
-    "sin": math.sin,
-    "cos": math.cos,
-    "tan": math.tan,
-    "exp": math.exp,
-    "log": math.log,
-    "sqrt": math.sqrt,
+    "sin": _ieee(math.sin),
+    "cos": _ieee(math.cos),
+    "tan": _ieee(math.tan),
+    "exp": _ieee(math.exp),
+    "log": _ieee(math.log),
+    "sqrt": _ieee(math.sqrt),
     "abs": abs,
     "atan": math.atan,
-    "sinh": math.sinh,
-    "cosh": math.cosh,
+    "sinh": _ieee(math.sinh),
+    "cosh": _ieee(math.cosh),
     "tanh": math.tanh,
     "sign": _sign,
 }
@@ -285,6 +342,8 @@ _OPS2: dict[str, Callable[[Any, Any], Any]] = {
     "^": lambda a, b: a**b,
     "sq": lambda a, b: a * a,
 }
+#: The scalar (``math``) tape's operators: IEEE results, never an exception or a complex.
+_OPS2_S: dict[str, Callable[[Any, Any], Any]] = {**_OPS2, "/": _div_s, "^": _pow_s}
 
 
 def compile_tape(
@@ -297,6 +356,7 @@ def compile_tape(
     """
     f1 = _NP1 if vectorised else _MATH1
     f2 = _NP2 if vectorised else _MATH2
+    ops = _OPS2 if vectorised else _OPS2_S
     slots: dict[Node, int] = {("x",): 0, ("y",): 1}
     template: list[Any] = [0.0, 0.0]
     program: list[tuple[int, Callable[[Any, Any], Any], int, int]] = []
@@ -319,9 +379,9 @@ def compile_tape(
             fn, a, b = f2[n[1]], slot(n[2]), slot(n[3])
         elif op == "^" and n[2] == ("c", 2.0):
             a = b = slot(n[1])
-            fn = _OPS2["sq"]
+            fn = ops["sq"]
         else:
-            fn, a, b = _OPS2[op], slot(n[1]), slot(n[2])
+            fn, a, b = ops[op], slot(n[1]), slot(n[2])
         template.append(0.0)
         slots[n] = len(template) - 1
         program.append((slots[n], fn, a, b))

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 from numpy.typing import ArrayLike
 
-__all__ = ["finite_or_none", "finite_list"]
+__all__ = ["finite_or_none", "finite_list", "finite_tree"]
 
 
 def finite_or_none(x: float | None) -> float | None:
@@ -27,3 +28,14 @@ def finite_list(xs: Iterable[float] | ArrayLike) -> list[float | None]:
     import numpy as np
 
     return [finite_or_none(x) for x in np.asarray(xs, dtype=float).ravel()]
+
+
+def finite_tree(doc: Any) -> Any:
+    """A copy of a JSON document (dicts, lists, numbers) with every non-finite float ``None``."""
+    if isinstance(doc, dict):
+        return {k: finite_tree(v) for k, v in doc.items()}
+    if isinstance(doc, list | tuple):
+        return [finite_tree(v) for v in doc]
+    if isinstance(doc, float):
+        return finite_or_none(doc)
+    return doc

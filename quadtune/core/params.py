@@ -27,8 +27,10 @@ def _pos(default: float, **kw: float) -> float:
 class Vehicle:
     """Rigid-body and motor parameters (SI)."""
 
-    mass_kg: float = _pos(1.0)
-    inertia_kg_m2: Vec3 = field(default=(0.0110, 0.0110, 0.0210), metadata={"gt": 0.0})
+    mass_kg: float = _pos(1.0, ge=1e-3, le=1e4)  # a quadrotor: 1 g to 10 t
+    inertia_kg_m2: Vec3 = field(
+        default=(0.0110, 0.0110, 0.0210), metadata={"gt": 0.0, "ge": 1e-9, "le": 1e6}
+    )
     arm_length_m: float = _pos(0.17)
     moment_coeff_m: float = _pos(0.016)  # lambda: yaw torque per newton of rotor thrust
     motor_max_thrust_n: float = _pos(6.0)
@@ -142,7 +144,8 @@ class Controller:
 class Trim:
     """Preflight trim: torque offsets added to the commands, and PX4's MPC_THR_HOVER."""
 
-    torque_frd_nm: Vec3 = (0.0, 0.0, 0.0)
+    # a trim offsets small torques; beyond 100 N m it is not a trim
+    torque_frd_nm: Vec3 = field(default=(0.0, 0.0, 0.0), metadata={"ge": -100.0, "le": 100.0})
     hover_thrust: float | None = field(default=None, metadata={"gt": 0.0, "lt": 1.0})
 
 
@@ -165,7 +168,7 @@ class Simulation:
     control_rate_hz: float = _pos(250.0)
     dt_s: float = _pos(0.001)  # fixed integration step
     log_rate_hz: float = _pos(50.0)
-    seed: int = 0
+    seed: int = field(default=0, metadata={"ge": 0, "le": 2**64 - 1})  # numpy's seed range
     steady_start_s: float | None = field(default=None, metadata={"ge": 0.0})
     bound_m: float = _pos(50.0)  # leaving |pos| > bound_m in any axis stops the run
 

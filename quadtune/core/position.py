@@ -122,7 +122,8 @@ class PositionController:
             gn = 0.0
         if not gn > 1e-9:
             raise TrajectoryError(
-                f"trajectory: the vehicle reached x={x:.3f}, y={y:.3f} m where grad f = 0 "
+                f"trajectory: f = {self.curve.formula}: the vehicle reached x={x:.3f}, y={y:.3f} m"
+                " where grad f = 0 "
                 "(e.g. the centre of a squared circle); use a distance-like form such as r - R"
             )
         nx, ny = fx / gn, fy / gn

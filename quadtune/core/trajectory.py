@@ -83,16 +83,21 @@ class Curve:
         self.bounds_m = bounds_m
         self.where = where
         node = expr.parse(formula, f"{where}.expression")
-        fx, fy = expr.diff(node, "x"), expr.diff(node, "y")
-        nodes = (node, fx, fy, expr.diff(fx, "x"), expr.diff(fx, "y"), expr.diff(fy, "y"))
+        try:
+            fx, fy = expr.diff(node, "x"), expr.diff(node, "y")
+            nodes = (node, fx, fy, expr.diff(fx, "x"), expr.diff(fx, "y"), expr.diff(fy, "y"))
+        except expr.FoldError as exc:
+            msg = f"{where}.expression: {formula!r}: {exc} (in a derivative)"
+            raise TrajectoryError(msg) from None
         self._tape = expr.compile_tape(nodes)
         self._tape1 = expr.compile_tape(nodes[:3])
         self._vtape = expr.compile_tape(nodes, vectorised=True)
         self._vtape0 = expr.compile_tape(nodes[:1], vectorised=True)
-        self.points_m, self.closed = _trace(self, start_hint_m)
-        self._check_gradient()
-        if self.closed:
-            _check_self_crossing(self)
+        with np.errstate(all="ignore"):  # NaN and inf off the formula's domain are checked here
+            self.points_m, self.closed = _trace(self, start_hint_m)
+            self._check_gradient()
+            if self.closed:
+                _check_self_crossing(self)
         seg = np.diff(self.points_m, axis=0)
         self.length_m = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
         self._orientation = _orientation(self.points_m) if self.closed else 0.0
@@ -196,7 +201,8 @@ class Curve:
         if not np.isfinite(g).all() or g[i] <= 1e-6 * max(scale, 1e-12):
             x, y = self.points_m[i]
             raise TrajectoryError(
-                f"{self.where}: the gradient of f vanishes on the path near x={x:.4g}, y={y:.4g} m "
+                f"{self.where}: f = {self.formula}: the gradient of f vanishes on the path near"
+                f" x={x:.4g}, y={y:.4g} m "
                 f"(|grad f| = {g[i]:.3g}); the law needs grad f != 0 on f = 0"
             )
 
@@ -279,7 +285,7 @@ def _march(curve: Curve, start: F64, sign: float, h_max: float) -> tuple[F64, bo
         g = math.hypot(fx, fy)
         if not g > 0.0:
             raise TrajectoryError(
-                f"{curve.where}: the gradient of f vanishes on the path near "
+                f"{curve.where}: f = {curve.formula}: the gradient of f vanishes on the path near "
                 f"x={p[0]:.4g}, y={p[1]:.4g} m; the law needs grad f != 0 on f = 0"
             )
         kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
@@ -289,7 +295,8 @@ def _march(curve: Curve, start: F64, sign: float, h_max: float) -> tuple[F64, bo
         q = _newton_onto_s(curve, p + h * t, 3)
         if not np.isfinite(q).all() or np.hypot(*(q - p)) > 3 * h:
             raise TrajectoryError(
-                f"{curve.where}: cannot follow f = 0 near x={p[0]:.4g}, y={p[1]:.4g} m "
+                f"{curve.where}: f = {curve.formula}: cannot follow f = 0 near"
+                f" x={p[0]:.4g}, y={p[1]:.4g} m "
                 "(the curve turns too sharply or the gradient nearly vanishes there)"
             )
         travelled += float(np.hypot(*(q - p)))
@@ -300,7 +307,9 @@ def _march(curve: Curve, start: F64, sign: float, h_max: float) -> tuple[F64, bo
         p = q
         if not (x0 <= p[0] <= x1 and y0 <= p[1] <= y1):
             return np.array(pts), False
-    raise TrajectoryError(f"{curve.where}: the curve neither closes nor leaves bounds_m")
+    raise TrajectoryError(
+        f"{curve.where}: f = {curve.formula}: the curve neither closes nor leaves bounds_m"
+    )
 
 
 def _orientation(points: F64) -> float:

@@ -8,6 +8,7 @@ same window reproduces them exactly. Definitions are in the README ("Metrics").
 from __future__ import annotations
 
 import math
+import typing
 from typing import Any
 
 import numpy as np
@@ -15,7 +16,7 @@ import numpy as np
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
 from quadtune.core.mixer import com_torque_frd_nm
-from quadtune.core.numbers import finite_or_none
+from quadtune.core.numbers import finite_or_none, finite_tree
 from quadtune.core.params import G_M_S2
 from quadtune.sim.run import SimResult
 
@@ -102,7 +103,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     com = s.disturbances.com_offset_frd_m
     weight = s.vehicle.mass_kg * G_M_S2
     lim = result.limits
-    return {
+    doc = {
         "model": s.simulation.model,
         "controller": controller_name,
         "control_rate_hz": s.simulation.control_rate_hz,
@@ -130,6 +131,7 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
         "disturbance_torque_nm": [c + 0.0 for c in com_torque_frd_nm(com, weight)],
         "sim_wall_s": result.sim_wall_s,
     }
+    return typing.cast(dict[str, Any], finite_tree(doc))  # JSON has no NaN: null instead
 
 
 def steady_window(result: SimResult, guaranteed_settle_s: float) -> tuple[float, float]:

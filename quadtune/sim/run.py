@@ -117,8 +117,9 @@ class _Sensors:
 
     def __init__(self, s: Scenario, rng: np.random.Generator) -> None:
         ps, at = s.sensors.position, s.sensors.attitude
-        n_pos = int(s.simulation.duration_s * ps.rate_hz) + 2
-        n_att = int(s.simulation.duration_s * at.rate_hz) + 2
+        n_steps = int(round(s.simulation.duration_s / s.simulation.dt_s))
+        n_pos = _samples(s.simulation.duration_s, ps.rate_hz, n_steps)
+        n_att = _samples(s.simulation.duration_s, at.rate_hz, n_steps)
         pos_std = (ps.pos_noise_std_m,) * 3 + (ps.vel_noise_std_m_s,) * 3
         self.pv = _Sensor(ps.rate_hz, ps.delay_s, _noise(rng, n_pos, pos_std))
         rate = math.radians(at.rate_noise_std_deg_s)
@@ -178,6 +179,59 @@ def _noise(rng: np.random.Generator, n: int, stds: tuple[float, ...]) -> np.ndar
     if not any(stds):
         return None
     return rng.standard_normal((n, len(stds))) * np.array(stds)
+
+
+#: What one run may take unless overridden (``simulate --no-limits``): the estimated memory of
+#: its arrays and log [bytes] and the estimated wall time [s].
+MAX_RUN_MEMORY_BYTES = 2 << 30
+MAX_RUN_WALL_S = 3600.0
+#: Cost model of :func:`estimate_run`: bytes per logged row (Python rows, then arrays and the
+#: ULog's copies), wall seconds per integration step (rigid body, measured on 2 cores).
+_BYTES_PER_LOG_ROW = 2048
+_WALL_S_PER_STEP = 60e-6
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """A run's size before it starts: steps, logged rows, memory [bytes] and wall time [s]."""
+
+    steps: int
+    log_rows: int
+    memory_bytes: int
+    wall_s: float
+
+    def over_limits(self) -> str | None:
+        """Why the run is beyond :data:`MAX_RUN_MEMORY_BYTES` / :data:`MAX_RUN_WALL_S`, or None."""
+        if self.memory_bytes > MAX_RUN_MEMORY_BYTES:
+            return (
+                f"about {self.memory_bytes / 2**30:.3g} GiB of memory"
+                f" (limit {MAX_RUN_MEMORY_BYTES / 2**30:g} GiB)"
+            )
+        if self.wall_s > MAX_RUN_WALL_S:
+            return f"about {self.wall_s:.3g} s of computing (limit {MAX_RUN_WALL_S:g} s)"
+        return None
+
+
+def _samples(duration_s: float, rate_hz: float, n_steps: int) -> int:
+    """Samples a sensor takes: one per period, at most one per integration step."""
+    return int(min(duration_s * rate_hz, n_steps)) + 2
+
+
+def estimate_run(s: Scenario) -> RunEstimate:
+    """The size of the run ``s`` asks for, from its durations and rates (no allocation)."""
+    sim = s.simulation
+    steps = sim.duration_s / sim.dt_s
+    if not steps < 2**62:
+        steps = 2.0**62
+    n_steps = int(round(steps))
+    log_rows = n_steps // max(1, _every(sim.log_rate_hz, sim.dt_s)) + 1
+    ctrl = n_steps // max(1, _every(sim.control_rate_hz, sim.dt_s)) + 1
+    n_pos = _samples(sim.duration_s, s.sensors.position.rate_hz, n_steps)
+    n_att = _samples(sim.duration_s, s.sensors.attitude.rate_hz, n_steps)
+    noise = (6 * n_pos + 10 * n_att + 3 * ctrl) * 8 * 2  # float64, with a temporary each
+    metrics = int(min(sim.duration_s, 2.0**52) * 1000) * 8 * 8  # the 1 kHz closed-form curves
+    memory = log_rows * _BYTES_PER_LOG_ROW + noise + metrics
+    return RunEstimate(n_steps, log_rows, memory, n_steps * _WALL_S_PER_STEP)
 
 
 def simulate(scenario: Scenario, progress: Callable[[float], None] | None = None) -> SimResult:
@@ -312,6 +366,8 @@ def _flight_loop(
         reason = _diverged(st, bound)
         if reason:
             run.diverged = f"at t={t:.3f} s: {reason}"
+            if not rows:  # diverged at the start: the log holds that state
+                rows.append((t, *st, ref, controls[3], controls[:3], plant.cmds, _error(ctrl)))
             break
         if i < n_steps:
             sensors.update(t, st)
