@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -26,11 +27,28 @@ class _Commands(TyperGroup):
     """The command group: the one place where quadtune errors become ``error: ...`` lines."""
 
     def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
-        try:
-            return super().invoke(ctx)
-        except QuadtuneError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            ctx.exit(exc.exit_code)
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            try:
+                result = super().invoke(ctx)
+            except QuadtuneError as exc:
+                _echo_warnings(caught)
+                typer.echo(f"error: {exc}", err=True)
+                ctx.exit(exc.exit_code)
+            except BaseException:
+                _echo_warnings(caught)
+                raise
+        _echo_warnings(caught)
+        return result
+
+
+def _echo_warnings(caught: list[warnings.WarningMessage] | None) -> None:
+    """A Python warning that escaped a library (a defect): one ``warning: internal:`` line each."""
+    for w in caught or ():
+        first = (str(w.message).strip().splitlines() or [""])[0]
+        typer.echo(f"warning: internal: {first}", err=True)
 
 
 app = typer.Typer(
@@ -315,8 +333,9 @@ def analyze(
         typer.echo(f"wrote {path}", err=True)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
-    if result.damaged:
-        raise typer.Exit(CorruptLogError.exit_code)
+    if result.damaged:  # the results of the valid part are out; the exit says it was damaged
+        what = "truncated" if result.log.truncated else "corrupt"
+        raise CorruptLogError(f"{log}: the log is {what}; the results above cover its valid part")
 
 
 def _analyze_files(result: AnalysisResult, out: Path | None, html: Path | None) -> list[Path]:

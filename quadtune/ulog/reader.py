@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from quadtune.core.errors import CorruptLogError, LogError, MissingTopicError, NotAULogError
+from quadtune.ulog.sanity import plausible, seconds_since
 
 __all__ = ["Series", "FlightLog", "load_flight", "ANALYSIS_TOPICS", "POSITION_TOPIC"]
 
@@ -182,16 +183,17 @@ def _tail_truncated(path: Path, ulog: Any) -> bool:
 
 def _parse(path: Path, topics: Sequence[str]) -> tuple[Any, bool, list[str]]:
     """Run pyulog on ``path``; returns (ULog, truncated, pyulog's printed lines)."""
-    from pyulog import ULog
     from pyulog.core import ULogException
     from pyulog.exceptions import ULogIncompatibleFlagException
+
+    from quadtune.ulog.bounded import BoundedULog
 
     printed = io.StringIO()
     for strict in (True, False):
         try:
             # our own handle: pyulog closes it when done but leaves it open when it raises
             with open(path, "rb") as fh, contextlib.redirect_stdout(printed):
-                ulog = ULog(fh, list(topics), disable_str_exceptions=not strict)
+                ulog = BoundedULog(fh, list(topics), disable_str_exceptions=not strict)
             break
         except UnicodeDecodeError:
             if not strict:
@@ -204,11 +206,26 @@ def _parse(path: Path, topics: Sequence[str]) -> tuple[Any, bool, list[str]]:
                 f"{path}: not a ULog file ({exc}; expected the 'ULog' magic header)"
             ) from None
         except Exception as e:  # pyulog on garbage (struct, OS, index, ... errors): corrupt
-            raise CorruptLogError(
-                f"{path}: corrupted beyond use, pyulog failed with {type(e).__name__}: {e}"
-            ) from None
+            raise CorruptLogError(f"{path}: corrupted beyond use ({_describe(e)})") from None
     lines = [ln.strip() for ln in printed.getvalue().splitlines() if ln.strip()]
     return ulog, _tail_truncated(path, ulog), lines
+
+
+def _describe(exc: BaseException) -> str:
+    """What a pyulog failure says about the file, in words rather than exception names."""
+    if isinstance(exc, RecursionError):
+        return "its format definitions nest too deeply to read"
+    if isinstance(exc, MemoryError):
+        return "it needs more memory than there is to read"
+    if isinstance(exc, OSError | OverflowError):
+        return "an offset or a size in it points outside the file"
+    if isinstance(exc, UnicodeError):
+        return "a name or a string in it is not text"
+    if isinstance(exc, struct.error | IndexError):
+        return "a message is shorter than its format"
+    if isinstance(exc, KeyError):
+        return "a message refers to a format or topic that is not defined"
+    return "a message does not match its format"
 
 
 def _pick(
@@ -239,7 +256,7 @@ def _bulk_range(datasets: list[Any], start_us: int) -> tuple[float, float]:
     """Robust [begin, end] of the log [s]: medians over topics of their 1st/99th percentile."""
     lo, hi = [], []
     for d in datasets:
-        t = (d.data["timestamp"].astype(np.int64) - start_us) / 1e6
+        t = seconds_since(d.data["timestamp"], start_us)
         if t.size:
             lo.append(np.percentile(t, 1))
             hi.append(np.percentile(t, 99))
@@ -348,8 +365,14 @@ def _fmt_fields(v: _Variant) -> str:
     return ",".join(f)
 
 
-def _signal(name: str, datasets: Mapping[str, tuple], topics: Sequence[str]) -> Series | None:
-    """The first variant of signal ``name`` the log holds, as a :class:`Series`."""
+def _signal(
+    name: str, datasets: Mapping[str, tuple], topics: Sequence[str], dropped: dict[str, int]
+) -> Series | None:
+    """The first variant of signal ``name`` the log holds, as a :class:`Series`.
+
+    Impossible samples (:func:`~quadtune.ulog.sanity.plausible`) are left out and counted in
+    ``dropped``.
+    """
     for v in _VARIANTS[name]:
         if v.topic not in topics or v.topic not in datasets:
             continue
@@ -362,10 +385,14 @@ def _signal(name: str, datasets: Mapping[str, tuple], topics: Sequence[str]) -> 
         cols = cols[keep]
         if name in _NEEDS_FINITE and not np.isfinite(cols).all(axis=1).any():
             continue
+        ok = plausible(name, cols)
+        if not ok.all():
+            dropped[name] = int(np.count_nonzero(~ok))
+        cols = cols[ok]
         values = cols[:, 0] if cols.shape[1] == 1 else cols
         if name in _STATE_SIGNALS:
             values = values.astype(np.int64)
-        return Series(t_s[keep], values, f"{v.topic}[{multi}].{_fmt_fields(v)}")
+        return Series(t_s[keep][ok], values, f"{v.topic}[{multi}].{_fmt_fields(v)}")
     return None
 
 
@@ -404,20 +431,27 @@ def load_flight(
             f"{path}: no data (no data messages; {os.path.getsize(path)} bytes, header and"
             " definitions only?)"
         )
-    start = int(ulog.start_timestamp)
     warnings = _read_warnings(path, ulog, truncated, printed)
     data_list = [d for d in ulog.data_list if "timestamp" in d.data]
+    start = _start_us(path, data_list, int(ulog.start_timestamp), warnings)
     chosen: dict[str, tuple[int, tuple[int, ...]]] = {}
     datasets = _datasets(path, data_list, topics, dict(instances or {}), start, chosen, warnings)
     _require(path, datasets, required)
     for name, (multi, ids) in chosen.items():
         if len(ids) > 1:
             warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
-    signals = {name: _signal(name, datasets, topics) for name in _SIGNALS}
+    dropped: dict[str, int] = {}
+    signals = {name: _signal(name, datasets, topics, dropped) for name in _SIGNALS}
+    warnings.extend(
+        f"{path}: {name}: dropped {n} sample(s) with impossible values"
+        for name, n in dropped.items()
+    )
     pos, vel = signals.pop("pos_ned_m"), signals.pop("vel_ned_m_s")
     if pos is None or vel is None:
         fields = "x, y, z" if pos is None else "vx, vy, vz"
         raise MissingTopicError(f"{path}: {POSITION_TOPIC} has no {fields} fields")
+    if not len(pos) or not len(vel):
+        raise CorruptLogError(f"{path}: {POSITION_TOPIC} holds no possible position samples")
     ends = [s.t_s[-1] for s in (pos, vel, *signals.values()) if s is not None and len(s)]
     return FlightLog(
         path=path,
@@ -435,12 +469,42 @@ def load_flight(
     )
 
 
+def _start_us(path: Path, data_list: list[Any], start_us: int, warnings: list[str]) -> int:
+    """The header's start timestamp, or the data's start when the header's is after the data."""
+    begin, end = _bulk_range(data_list, start_us)
+    if end >= 0.0:
+        return start_us
+    warnings.append(
+        f"{path}: the header's start timestamp is {-end:.6g} s after the data (impossible);"
+        " times are counted from the start of the data instead"
+    )
+    return (start_us + round(begin * 1e6)) % (1 << 64)
+
+
 def _check_file(path: Path) -> None:
-    """A file of at least the 16-byte ULog header, or a :class:`LogError`."""
-    if not path.is_file():
-        raise LogError(f"{path}: no such file")
-    if os.path.getsize(path) < 16:
-        raise NotAULogError(f"{path}: not a ULog file (only {os.path.getsize(path)} bytes)")
+    """A regular file of the 16-byte ULog header to the size limit, or a :class:`LogError`."""
+    import stat
+
+    from quadtune.ulog.bounded import max_log_bytes
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read the log ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise LogError(f"{path}: not a regular file (a directory, FIFO or device)")
+    if not os.access(path, os.R_OK):
+        raise LogError(f"{path}: cannot read the log (permission denied)")
+    if st.st_size < 16:
+        raise NotAULogError(f"{path}: not a ULog file (only {st.st_size} bytes)")
+    limit = max_log_bytes()
+    if st.st_size > limit:
+        raise LogError(
+            f"{path}: the log is {st.st_size} bytes, over the limit of {limit} bytes"
+            " (set QUADTUNE_MAX_LOG_BYTES to read larger logs)"
+        )
 
 
 def _read_warnings(path: Path, ulog: Any, truncated: bool, printed: list[str]) -> list[str]:
@@ -454,6 +518,7 @@ def _read_warnings(path: Path, ulog: Any, truncated: bool, printed: list[str]) -
         warnings.append(f"{path}: the file ends in the middle of a message (truncated)")
     if ulog.file_corruption:
         warnings.append(f"{path}: corrupted data; pyulog skipped the invalid messages")
+    warnings.extend(f"{path}: damaged format definition, skipped: {e}" for e in ulog.bound_errors)
     warnings.extend(f"{path}: pyulog: {ln}" for ln in printed if "corruption" not in ln.lower())
     if ulog.has_data_appended:
         warnings.append(f"{path}: has appended data (crash dump); it was read as well")
@@ -479,7 +544,7 @@ def _datasets(
         d = _pick(path, data_list, name, want.get(name), chosen)
         if d is None:
             continue
-        t_s = (d.data["timestamp"].astype(np.int64) - start_us) / 1e6
+        t_s = seconds_since(d.data["timestamp"], start_us)
         keep, n_absurd, n_order = _clean_mask(t_s, begin, end)
         if n_absurd:
             warnings.append(

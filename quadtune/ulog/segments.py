@@ -354,6 +354,10 @@ def hover_candidates(
     return sorted(out, key=lambda c: (c.t0_s, not c.kept))
 
 
+#: The largest |T| a --window may name [s]: 2**63 microseconds, where ULog timestamps end.
+MAX_WINDOW_S = 2**63 / 1e6
+
+
 def parse_window(text: str) -> tuple[float, float]:
     """Parse ``"T0:T1"`` (seconds since the log start) into ``(t0_s, t1_s)``."""
     m = re.fullmatch(r"\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*:\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*", text)
@@ -362,7 +366,12 @@ def parse_window(text: str) -> tuple[float, float]:
             f"--window {text!r}: expected T0:T1 in seconds since the log start, e.g. 20:50"
         )
     t0, t1 = float(m.group(1)), float(m.group(2))
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+    if not (abs(t0) <= MAX_WINDOW_S and abs(t1) <= MAX_WINDOW_S):
+        raise ConfigError(
+            f"--window {text!r}: expected seconds within +-{MAX_WINDOW_S:g}"
+            " (the range of a ULog's microsecond timestamps)"
+        )
+    if not t1 > t0:
         raise ConfigError(f"--window {text!r}: expected T0 < T1, got {t0:g} and {t1:g}")
     return t0, t1
 
@@ -393,4 +402,12 @@ def window_candidate(
     reason = "given by --window"
     if not sig.flying[sel].all():
         reason += " (not armed and airborne throughout)"
-    return HoverCandidate(float(t0_s), float(t1_s), True, reason, stats)
+    first, last = _extent_s(log)  # the window as far as the log has data
+    return HoverCandidate(max(float(t0_s), first), min(float(t1_s), last), True, reason, stats)
+
+
+def _extent_s(log: FlightLog) -> tuple[float, float]:
+    """[first, last] sample time of any signal of the log [s]."""
+    series = [getattr(log, name) for name in log.sources]
+    times = [s.t_s for s in series if s is not None and len(s)]
+    return min(float(t[0]) for t in times), max(float(t[-1]) for t in times)
