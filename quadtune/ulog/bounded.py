@@ -79,7 +79,7 @@ def check_format(name: str, formats: dict[str, Any]) -> None:
     size(name, 0, ())
 
 
-class BoundedULog(ULog):  # type: ignore[misc]
+class BoundedULog(ULog):
     """:class:`pyulog.ULog` whose topic formats are bounded (see the module docstring).
 
     A subscription whose format breaks a bound is skipped like any corrupt message (pyulog's
@@ -90,7 +90,7 @@ class BoundedULog(ULog):  # type: ignore[misc]
         self.bound_errors: list[str] = []
         errors = self.bound_errors
 
-        class AddLogged(ULog._MessageAddLogged):  # type: ignore[name-defined,misc]
+        class AddLogged(ULog._MessageAddLogged):
             def _parse_format(self, message_formats: dict[str, Any]) -> None:
                 try:
                     check_format(self.message_name, message_formats)
