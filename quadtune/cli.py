@@ -23,6 +23,12 @@ if TYPE_CHECKING:
     from quadtune.ulog.segments import HoverThresholds
 
 
+#: click's usage error as typer bundles it (the base of typer.BadParameter).
+_UsageError: type[Exception] = next(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError"
+)
+
+
 class _Commands(TyperGroup):
     """The command group: the one place where quadtune errors become ``error: ...`` lines."""
 
@@ -33,6 +39,10 @@ class _Commands(TyperGroup):
             warnings.simplefilter("default")
             try:
                 result = super().invoke(ctx)
+            except _UsageError as exc:  # a bad option or argument: one line, exit 2
+                _echo_warnings(caught)
+                typer.echo(f"error: {exc.format_message()}", err=True)  # type: ignore[attr-defined]
+                ctx.exit(exc.exit_code)  # type: ignore[attr-defined]
             except QuadtuneError as exc:
                 _echo_warnings(caught)
                 typer.echo(f"error: {exc}", err=True)
@@ -234,11 +244,14 @@ def trim(
 
     from quadtune.commands.trim import TrimOptions, store_trim, trim_log
     from quadtune.core.errors import ConfigError
+    from quadtune.fileio import check_writable
     from quadtune.render import trim as render_trim
     from quadtune.ulog.segments import parse_window
 
     if compare is not None and plot is None:
         raise ConfigError(f"--compare {compare} needs --plot FILE.png to draw the comparison")
+    if plot is not None:
+        check_writable(plot, "--plot image", ConfigError)
     opts = TrimOptions(
         method=None if method is None else method.upper(),  # type: ignore[arg-type]
         window_s=None if window is None else parse_window(window),
@@ -310,11 +323,16 @@ def analyze(
     import json
 
     from quadtune.commands.analyze import AnalyzeOptions, analyze_log
-    from quadtune.core.errors import CorruptLogError
+    from quadtune.core.errors import ConfigError, CorruptLogError
+    from quadtune.fileio import check_writable
     from quadtune.render import analyze as render_analyze
     from quadtune.render import print_renderables
     from quadtune.ulog.segments import parse_window
 
+    if out is not None:
+        check_writable(out, "--out directory", ConfigError, directory=True)
+    if html is not None:
+        check_writable(html, "--html report", ConfigError)
     opts = AnalyzeOptions(
         config=config,
         overrides=tuple(set_ or ()),

@@ -98,4 +98,34 @@ def _kind(mode: int) -> str:
         (stat.S_ISBLK, "a block device"),
         (stat.S_ISSOCK, "a socket"),
     )
-    return next((name for test, name in kinds if test(mode)), "not a plain file")
+    return next((name for test, name in kinds if test(mode)), "a regular file")
+
+
+def check_writable(
+    path: Path | str, what: str, error: type[Exception] = ValueError, directory: bool = False
+) -> None:
+    """Before any work: ``path`` (a file or directory to create or replace) can be written.
+
+    The path itself, if it exists, or else its nearest existing ancestor must be a directory
+    that this user may write into (``os.access``: root's override counts, as it will at write
+    time). An existing file must be a regular, writable file.
+    """
+    import stat
+
+    path = Path(path)
+    if path.exists():
+        st = os.stat(path)
+        if directory != stat.S_ISDIR(st.st_mode) or not (
+            stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)
+        ):
+            expected = "a directory" if directory else "a regular file"
+            raise error(f"{path}: the {what} is not {expected} ({_kind(st.st_mode)})")
+        target = path if stat.S_ISDIR(st.st_mode) else path.parent
+    else:
+        target = path.parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+    if not target.is_dir():
+        raise error(f"{path}: cannot create the {what}: {target} is not a directory")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise error(f"{path}: cannot write the {what} ({target}: permission denied)")

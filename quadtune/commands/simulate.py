@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
 from quadtune.core.errors import ConfigError, SimulationDiverged
-from quadtune.fileio import atomic_write_text
+from quadtune.fileio import atomic_write_text, check_writable
 from quadtune.resources import scenario_path
 
 if TYPE_CHECKING:
@@ -53,10 +53,11 @@ def run_simulation(
     from quadtune.sim.run import simulate
 
     config = scenario_path(Path(config))
+    out = out_dir if out_dir is not None else default_out_dir(config)
+    check_writable(out, "output directory", ConfigError, directory=True)
     scenario = load_config(config, overrides)
     if limits:
         check_run_size(scenario, str(config))
-    out = out_dir if out_dir is not None else default_out_dir(config)
     out.mkdir(parents=True, exist_ok=True)
     result = simulate(scenario, progress)
     metrics = compute_metrics(result, scenario.controller.type)

@@ -226,9 +226,15 @@ def estimate_run(s: Scenario) -> RunEstimate:
     n_steps = int(round(steps))
     log_rows = n_steps // max(1, _every(sim.log_rate_hz, sim.dt_s)) + 1
     ctrl = n_steps // max(1, _every(sim.control_rate_hz, sim.dt_s)) + 1
-    n_pos = _samples(sim.duration_s, s.sensors.position.rate_hz, n_steps)
-    n_att = _samples(sim.duration_s, s.sensors.attitude.rate_hz, n_steps)
-    noise = (6 * n_pos + 10 * n_att + 3 * ctrl) * 8 * 2  # float64, with a temporary each
+    ps, at = s.sensors.position, s.sensors.attitude
+    n_pos = _samples(sim.duration_s, ps.rate_hz, n_steps)
+    n_att = _samples(sim.duration_s, at.rate_hz, n_steps)
+    pos_noise = ps.pos_noise_std_m > 0 or ps.vel_noise_std_m_s > 0
+    floats = 6 * n_pos * pos_noise + 7 * n_att * (at.rate_noise_std_deg_s > 0)
+    floats += 3 * n_att * (at.angle_noise_std_deg > 0) + 3 * ctrl * (
+        s.disturbances.wind.gust_std_m_s > 0
+    )
+    noise = floats * 8 * 2  # float64, drawn only when switched on, with a temporary each
     metrics = int(min(sim.duration_s, 2.0**52) * 1000) * 8 * 8  # the 1 kHz closed-form curves
     memory = log_rows * _BYTES_PER_LOG_ROW + noise + metrics
     return RunEstimate(n_steps, log_rows, memory, n_steps * _WALL_S_PER_STEP)

@@ -385,7 +385,7 @@ def _signal(
         cols = cols[keep]
         if name in _NEEDS_FINITE and not np.isfinite(cols).all(axis=1).any():
             continue
-        ok = plausible(name, cols)
+        ok = _position_ok(d, keep) if v.topic == POSITION_TOPIC else plausible(name, cols)
         if not ok.all():
             dropped[name] = int(np.count_nonzero(~ok))
         cols = cols[ok]
@@ -394,6 +394,16 @@ def _signal(
             values = values.astype(np.int64)
         return Series(t_s[keep][ok], values, f"{v.topic}[{multi}].{_fmt_fields(v)}")
     return None
+
+
+def _position_ok(d: Any, keep: np.ndarray) -> np.ndarray:
+    """Possible local-position samples: position and velocity both (they stay aligned)."""
+    ok = np.ones(int(np.count_nonzero(keep)), dtype=bool)
+    for name in ("pos_ned_m", "vel_ned_m_s"):
+        cols = _columns(d, _VARIANTS[name][0].fields)
+        if cols is not None:
+            ok &= plausible(name, cols[keep])
+    return ok
 
 
 def _version(ulog: Any) -> str | None:

@@ -50,6 +50,8 @@ def seconds_since(timestamps_us: np.ndarray, start_us: int) -> np.ndarray:
 
 def plausible(name: str, values: np.ndarray) -> np.ndarray:
     """Keep-mask (N,) of the samples of signal ``name`` that are possible (module docstring)."""
+    if len(values) == 0:
+        return np.ones(0, dtype=bool)
     v = values.reshape(len(values), -1)
     with np.errstate(all="ignore"):
         if name in _QUATERNIONS:

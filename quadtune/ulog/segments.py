@@ -241,7 +241,8 @@ def _hover_signals(log: FlightLog, th: HoverThresholds) -> _HoverSignals:
     """Per local-position sample: flying, speed, mean rate, thrust steadiness."""
     t = log.pos_ned_m.t_s
     vel = log.vel_ned_m_s.values
-    speed = np.linalg.norm(vel, axis=1) if log.vel_ned_m_s.t_s.size == t.size else np.nan
+    aligned = log.vel_ned_m_s.t_s.size == t.size
+    speed = np.linalg.norm(vel, axis=1) if aligned else np.full(t.shape, np.nan)
     om = log.omega_frd_rad_s
     rate = np.degrees(np.linalg.norm(om.values, axis=1)) if om is not None else None
     ts = log.thrust_sp_norm
