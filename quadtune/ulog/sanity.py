@@ -38,14 +38,16 @@ _NORM_TOLERANCE = 0.1
 def seconds_since(timestamps_us: np.ndarray, start_us: int) -> np.ndarray:
     """uint64 microsecond stamps as float seconds since ``start_us``, for any uint64 start.
 
-    The difference is taken modulo 2**64 and read as signed, exact whenever the stamp is within
-    2**63 us (292,000 years) of the start, whatever the start (even >= 2**63).
+    Differences are taken in uint64 on the side where they are positive, so neither a start
+    >= 2**63 nor a stamp before the start overflows; exact to the microsecond below 2**53 us.
     """
     ts = np.asarray(timestamps_us).astype(np.uint64, copy=False)
     start = np.uint64(int(start_us) % (1 << 64))
-    with np.errstate(over="ignore"):
-        diff = (ts - start).view(np.int64)
-    return diff / 1e6
+    after = ts >= start
+    with np.errstate(over="ignore"):  # each branch is computed everywhere, used where valid
+        ahead = (ts - start).astype(np.float64)
+        behind = (start - ts).astype(np.float64)
+    return np.where(after, ahead, -behind) / 1e6
 
 
 def plausible(name: str, values: np.ndarray) -> np.ndarray:
