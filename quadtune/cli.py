@@ -19,7 +19,6 @@ from typer.core import TyperGroup
 from quadtune.core.errors import QuadtuneError
 
 if TYPE_CHECKING:
-    from quadtune.commands.analyze import AnalysisResult
     from quadtune.ulog.segments import HoverThresholds
 
 
@@ -199,6 +198,186 @@ def _progress(enabled: bool):  # type: ignore[no-untyped-def]
 
 
 @app.command()
+def sweep(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, the base of every run.")],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--grid", help="key.path=START:STOP:N or key.path=log:START:STOP:N (repeatable)."
+        ),
+    ] = None,
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--vary",
+            help="key.path=normal(mu,sigma) | uniform(a,b) | choice(a,b,...) (repeatable).",
+        ),
+    ] = None,
+    n: Annotated[int, typer.Option("-n", help="Monte Carlo draws per grid point.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the draws and run seeds.")] = 0,
+    metric: Annotated[
+        str, typer.Option("--metric", help="Rank runs by this metric (lower is better).")
+    ] = "rms_xy_m",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write results.parquet, results.csv, summary.json, plots."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler tcp://HOST:PORT [default: local]."),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers", min=1, help="Local Dask workers; > 1: processes [default: 1, threads]."
+        ),
+    ] = None,
+    chunk: Annotated[
+        int | None, typer.Option("--chunk", min=1, help="Runs per task [default: automatic].")
+    ] = None,
+    rerun: Annotated[
+        int | None,
+        typer.Option("--rerun", help="Fly run ROW through simulate: ULog, metrics.json, plots."),
+    ] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Fly many simulations over a grid and Monte Carlo draws; one results table."""
+    from quadtune.commands import sweep as sw
+    from quadtune.resources import scenario_path
+
+    spec = sw.SweepSpec(
+        config=scenario_path(config),
+        overrides=tuple(set_ or ()),
+        grid=tuple(sw.parse_grid(g) for g in grid or ()),
+        vary=tuple(sw.parse_vary(v) for v in vary or ()),
+        draws=n,
+        seed=seed,
+        metric=metric,
+    )
+    if rerun is not None:
+        _rerun(spec, rerun, out, json_out, not no_plots)
+        return
+    with _count_progress(enabled=not json_out) as progress:
+        result = sw.sweep(
+            spec, out, scheduler=scheduler, workers=workers, chunk_size=chunk, progress=progress
+        )
+    files = list(result.files)
+    if out is not None and not no_plots:
+        from quadtune.plots.sweep import save_all
+
+        files += save_all(result, out)
+    from quadtune.render.sweep import summary_json, summary_renderables
+
+    if json_out:
+        typer.echo(summary_json(result.summary, files))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(summary_renderables(result.summary, files))
+
+
+def _rerun(spec, row: int, out: Path | None, json_out: bool, plots: bool) -> None:  # type: ignore[no-untyped-def]
+    """``sweep --rerun ROW``: the row's scenario through the simulate path, shown as simulate
+    shows a run (a diverged row: its partial run, then exit 8)."""
+    from quadtune.commands.simulate import default_out_dir
+    from quadtune.commands.sweep import rerun
+    from quadtune.core.errors import SimulationDiverged
+
+    where = (out if out is not None else default_out_dir(spec.config) / "sweep") / f"run_{row}"
+    try:
+        result = rerun(spec, row, where)
+    except SimulationDiverged as exc:
+        _show_simulation(exc.partial, json_out, plots)
+        raise
+    _show_simulation(result, json_out, plots)
+
+
+def _count_progress(enabled: bool):  # type: ignore[no-untyped-def]
+    """A rich progress bar with an ETA over runs (none for --json or when not on a terminal)."""
+    import contextlib
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    @contextlib.contextmanager
+    def bar():  # type: ignore[no-untyped-def]
+        columns = ("runs", BarColumn(), MofNCompleteColumn(), "ETA", TimeRemainingColumn())
+        with Progress(*columns, console=Console(stderr=True), transient=True) as prog:
+            task = prog.add_task("sweep", total=None)
+
+            def update(done: int, total: int) -> None:
+                prog.update(task, completed=done, total=total)
+
+            yield update
+
+    return bar()
+
+
+@app.command()
+def design(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (thesis_circle).")
+    ],
+    settle_time: Annotated[
+        float | None,
+        typer.Option(
+            "--settle-time", min=0.0, help="Settle time of the path and altitude errors, s."
+        ),
+    ] = None,
+    speed: Annotated[
+        float | None,
+        typer.Option("--speed", min=0.0, help="Reference speed v_ref, m/s [default: config's]."),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the gains in this config (comments kept, backup)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    verify: Annotated[
+        bool, typer.Option("--verify", help="Simulate the result: predicted vs simulated.")
+    ] = False,
+    optimize: Annotated[
+        bool,
+        typer.Option("--optimize", help="Refine the poles over short simulated flights (scipy)."),
+    ] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Gains and limits from a settle time and a speed; the speed envelope of the curve.
+
+    Exit codes: 0 feasible; 2 bad option or config; 20 infeasible request (refused: the binding
+    constraint and the largest feasible value are printed, also with --json).
+    """
+    import json
+
+    from quadtune.commands.design import DesignOptions, run_design
+    from quadtune.core.errors import InfeasibleDesign
+    from quadtune.render.design import design_json, design_renderables, written_lines
+
+    opts = DesignOptions(
+        settle_time_s=settle_time,
+        speed_m_s=speed,
+        verify=verify,
+        optimize=optimize,
+        write_path=write,
+    )
+    result = run_design(config, tuple(set_ or ()), opts)
+    if json_out:
+        typer.echo(json.dumps(design_json(result), indent=2, allow_nan=False))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(design_renderables(result))
+    for line in written_lines(result):
+        typer.echo(line, err=json_out)
+    if not result.feasible:
+        raise InfeasibleDesign(f"{result.config}: {result.refusal}")
+
+
+@app.command()
 def trim(
     log: Annotated[Path, typer.Argument(help="A PX4 ULog with a steady hover.")],
     config: Annotated[
@@ -289,7 +468,13 @@ def trim(
 
 @app.command()
 def analyze(
-    log: Annotated[Path, typer.Argument(help="A PX4 ULog.")],
+    logs: Annotated[
+        list[str],
+        typer.Argument(
+            help="PX4 ULog(s), a directory of them, review:ID or a Flight Review URL.",
+            show_default=False,
+        ),
+    ],
     config: Annotated[
         Path | None,
         typer.Option(
@@ -308,6 +493,41 @@ def analyze(
     html: Annotated[
         Path | None, typer.Option("--html", help="Write one self-contained HTML report.")
     ] = None,
+    compare: Annotated[
+        str | None,
+        typer.Option("--compare", help="A second log: overlay both and print metric deltas."),
+    ] = None,
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="Many logs: write the table as CSV.")
+    ] = None,
+    parquet: Annotated[
+        Path | None, typer.Option("--parquet", help="Many logs: write the table as Parquet.")
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", "-j", min=1, help="Many logs: worker processes [default: CPUs]."),
+    ] = None,
+    band: Annotated[
+        float | None,
+        typer.Option(
+            "--band", min=0.0, help="Band around the curve, m [default: automatic, per axis]."
+        ),
+    ] = None,
+    hold: Annotated[
+        float, typer.Option("--hold", min=0.0, help="Seconds in the band that make it steady.")
+    ] = 3.0,
+    review_url: Annotated[
+        str | None,
+        typer.Option(
+            "--review-url", help="Flight Review server for review:ID [env QUADTUNE_REVIEW_URL]."
+        ),
+    ] = None,
+    cache_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--cache-dir", help="Where downloaded logs are kept [env QUADTUNE_CACHE_DIR]."
+        ),
+    ] = None,
     max_speed: MaxSpeedOpt = 0.3,
     max_rate: MaxRateOpt = 20.0,
     max_thrust_std: MaxThrustStdOpt = 0.03,
@@ -316,59 +536,34 @@ def analyze(
 ) -> None:
     """Compare a PX4 ULog's commanded and flown trajectory, attitude and hover static error.
 
+    Several logs or a directory give one table (one row per log and per mode segment).
+
     Exit codes: 0 ok; 2 bad option or config; 3 unreadable log; 4 not a ULog; 5 truncated or
     corrupt (results of the valid part are still printed when there are any); 6 a needed topic
-    is missing; 7 never armed or never airborne.
+    is missing; 7 never armed or never airborne; 12 many logs: some could not be analysed.
     """
-    import json
-
-    from quadtune.commands.analyze import AnalyzeOptions, analyze_log
-    from quadtune.core.errors import ConfigError, CorruptLogError
-    from quadtune.fileio import check_writable
-    from quadtune.render import analyze as render_analyze
-    from quadtune.render import print_renderables
+    from quadtune.commands.analyze import AnalyzeOptions
+    from quadtune.commands.flown import FlownOptions
     from quadtune.ulog.segments import parse_window
 
-    if out is not None:
-        check_writable(out, "--out directory", ConfigError, directory=True)
-    if html is not None:
-        check_writable(html, "--html report", ConfigError)
     opts = AnalyzeOptions(
         config=config,
         overrides=tuple(set_ or ()),
         window_s=None if window is None else parse_window(window),
         hover=_thresholds(max_speed, max_rate, max_thrust_std, min_duration, trim_ends),
+        flown=FlownOptions(band_m=band, hold_s=hold),
     )
-    result = analyze_log(log, opts)
-    written = _analyze_files(result, out, html)
-    if json_out:
-        doc = render_analyze.result_to_json(result)
-        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
+    from quadtune.cli_analyze import analyze_many, analyze_one, check_outputs, review_fetcher
+
+    check_outputs(out, html, csv, parquet)
+    fetch = review_fetcher(review_url, cache_dir, quiet=json_out)
+    paths = [fetch(x) for x in logs]
+    many = len(paths) > 1 or paths[0].is_dir() or csv is not None or parquet is not None
+    if many:
+        analyze_many(paths, opts, compare, out, html, csv, parquet, jobs, json_out)
     else:
-        items = render_analyze.text_renderables(result)
-        print_renderables(items, min_width=render_analyze.TEXT_WIDTH)
-    for path in written:
-        typer.echo(f"wrote {path}", err=True)
-    for w in result.warnings:
-        typer.echo(f"warning: {w}", err=True)
-    if result.damaged:  # the results of the valid part are out; the exit says it was damaged
-        what = "truncated" if result.log.truncated else "corrupt"
-        raise CorruptLogError(f"{log}: the log is {what}; the results above cover its valid part")
-
-
-def _analyze_files(result: AnalysisResult, out: Path | None, html: Path | None) -> list[Path]:
-    """The ``--out DIR`` PNGs and the ``--html FILE`` report; returns the files written."""
-    if out is None and html is None:
-        return []
-    from quadtune.plots.analyze import figures
-    from quadtune.plots.files import pngs, write_pngs
-    from quadtune.render.analyze import write_html
-
-    images = pngs(figures(result))
-    written = write_pngs(images, out) if out is not None else []
-    if html is not None:
-        written.append(write_html(result, images, html))
-    return written
+        other = None if compare is None else fetch(compare)
+        analyze_one(paths[0], opts, other, out, html, json_out)
 
 
 @app.command()
@@ -381,7 +576,8 @@ def upload(
         str | None,
         typer.Option(
             "--connect",
-            help="pymavlink URL: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
+            help="pymavlink URL: udpin:0.0.0.0:14550 for PX4 (SITL or a telemetry radio's "
+            "UDP bridge), udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyX,BAUD.",
         ),
     ] = None,
     map_file: Annotated[
@@ -393,11 +589,16 @@ def upload(
     ] = False,
     yes: Annotated[bool, typer.Option("--yes", "-y", help="Do not ask for confirmation.")] = False,
     backup: Annotated[
-        Path | None,
+        str | None,
         typer.Option(
-            "--backup", help="Backup .params path (default: next to CONFIG, timestamped)."
+            "--backup",
+            help="Backup .params FILE (default: next to CONFIG, timestamped), or 'all' to back "
+            "up every parameter of the vehicle at the default path.",
         ),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Let --backup FILE replace an existing file.")
+    ] = False,
     allow_armed: Annotated[
         bool, typer.Option("--allow-armed", help="Write even if the vehicle is armed.")
     ] = False,
@@ -408,7 +609,10 @@ def upload(
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     export: Annotated[
         Path | None,
-        typer.Option("--export", help="Write the values to upload as a QGC .params file."),
+        typer.Option(
+            "--export",
+            help="Write the values to upload as a QGC .params file (offline, or with --dry-run).",
+        ),
     ] = None,
     restore: Annotated[
         Path | None,
@@ -417,9 +621,18 @@ def upload(
     timeout: Annotated[
         float,
         typer.Option(
-            "--timeout", min=0.05, help="Seconds to wait for each answer (heartbeat: >= 1.5 s)."
+            "--timeout", help="Seconds to wait for each answer, 0.05..600 (heartbeat: >= 1.5 s)."
         ),
     ] = 5.0,
+    component: Annotated[
+        int | None,
+        typer.Option(
+            "--component",
+            min=1,
+            max=255,
+            help="Target this MAVLink component instead of the autopilot (191: quadtune fly).",
+        ),
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Push gains and trims to the vehicle as MAVLink parameters (backup, verify, rollback)."""
@@ -437,18 +650,22 @@ def upload(
         for line in render_up.format_changes(changes):
             typer.echo(line, err=json_out)
 
-    def confirm(changes: list[Change]) -> bool:
+    def ask(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
-        return yes or typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+        return typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
 
+    confirm = None if yes else ask  # no prompt: no wait for a heartbeat after it either
     opts = up.UploadOptions(
         dry_run=dry_run,
         allow_armed=allow_armed,
         no_rollback=no_rollback,
-        backup_path=backup,
+        backup_path=None if backup in (None, "all") else Path(backup),
+        backup_all=backup == "all",
+        force=force,
         export_path=export,
         timeout_s=timeout,
+        component=component,
     )
     if restore is not None:
         if config is not None:
@@ -471,7 +688,7 @@ def upload(
     if json_out:
         typer.echo(json.dumps(render_up.upload_json(res), indent=2))
     else:
-        if dry_run or not res.written:
+        if res.target is not None and (dry_run or yes or not res.written):
             show_changes(res.changes)
         for line in render_up.format_summary(res):
             typer.echo(line)
@@ -480,6 +697,184 @@ def upload(
     if res.cancelled:
         typer.echo("cancelled: nothing written", err=True)
         raise typer.Exit(1)
+
+
+@app.command()
+def fly(
+    config: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. configs/thesis_circle.yaml.")],
+    connect: Annotated[
+        str,
+        typer.Option(
+            "--connect",
+            help="pymavlink URL of PX4's off-board link, e.g. udpin:127.0.0.1:14540.",
+        ),
+    ],
+    takeoff: Annotated[
+        float | None,
+        typer.Option("--takeoff", help="Arm, climb to HEIGHT m, hold, then engage (simulators)."),
+    ] = None,
+    i_know: Annotated[
+        bool,
+        typer.Option(
+            "--i-know-this-is-real", help="Allow --takeoff on a vehicle that is not simulated."
+        ),
+    ] = False,
+    wait_for_pilot: Annotated[
+        bool,
+        typer.Option(
+            "--wait-for-pilot", help="Stream setpoints; engage when the pilot selects OFFBOARD."
+        ),
+    ] = False,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Stop (HOLD) after this many engaged s.")
+    ] = None,
+    land: Annotated[
+        bool, typer.Option("--land", help="Land after a stop (not after a mode change).")
+    ] = False,
+    baseline: Annotated[
+        str,
+        typer.Option(
+            "--baseline", help="law (default) or px4-position: PX4's own position control."
+        ),
+    ] = "law",
+    ulog: Annotated[
+        Path | None,
+        typer.Option("--ulog", help="fly's own ULog [default: logs/<config name>/fly-<UTC>.ulg]."),
+    ] = None,
+    map_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--map", help="Parameter map YAML served live (default: configs/px4_params.yaml)."
+        ),
+    ] = None,
+    serve: Annotated[
+        str | None,
+        typer.Option("--serve", help="Also serve TRJ_* on this URL (e.g. udpin:127.0.0.1:14560)."),
+    ] = None,
+    timeout: Annotated[
+        float, typer.Option("--timeout", min=0.1, help="Seconds to wait for the first heartbeat.")
+    ] = 10.0,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print one JSON document at the end.")
+    ] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Fly the law on PX4 in OFFBOARD mode (SET_ATTITUDE_TARGET), serving TRJ_* live."""
+    import json
+
+    from quadtune.commands.fly import FlyOptions
+    from quadtune.commands.fly import fly as run
+    from quadtune.core.errors import ConfigError
+    from quadtune.render.fly import fly_json, fly_text
+
+    if baseline not in ("law", "px4-position"):
+        raise ConfigError(f"--baseline: expected law or px4-position, got {baseline!r}")
+    opts = FlyOptions(
+        takeoff_m=takeoff,
+        duration_s=duration,
+        wait_for_pilot=wait_for_pilot,
+        i_know_real=i_know,
+        land=land,
+        baseline=baseline,  # type: ignore[arg-type]
+        ulog_path=ulog,
+        connect_timeout_s=timeout,
+        map_path=map_file,
+        serve_url=serve,
+    )
+    res = run(config, connect, opts, tuple(set_ or ()), on_event=lambda m: typer.echo(m, err=True))
+    if json_out:
+        typer.echo(json.dumps(fly_json(res), indent=2))
+    else:
+        for line in fly_text(res):
+            typer.echo(line)
+    if res.exit_code:
+        raise typer.Exit(res.exit_code)
+
+
+@app.command()
+def sitl(
+    config: Annotated[
+        Path, typer.Argument(help="Scenario YAML, or a bundled scenario's name (sih_circle).")
+    ],
+    out: Annotated[Path, typer.Option(help="Directory for the flight's ULog.")] = Path("logs/sitl"),
+    speed: Annotated[float, typer.Option(help="Simulated seconds per wall second.")] = 1.0,
+    duration: Annotated[
+        float | None, typer.Option(help="Stop after this many simulated seconds.")
+    ] = None,
+    set_: SetOpt = None,
+    offboard_remote: Annotated[
+        str, typer.Option(help="Where the off-board link sends (fly: udpin:HOST:PORT).")
+    ] = "127.0.0.1:14540",
+    offboard_local: Annotated[
+        str, typer.Option(help="The off-board link's own HOST:PORT (0: any free port).")
+    ] = "127.0.0.1:14580",
+    gcs_remote: Annotated[
+        str, typer.Option(help="Where the ground-station link sends.")
+    ] = "127.0.0.1:14550",
+    gcs_local: Annotated[
+        str, typer.Option(help="The GCS link's own HOST:PORT.")
+    ] = "127.0.0.1:18570",
+    takeover_at: Annotated[
+        float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")
+    ] = None,
+    drop_position: Annotated[
+        list[str] | None,
+        typer.Option(help="T0:T1 (s): send no LOCAL_POSITION_NED/ODOMETRY then. Repeatable."),
+    ] = None,
+    latency_ms: Annotated[
+        float, typer.Option(help="Hold every datagram, in and out, this long.")
+    ] = 0.0,
+    odometry_hz: Annotated[
+        float, typer.Option(help="ODOMETRY rate on the off-board link (0: off).")
+    ] = 0.0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Run the simulator as a PX4 SITL stand-in on MAVLink until Ctrl-C/SIGTERM; write a ULog.
+
+    Exit codes: 0 stopped by SIGINT/SIGTERM or --duration (ULog written); 2 bad option,
+    config or output directory; 3 the ULog could not be written; 8 the simulated vehicle
+    diverged (ULog written); 9 a UDP port cannot be bound.
+    """
+    import json
+    import signal
+    import threading
+
+    from quadtune.commands import sitl as cmd
+
+    opts = cmd.SitlOptions(
+        out_dir=out,
+        speed=speed,
+        duration_s=duration,
+        offboard_local=cmd.parse_address(offboard_local, "--offboard-local"),
+        offboard_remote=cmd.parse_address(offboard_remote, "--offboard-remote"),
+        gcs_local=cmd.parse_address(gcs_local, "--gcs-local"),
+        gcs_remote=cmd.parse_address(gcs_remote, "--gcs-remote"),
+        takeover_at_s=takeover_at,
+        drop_position_s=cmd.parse_window_list(drop_position or [], "--drop-position"),
+        latency_s=latency_ms / 1000.0,
+        odometry_hz=odometry_hz,
+    )
+    stop = threading.Event()
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+
+    def say(msg: str) -> None:
+        typer.echo(f"sitl: {msg}", err=True)
+
+    try:
+        res = cmd.run_sitl(config, tuple(set_ or ()), opts, stop, say)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    from quadtune.render import sitl as render_sitl
+
+    if json_out:
+        typer.echo(json.dumps(render_sitl.sitl_json(res), indent=2, allow_nan=False))
+    say(render_sitl.summary_line(res))
+    if res.diverged:
+        typer.echo(f"error: {config}: simulated vehicle diverged {res.diverged}", err=True)
+        raise typer.Exit(res.exit_code)
 
 
 def main() -> None:

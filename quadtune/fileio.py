@@ -23,8 +23,14 @@ def default_mode() -> int:
 
 
 @contextlib.contextmanager
-def atomic_open(path: Path | str, mode: int | None = None) -> Iterator[BinaryIO]:
-    """A binary file to write; on success it replaces ``path``, on any error it is removed."""
+def atomic_open(
+    path: Path | str, mode: int | None = None, exclusive: bool = False
+) -> Iterator[BinaryIO]:
+    """A binary file to write; on success it replaces ``path``, on any error it is removed.
+
+    With ``exclusive`` an existing ``path`` is never replaced: FileExistsError instead (the
+    complete file is hard-linked into place, which fails if the name is taken).
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
@@ -33,7 +39,11 @@ def atomic_open(path: Path | str, mode: int | None = None) -> Iterator[BinaryIO]
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        if exclusive:
+            os.link(tmp, path)
+            Path(tmp).unlink()
+        else:
+            os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -12,11 +12,14 @@ describes it best, so callers may catch either::
     │   ├── MissingTopicError(KeyError)  a required topic is absent
     │   └── NoFlightError                never armed, never airborne, no hover found
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
-    └── LinkError(OSError)               MAVLink transport or protocol failure
-        ├── LinkTimeout(TimeoutError)    no answer within the timeout
-        └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
+    ├── LinkError(OSError)               MAVLink transport or protocol failure
+    │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
+    │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
+    └── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
 
-Each subclass carries an ``exit_code`` that the CLI returns.
+Each subclass carries an ``exit_code`` that the CLI returns. ``quadtune fly`` ends with a stop
+reason rather than an exception; :data:`FLY_EXIT_CODES` gives each its exit code.
 """
 
 from __future__ import annotations
@@ -101,3 +104,28 @@ class VehicleStateError(LinkError):
     """The vehicle state forbids the operation (armed, missing parameters, type mismatch)."""
 
     exit_code = 11
+
+
+class InfeasibleDesign(QuadtuneError, ValueError):
+    """``design`` refused the request: a budget or the time-scale separation forbids it."""
+
+    exit_code = 20
+
+
+class ClusterError(QuadtuneError, OSError):
+    """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
+
+    exit_code = 21
+
+
+#: ``fly`` stop reason -> exit code; the one table the CLI and the README use.
+FLY_EXIT_CODES: dict[str, int] = {
+    "duration": 0,  # --duration is over (the normal end)
+    "mode_change": 12,  # someone else (pilot, ground station, PX4 failsafe) left OFFBOARD
+    "stream_lost": 13,  # no position sample for offboard.stream_timeout_s
+    "estimate_invalid": 14,  # non-finite estimate, or ESTIMATOR_STATUS lacks/spoils it
+    "fence": 15,  # left the fence box or the height band
+    "limit": 16,  # a tilt or thrust limit active continuously for offboard.limit_stop_s
+    "engage_failed": 17,  # not flying in POSCTL/HOLD, takeoff failed, or OFFBOARD refused
+    "interrupted": 130,  # SIGINT (Ctrl-C) or SIGTERM
+}

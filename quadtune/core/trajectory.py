@@ -17,7 +17,8 @@ Newton iterations onto f = 0.
 from __future__ import annotations
 
 import math
-from typing import TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,7 @@ from quadtune.core.errors import TrajectoryError
 from quadtune.core.params import Trajectory
 
 F64 = NDArray[np.float64]
+PolylineSearch = Callable[[F64, F64], F64]  # (polyline (M, 2), points (N, 2)) -> feet (N, 2)
 _GRID = 181  # zero-crossing search grid per axis
 T = TypeVar("T", float, F64)
 
@@ -78,8 +80,12 @@ class Curve:
         bounds_m: tuple[float, float, float, float],
         start_hint_m: tuple[float, float] | None = None,
         where: str = "trajectory",
+        polyline_search: PolylineSearch | None = None,
     ) -> None:
         self.formula = formula
+        # nearest points on the dense polyline: any function with the result of
+        # _nearest_on_polyline (the simulator passes a compiled one)
+        self._nearest = polyline_search or _nearest_on_polyline
         self.bounds_m = bounds_m
         self.where = where
         node = expr.parse(formula, f"{where}.expression")
@@ -89,8 +95,11 @@ class Curve:
         except expr.FoldError as exc:
             msg = f"{where}.expression: {formula!r}: {exc} (in a derivative)"
             raise TrajectoryError(msg) from None
+        self.nodes = nodes  # f and its derivatives f_x, f_y, f_xx, f_xy, f_yy
         self._tape = expr.compile_tape(nodes)
         self._tape1 = expr.compile_tape(nodes[:3])
+        self._node = node
+        self._tape4: Callable[[Any, Any], tuple[Any, ...]] | None = None
         self._vtape = expr.compile_tape(nodes, vectorised=True)
         self._vtape0 = expr.compile_tape(nodes[:1], vectorised=True)
         with np.errstate(all="ignore"):  # NaN and inf off the formula's domain are checked here
@@ -107,6 +116,14 @@ class Curve:
         """(f, f_x, f_y, f_xx, f_xy, f_yy) at one point (floats)."""
         f, fx, fy, fxx, fxy, fyy = self._tape(x, y)
         return f, fx, fy, fxx, fxy, fyy
+
+    def derivatives4_s(self, x: float, y: float) -> tuple[float, ...]:
+        """f and its partial derivatives up to 4th order at one point, in the order
+        f, fx, fy, fxx, fxy, fyy, fxxx, fxxy, fxyy, fyyy, fxxxx, fxxxy, fxxyy, fxyyy, fyyyy
+        (exact, symbolic; compiled on first use)."""
+        if self._tape4 is None:
+            self._tape4 = expr.compile_tape(derivative_nodes(self._node, 4))
+        return tuple(float(v) for v in self._tape4(x, y))
 
     def eval(self, x: F64, y: F64) -> F64:
         """Stacked (6, N) array of f and its derivatives at many points."""
@@ -151,27 +168,18 @@ class Curve:
         q - p + lam grad f(q) = 0, f(q) = 0 (quadratic convergence).
         """
         p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
-        q0 = _nearest_on_polyline(self.points_m, p)
+        q0 = self._nearest(self.points_m, p)
         q = q0.copy()
         _, fx, fy = self.eval(q[:, 0], q[:, 1])[:3]
         g2 = np.maximum(fx * fx + fy * fy, 1e-300)
         lam = ((p[:, 0] - q[:, 0]) * fx + (p[:, 1] - q[:, 1]) * fy) / g2
         for _ in range(12):
             f, fx, fy, fxx, fxy, fyy = self.eval(q[:, 0], q[:, 1])
-            r = np.stack([q[:, 0] - p[:, 0] + lam * fx, q[:, 1] - p[:, 1] + lam * fy, f], axis=1)
-            jac = np.empty((len(q), 3, 3))
-            jac[:, 0, 0] = 1 + lam * fxx
-            jac[:, 0, 1] = jac[:, 1, 0] = lam * fxy
-            jac[:, 1, 1] = 1 + lam * fyy
-            jac[:, 0, 2] = jac[:, 2, 0] = fx
-            jac[:, 1, 2] = jac[:, 2, 1] = fy
-            jac[:, 2, 2] = 0.0
-            ok = np.abs(np.linalg.det(jac)) > 1e-300
-            jac[~ok] = np.eye(3)
-            step = np.linalg.solve(jac, -r[..., None])[..., 0]
-            step[~ok] = 0.0
-            q = q + step[:, :2]
-            lam = lam + step[:, 2]
+            r0 = q[:, 0] - p[:, 0] + lam * fx
+            r1 = q[:, 1] - p[:, 1] + lam * fy
+            dx, dy, dlam = _newton_step(1 + lam * fxx, lam * fxy, 1 + lam * fyy, fx, fy, r0, r1, f)
+            q = q + np.stack([dx, dy], axis=1)
+            lam = lam + dlam
         # keep the polyline foot wherever Newton wandered off (another branch, or no progress)
         d_new = np.hypot(*(p - q).T)
         d_old = np.hypot(*(p - q0).T)
@@ -185,6 +193,17 @@ class Curve:
         p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
         q = self.project(p)
         return np.hypot(p[:, 0] - q[:, 0], p[:, 1] - q[:, 1])
+
+    def arc_position_m(self, pos_ne_m: F64) -> F64:
+        """Arc length [m] from the traced start to the polyline foot of each point (N, 2), along
+        the traced direction (see :meth:`trace_sign`); in ``[0, length_m]``."""
+        p = np.atleast_2d(np.asarray(pos_ne_m, dtype=float))
+        return _polyline_foot(self.points_m, p)[1]
+
+    def trace_sign(self, direction: str) -> float:
+        """+1 if the traced polyline runs in the direction of travel ``direction``, else -1."""
+        tau = self.tangent(self.points_m[:1], self.sigma(direction))[0]
+        return 1.0 if float(tau @ (self.points_m[1] - self.points_m[0])) >= 0 else -1.0
 
     def tangent(self, pos_ne_m: F64, sigma: float) -> F64:
         """Unit tangent sigma J grad f / |grad f| (N, 2) at points (N, 2)."""
@@ -207,9 +226,42 @@ class Curve:
             )
 
 
-def build_curve(spec: Trajectory, start_hint_m: tuple[float, float] | None = None) -> Curve:
+def _newton_step(
+    a: F64, b: F64, c: F64, fx: F64, fy: F64, r0: F64, r1: F64, r2: F64
+) -> tuple[F64, F64, F64]:
+    """Solve [[a, b, fx], [b, c, fy], [fx, fy, 0]] s = -r for each point (Cramer's rule, in
+    closed form: one pass of array arithmetic, not a batched LAPACK call); s = 0 where the
+    matrix is singular."""
+    with np.errstate(all="ignore"):
+        m00, m01, m02 = -fy * fy, fx * fy, b * fy - c * fx  # the cofactors (symmetric)
+        m11, m12, m22 = -fx * fx, b * fx - a * fy, a * c - b * b
+        det = a * m00 + b * m01 + fx * m02
+        ok = np.abs(det) > 1e-300
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s0 = -(m00 * r0 + m01 * r1 + m02 * r2) * inv
+        s1 = -(m01 * r0 + m11 * r1 + m12 * r2) * inv
+        s2 = -(m02 * r0 + m12 * r1 + m22 * r2) * inv
+    return s0, s1, s2
+
+
+def derivative_nodes(node: expr.Node, order: int) -> tuple[expr.Node, ...]:
+    """f and all its partial derivatives up to ``order``: per order, x-derivatives first
+    (order 2: fxx, fxy, fyy), so the order-k block is d^k f / dx^(k-j) dy^j for j = 0..k."""
+    out = [node]
+    block = [node]
+    for _ in range(order):
+        block = [expr.diff(block[0], "x")] + [expr.diff(n, "y") for n in block]
+        out += block
+    return tuple(out)
+
+
+def build_curve(
+    spec: Trajectory,
+    start_hint_m: tuple[float, float] | None = None,
+    polyline_search: PolylineSearch | None = None,
+) -> Curve:
     """The Curve of a configured trajectory; raises TrajectoryError on a broken constraint."""
-    return Curve(shape_formula(spec), spec.bounds_m, start_hint_m)
+    return Curve(shape_formula(spec), spec.bounds_m, start_hint_m, polyline_search=polyline_search)
 
 
 # --- tracing ----------------------------------------------------------------
@@ -352,16 +404,26 @@ def _segments_cross(p1: F64, p2: F64, q1: F64, q2: F64) -> NDArray[np.bool_]:
 
 def _nearest_on_polyline(poly: F64, p: F64) -> F64:
     """Nearest points on a polyline (M, 2) to query points (N, 2), in memory-bounded chunks."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
+    return _polyline_foot(poly, p)[0]
+
+
+def _polyline_foot(poly: F64, p: F64) -> tuple[F64, F64]:
+    """Nearest points on a polyline (M, 2) to points (N, 2) and their arc length along it [m]."""
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    abx, aby = poly[1:, 0] - ax, poly[1:, 1] - ay
+    ab2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    cum = np.concatenate([[0.0], np.cumsum(np.sqrt(abx * abx + aby * aby))])
     out = np.empty_like(p)
-    chunk = max(1, 2_000_000 // max(len(a), 1))
+    arc = np.empty(len(p))
+    chunk = max(1, 2_000_000 // max(len(ax), 1))
     for s in range(0, len(p), chunk):
-        q = p[s : s + chunk, None, :]
-        t = np.clip(((q - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
-        foot = a + t[..., None] * ab
-        d2 = ((q - foot) ** 2).sum(axis=2)
-        k = np.argmin(d2, axis=1)
-        out[s : s + chunk] = foot[np.arange(len(k)), k]
-    return out
+        qx, qy = p[s : s + chunk, 0:1], p[s : s + chunk, 1:2]
+        t = np.clip(((qx - ax) * abx + (qy - ay) * aby) / ab2, 0.0, 1.0)
+        dx = qx - ax - t * abx
+        dy = qy - ay - t * aby
+        k = np.argmin(dx * dx + dy * dy, axis=1)
+        tk = t[np.arange(len(k)), k]
+        out[s : s + chunk, 0] = ax[k] + tk * abx[k]
+        out[s : s + chunk, 1] = ay[k] + tk * aby[k]
+        arc[s : s + chunk] = cum[k] + tk * (cum[k + 1] - cum[k])
+    return out, arc

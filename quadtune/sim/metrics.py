@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import typing
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,11 +18,13 @@ from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, rms, tracking_errors
 from quadtune.core.mixer import com_torque_frd_nm
 from quadtune.core.numbers import finite_or_none, finite_tree
-from quadtune.core.params import G_M_S2
-from quadtune.sim.run import SimResult
+from quadtune.core.params import G_M_S2, Scenario
+from quadtune.core.trajectory import Curve
+from quadtune.core.transient import SETTLE_FLOOR, SETTLE_FRACTION, settle_times
+from quadtune.sim.plant import true_mass_kg
+from quadtune.sim.run import SimResult, simulate
 
-SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
-SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
+__all__ = ["SETTLE_FLOOR", "SETTLE_FRACTION", "settle_times", "compute_metrics", "guaranteed"]
 
 
 def logged_float32(a: np.ndarray) -> np.ndarray:
@@ -41,10 +44,11 @@ def tracking(result: SimResult) -> TrackingErrors:
     )
 
 
-def deviations(result: SimResult) -> dict[str, np.ndarray]:
-    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time."""
+def deviations(result: SimResult, err: TrackingErrors | None = None) -> dict[str, np.ndarray]:
+    """Actual F = f(x, y), Z = height - z_ref and V = tangential speed - v_ref over time
+    (``err``: the run's :func:`tracking`, if already computed)."""
     log = result.log
-    err = tracking(result)
+    err = tracking(result) if err is None else err
     pos = logged_float32(log["pos_ned_m"])
     return {
         "t_s": log["t_s"],
@@ -56,13 +60,23 @@ def deviations(result: SimResult) -> dict[str, np.ndarray]:
 
 def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
     """The closed-form F, Z, V (docs/control-law.md section 5) from the initial state."""
-    s = result.scenario
+    return guaranteed_series(
+        result.scenario, result.curve, result.initial.pos_ned_m, result.initial.vel_ned_m_s, t_s
+    )
+
+
+def guaranteed_series(
+    s: Scenario,
+    curve: Curve,
+    p0: tuple[float, float, float],
+    v0: tuple[float, float, float],
+    t_s: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The closed-form F, Z, V of scenario ``s`` from position p0 and velocity v0 (NED)."""
     g = s.gains
-    p0 = result.initial.pos_ned_m
-    v0 = result.initial.vel_ned_m_s
-    f, fx, fy = result.curve.eval_s(p0[0], p0[1])[:3]
+    f, fx, fy = curve.eval_s(p0[0], p0[1])[:3]
     z_ref, v_ref = s.movement.z_ref_m, s.movement.v_ref_m_s
-    tangent = result.curve.tangent(np.array([p0[:2]]), result.curve.sigma(s.movement.direction))[0]
+    tangent = curve.tangent(np.array([p0[:2]]), curve.sigma(s.movement.direction))[0]
     return {
         "t_s": t_s,
         "F": transient.second_order(t_s, f, fx * v0[0] + fy * v0[1], g.k_f, g.alpha_f),
@@ -71,18 +85,12 @@ def guaranteed(result: SimResult, t_s: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def _band(x0: float) -> float:
-    return max(SETTLE_FRACTION * abs(x0), SETTLE_FLOOR)
-
-
-def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
-    """Settle time (s) of F, Z and V with the bands above, and their maximum."""
-    t = series["t_s"]
-    out = {
-        k: transient.settle_time(t, series[k], _band(float(series[k][0]))) for k in ("F", "Z", "V")
-    }
-    out["max"] = max(out.values())
-    return out
+def fly(
+    scenario: Scenario, progress: Callable[[float], None] | None = None
+) -> tuple[SimResult, dict[str, Any]]:
+    """Fly the scenario and compute its metrics.json mapping, in memory (no files)."""
+    result = simulate(scenario, progress)
+    return result, compute_metrics(result, scenario.controller.type)
 
 
 def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
@@ -93,15 +101,15 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
     duration = float(t[-1]) if len(t) else 0.0
     fine_t = np.linspace(0.0, s.simulation.duration_s, int(s.simulation.duration_s * 1000) + 1)
     g_settle = settle_times(guaranteed(result, fine_t))
-    actual = deviations(result)
+    err = tracking(result)
+    actual = deviations(result, err)
     m_settle = settle_times(actual) if len(t) else {"max": float("nan")}
     closed = guaranteed(result, t)
     gap = {k: float(np.max(np.abs(actual[k] - closed[k]))) if len(t) else None for k in "FZV"}
     t0, t1 = steady_window(result, g_settle["max"])
-    err = tracking(result)
     sel = (t >= t0) & (t <= t1)
     com = s.disturbances.com_offset_frd_m
-    weight = s.vehicle.mass_kg * G_M_S2
+    weight = true_mass_kg(s) * G_M_S2
     lim = result.limits
     doc = {
         "model": s.simulation.model,
@@ -139,9 +147,15 @@ def steady_window(result: SimResult, guaranteed_settle_s: float) -> tuple[float,
     half the run, to the last logged sample."""
     t = result.log["t_s"]
     t1 = float(t[-1]) if len(t) else 0.0
-    start = result.scenario.simulation.steady_start_s
+    return steady_start_s(result.scenario, guaranteed_settle_s), t1
+
+
+def steady_start_s(s: Scenario, guaranteed_settle_s: float) -> float:
+    """Start of the steady window (s): simulation.steady_start_s, else the guaranteed settle
+    time capped at half the run, rounded up to 0.1 s."""
+    start = s.simulation.steady_start_s
     if start is None:
-        cap = result.scenario.simulation.duration_s / 2.0
+        cap = s.simulation.duration_s / 2.0
         start = min(guaranteed_settle_s, cap) if math.isfinite(guaranteed_settle_s) else cap
         start = math.ceil(start * 10.0) / 10.0  # a round number the user can retype
-    return float(start), t1
+    return float(start)
