@@ -40,7 +40,7 @@ class _Commands(TyperGroup):
                 result = super().invoke(ctx)
             except _UsageError as exc:  # a bad option or argument: one line, exit 2
                 _echo_warnings(caught)
-                typer.echo(f"error: {exc.format_message()}", err=True)  # type: ignore[attr-defined]
+                typer.echo(f"error: {_usage_line(exc)}", err=True)
                 ctx.exit(exc.exit_code)  # type: ignore[attr-defined]
             except QuadtuneError as exc:
                 _echo_warnings(caught)
@@ -51,6 +51,14 @@ class _Commands(TyperGroup):
                 raise
         _echo_warnings(caught)
         return result
+
+
+def _usage_line(exc: Exception) -> str:
+    """A usage error as one line: what is wrong, then the command's usage."""
+    msg = exc.format_message()  # type: ignore[attr-defined]
+    sub = getattr(exc, "ctx", None)
+    usage = sub.get_usage().replace("\n", " ").strip() if sub is not None else ""
+    return f"{msg} ({usage}; --help for more)" if usage else msg
 
 
 def _echo_warnings(caught: list[warnings.WarningMessage] | None) -> None:

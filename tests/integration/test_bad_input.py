@@ -258,7 +258,7 @@ def test_permissions_without_roots_override(ulog_samples):
             (["analyze", str(ro / "flight.ulg"), "--html", str(ro / "r.html")], "--html"),
             (["trim", str(ro / "flight.ulg"), "--plot", str(ro / "t.png")], "--plot"),
             (["simulate", "thesis_circle", "--out", str(ro / "sim")], "output directory"),
-            (["analyze", str(secret)], "not readable"),
+            (["analyze", str(secret)], "permission denied"),
         ]
         for argv, says in cases:
             proc = _as_nobody(*argv, cwd=root)
