@@ -36,6 +36,8 @@ class _Commands(TyperGroup):
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("default")
+            # collected at garbage collection, whoever left the handle: not this input's doing
+            warnings.simplefilter("ignore", ResourceWarning)
             try:
                 result = super().invoke(ctx)
             except _UsageError as exc:  # a bad option or argument: one line, exit 2
