@@ -12,7 +12,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-__all__ = ["finite_or_none", "finite_list", "finite_tree"]
+__all__ = ["finite_or_none", "finite_list", "finite_tree", "json_safe"]
 
 
 def finite_or_none(x: float | None) -> float | None:
@@ -39,3 +39,26 @@ def finite_tree(doc: Any) -> Any:
     if isinstance(doc, float):
         return finite_or_none(doc)
     return doc
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float as ``None`` and numpy scalars as Python ones.
+
+    Integers stay integers (``2632``, not ``2632.0``); mappings and sequences are walked, so the
+    result always passes ``json.dumps(..., allow_nan=False)``.
+    """
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [json_safe(v) for v in value.tolist()]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return finite_or_none(float(value))
+    return value

@@ -58,6 +58,7 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "vehicle_local_position_setpoint",
     "vehicle_status",
     "vehicle_land_detected",
+    "hover_thrust_estimate",
     "vehicle_rates_setpoint",
     "actuator_motors",
 )
@@ -98,6 +99,7 @@ class FlightLog:
     arming_state: Series | None
     nav_state: Series | None
     landed: Series | None
+    hover_thrust_est: Series | None
     instances: Mapping[str, tuple[int, tuple[int, ...]]]
     parameters: Mapping[str, float]
     truncated: bool
@@ -105,6 +107,7 @@ class FlightLog:
     warnings: tuple[str, ...] = field(default=())
     rates_sp_frd_rad_s: Series | None = None
     motors_norm: Series | None = None
+    written_by: str | None = None  # "quadtune 0.1.0" for logs quadtune wrote (no PX4 version)
 
     @property
     def sources(self) -> dict[str, str]:
@@ -130,6 +133,7 @@ _SIGNALS = (
     "arming_state",
     "nav_state",
     "landed",
+    "hover_thrust_est",
     "rates_sp_frd_rad_s",
     "motors_norm",
 )
@@ -322,6 +326,14 @@ def _q_d_valid(values: np.ndarray, d: Any) -> np.ndarray:
     return values
 
 
+def _valid_only(values: np.ndarray, d: Any) -> np.ndarray:
+    """NaN where the topic's ``valid`` flag is 0."""
+    if "valid" in d.data:
+        values = values.copy()
+        values[d.data["valid"] == 0] = np.nan
+    return values
+
+
 def _neg(values: np.ndarray, d: Any) -> np.ndarray:
     return -values
 
@@ -354,6 +366,7 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "arming_state": (_Variant("vehicle_status", ("arming_state",)),),
     "nav_state": (_Variant("vehicle_status", ("nav_state",)),),
     "landed": (_Variant("vehicle_land_detected", ("landed",)),),
+    "hover_thrust_est": (_Variant("hover_thrust_estimate", ("hover_thrust",), _valid_only),),
     "rates_sp_frd_rad_s": (_Variant("vehicle_rates_setpoint", ("roll", "pitch", "yaw")),),
     "motors_norm": (_Variant("actuator_motors", tuple(f"control[{i}]" for i in range(4))),),
 }
@@ -416,8 +429,21 @@ def _position_ok(d: Any, keep: np.ndarray) -> np.ndarray:
     return ok
 
 
+def _written_by(ulog: Any) -> str | None:
+    """``quadtune 0.1.0`` (``sys_name`` and ``ver_sw``) for a log quadtune wrote, else None."""
+    name = str(ulog.msg_info_dict.get("sys_name") or "")
+    if not name.startswith("quadtune"):
+        return None
+    return f"{name} {ulog.msg_info_dict.get('ver_sw') or ''}".strip()
+
+
 def _version(ulog: Any) -> str | None:
-    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded."""
+    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded.
+
+    None for a log quadtune wrote: its ``ver_sw`` is quadtune's version, not PX4's.
+    """
+    if _written_by(ulog) is not None:
+        return None
     with contextlib.suppress(Exception):
         v = ulog.get_version_info_str()
         if v:
@@ -485,6 +511,7 @@ def load_flight(
         truncated=truncated,
         corrupt=bool(ulog.file_corruption),
         warnings=tuple(warnings),
+        written_by=_written_by(ulog),
         **signals,  # the optional signals, by field name
     )
 

@@ -44,7 +44,12 @@ def test_its_confidence_interval_covers_the_true_value(trim_loop):
 def test_flying_with_the_trim_drives_the_static_error_below_0_05_deg(trim_loop):
     second = trim_loop["second"]
     assert second["trim_flown_source"] == "log parameters"
-    np.testing.assert_allclose(second["trim_flown_nm"], trim_loop["first"]["offset_nm"], atol=1e-6)
+    # --write stored the significant axes (pitch); roll and yaw, whose CI holds 0, kept 0
+    first = trim_loop["first"]
+    assert first["significant"] == [False, True, False]
+    pairs = zip(first["offset_nm"], first["significant"], strict=True)
+    want = [v if ok else 0.0 for v, ok in pairs]
+    np.testing.assert_allclose(second["trim_flown_nm"], want, atol=1e-6)
     assert np.all(np.abs(second["attitude_error_deg"]) < 0.05), second["attitude_error_deg"]
     # a second round changes the trim by far less than the first estimate's 2 % bound
     d = trim_loop["d"]
@@ -71,3 +76,19 @@ def test_hover_thrust_is_weight_over_full_thrust(trim_loop):
     lo, hi = first["hover_thrust_ci"]
     assert lo <= expected <= hi
     assert first["hover_thrust"] == pytest.approx(expected, rel=1e-3)
+
+
+def test_trim_and_analyze_report_the_attitude_error_with_one_sign(trim_loop):
+    """E = actual - reference in both: the CoM 5 mm forward pitches the nose down (E < 0)."""
+    first = trim_loop["first"]
+    t0, t1 = first["window_s"]
+    res = runner.invoke(
+        app, ["analyze", str(trim_loop["before_log"]), "--window", f"{t0}:{t1}", "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    (hover,) = json.loads(res.stdout)["hover_segments"]
+    pitch_trim = first["attitude_error_deg"][1]
+    pitch_analyze = hover["attitude_static_error_deg"][1]
+    assert pitch_trim < -5.0  # about -10 deg
+    # the same samples up to the setpoint hold (analyze drops setpoints older than 1 s)
+    assert pitch_analyze == pytest.approx(pitch_trim, rel=1e-3)
