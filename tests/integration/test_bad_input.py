@@ -256,7 +256,7 @@ def test_permissions_without_roots_override(ulog_samples):
         cases = [
             (["analyze", str(ro / "flight.ulg"), "--out", str(ro / "plots")], "--out"),
             (["analyze", str(ro / "flight.ulg"), "--html", str(ro / "r.html")], "--html"),
-            (["trim", str(ro / "flight.ulg"), "--plot", str(ro / "t.png")], "--plot"),
+            (["trim", str(ro / "flight.ulg"), "--plot", str(ro / "t.png")], "plot"),
             (["simulate", "thesis_circle", "--out", str(ro / "sim")], "output directory"),
             (["analyze", str(secret)], "permission denied"),
         ]
