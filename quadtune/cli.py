@@ -68,6 +68,12 @@ def simulate(
     json_out: Annotated[bool, typer.Option("--json", help="Print metrics.json on stdout.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG plots.")] = False,
     set_: SetOpt = None,
+    no_limits: Annotated[
+        bool,
+        typer.Option(
+            "--no-limits", help="Run even when the estimate is beyond the memory or time limit."
+        ),
+    ] = False,
 ) -> None:
     """Fly the controller in the nonlinear simulator; write a ULog, metrics.json and plots.
 
@@ -82,7 +88,9 @@ def simulate(
 
     try:
         with progress_bar(enabled=not json_out) as progress:
-            result = run_simulation(config, out, set_ or (), progress=progress)
+            result = run_simulation(
+                config, out, set_ or (), progress=progress, limits=not no_limits
+            )
     except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
         _show_simulation(exc.partial, json_out, plots=not no_plots)
         raise

@@ -93,8 +93,9 @@ def analyze_one(
         typer.echo(f"wrote {path}", err=True)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
-    if result.damaged:
-        raise typer.Exit(CorruptLogError.exit_code)
+    if result.damaged:  # the results of the valid part are out; the exit says it was damaged
+        what = "truncated" if result.log.truncated else "corrupt"
+        raise CorruptLogError(f"{log}: the log is {what}; the results above cover its valid part")
 
 
 def _command_line() -> str:

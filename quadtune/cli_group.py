@@ -136,11 +136,30 @@ class Commands(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: typer.Context) -> object:  # type: ignore[override]  # click's Context
-        try:
-            return super().invoke(ctx)
-        except QuadtuneError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            ctx.exit(exc.exit_code)
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            # collected at garbage collection, whoever left the handle: not this input's doing
+            warnings.simplefilter("ignore", ResourceWarning)
+            try:
+                result = super().invoke(ctx)
+            except QuadtuneError as exc:
+                _echo_warnings(caught)
+                typer.echo(f"error: {exc}", err=True)
+                ctx.exit(exc.exit_code)
+            except BaseException:
+                _echo_warnings(caught)
+                raise
+        _echo_warnings(caught)
+        return result
+
+
+def _echo_warnings(caught: list[Any] | None) -> None:
+    """A Python warning that escaped a library (a defect): one ``warning: internal:`` line each."""
+    for w in caught or ():
+        first = (str(w.message).strip().splitlines() or [""])[0]
+        typer.echo(f"warning: internal: {first}", err=True)
 
 
 # --- options shared by several commands ---------------------------------------------------

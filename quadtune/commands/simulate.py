@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadtune.config import load_config
-from quadtune.core.errors import SimulationDiverged
+from quadtune.core.errors import ConfigError, SimulationDiverged
 from quadtune.core.numbers import json_safe
 from quadtune.core.params import Scenario
-from quadtune.fileio import atomic_write_text
+from quadtune.fileio import atomic_write_text, check_writable
 from quadtune.resources import scenario_path
 
 if TYPE_CHECKING:
@@ -44,14 +44,19 @@ def run_simulation(
     out_dir: Path | None = None,
     overrides: Sequence[str] = (),
     progress: Callable[[float], None] | None = None,
+    limits: bool = True,
 ) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged.
 
     A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
+    With ``limits``, a run estimated beyond the memory or time limit is refused before it starts.
     """
     config = scenario_path(Path(config))
-    scenario = load_config(config, overrides)
     out = out_dir if out_dir is not None else default_out_dir(config)
+    check_writable(out, "output directory", ConfigError, directory=True)
+    scenario = load_config(config, overrides)
+    if limits:
+        check_run_size(scenario, str(config))
     return simulate_scenario(
         scenario, out, config.stem, progress, source=str(config), overrides=overrides
     )
@@ -85,6 +90,21 @@ def simulate_scenario(
         msg = f"{source or name}: simulation stopped {metrics['diverged']}; partial log kept"
         raise SimulationDiverged(msg, partial=output)
     return output
+
+
+def check_run_size(scenario: Scenario, source: str) -> None:
+    """A ConfigError with the estimate when the run is beyond the memory or time limit."""
+    from quadtune.sim.run import estimate_run
+
+    est = estimate_run(scenario)
+    over = est.over_limits()
+    if over is not None:
+        sim = scenario.simulation
+        raise ConfigError(
+            f"{source}: the run would need {over}: {est.steps:.3g} steps of dt_s={sim.dt_s:g} s"
+            f" over duration_s={sim.duration_s:g} s, {est.log_rows:.3g} logged rows;"
+            " shorten it, or pass --no-limits to run it anyway"
+        )
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

@@ -12,7 +12,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-__all__ = ["finite_or_none", "finite_list", "json_safe"]
+__all__ = ["finite_or_none", "finite_list", "finite_tree", "json_safe"]
 
 
 def finite_or_none(x: float | None) -> float | None:
@@ -28,6 +28,17 @@ def finite_list(xs: Iterable[float] | ArrayLike) -> list[float | None]:
     import numpy as np
 
     return [finite_or_none(x) for x in np.asarray(xs, dtype=float).ravel()]
+
+
+def finite_tree(doc: Any) -> Any:
+    """A copy of a JSON document (dicts, lists, numbers) with every non-finite float ``None``."""
+    if isinstance(doc, dict):
+        return {k: finite_tree(v) for k, v in doc.items()}
+    if isinstance(doc, list | tuple):
+        return [finite_tree(v) for v in doc]
+    if isinstance(doc, float):
+        return finite_or_none(doc)
+    return doc
 
 
 def json_safe(value: Any) -> Any:

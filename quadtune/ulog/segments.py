@@ -255,7 +255,8 @@ def _hover_signals(log: FlightLog, th: HoverThresholds) -> _HoverSignals:
     """Per local-position sample: flying, speed, mean rate, thrust steadiness."""
     t = log.pos_ned_m.t_s
     vel = log.vel_ned_m_s.values
-    speed = np.linalg.norm(vel, axis=1) if log.vel_ned_m_s.t_s.size == t.size else np.nan
+    aligned = log.vel_ned_m_s.t_s.size == t.size
+    speed = np.linalg.norm(vel, axis=1) if aligned else np.full(t.shape, np.nan)
     om = log.omega_frd_rad_s
     rate = np.degrees(np.linalg.norm(om.values, axis=1)) if om is not None else None
     ts = log.thrust_sp_norm
@@ -453,6 +454,10 @@ def hover_candidates(
     return sorted(out, key=lambda c: (c.t0_s, not c.kept))
 
 
+#: The largest |T| a --window may name [s]: 2**63 microseconds, where ULog timestamps end.
+MAX_WINDOW_S = 2**63 / 1e6
+
+
 def parse_window(text: str) -> tuple[float, float]:
     """Parse ``"T0:T1"`` (seconds since the log start) into ``(t0_s, t1_s)``."""
     m = re.fullmatch(r"\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*:\s*([-+]?[\d.]+(?:e[-+]?\d+)?)\s*", text)
@@ -461,7 +466,12 @@ def parse_window(text: str) -> tuple[float, float]:
             f"--window {text!r}: expected T0:T1 in seconds since the log start, e.g. 20:50"
         )
     t0, t1 = float(m.group(1)), float(m.group(2))
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+    if not (abs(t0) <= MAX_WINDOW_S and abs(t1) <= MAX_WINDOW_S):
+        raise ConfigError(
+            f"--window {text!r}: expected seconds within +-{MAX_WINDOW_S:g}"
+            " (the range of a ULog's microsecond timestamps)"
+        )
+    if not t1 > t0:
         raise ConfigError(f"--window {text!r}: expected T0 < T1, got {t0:g} and {t1:g}")
     return t0, t1
 
@@ -492,5 +502,13 @@ def window_candidate(
     reason = "given by --window"
     if not sig.flying[sel].all():
         reason += " (not armed and airborne throughout)"
-    span = (float(t0_s), float(t1_s))
+    first, last = _extent_s(log)  # the window as far as the log has data
+    span = (max(float(t0_s), first), min(float(t1_s), last))
     return HoverCandidate(*span, True, reason, stats, span, "the end of --window")
+
+
+def _extent_s(log: FlightLog) -> tuple[float, float]:
+    """[first, last] sample time of any signal of the log [s]."""
+    series = [getattr(log, name) for name in log.sources]
+    times = [s.t_s for s in series if s is not None and len(s)]
+    return min(float(t[0]) for t in times), max(float(t[-1]) for t in times)
