@@ -205,6 +205,27 @@ def dcm_from_quat(q: ArrayLike) -> F64:
     return r.reshape(q.shape[:-1] + (3, 3))
 
 
+def ned_from_frd_s(
+    q: tuple[float, float, float, float], v_frd: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """``R(q) v``: a body (FRD) vector in NED, for a unit q_ned_frd (plain floats)."""
+    w, x, y, z = q
+    a, b, c = v_frd
+    return (
+        (1 - 2 * (y * y + z * z)) * a + 2 * (x * y - w * z) * b + 2 * (x * z + w * y) * c,
+        2 * (x * y + w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z - w * x) * c,
+        2 * (x * z - w * y) * a + 2 * (y * z + w * x) * b + (1 - 2 * (x * x + y * y)) * c,
+    )
+
+
+def frd_from_ned_s(
+    q: tuple[float, float, float, float], v_ned: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """``R(q)^T v``: a NED vector in the body (FRD) frame, for a unit q_ned_frd."""
+    w, x, y, z = q
+    return ned_from_frd_s((w, -x, -y, -z), v_ned)
+
+
 def quat_from_dcm_s(
     m00: float,
     m01: float,

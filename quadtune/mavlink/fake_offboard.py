@@ -224,14 +224,14 @@ class FakePX4:
         lost = any(t0 <= self.t < t1 for t0, t1 in self.dropouts_s)
         if self._due(ob.MSG_LOCAL_POSITION_NED) and not lost:
             self.out.append(ob.LocalPosition(ms, self.pos, self.vel))
-        from quadtune.core.frames import dcm_from_quat, quat_from_euler
+        from quadtune.core.frames import frd_from_ned_s, quat_from_euler
 
         q = quat_from_euler(self.att)
         qt = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
         if self._due(ob.MSG_ATTITUDE_QUATERNION):
             self.out.append(ob.AttitudeQuat(ms, qt, (0.0, 0.0, 0.0)))
         if self._due(ob.MSG_ODOMETRY) and not lost:
-            vb = dcm_from_quat(q).T @ self.vel  # PX4 sends the body-frame velocity
+            vb = frd_from_ned_s(qt, self.vel)  # PX4 sends the body-frame velocity
             failed = self.odometry_failed_at_s is not None and self.t >= self.odometry_failed_at_s
             odo = ob.odometry_position(
                 int(self.t * 1e6), ob.MAV_FRAME_LOCAL_NED, ob.MAV_FRAME_BODY_FRD, self.pos, qt,

@@ -131,12 +131,9 @@ def odometry_position(
         return None
     vel = vel_m_s
     if child_frame_id == MAV_FRAME_BODY_FRD:
-        import numpy as np
+        from quadtune.core.frames import ned_from_frd_s
 
-        from quadtune.core.frames import dcm_from_quat
-
-        v = dcm_from_quat(np.array(q_ned_frd)) @ np.array(vel_m_s)
-        vel = (float(v[0]), float(v[1]), float(v[2]))
+        vel = ned_from_frd_s(q_ned_frd, vel_m_s)
     return LocalPosition(time_usec // 1000, pos_ned_m, vel, "odometry", quality != -1)
 
 

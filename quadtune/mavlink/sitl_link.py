@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from quadtune.core import frames
 from quadtune.core.errors import LinkError
 
 MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4 = 2, 12
@@ -50,9 +51,16 @@ NORMAL_RATES_HZ = {0: 1.0, 1: 1.0, 31: 10.0, 32: 1.0, 230: 1.0, 245: 1.0, 331: 0
 #: ESTIMATOR_STATUS flags of a healthy local estimate without GPS (attitude, velocities,
 #: relative horizontal position, vertical position, predicted horizontal position).
 ESTIMATOR_OK_FLAGS = 1 | 2 | 4 | 8 | 32 | 256
+#: ... and of one that has lost its position (attitude only), as after a failed position source.
+ESTIMATOR_ATTITUDE_ONLY = 1
+ODOMETRY_GOOD, ODOMETRY_FAILED = 100, -1  # ODOMETRY.quality: percent, -1 = failed
 
 CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_DO_SET_MODE = 21, 22, 176
 CMD_COMPONENT_ARM_DISARM, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 400, 511, 512
+CMD_INJECT_FAILURE = 420
+#: MAV_CMD_INJECT_FAILURE units and types the stand-in knows (FAILURE_UNIT, FAILURE_TYPE).
+FAILURE_UNIT_SENSOR_GPS, FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL = 4, 105
+FAILURE_TYPE_OK, FAILURE_TYPE_OFF = 0, 1
 ARM_FORCE_MAGIC = 21196.0
 RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 2, 3, 4
 
@@ -223,34 +231,18 @@ def _send_stream(mav: Any, msgid: int, tel: Telemetry) -> bool:
         sensors = 0x0020_FC2F  # gyro, accel, mag, baro, attitude, position, motors, AHRS...
         mav.sys_status_send(sensors, sensors, sensors, 200, 16200, -1, 100, 0, 0, 0, 0, 0, 0)
     elif msgid == MSG_ESTIMATOR_STATUS:
-        flags = ESTIMATOR_OK_FLAGS if tel.position_valid else 1
+        flags = ESTIMATOR_OK_FLAGS if tel.position_valid else ESTIMATOR_ATTITUDE_ONLY
         mav.estimator_status_send(tel.time_usec, flags, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.01, 0.01)
     elif msgid == MSG_ODOMETRY:
-        vb = _frd_from_ned(tel.q_ned_frd, tel.vel_ned_m_s)
+        vb = frames.frd_from_ned_s(tel.q_ned_frd, tel.vel_ned_m_s)
         nan21 = [math.nan] * 21
+        quality = ODOMETRY_GOOD if tel.position_valid else ODOMETRY_FAILED
         mav.odometry_send(tel.time_usec, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD, x, y, z,
-                          [w, qx, qy, qz], vb[0], vb[1], vb[2], p, q, r, nan21, nan21)  # fmt: skip
+                          [w, qx, qy, qz], vb[0], vb[1], vb[2], p, q, r, nan21, nan21,
+                          quality=quality)  # fmt: skip
     else:
         return False
     return True
-
-
-Vec3 = tuple[float, float, float]
-
-
-def _frd_from_ned(q: tuple[float, float, float, float], v: Vec3) -> Vec3:
-    """``R(q)^T v``: a NED vector in the body frame (PX4's ODOMETRY velocity frame)."""
-    w, x, y, z = q
-    r = (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
-    return (
-        r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-        r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-        r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
-    )
 
 
 # --- one UDP link ----------------------------------------------------------------------------

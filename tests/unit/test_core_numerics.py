@@ -135,6 +135,19 @@ def test_euler_quaternion_round_trip(roll: float, pitch: float, yaw: float) -> N
 
 
 @settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-100, 100), min_size=3, max_size=3), angles, pitches, angles)
+def test_scalar_body_rotations_match_the_matrix_both_ways(
+    v: list, roll: float, pitch: float, yaw: float
+) -> None:
+    q = tuple(float(c) for c in frames.quat_from_euler([roll, pitch, yaw]))
+    r = frames.dcm_from_quat(q)
+    ned = frames.ned_from_frd_s(q, tuple(v))  # type: ignore[arg-type]
+    np.testing.assert_allclose(ned, r @ np.array(v), atol=1e-9)
+    np.testing.assert_allclose(frames.frd_from_ned_s(q, tuple(v)), r.T @ np.array(v), atol=1e-9)  # type: ignore[arg-type]
+    np.testing.assert_allclose(frames.frd_from_ned_s(q, ned), v, atol=1e-9)  # type: ignore[arg-type]
+
+
+@settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-100, 100), min_size=3, max_size=3), angles, pitches)
 def test_vector_frame_round_trips(v: list, roll: float, pitch: float) -> None:
     a = np.array(v)
