@@ -85,6 +85,22 @@ class ParamChange:
     link: str
 
 
+@dataclass
+class SetpointStream:
+    """One run of off-board setpoints of one kind on one link, gaps under STREAM_GAP_S.
+
+    Arrival times are when the datagram was read: simulated (``_t_s``) and wall (``_unix_s``).
+    """
+
+    link: str
+    kind: str  # "attitude" or "position"
+    n: int
+    first_t_s: float
+    last_t_s: float
+    first_unix_s: float
+    last_unix_s: float
+
+
 @dataclass(frozen=True)
 class SitlResult:
     """What ``quadtune sitl`` did (:func:`quadtune.render.sitl.sitl_json` is its ``--json``)."""
@@ -98,6 +114,7 @@ class SitlResult:
     param_changes: tuple[ParamChange, ...]
     links: dict[str, dict[str, Any]] = field(default_factory=dict)
     diverged: str | None = None
+    setpoint_streams: tuple[SetpointStream, ...] = ()
 
     @property
     def speed_achieved(self) -> float:
@@ -165,6 +182,8 @@ class _Sitl:
             )
         self.list_link: sl.UdpEndpoint | None = None
         self.took_over = False
+        self.failed: set[int] = set()  # injected FAILURE_UNITs (OFF)
+        self.streams: list[SetpointStream] = []
         self._told = 0
 
     def close(self) -> None:
@@ -186,7 +205,7 @@ class _Sitl:
         return sl.Telemetry(
             v.t_s, tuple(v.pos_ned_m), tuple(v.vel_ned_m_s), tuple(v.q_ned_frd),
             tuple(v.omega_frd_rad_s), v.cmd.armed, mode, px4_modes.split_custom_mode(mode)[0],
-            v.landed_state,
+            v.landed_state, sl.FAILURE_UNIT_SENSOR_GPS not in self.failed,
         )  # fmt: skip
 
     # --- one tick ----------------------------------------------------------------------------
@@ -199,6 +218,8 @@ class _Sitl:
         self.v.tick()
         tel = self.telemetry()
         skip = POSITION_STREAMS if self._dropping(tel.t_s) else frozenset()
+        if not tel.position_valid:  # PX4 sends LOCAL_POSITION_NED only with a valid xy estimate
+            skip = skip | {sl.MSG_LOCAL_POSITION_NED}
         for ep in self.links:
             ep.send_due(tel, skip)
         if self.list_link is not None:
@@ -244,16 +265,47 @@ class _Sitl:
         rec = sl.decode(msg)
         if isinstance(rec, sl.Command):
             self._command(ep, rec)
-        elif isinstance(rec, sl.AttitudeTargetMsg) and rec.target_system in (0, self.sysid):
+            return
+        if sl.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL in self.failed:
+            return  # the uplink is down: setpoints never reach the vehicle
+        if isinstance(rec, sl.AttitudeTargetMsg) and rec.target_system in (0, self.sysid):
+            self._note_setpoint(ep.name, "attitude")
             self._attitude_target(rec)
         elif (
             isinstance(rec, sl.PositionTargetMsg)
             and rec.target_system in (0, self.sysid)
             and rec.frame == sl.MAV_FRAME_LOCAL_NED
         ):
+            self._note_setpoint(ep.name, "position")
             sp = Setpoint(np.array(rec.pos_ned_m), np.array(rec.vel_ned_m_s),
                           np.array(rec.acc_ned_m_s2), rec.yaw_rad, rec.yaw_rate_rad_s)  # fmt: skip
             self.v.set_position_target(sp)
+
+    def _note_setpoint(self, link: str, kind: str) -> None:
+        """Record the arrival of one setpoint (simulated and wall time)."""
+        t, unix = self.v.t_s, time.time()
+        for st in reversed(self.streams):
+            if (st.link, st.kind) == (link, kind):
+                if t - st.last_t_s <= cm.STREAM_GAP_S:
+                    st.n, st.last_t_s, st.last_unix_s = st.n + 1, t, unix
+                    return
+                break
+        self.streams.append(SetpointStream(link, kind, 1, t, t, unix, unix))
+
+    def _inject_failure(self, unit: int, kind: int, src: str) -> int:
+        """MAV_CMD_INJECT_FAILURE: GPS (the position estimate) or the MAVLink uplink, OFF/OK."""
+        known = (sl.FAILURE_UNIT_SENSOR_GPS, sl.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL)
+        if unit not in known or kind not in (sl.FAILURE_TYPE_OK, sl.FAILURE_TYPE_OFF):
+            return sl.RESULT_UNSUPPORTED
+        what = {sl.FAILURE_UNIT_SENSOR_GPS: "position estimate",
+                sl.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL: "setpoint uplink"}[unit]  # fmt: skip
+        if kind == sl.FAILURE_TYPE_OFF:
+            self.failed.add(unit)
+            self.v.cmd.say(self.v.t_s, f"failure injected: {what} off (from {src})", 4)
+        else:
+            self.failed.discard(unit)
+            self.v.cmd.say(self.v.t_s, f"failure cleared: {what} ok (from {src})")
+        return sl.RESULT_ACCEPTED
 
     def _attitude_target(self, rec: sl.AttitudeTargetMsg) -> None:
         q = rec.q
@@ -290,6 +342,8 @@ class _Sitl:
             return v.cmd.set_mode(t, cm.NAV_AUTO_LAND, src)
         if c.command == sl.CMD_SET_MESSAGE_INTERVAL:
             return ep.set_interval(int(p[0]), p[1], t)
+        if c.command == sl.CMD_INJECT_FAILURE:
+            return self._inject_failure(int(p[0]), int(p[1]), src)
         if c.command == sl.CMD_REQUEST_MESSAGE:
             return (
                 sl.RESULT_ACCEPTED
@@ -390,6 +444,10 @@ def run_sitl(
         messages = [(e.t_s, e.level, e.text) for e in events]
         if why is not None:
             messages.append((sim.v.t_s, 3, f"simulation stopped {why}"))
+        for st in sim.streams:
+            text = f"setpoint stream: {st.n} {st.kind} from the {st.link} link"
+            messages.append((st.last_t_s, 6, f"{text}, {st.first_t_s:.3f}..{st.last_t_s:.3f} s"))
+        messages.sort(key=lambda m: m[0])
         from quadtune.commands.sitl_ulog import write_sitl_ulog
 
         try:
@@ -399,7 +457,7 @@ def run_sitl(
     links = {ep.name: {"local": list(ep.local), "remote": list(ep.remote), "sent": ep.sent,
                        "received": ep.received} for ep in sim.links}  # fmt: skip
     return SitlResult(path, reason, sim.v.t_s, wall, opts.speed, events, tuple(sim.changes),
-                      links, why)  # fmt: skip
+                      links, why, tuple(sim.streams))  # fmt: skip
 
 
 def parse_window_list(items: Sequence[str], option: str) -> tuple[tuple[float, float], ...]:

@@ -23,6 +23,7 @@ def sitl_json(res: SitlResult) -> dict[str, Any]:
         "events": [{"t_s": round(e.t_s, 4), "text": e.text, "level": e.level} for e in res.events],
         "param_changes": [dataclasses.asdict(c) for c in res.param_changes],
         "links": res.links,
+        "setpoint_streams": [dataclasses.asdict(st) for st in res.setpoint_streams],
         "exit_code": res.exit_code,
     }
 

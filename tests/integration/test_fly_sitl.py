@@ -1,13 +1,16 @@
 """``quadtune fly`` end to end against ``quadtune sitl`` over real UDP (subprocesses, free ports).
 
-One stand-in at ``--speed 3`` carries a sequence of flights, each a ``quadtune fly`` process:
-the law after ``--takeoff`` until the stand-in drops the position stream at 40 s of simulated
-time (steady cross-track from ``analyze`` on the sitl's own ULog, then the stream-loss stop),
-the stock-PX4-like baseline on the same circle (stopped by ``--duration``), a live upload to
-the running adapter followed by a pilot takeover from the ground-station port (its notice
-latency measured), the fence, Ctrl-C (flying on ODOMETRY) and a held tilt limit. About 60-85 s
-of wall time in all on a busy machine. The 1.5 m/s speed scenario is measured, with and without
-prediction, by ``benchmarks/bench_fly_sitl.py``.
+Two stand-ins at ``--speed 3`` run side by side, each carrying a sequence of ``quadtune fly``
+processes. A: the law after ``--takeoff`` until the stand-in drops the position stream at 40 s
+of simulated time (steady cross-track from ``analyze`` on the sitl's own ULog, then the
+stream-loss stop), the stock-PX4-like baseline on the same circle (``--duration``), a live
+upload to the running adapter followed by a pilot takeover from the ground-station port (its
+notice latency measured, and the stand-in's record of setpoint arrivals showing nothing after
+the notice), and a held tilt limit. B: engagement refused on the ground, ``--takeoff`` into the
+fence, ``--wait-for-pilot`` engaged by the ground station, an estimate made invalid and the
+setpoint uplink cut with MAV_CMD_INJECT_FAILURE from the ground-station port, and Ctrl-C on
+ODOMETRY. About 40 s of wall time in all on a busy 2-core machine. The 1.5 m/s speed scenario
+is measured, with and without prediction, by ``benchmarks/bench_fly_sitl.py``.
 """
 
 from __future__ import annotations
@@ -28,8 +31,10 @@ from helpers.sitl_client import ROOT, SitlProcess
 
 SPEED = 3.0
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
-SETTLE_SIM_S = 8.0  # "steady": from 8 s of simulated time after engagement
+SETTLE_SIM_S = 8.0  # "steady" for the law: from 8 s of simulated time after engagement
+BASE_SETTLE_SIM_S = 5.0  # PX4's position loop settles on the circle within 5 s
 DROP_S, DROP_END_S = 40.0, 42.0  # the stand-in's position dropout (simulated s)
+INJECT_FAILURE, GPS, UPLINK, OK, OFF = 420, 4, 105, 0, 1  # MAV_CMD_INJECT_FAILURE
 
 
 class Fly:
@@ -76,11 +81,13 @@ class Fly:
         return self.proc.returncode, json.loads(out)
 
 
-def _sim_window(sitl_segments: list[dict[str, Any]], k: int, end_s: float | None = None) -> str:
-    """The k-th OFFBOARD segment of the sitl's log from SETTLE_SIM_S after it began."""
+def _sim_window(
+    sitl_segments: list[dict[str, Any]], k: int, end_s: float | None = None, settle_s: float = 8.0
+) -> str:
+    """The k-th OFFBOARD segment of the sitl's log from ``settle_s`` after it began."""
     seg = [s for s in sitl_segments if s["mode"] == "OFFBOARD"][k]
     t1 = seg["t1_s"] - 0.05 if end_s is None else min(end_s, seg["t1_s"])
-    return f"{seg['t0_s'] + SETTLE_SIM_S:.3f}:{t1:.3f}"
+    return f"{seg['t0_s'] + settle_s:.3f}:{t1:.3f}"
 
 
 def _analyze(ulog: Path, *args: str) -> dict[str, Any]:
@@ -93,14 +100,24 @@ def _analyze(ulog: Path, *args: str) -> dict[str, Any]:
     return json.loads(res.stdout)  # type: ignore[no-any-return]
 
 
-@pytest.fixture(scope="module")
-def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """Run the sequence once; every test below reads its part."""
-    tmp = tmp_path_factory.mktemp("fly_sitl")
+def _upload(serve: int, tmp: Path) -> tuple[int, Any]:
+    up = subprocess.run(
+        [
+            sys.executable, "-m", "quadtune.cli", "upload", str(CONFIG),
+            "--connect", f"udpout:127.0.0.1:{serve}", "--component", "191", "--allow-armed",
+            "--yes", "--backup", str(tmp / "live.params"),
+            "--set", "gains.k_f=3.0", "--set", "gains.alpha_f=3.0", "--json",
+        ],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    return up.returncode, json.loads(up.stdout) if up.stdout.strip() else up.stderr
+
+
+def _sequence_a(tmp: Path, out: dict[str, Any]) -> None:
+    """The law to 1 cm and its stream loss, the baseline, a live upload and the takeover."""
     sitl = SitlProcess(tmp, "--speed", str(SPEED), "--drop-position", f"{DROP_S}:{DROP_END_S}")
     port = sitl.offboard_port
     sitl.offboard.close()  # fly binds the off-board port itself, as it would PX4's 14540
-    out: dict[str, Any] = {"tmp": tmp}
     try:
         f = Fly(port, tmp, "law", "--takeoff", "0.85", "--duration", "120")
         out["law"] = f.result()
@@ -112,75 +129,89 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             60.0,
             "the position stream after the dropout",
         )
-        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "5")
+        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "4")
         out["baseline"] = f.result()
         serve = free_udp_port()
         f = Fly(port, tmp, "live", "--serve", f"udpin:127.0.0.1:{serve}", "--duration", "60")
         f.wait_for("engaged")
-        up = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "quadtune.cli",
-                "upload",
-                str(CONFIG),
-                "--connect",
-                f"udpout:127.0.0.1:{serve}",
-                "--component",
-                "191",
-                "--allow-armed",
-                "--yes",
-                "--backup",
-                str(tmp / "live.params"),
-                "--set",
-                "gains.k_f=3.0",
-                "--set",
-                "gains.alpha_f=3.0",
-                "--json",
-            ],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        out["upload"] = (up.returncode, json.loads(up.stdout) if up.stdout.strip() else up.stderr)
-        time.sleep(0.5)
+        out["upload"] = _upload(serve, tmp)
+        time.sleep(0.3)
         sitl.gcs.pump(0.1)
         t_send = time.time()
         sitl.gcs.set_mode(3)  # POSCTL from the ground-station port: the pilot takes over
         out["takeover_sent_unix_s"] = t_send
         out["live"] = f.result()
-        f = Fly(
-            port,
-            tmp,
-            "fence",
-            "--set",
-            "offboard.fence_height_m=[0.2,1.2]",
-            "--set",
-            "movement.z_ref_m=1.5",
-        )  # the law climbs out of the band
-        out["fence"] = f.result()
-        f = Fly(
-            port, tmp, "sigint", "--duration", "60", "--set", "offboard.position_source=odometry"
-        )
-        f.wait_for("engaged")
-        time.sleep(0.5)
-        f.proc.send_signal(signal.SIGINT)
-        out["sigint"] = f.result()
-        f = Fly(
-            port,
-            tmp,
-            "limit",
-            "--set",
-            "controller.tilt_max_deg=3",
-            "--set",
-            "movement.v_ref_m_s=1.0",
-        )  # 3 deg cannot give alpha_v * 1 m/s
+        out["live_exit_unix_s"] = time.time()
+        f = Fly(port, tmp, "limit", "--set", "controller.tilt_max_deg=3",
+                "--set", "movement.v_ref_m_s=1.0")  # fmt: skip  # 3 deg cannot give 1 m/s
         out["limit"] = f.result()
     finally:
-        code, doc = sitl.stop()
-    out["sitl"] = (code, doc)
-    out["sitl_analysis"] = _analyze(Path(doc["ulog"]))
+        out["sitl_a"] = sitl.stop()
+
+
+def _sequence_b(tmp: Path, out: dict[str, Any]) -> None:
+    """Refusals, the fence, the pilot engaging, an invalid estimate and Ctrl-C."""
+    sitl = SitlProcess(tmp, "--speed", str(SPEED))
+    port, gcs = sitl.offboard_port, sitl.gcs
+    sitl.offboard.close()
+    try:
+        out["grounded"] = Fly(port, tmp, "grounded", "--duration", "5").result()
+        f = Fly(port, tmp, "fence", "--takeoff", "0.85",
+                "--set", "offboard.fence_height_m=[0.2,1.2]",
+                "--set", "movement.z_ref_m=1.5")  # fmt: skip  # the law climbs out of the band
+        out["fence"] = f.result()
+        f = Fly(port, tmp, "pilot", "--wait-for-pilot", "--duration", "1")
+        f.wait_for("streaming setpoints")
+        time.sleep(1.0 / SPEED + 0.3)  # the sitl needs 1 s of simulated stream first
+        out["pilot_mode_result"] = gcs.set_mode(6)  # the pilot selects OFFBOARD on the GCS
+        out["pilot"] = f.result()
+        f = Fly(port, tmp, "estimate", "--duration", "60")
+        f.wait_for("engaged")
+        time.sleep(0.3)
+        out["estimate_inject"] = gcs.command(INJECT_FAILURE, GPS, OFF)
+        out["estimate"] = f.result()
+        assert gcs.command(INJECT_FAILURE, GPS, OK) == 0
+        assert gcs.command(INJECT_FAILURE, UPLINK, OFF) == 0  # setpoints never arrive
+        out["refused"] = Fly(port, tmp, "refused", "--duration", "5").result()
+        assert gcs.command(INJECT_FAILURE, UPLINK, OK) == 0
+        f = Fly(port, tmp, "sigint", "--duration", "60", "--set",
+                "offboard.position_source=odometry")  # fmt: skip
+        f.wait_for("engaged")
+        time.sleep(0.3)
+        f.proc.send_signal(signal.SIGINT)
+        out["sigint"] = f.result()
+    finally:
+        out["sitl_b"] = sitl.stop()
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Run both sequences once, side by side; every test below reads its part."""
+    tmp = tmp_path_factory.mktemp("fly_sitl")
+    out: dict[str, Any] = {"tmp": tmp}
+    errors: list[BaseException] = []
+
+    def run(seq: Any, sub: str) -> None:
+        t0 = time.monotonic()
+        try:
+            d = tmp / sub
+            d.mkdir()
+            seq(d, out)
+            print(f"sequence {sub}: {time.monotonic() - t0:.1f} s wall")
+        except BaseException as exc:  # re-raised in the main thread below
+            errors.append(exc)
+
+    threads = [
+        threading.Thread(target=run, args=a) for a in ((_sequence_a, "a"), (_sequence_b, "b"))
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(240.0)
+    if errors:
+        raise errors[0]
+    out["sitl"] = out["sitl_a"]
+    out["sitl_analysis"] = _analyze(Path(out["sitl_a"][1]["ulog"]))
     return out
 
 
@@ -192,9 +223,9 @@ def test_the_law_meets_1_cm_steady_and_beats_the_stock_px4_baseline(flights) -> 
     assert code == 0 and base["stop_reason"] == "duration", base
     ulog = Path(flights["sitl"][1]["ulog"])
     segs = flights["sitl_analysis"]["segments"]
-    # OFFBOARD segments: [takeoff climb, law, baseline, live, fence, sigint, limit]
-    law_doc = _analyze(ulog, "--window", _sim_window(segs, 1, DROP_S - 0.05))
-    base_doc = _analyze(ulog, "--window", _sim_window(segs, 2))
+    # OFFBOARD segments of stand-in A: [takeoff climb, law, baseline, live, limit]
+    law_doc = _analyze(ulog, "--window", _sim_window(segs, 1, DROP_S - 0.05, SETTLE_SIM_S))
+    base_doc = _analyze(ulog, "--window", _sim_window(segs, 2, None, BASE_SETTLE_SIM_S))
     print(
         f"steady RMS cross-track: law {law_doc['rms_xy_m']:.4f} m, "
         f"baseline {base_doc['rms_xy_m']:.4f} m"
@@ -244,7 +275,7 @@ def test_fence_limit_and_ctrl_c_stop_with_their_codes_and_hold(flights) -> None:
     assert sig["hold_confirmed"] is True
     # it flew on ODOMETRY, which the stand-in sends only when asked (SET_MESSAGE_INTERVAL)
     assert sig["position_source"] == "odometry" and sig["position_rate_hz"] > 50.0
-    events = [e["text"] for e in flights["sitl"][1]["events"]]
+    events = [e["text"] for e in flights["sitl_b"][1]["events"]]
     assert any("AUTO_LOITER" in t for t in events)
 
 
@@ -252,3 +283,54 @@ def test_position_stream_loss_stops_after_the_timeout_and_holds(flights) -> None
     code, law = flights["law"]
     assert (code, law["stop_reason"]) == (13, "stream_lost"), law
     assert law["hold_confirmed"] is True and law["engaged_s"] > 5.0
+
+
+def _sitl_events(flights: dict[str, Any], which: str) -> list[str]:
+    return [e["text"] for e in flights[which][1]["events"]]
+
+
+def test_nothing_arrives_at_the_vehicle_after_the_takeover_notice(flights) -> None:  # type: ignore[no-untyped-def]
+    _, live = flights["live"]
+    streams = flights["sitl_a"][1]["setpoint_streams"]
+    t_send, notice = flights["takeover_sent_unix_s"], live["stop_unix_s"]
+    during = [s for s in streams if s["link"] == "offboard" and s["first_unix_s"] <= t_send
+              and s["last_unix_s"] >= t_send - 0.5]  # fmt: skip
+    assert len(during) == 1 and during[0]["kind"] == "attitude", streams
+    # the stand-in stamps a datagram when it reads it, at its next tick (1 ms of wall time at
+    # 3x, tens of ms on a loaded machine): 50 ms covers a setpoint sent just before the notice
+    assert during[0]["last_unix_s"] <= notice + 0.05
+    later = [s for s in streams if notice + 0.05 < s["first_unix_s"] <= flights["live_exit_unix_s"]]
+    assert later == []  # and no new stream until the process ended
+
+
+def test_engage_failed_on_the_ground_and_when_the_setpoints_never_arrive(flights) -> None:  # type: ignore[no-untyped-def]
+    code, grounded = flights["grounded"]
+    assert (code, grounded["stop_reason"]) == (17, "engage_failed")
+    assert "must be flying" in grounded["stop_detail"] and grounded["setpoints_sent"] == 0
+    code, refused = flights["refused"]
+    assert (code, refused["stop_reason"]) == (17, "engage_failed"), refused
+    assert "OFFBOARD refused" in refused["stop_detail"] and refused["setpoints_sent"] > 50
+    events = _sitl_events(flights, "sitl_b")
+    assert "OFFBOARD refused: no setpoint stream (from offboard link)" in events
+    assert any(t.startswith("failure injected: setpoint uplink off") for t in events)
+
+
+def test_an_invalid_estimate_stops_and_holds(flights) -> None:  # type: ignore[no-untyped-def]
+    assert flights["estimate_inject"] == 0
+    code, est = flights["estimate"]
+    assert (code, est["stop_reason"]) == (14, "estimate_invalid"), est
+    assert est["hold_confirmed"] is True and est["engaged_s"] > 0.2
+
+
+def test_wait_for_pilot_engages_when_the_gcs_selects_offboard(flights) -> None:  # type: ignore[no-untyped-def]
+    assert flights["pilot_mode_result"] == 0
+    code, pilot = flights["pilot"]
+    assert (code, pilot["stop_reason"]) == (0, "duration"), pilot
+    assert pilot["engaged_s"] >= 1.0 and pilot["hold_confirmed"] is True
+    events = _sitl_events(flights, "sitl_b")
+    to_offboard = [t for t in events if t.endswith("-> OFFBOARD (from offboard link)")]
+    from_gcs = [t for t in events if t.endswith("-> OFFBOARD (from gcs link)")]
+    # fly asked for OFFBOARD for its takeoff, then to engage the fence, estimate and sigint
+    # flights (the refused one was denied); the pilot flight's switch came from the ground
+    # station, and fly never asked for it
+    assert len(from_gcs) == 1 and len(to_offboard) == 4, events
