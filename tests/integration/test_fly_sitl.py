@@ -1,7 +1,7 @@
 """``quadtune fly`` end to end against ``quadtune sitl`` over real UDP (subprocesses, free ports).
 
 Two stand-ins at ``--speed 3`` run side by side, each carrying a sequence of ``quadtune fly``
-processes. A: the law after ``--takeoff`` until the stand-in drops the position stream at 40 s
+processes. A: the law after ``--takeoff`` until the stand-in drops the position stream at 48 s
 of simulated time (steady cross-track from ``analyze`` on the sitl's own ULog, then the
 stream-loss stop), the stock-PX4-like baseline on the same circle (``--duration``), a live
 upload to the running adapter followed by a pilot takeover from the ground-station port (its
@@ -33,7 +33,7 @@ SPEED = 3.0
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SETTLE_SIM_S = 8.0  # "steady" for the law: from 8 s of simulated time after engagement
 BASE_SETTLE_SIM_S = 5.0  # PX4's position loop settles on the circle within 5 s
-DROP_S, DROP_END_S = 40.0, 42.0  # the stand-in's position dropout (simulated s)
+DROP_S, DROP_END_S = 48.0, 50.0  # the stand-in's position dropout (simulated s)
 INJECT_FAILURE, GPS, UPLINK, OK, OFF = 420, 4, 105, 0, 1  # MAV_CMD_INJECT_FAILURE
 
 
