@@ -21,7 +21,7 @@ from quadtune.core import frames
 from quadtune.core.movement import MovementField
 from quadtune.core.params import Scenario
 from quadtune.sim.run import SimResult
-from quadtune.ulog.px4_msgs import topic
+from quadtune.ulog.px4_msgs import local_position_topic, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
 START_US = 1_000_000
@@ -61,29 +61,7 @@ def _local_position(result: SimResult, ts: np.ndarray) -> TopicData:
     pos, vel = log["pos_ned_m"], log["vel_ned_m_s"]
     acc = np.gradient(vel, log["t_s"], axis=0) if n > 1 else np.zeros_like(vel)
     euler = frames.euler_from_quat(log["q_ned_frd"]) if n else np.zeros((0, 3))
-    ones = np.ones(n, dtype=np.uint8)
-    return topic(
-        "vehicle_local_position",
-        {
-            "timestamp": ts,
-            "xy_valid": ones,
-            "z_valid": ones,
-            "v_xy_valid": ones,
-            "v_z_valid": ones,
-            "x": pos[:, 0],
-            "y": pos[:, 1],
-            "z": pos[:, 2],
-            "vx": vel[:, 0],
-            "vy": vel[:, 1],
-            "vz": vel[:, 2],
-            "z_deriv": vel[:, 2],
-            "ax": acc[:, 0],
-            "ay": acc[:, 1],
-            "az": acc[:, 2],
-            "heading": euler[:, 2],
-            "heading_good_for_control": ones,
-        },
-    )
+    return local_position_topic(ts, pos, vel, euler[:, 2], acc)
 
 
 def _status(result: SimResult, ts: np.ndarray) -> list[TopicData]:

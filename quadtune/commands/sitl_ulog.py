@@ -19,7 +19,7 @@ from quadtune.commands.sim_ulog import START_US, timestamps_us
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.params import Scenario
-from quadtune.ulog.px4_msgs import topic
+from quadtune.ulog.px4_msgs import local_position_topic, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
 ARMING_STANDBY, ARMING_ARMED = 1, 2
@@ -89,30 +89,8 @@ def _state_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[TopicD
     n = len(ts)
     q, pos, vel, acc = cols["q"], cols["pos"], cols["vel"], cols["acc"]
     heading = frames.euler_from_quat(q)[:, 2] if n else np.zeros(0)
-    ones = np.ones(n, dtype=np.uint8)
     return [
-        topic(
-            "vehicle_local_position",
-            {
-                "timestamp": ts,
-                "xy_valid": ones,
-                "z_valid": ones,
-                "v_xy_valid": ones,
-                "v_z_valid": ones,
-                "x": pos[:, 0],
-                "y": pos[:, 1],
-                "z": pos[:, 2],
-                "vx": vel[:, 0],
-                "vy": vel[:, 1],
-                "vz": vel[:, 2],
-                "z_deriv": vel[:, 2],
-                "ax": acc[:, 0],
-                "ay": acc[:, 1],
-                "az": acc[:, 2],
-                "heading": heading,
-                "heading_good_for_control": ones,
-            },
-        ),  # fmt: skip
+        local_position_topic(ts, pos, vel, heading, acc),
         topic("vehicle_attitude", {"timestamp": ts, "q": q}),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": cols["omega"]}),
         topic(

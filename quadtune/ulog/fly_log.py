@@ -23,7 +23,7 @@ from quadtune.core import frames
 from quadtune.core.movement import MovementField
 from quadtune.core.params import Scenario
 from quadtune.core.trajectory import Curve
-from quadtune.ulog.px4_msgs import topic
+from quadtune.ulog.px4_msgs import local_position_topic, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
 START_US = 1_000_000
@@ -98,7 +98,6 @@ def _law_topics(rec: FlightRecord, scenario: Scenario, curve: Curve) -> list[Top
     ts = _ts(rec, a[:, 0])
     n = len(ts)
     pos, vel, q_sp = a[:, 1:4], a[:, 4:7], a[:, 13:17]
-    ones = np.ones(n, np.uint8)
     tail = {name: a[:, 23 + i] for i, name in enumerate(LAW_FIELDS)}
     thrust_body = np.column_stack([np.zeros(n), np.zeros(n), -tail["thrust_norm"]])
     law_cols: dict[str, np.ndarray] = {"timestamp": ts, **tail}
@@ -127,25 +126,7 @@ def _law_topics(rec: FlightRecord, scenario: Scenario, curve: Curve) -> list[Top
     flat["engaged"] = flat["engaged"].astype(np.uint8)
     topics = [
         TopicData("trajectory_law", tuple(fields), flat),
-        topic(
-            "vehicle_local_position",
-            {
-                "timestamp": ts,
-                "timestamp_sample": ts,
-                "xy_valid": ones,
-                "z_valid": ones,
-                "v_xy_valid": ones,
-                "v_z_valid": ones,
-                "x": pos[:, 0],
-                "y": pos[:, 1],
-                "z": pos[:, 2],
-                "vx": vel[:, 0],
-                "vy": vel[:, 1],
-                "vz": vel[:, 2],
-                "z_deriv": vel[:, 2],
-                "heading": tail["yaw_ref_rad"],
-            },
-        ),
+        local_position_topic(ts, pos, vel, tail["yaw_ref_rad"]),
         topic(
             "vehicle_attitude_setpoint", {"timestamp": ts, "q_d": q_sp, "thrust_body": thrust_body}
         ),

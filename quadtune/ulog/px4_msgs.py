@@ -252,3 +252,35 @@ def topic(name: str, columns: Mapping[str, np.ndarray], multi_id: int = 0) -> To
             kind = np.dtype(ULOG_TYPES[base]).kind
             full[col] = np.full(n, np.nan if (fill_nan and kind == "f") else 0, ULOG_TYPES[base])
     return TopicData(name=name, fields=fields, columns=full, multi_id=multi_id)
+
+
+def local_position_topic(
+    ts: np.ndarray,
+    pos_ned_m: np.ndarray,
+    vel_ned_m_s: np.ndarray,
+    heading_rad: np.ndarray,
+    acc_ned_m_s2: np.ndarray | None = None,
+) -> TopicData:
+    """``vehicle_local_position`` of a valid estimate: (N, 3) NED position (m), velocity (m/s)
+    and, when given, acceleration (m/s^2, then ``heading_good_for_control`` too); heading in rad.
+    """
+    ones = np.ones(len(ts), dtype=np.uint8)
+    cols: dict[str, np.ndarray] = {
+        "timestamp": ts,
+        "xy_valid": ones,
+        "z_valid": ones,
+        "v_xy_valid": ones,
+        "v_z_valid": ones,
+        "x": pos_ned_m[:, 0],
+        "y": pos_ned_m[:, 1],
+        "z": pos_ned_m[:, 2],
+        "vx": vel_ned_m_s[:, 0],
+        "vy": vel_ned_m_s[:, 1],
+        "vz": vel_ned_m_s[:, 2],
+        "z_deriv": vel_ned_m_s[:, 2],
+        "heading": heading_rad,
+    }
+    if acc_ned_m_s2 is not None:
+        cols.update(ax=acc_ned_m_s2[:, 0], ay=acc_ned_m_s2[:, 1], az=acc_ned_m_s2[:, 2])
+        cols["heading_good_for_control"] = ones
+    return topic("vehicle_local_position", cols)
