@@ -19,7 +19,7 @@ from quadtune.commands.sim_ulog import START_US, timestamps_us
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.params import Scenario
-from quadtune.ulog.px4_msgs import local_position_topic, topic
+from quadtune.ulog.px4_msgs import local_position, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
 ARMING_STANDBY, ARMING_ARMED = 1, 2
@@ -90,7 +90,7 @@ def _state_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[TopicD
     q, pos, vel, acc = cols["q"], cols["pos"], cols["vel"], cols["acc"]
     heading = frames.euler_from_quat(q)[:, 2] if n else np.zeros(0)
     return [
-        local_position_topic(ts, pos, vel, heading, acc),
+        local_position(ts, pos, vel, acc, heading),
         topic("vehicle_attitude", {"timestamp": ts, "q": q}),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": cols["omega"]}),
         topic(

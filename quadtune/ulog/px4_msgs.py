@@ -16,7 +16,7 @@ import numpy as np
 from quadtune.core.errors import LogError
 from quadtune.ulog.writer import ULOG_TYPES, TopicData, flat_names
 
-__all__ = ["PX4_TOPICS", "NAV_STATE_NAMES", "ARMING_STATE_ARMED", "topic"]
+__all__ = ["PX4_TOPICS", "NAV_STATE_NAMES", "ARMING_STATE_ARMED", "topic", "local_position"]
 
 F = tuple[tuple[str, str], ...]
 
@@ -254,33 +254,35 @@ def topic(name: str, columns: Mapping[str, np.ndarray], multi_id: int = 0) -> To
     return TopicData(name=name, fields=fields, columns=full, multi_id=multi_id)
 
 
-def local_position_topic(
+def local_position(
     ts: np.ndarray,
     pos_ned_m: np.ndarray,
     vel_ned_m_s: np.ndarray,
+    acc_ned_m_s2: np.ndarray,
     heading_rad: np.ndarray,
-    acc_ned_m_s2: np.ndarray | None = None,
 ) -> TopicData:
-    """``vehicle_local_position`` of a valid estimate: (N, 3) NED position (m), velocity (m/s)
-    and, when given, acceleration (m/s^2, then ``heading_good_for_control`` too); heading in rad.
-    """
+    """``vehicle_local_position`` with every validity flag set: NED position (m), velocity
+    (m/s), acceleration (m/s^2), each (N, 3), and heading (rad, N) at timestamps ``ts`` (us)."""
     ones = np.ones(len(ts), dtype=np.uint8)
-    cols: dict[str, np.ndarray] = {
-        "timestamp": ts,
-        "xy_valid": ones,
-        "z_valid": ones,
-        "v_xy_valid": ones,
-        "v_z_valid": ones,
-        "x": pos_ned_m[:, 0],
-        "y": pos_ned_m[:, 1],
-        "z": pos_ned_m[:, 2],
-        "vx": vel_ned_m_s[:, 0],
-        "vy": vel_ned_m_s[:, 1],
-        "vz": vel_ned_m_s[:, 2],
-        "z_deriv": vel_ned_m_s[:, 2],
-        "heading": heading_rad,
-    }
-    if acc_ned_m_s2 is not None:
-        cols.update(ax=acc_ned_m_s2[:, 0], ay=acc_ned_m_s2[:, 1], az=acc_ned_m_s2[:, 2])
-        cols["heading_good_for_control"] = ones
-    return topic("vehicle_local_position", cols)
+    return topic(
+        "vehicle_local_position",
+        {
+            "timestamp": ts,
+            "xy_valid": ones,
+            "z_valid": ones,
+            "v_xy_valid": ones,
+            "v_z_valid": ones,
+            "x": pos_ned_m[:, 0],
+            "y": pos_ned_m[:, 1],
+            "z": pos_ned_m[:, 2],
+            "vx": vel_ned_m_s[:, 0],
+            "vy": vel_ned_m_s[:, 1],
+            "vz": vel_ned_m_s[:, 2],
+            "z_deriv": vel_ned_m_s[:, 2],
+            "ax": acc_ned_m_s2[:, 0],
+            "ay": acc_ned_m_s2[:, 1],
+            "az": acc_ned_m_s2[:, 2],
+            "heading": heading_rad,
+            "heading_good_for_control": ones,
+        },
+    )
