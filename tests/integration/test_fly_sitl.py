@@ -42,6 +42,9 @@ class Fly:
 
     def __init__(self, port: int, tmp: Path, name: str, *args: str) -> None:
         self.ulog = tmp / f"{name}.ulg"
+        if name != "law":  # only the law's flight tests stream loss (at the default 0.3 s);
+            # elsewhere a process starved for 0.3 s on a loaded 2-core machine is not the test
+            args = ("--set", "offboard.stream_timeout_s=1.0", *args)
         cmd = [
             sys.executable,
             "-m",
