@@ -170,6 +170,7 @@ def _log_json(r: AnalysisResult) -> dict[str, Any]:
     return {
         "file": str(log.path),
         "px4_version": log.px4_version,
+        "written_by": log.written_by,
         "start_timestamp_us": log.start_timestamp_us,
         "duration_s": _num(log.duration_s),
         "truncated": log.truncated,
@@ -209,12 +210,15 @@ def _hover_json(h: HoverResult) -> dict[str, Any]:
 
 
 def _candidate_json(c: HoverCandidate) -> dict[str, Any]:
+    steady = c.steady_s or (c.t0_s, c.t1_s)
     return {
         "t0_s": _num(c.t0_s),
         "t1_s": _num(c.t1_s),
+        "steady_s": [_num(steady[0]), _num(steady[1])],
         "kept": c.kept,
         "reason": c.reason,
-        "stats": {k: _num(v) for k, v in c.stats.items()},
+        "ended_by": c.ended_by,
+        "stats": {k: int(v) if k == "n_samples" else _num(v) for k, v in c.stats.items()},
     }
 
 
@@ -254,7 +258,7 @@ def _header(r: AnalysisResult, win: str) -> RenderableType:
     head = Text()
     head.append(f"{log.path}", style="bold")
     head.append(
-        f"  PX4 {log.px4_version or '?'}, {log.duration_s:.1f} s\n"
+        f"  {log.written_by or 'PX4 ' + (log.px4_version or '?')}, {log.duration_s:.1f} s\n"
         f"reference: {r.reference} ({r.reference_source or 'none'}), window {win} s,"
         f" {r.tracking.n_samples} samples kept\n"
         f"flight (armed & airborne): "
@@ -366,7 +370,7 @@ def _attitude_table(att: AttitudeStats) -> RenderableType:
     from rich.markup import escape
     from rich.table import Table
 
-    at = Table(title=escape("Attitude setpoint - actual [deg]"), title_justify="left")
+    at = Table(title=escape("Attitude error E [deg]"), title_justify="left")
     for col in ("axis", "mean", "RMS", "max |e|"):
         at.add_column(col, justify="right")
     for k, name in enumerate(EULER_AXES):
@@ -379,7 +383,9 @@ def _hover_table(r: AnalysisResult) -> RenderableType:
     from rich.table import Table
 
     h = Table(
-        title=escape("Static attitude error per hover segment [deg], 95 % CI"),
+        title=escape(
+            "Static attitude error per hover segment [deg], 95 % CI, E = actual - setpoint"
+        ),
         title_justify="left",
     )
     for col in ("t [s]", "source", "n", *EULER_AXES):
