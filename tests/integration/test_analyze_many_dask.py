@@ -8,11 +8,11 @@ other machines would on a shared filesystem.
 from __future__ import annotations
 
 import json
-import logging
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers.dask_cluster import local_cluster
 from helpers.flights import write_px4_circle_flight
 from helpers.samples import V18, V116
 from typer.testing import CliRunner
@@ -28,16 +28,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def cluster():  # type: ignore[no-untyped-def]
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        scheduler_port=0,
-        dashboard_address="127.0.0.1:0",  # its HTTP server: a free port, never 8787
-        silence_logs=logging.ERROR,
-    ) as c:
+    with local_cluster() as c:
         yield c
 
 

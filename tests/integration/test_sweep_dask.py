@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers.dask_cluster import local_cluster
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -28,16 +29,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def cluster():  # type: ignore[no-untyped-def]
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        scheduler_port=0,
-        dashboard_address="127.0.0.1:0",  # its HTTP server: a free port, never 8787
-        silence_logs=logging.ERROR,
-    ) as c:
+    with local_cluster() as c:
         yield c
 
 
