@@ -19,21 +19,21 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from helpers.peers import free_udp_port
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
 class Client:
     """A pymavlink ``udpin:`` peer; :meth:`pump` reads what has arrived into :attr:`latest`."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int = 0) -> None:
+        """Listen on ``port``; 0 (the default) binds a port the OS picks, kept from then on."""
         os.environ.setdefault("MAVLINK20", "1")
         from pymavlink import mavutil
 
         self.conn = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{port}", source_system=255, source_component=190
         )
+        self.port: int = self.conn.port.getsockname()[1]
         self.latest: dict[str, Any] = {}
         self.seen: list[tuple[float, Any]] = []  # (wall time, message), when recording
         self.recording: set[str] = set()
@@ -116,9 +116,10 @@ class SitlProcess:
     """``quadtune sitl CONFIG`` in a subprocess, sending to two client ports of ours."""
 
     def __init__(self, tmp: Path, *args: str, config: str = "sih_circle") -> None:
-        self.offboard_port, self.gcs_port = free_udp_port(), free_udp_port()
-        self.offboard = Client(self.offboard_port)
-        self.gcs = Client(self.gcs_port)
+        # bound at once on ports the OS picks: a port number found free and bound later can be
+        # taken in between by another stand-in starting alongside (seen in CI)
+        self.offboard, self.gcs = Client(), Client()
+        self.offboard_port, self.gcs_port = self.offboard.port, self.gcs.port
         self.err_lines: list[str] = []
         cmd = [
             sys.executable, "-m", "quadtune.cli", "sitl", config, "--out", str(tmp), "--json",
