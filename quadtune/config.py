@@ -117,17 +117,9 @@ def read_yaml(path: Path, what: str = "config file") -> dict[str, Any]:
     The one function that reads a YAML file: a regular file of at most :data:`MAX_YAML_BYTES`,
     UTF-8 (a byte-order mark is allowed), then :func:`parse_yaml`'s bounds.
     """
-    from quadtune.fileio import read_regular
+    from quadtune.fileio import read_text_regular
 
-    data = read_regular(path, what, MAX_YAML_BYTES, ConfigError)
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise ConfigError(
-            f"{path}: the {what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset"
-            f" {exc.start}, line {line})"
-        ) from None
+    text = read_text_regular(path, what, MAX_YAML_BYTES, ConfigError)
     raw = parse_yaml(text, str(path))
     if raw is None:
         return {}

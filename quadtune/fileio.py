@@ -152,3 +152,19 @@ def check_writable(
         raise error(f"{path}: cannot create the {what}: {target} is not a directory")
     if not os.access(target, os.W_OK | os.X_OK):
         raise error(f"{path}: cannot write the {what} ({target}: permission denied)")
+
+
+def read_text_regular(
+    path: Path | str, what: str, max_bytes: int, error: type[Exception] = OSError
+) -> str:
+    """:func:`read_regular`, then UTF-8 (a byte-order mark allowed); a bad byte is named by
+    its value, offset and line."""
+    data = read_regular(path, what, max_bytes, error)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise error(
+            f"{path}: the {what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset"
+            f" {exc.start}, line {line})"
+        ) from None

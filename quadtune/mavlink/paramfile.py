@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.core.errors import ConfigError
-from quadtune.fileio import atomic_open, read_regular
+from quadtune.fileio import atomic_open, read_text_regular
 from quadtune.mavlink.params import REAL32, TYPE_NAMES, Value, float32_repr, name_problem
 
 
@@ -142,15 +142,7 @@ def read(path: Path) -> list[ParamEntry]:
     Only a regular file of at most MAX_FILE_BYTES is read (a FIFO is refused, not waited on).
     """
     path = Path(path)
-    data = read_regular(path, "parameter file", MAX_FILE_BYTES, ConfigError)
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise ConfigError(
-            f"{path}: the parameter file is not UTF-8 text (byte 0x{data[exc.start]:02x} at "
-            f"offset {exc.start}, line {line})"
-        ) from None
+    text = read_text_regular(path, "parameter file", MAX_FILE_BYTES, ConfigError)
     entries = loads(text, str(path))
     if not entries:
         raise ConfigError(f"{path}: expected at least one parameter line, found none")
