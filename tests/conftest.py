@@ -27,6 +27,27 @@ def ulog_samples() -> Path:
 
 
 @pytest.fixture
+def px4_sitl(tmp_path):
+    """Factory: ``px4_sitl(*params, stock=False)`` boots a real PX4 SITL (SIH) on ports of its
+    own, stopped by its PID at teardown. Skips (fails under QUADTUNE_REQUIRE_SHARED=1) without
+    a PX4 build."""
+    from helpers.px4_sitl import HOW_TO_GET, NEEDS_PX4, Px4Sitl, px4_dir, start_px4
+
+    if px4_dir() is None:
+        pytest.skip(f"{NEEDS_SHARED} or QUADTUNE_PX4_SITL ({NEEDS_PX4}): {HOW_TO_GET}")
+    started: list[Px4Sitl] = []
+
+    def start(*params: str, stock: bool = False) -> Px4Sitl:
+        px4 = start_px4(tmp_path / f"px4-{len(started)}", *params, stock=stock)
+        started.append(px4)
+        return px4
+
+    yield start
+    for px4 in started:
+        px4.stop()
+
+
+@pytest.fixture
 def param_server(tmp_path):
     """Factory: ``param_server(*args)`` starts a MAVSDK ParamServer peer, stopped at teardown."""
     peers: list[ParamServerPeer] = []
