@@ -187,8 +187,19 @@ def fly(
         float | None, typer.Option("--duration", help="Stop (HOLD) after this many engaged s.")
     ] = None,
     land: Annotated[
-        bool, typer.Option("--land", help="Land after a stop (not after a mode change).")
+        bool,
+        typer.Option(
+            "--land", help="After the hand-over, land and wait for disarm (not on a mode change)."
+        ),
     ] = False,
+    on_stop: Annotated[
+        str,
+        typer.Option(
+            "--on-stop",
+            help="Hand-over on a stop: hold (HOLD, else AUTO_LAND if PX4 refuses HOLD), land "
+            "(AUTO_LAND), or none (stop streaming; PX4's off-board-loss failsafe decides).",
+        ),
+    ] = "hold",
     baseline: Annotated[
         str,
         typer.Option(
@@ -240,19 +251,26 @@ def fly(
 
     if baseline not in ("law", "px4-position"):
         raise ConfigError(f"--baseline: expected law or px4-position, got {baseline!r}")
+    if on_stop not in ("hold", "land", "none"):
+        raise ConfigError(f"--on-stop: expected hold, land or none, got {on_stop!r}")
     opts = FlyOptions(
         takeoff_m=takeoff,
         duration_s=duration,
         wait_for_pilot=wait_for_pilot,
         i_know_real=i_know,
         land=land,
+        on_stop=on_stop,  # type: ignore[arg-type]
         baseline=baseline,  # type: ignore[arg-type]
         ulog_path=ulog,
         connect_timeout_s=timeout,
         map_path=map_file,
         serve_url=serve,
     )
-    res = run(config, connect, opts, tuple(set_ or ()), on_event=lambda m: typer.echo(m, err=True))
+
+    def say(line: str, level: int) -> None:  # syslog levels: 4 and below warn
+        typer.echo(f"{'warning' if level <= 4 else 'note'}: {line}", err=True)
+
+    res = run(config, connect, opts, tuple(set_ or ()), on_event=say)
     if json_out:
         typer.echo(json.dumps(fly_json(res), indent=2))
     else:

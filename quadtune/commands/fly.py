@@ -22,6 +22,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from quadtune.commands.fly_flight import (
+    HANDOVER_CONFIRM_S,
     Flight,
     FlyOptions,
     FlyResult,
@@ -60,8 +61,54 @@ def _check_mode(fl: Flight, want: int, what: str) -> None:
         )
 
 
+ARM_TIMEOUT_S = 30.0  # PX4 refuses to arm until its preflight checks pass (EKF settling)
+TAKEOFF_SETTLE_S = 30.0
+SETTLE_HOLD_S = 1.0
+
+
+def _arm(fl: Flight, stream: Callable[[], object], want: int) -> None:
+    """Arm, re-asking every second while PX4's preflight checks refuse (an EKF still settling
+    after boot), for at most :data:`ARM_TIMEOUT_S`."""
+    end = fl.link.now() + ARM_TIMEOUT_S
+    refusals = 0
+
+    def streaming(until: Callable[[], bool]) -> Callable[[], bool]:
+        def check() -> bool:
+            stream()
+            _check_mode(fl, want, "before arming")
+            return until()
+
+        return check
+
+    def answered() -> bool:
+        return _armed(fl) or fl.acks.get(ob.CMD_COMPONENT_ARM_DISARM, 0) not in (0, 5)
+
+    while fl.link.now() < end:
+        fl.acks.pop(ob.CMD_COMPONENT_ARM_DISARM, None)
+        fl.link.send_command(ob.CMD_COMPONENT_ARM_DISARM, 1.0)
+        fl.wait(1.0, streaming(answered))
+        if _armed(fl):
+            return
+        if ob.CMD_COMPONENT_ARM_DISARM in fl.acks:  # refused: give the checks a second
+            refusals += 1
+            if fl.wait(1.0, streaming(lambda: _armed(fl))):
+                return
+    raise _Stop(
+        "engage_failed",
+        f"takeoff: the vehicle did not arm within {ARM_TIMEOUT_S:g} s "
+        f"({refusals} refusal(s); PX4's preflight checks say why on its console)",
+    )
+
+
 def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
-    """Arm, climb to ``takeoff_m`` on position setpoints in OFFBOARD, hold, then switch to HOLD."""
+    """Arm and climb to ``takeoff_m`` on position setpoints in OFFBOARD, as stock PX4 users do,
+    until the estimate has settled there; the vehicle stays in OFFBOARD for :func:`engage`.
+
+    "Settled" is judged against the estimate's own noise (:func:`settle_check`): the mean over
+    the last second within the estimator's reported accuracy or twice its measured wander.
+    """
+    from quadtune.core.offboard import settle_check
+
     h = fl.opts.takeoff_m
     assert h is not None
     if not simulated and not fl.opts.i_know_real:
@@ -76,7 +123,8 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
         fl.event("takeoff skipped: already airborne")
         return
     x, y, _ = fl.pos.pos_ned_m
-    sp = ((x, y, -h), None, fl._yaw())
+    target = (x, y, -h)
+    sp = (target, None, fl._yaw())
 
     def stream(_msg: ob.Incoming | None = None) -> bool:
         if fl.link.now() - fl.last_send >= 1.0 / 50.0:
@@ -88,29 +136,35 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
     if not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream):
         raise _Stop("engage_failed", "takeoff: OFFBOARD refused")
     want = fl.hb.custom_mode
-    fl.link.send_command(ob.CMD_COMPONENT_ARM_DISARM, 1.0)
-    if not fl.wait(3.0, lambda: stream() or _armed(fl)):
-        raise _Stop("engage_failed", "takeoff: the vehicle did not arm")
-    fl.event("armed, climbing")
-    settled_since: list[float] = []
+    _arm(fl, stream, want)
+    fl.event("armed, climbing in OFFBOARD")
+    window: list[tuple[float, tuple[float, float, float], tuple[float, float, float]]] = []
+    last = [fl.pos_count]
 
     def settled() -> bool:
         stream(None)
         _check_mode(fl, want, "during takeoff")
         p = fl.pos
         assert p is not None
-        ok = abs(-p.pos_ned_m[2] - h) < 0.05 and math.hypot(*p.vel_ned_m_s) < 0.1
-        if not ok:
-            settled_since.clear()
-        elif not settled_since:
-            settled_since.append(fl.link.now())
-        return bool(settled_since) and fl.link.now() - settled_since[0] >= 1.0
+        if fl.pos_count != last[0]:
+            last[0] = fl.pos_count
+            window.append((fl.link.now(), p.pos_ned_m, p.vel_ned_m_s))
+        while window and window[-1][0] - window[0][0] > SETTLE_HOLD_S:
+            window.pop(0)
+        if not window or window[-1][0] - window[0][0] < 0.9 * SETTLE_HOLD_S:
+            return False
+        return settle_check(window, target, *fl.accuracy_m).settled
 
-    if not fl.wait(30.0, settled):
-        raise _Stop("engage_failed", f"takeoff: did not settle at {h:g} m within 30 s")
-    if not fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER, stream=stream):
-        raise _Stop("engage_failed", "takeoff: HOLD refused after the climb")
-    fl.event(f"takeoff done: holding at {h:g} m")
+    if not fl.wait(TAKEOFF_SETTLE_S, settled):
+        check = settle_check(window, target, *fl.accuracy_m)
+        raise _Stop(
+            "engage_failed",
+            f"takeoff: did not settle at {h:g} m within {TAKEOFF_SETTLE_S:g} s "
+            f"({check.describe()})",
+        )
+    check = settle_check(window, target, *fl.accuracy_m)
+    fl.took_off = True
+    fl.event(f"takeoff done: holding at {h:g} m in OFFBOARD ({check.describe()})")
 
 
 def engage(fl: Flight) -> None:
@@ -119,6 +173,9 @@ def engage(fl: Flight) -> None:
     if not fl.wait(3.0, lambda: fl.pos is not None and fl.att is not None):
         raise _Stop("engage_failed", "no LOCAL_POSITION_NED and ATTITUDE_QUATERNION stream")
     assert fl.hb is not None
+    if fl.took_off:
+        _engage_from_takeoff(fl)
+        return
     mode = fl.hb.custom_mode
     flying_modes = (
         ob.px4_mode(ob.PX4_MAIN_POSCTL),
@@ -164,6 +221,25 @@ def engage(fl: Flight) -> None:
     fl.event(f"engaged: OFFBOARD, {fl.opts.baseline}, yaw held at {yaw_deg:.1f} deg")
 
 
+def _engage_from_takeoff(fl: Flight) -> None:
+    """After our own take-off the vehicle is already in OFFBOARD on our position setpoints:
+    the law's setpoints replace them in the same stream, with no mode change."""
+    assert fl.law is not None and fl.hb is not None and fl.pos is not None
+    _check_mode(fl, ob.px4_mode(ob.PX4_MAIN_OFFBOARD), "after the takeoff")
+    outside = fl.fence.breach(fl.pos.pos_ned_m)
+    if outside is not None:
+        raise _Stop("fence", f"outside the fence before engagement: {outside}")
+    fl.law.engage(fl._yaw())
+    fl.law.reset()
+    fl.step(engaged=False)
+    fl.engaged_at = fl.link.now()
+    yaw_deg = fl.law.position.movement.yaw_deg
+    fl.event(
+        f"engaged: OFFBOARD since the takeoff, {fl.opts.baseline} setpoints, "
+        f"yaw held at {yaw_deg:.1f} deg"
+    )
+
+
 def fly_engaged(fl: Flight) -> None:
     """The engaged loop; leaves only by raising :class:`_Stop`."""
     assert fl.law is not None and fl.hb is not None and fl.engaged_at is not None
@@ -177,7 +253,10 @@ def fly_engaged(fl: Flight) -> None:
         fl._check_signal()
         _check_mode(fl, want, "while engaged")
         if not fl.estimate_ok:
-            raise _Stop("estimate_invalid", "the position estimate was flagged invalid")
+            raise _Stop(
+                "estimate_invalid",
+                f"the position estimate was flagged invalid ({fl.estimate_detail})",
+            )
         if isinstance(msg, ob.LocalPosition):
             fl.engaged_pos += 1
             breach = fl.fence.breach(msg.pos_ned_m)
@@ -197,30 +276,94 @@ def fly_engaged(fl: Flight) -> None:
             raise _Stop("duration", f"--duration {duration:g} s over")
 
 
-def finish(fl: Flight, stop: _Stop) -> tuple[bool | None, bool | None]:
-    """After a stop: HOLD unless someone else changed the mode; land if asked. Never raises."""
-    fl.stopped = True
-    hold: bool | None = None
+#: What ``--on-stop`` asks PX4 for, in order, until one is granted.
+HANDOVER_ORDER: dict[str, tuple[tuple[int, int], ...]] = {
+    "hold": ((ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER), (ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND)),
+    "land": ((ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND),),
+    "none": (),
+}
+
+
+def hand_over(fl: Flight, stop: _Stop) -> dict[str, object]:
+    """Give the vehicle to a mode PX4 grants now; afterwards nothing is ever streamed again.
+
+    A mode change by someone else gets nothing (the vehicle is theirs). Otherwise the modes of
+    ``--on-stop`` are asked in turn (HOLD, and AUTO_LAND if HOLD is refused), each confirmed
+    from the heartbeat; while asking, a position setpoint at the stop position keeps OFFBOARD
+    fed (no setpoint if the estimate is invalid), so the last setpoint goes out when PX4 shows
+    the new mode. ``--on-stop none`` stops the stream at once: PX4's off-board-loss failsafe
+    decides after COM_OF_LOSS_T.
+    """
+    report: dict[str, object] = {"asked": fl.opts.on_stop, "requests": [], "granted": None}
+    requests: list[dict[str, object]] = []
+    report["requests"] = requests
+    if stop.reason == "mode_change" or not _offboard(fl):
+        fl.stopped = True
+        report["granted"] = mode_name(fl.hb)
+        report["note"] = "not in OFFBOARD at the stop: nothing sent"
+        return report
+    brake = None
+    if fl.pos is not None and stop.reason != "estimate_invalid":
+        brake = (fl.pos.pos_ned_m, (0.0, 0.0, 0.0), fl._yaw())
+
+    def stream(_msg: ob.Incoming | None) -> None:
+        if brake is not None and fl.link.now() - fl.last_send >= 1.0 / 50.0:
+            fl._send(None, brake)
+
+    try:
+        for main, sub in HANDOVER_ORDER[fl.opts.on_stop]:
+            name = mode_name_of(main, sub)
+            ok = fl.set_mode(main, sub, stream=stream, confirm_s=HANDOVER_CONFIRM_S)
+            requests.append({"mode": name, "granted": ok, "ack": fl.last_mode_ack})
+            fl.event(f"hand-over: {name} {'granted' if ok else 'refused'}", 6 if ok else 4)
+            if ok:
+                report["granted"] = name
+                break
+    finally:
+        fl.stopped = True  # the last setpoint has gone out
+        report["last_setpoint_t_s"] = round(fl.last_send - fl.t0, 4)
+    if report["granted"] is None:
+        report["note"] = (
+            "no hand-over mode granted: PX4's off-board-loss failsafe decides after COM_OF_LOSS_T"
+        )
+    return report
+
+
+def finish(fl: Flight, stop: _Stop) -> tuple[dict[str, object], bool | None]:
+    """After a stop: the hand-over, then landing with ``--land``. Never raises.
+
+    A second SIGINT/SIGTERM during the landing wait cuts it short (the first one is the stop).
+    """
+    fl.flag.pop("signal", None)
+    report: dict[str, object] = {"asked": fl.opts.on_stop, "requests": [], "granted": None}
     landed: bool | None = None
     try:
-        if stop.reason != "mode_change" and _offboard(fl):
-            hold = fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER)
-            fl.event("switched to HOLD" if hold else "HOLD not confirmed", 6 if hold else 3)
+        report = hand_over(fl, stop)
         may_land = fl.opts.land and stop.reason != "mode_change"
-        if (
-            may_land
-            and fl.hb is not None
-            and fl.hb.armed
-            and fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND)
-        ):
+        granted = report.get("granted")
+        hold_then_land = may_land and _armed(fl) and granted == "AUTO_LOITER"
+        if hold_then_land and fl.set_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LAND):
+            granted = "AUTO_LAND"
+        if may_land and _armed(fl) and granted == "AUTO_LAND":
             fl.event("landing")
             landed = fl.wait(LAND_WAIT_S, lambda: fl.landed is True and not _armed(fl))
             fl.event("landed and disarmed" if landed else "landing not finished")
     except _Stop as again:
+        fl.stopped = True
         fl.event(f"stop handling cut short: {again.detail}", 4)
     except OSError as exc:
+        fl.stopped = True
         fl.event(f"stop handling failed: {exc}", 3)
-    return hold, landed
+    return report, landed
+
+
+def mode_name_of(main: int, sub: int = 0) -> str:
+    """PX4's name of a main/sub mode (AUTO_LOITER, AUTO_LAND, ...)."""
+    from quadtune.mavlink import px4_modes as pm
+    from quadtune.ulog.px4_msgs import NAV_STATE_NAMES
+
+    nav = pm.nav_state_of(main, sub)
+    return NAV_STATE_NAMES.get(nav, f"mode {main}/{sub}") if nav is not None else f"{main}/{sub}"
 
 
 def run_flight(fl: Flight) -> FlyResult:
@@ -247,9 +390,19 @@ def run_flight(fl: Flight) -> FlyResult:
     t_stop, unix_stop = fl.t(), time.time()
     mode_at_stop = mode_name(fl.hb)
     fl.event(f"stop: {stop.reason}: {stop.detail}", 6 if stop.reason == "duration" else 4)
-    hold, landed = finish(fl, stop)
+    handover, landed = finish(fl, stop)
     return _result(
-        fl, stop, t_stop, unix_stop, mode_at_stop, hold, landed, hover, source, simulated, evidence
+        fl,
+        stop,
+        t_stop,
+        unix_stop,
+        mode_at_stop,
+        handover,
+        landed,
+        hover,
+        source,
+        simulated,
+        evidence,
     )
 
 
@@ -259,7 +412,7 @@ def _result(
     t_stop: float,
     unix_stop: float,
     mode: str,
-    hold: bool | None,
+    handover: dict[str, object],
     landed: bool | None,
     hover: float,
     source: str,
@@ -303,14 +456,43 @@ def _result(
         position_rate_hz=round(fl.engaged_pos / engaged_s, 2) if engaged_s > 0 else None,
         latency_ms=latency,
         mode_at_stop=mode,
-        hold_confirmed=hold,
+        hold_confirmed=handover.get("granted") == "AUTO_LOITER" if handover["requests"] else None,
+        on_stop=handover,
         landed=landed,
         fence=fl.fence.as_dict(),
         limits={} if law is None else {k: c.as_dict() for k, c in law.position.limits.items()},
         param_changes=tuple(fl.changes),
         events=tuple(fl.events),
         ulog_path=str(fl.opts.ulog_path) if fl.opts.ulog_path else None,
+        tracking=flight_tracking(fl),
     )
+
+
+def flight_tracking(fl: Flight) -> dict[str, object]:
+    """Tracking of the engaged flight by the vehicle's own estimate (the samples the law
+    flew on), against the configured curve: ``engaged`` over the whole engaged time and
+    ``steady`` from ``offboard.steady_after_s`` after engagement (at most half of it) to the
+    stop. Definitions: :func:`quadtune.core.metrics.window_summary`."""
+    import numpy as np
+
+    from quadtune.core.metrics import tracking_errors, window_summary
+    from quadtune.core.movement import MovementField
+
+    rows = [r for r in fl.rec.law if r[-1] == 1.0]
+    if fl.engaged_at is None or len(rows) < 2:
+        return {}
+    a = np.asarray(rows, dtype=float)
+    t = a[:, 0] - fl.t0
+    err = tracking_errors(t, a[:, 1:4], a[:, 4:7], fl.curve, fl.s.movement)
+    t0, t1 = float(t[0]), float(t[-1])
+    steady0 = t0 + min(fl.s.offboard.steady_after_s, (t1 - t0) / 2.0)
+    _, v_ref = MovementField(fl.s.movement).refs(a[:, 1], a[:, 2])
+    return {
+        "source": "estimate (the position samples the law flew on)",
+        "v_ref_m_s": fl.s.movement.v_ref_m_s,
+        "engaged": window_summary(err, v_ref, t0, t1),
+        "steady": window_summary(err, v_ref, steady0, t1),
+    }
 
 
 def default_ulog_path(config: Path) -> Path:
@@ -341,7 +523,7 @@ def fly(
     opts: FlyOptions,
     overrides: Sequence[str] = (),
     link_factory: LinkFactory | None = None,
-    on_event: Callable[[str], None] | None = None,
+    on_event: Callable[[str, int], None] | None = None,
 ) -> FlyResult:
     """Load ``config``, fly it on the vehicle at ``url`` and write fly's ULog."""
     from dataclasses import replace

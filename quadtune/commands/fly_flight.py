@@ -14,7 +14,7 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -28,8 +28,11 @@ from quadtune.mavlink.params import decode
 from quadtune.ulog.fly_log import FlightRecord, law_row
 
 Baseline = Literal["law", "px4-position"]
+OnStop = Literal["hold", "land", "none"]
 MIN_SETPOINT_RATE_HZ = 50.0
 MODE_CONFIRM_S = 3.0
+#: A hand-over mode must show in the heartbeat within this (s), else the next one is asked.
+HANDOVER_CONFIRM_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class FlyOptions:
     wait_for_pilot: bool = False
     i_know_real: bool = False
     land: bool = False
+    on_stop: OnStop = "hold"
     baseline: Baseline = "law"
     ulog_path: Path | None = None
     connect_timeout_s: float = 10.0
@@ -88,12 +92,14 @@ class FlyResult:
     latency_ms: dict[str, float]
     mode_at_stop: str
     hold_confirmed: bool | None
+    on_stop: dict[str, Any]
     landed: bool | None
     fence: dict[str, list[float]]
     limits: dict[str, dict[str, Any]]
     param_changes: tuple[ParamChange, ...]
     events: tuple[tuple[float, str], ...]
     ulog_path: str | None
+    tracking: dict[str, Any] = field(default_factory=dict)
 
 
 class _Stop(Exception):
@@ -133,7 +139,7 @@ class Flight:
         link: ob.OffboardLink,
         opts: FlyOptions,
         url: str = "",
-        on_event: Callable[[str], None] | None = None,
+        on_event: Callable[[str, int], None] | None = None,
         stop_flag: dict[str, str] | None = None,
     ) -> None:
         from quadtune.core.trajectory import build_curve
@@ -142,7 +148,7 @@ class Flight:
         self.link = link
         self.opts = opts
         self.url = url
-        self.on_event = on_event or (lambda _m: None)
+        self.on_event = on_event or (lambda _m, _level: None)
         self.flag = stop_flag if stop_flag is not None else {}
         self.curve = build_curve(scenario.trajectory, scenario.initial.pos_ned_m[:2])
         self.fence = Fence.from_scenario(scenario)
@@ -154,6 +160,9 @@ class Flight:
         self.att: ob.AttitudeQuat | None = None
         self.landed: bool | None = None
         self.estimate_ok = True
+        self.estimate_detail = ""
+        self.accuracy_m = (math.nan, math.nan)  # the estimator's horizontal, vertical 1-sigma
+        self.took_off = False  # True once our own --takeoff left the vehicle in OFFBOARD
         self.acks: dict[int, int] = {}
         self.params: dict[str, ParamValue] = {}
         self.law: OffboardLaw | None = None
@@ -172,6 +181,7 @@ class Flight:
         self.latencies: list[float] = []
         self.pos_count = 0
         self.our_mode_request: int | None = None
+        self.last_mode_ack: int | None = None
         self.param_link: Any = None
         self.lag_source = "not read"
 
@@ -184,7 +194,7 @@ class Flight:
         t = self.t()
         self.events.append((round(t, 4), text))
         self.rec.log(self.link.now(), text, level)
-        self.on_event(f"{t:8.3f} s  {text}")
+        self.on_event(f"{t:8.3f} s  {text}", level)
 
     def pump(self, timeout_s: float) -> ob.Incoming | None:
         """Receive one message (or time out) and update the vehicle state from it."""
@@ -211,6 +221,13 @@ class Flight:
                     nav = msg.nav_state
                     self.rec.status.append((now, 255 if nav is None else nav, int(msg.armed)))
                 self.hb = msg
+        elif isinstance(msg, ob.ModeReport):
+            hb = self.hb
+            if hb is not None and (msg.system, msg.component) == (hb.system, hb.component):
+                if msg.custom_mode != hb.custom_mode:
+                    self.hb = replace(hb, custom_mode=msg.custom_mode)
+                    nav = self.hb.nav_state
+                    self.rec.status.append((now, 255 if nav is None else nav, int(hb.armed)))
         elif isinstance(msg, ob.LocalPosition):
             if msg.source != self.s.offboard.position_source:
                 return None  # the other position message: not the one fly flies on
@@ -218,6 +235,7 @@ class Flight:
             self.pos_count += 1
             if not (msg.finite and msg.valid):
                 self.estimate_ok = False
+                self.estimate_detail = f"{msg.source} not finite or flagged invalid"
         elif isinstance(msg, ob.AttitudeQuat):
             self.att = msg
             self.rec.attitude.append((now, *msg.q_ned_frd))
@@ -227,7 +245,12 @@ class Flight:
                 self.rec.landed.append((now, int(landed)))
             self.landed = landed
         elif isinstance(msg, ob.EstimatorStatus):
-            self.estimate_ok = self.estimate_ok and msg.valid
+            # the latest status decides (PX4 lacks position flags on the ground after boot);
+            # a bad sample while engaged stops the flight, so nothing is forgiven there
+            if not msg.valid and self.estimate_ok:
+                self.estimate_detail = f"ESTIMATOR_STATUS flags {msg.flags:#x}"
+            self.estimate_ok = msg.valid or (self.engaged_at is not None and not self.estimate_ok)
+            self.accuracy_m = (msg.pos_horiz_accuracy_m, msg.pos_vert_accuracy_m)
         elif isinstance(msg, ob.CommandAck):
             self.acks[msg.command] = msg.result
         elif isinstance(msg, ParamValue):
@@ -267,6 +290,7 @@ class Flight:
             (position_msg, o.position_rate_hz),
             (ob.MSG_ATTITUDE_QUATERNION, o.attitude_rate_hz),
             (ob.MSG_HEARTBEAT, o.heartbeat_rate_hz),
+            (ob.MSG_CURRENT_MODE, o.heartbeat_rate_hz),
             (ob.MSG_EXTENDED_SYS_STATE, 5.0),
             (ob.MSG_ESTIMATOR_STATUS, 5.0),
         ):
@@ -419,16 +443,23 @@ class Flight:
             self._send(self.last_cmd, getattr(self, "last_pos_sp", None))
 
     def set_mode(
-        self, main: int, sub: int = 0, stream: Callable[[ob.Incoming | None], object] | None = None
+        self,
+        main: int,
+        sub: int = 0,
+        stream: Callable[[ob.Incoming | None], object] | None = None,
+        confirm_s: float = MODE_CONFIRM_S,
     ) -> bool:
         """DO_SET_MODE and wait for the heartbeat to show it (re-sent every 0.5 s).
 
         ``stream(msg)`` is called after every receive, to keep setpoints flowing meanwhile.
+        False at once when PX4 acknowledges with a refusal (PX4 first ACCEPTs a mode it cannot
+        enter, then sends TEMPORARILY_REJECTED), or after ``confirm_s`` without the mode.
         """
         want = ob.px4_mode(main, sub)
         self.our_mode_request = want
         self.acks.pop(ob.CMD_DO_SET_MODE, None)
-        end = self.link.now() + MODE_CONFIRM_S
+        self.last_mode_ack = None
+        end = self.link.now() + confirm_s
         while self.link.now() < end:
             self.link.send_command(
                 ob.CMD_DO_SET_MODE, ob.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub
@@ -440,7 +471,10 @@ class Flight:
                     stream(msg)
                 if self.hb is not None and self.hb.custom_mode == want:
                     return True
-                if self.acks.get(ob.CMD_DO_SET_MODE, 0) not in (0, 5):  # 5: in progress
+                ack = self.acks.get(ob.CMD_DO_SET_MODE)
+                if ack is not None:
+                    self.last_mode_ack = ack
+                if ack not in (None, 0, 5):  # 0 accepted, 5 in progress
                     return False
         return False
 

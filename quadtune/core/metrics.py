@@ -100,3 +100,30 @@ def rms(x: ArrayLike) -> float:
     """Root mean square; NaN for no samples."""
     a = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
+
+
+def window_summary(
+    err: TrackingErrors, v_ref_m_s: ArrayLike, t0_s: float, t1_s: float
+) -> dict[str, float | int | list[float]]:
+    """The tracking numbers over ``t0_s <= t <= t1_s``: RMS and max cross-track (m), RMS
+    altitude error (m), mean along-path speed (m/s) and its fraction of the reference speed.
+
+    ``v_ref_m_s`` is the reference speed at each sample (regions may change it).
+    ``speed_mean_m_s`` is the mean of ``tau . v`` (the along-path component of the horizontal
+    velocity) and ``speed_frac_of_v_ref = speed_mean_m_s / mean(v_ref)``. NaN for no samples.
+    """
+    m = (err.t_s >= t0_s) & (err.t_s <= t1_s)
+    n = int(m.sum())
+    v_ref = np.broadcast_to(np.asarray(v_ref_m_s, dtype=float), err.t_s.shape)[m]
+    speed = err.speed_err_m_s[m] + v_ref
+    mean_speed = float(np.mean(speed)) if n else float("nan")
+    mean_ref = float(np.mean(v_ref)) if n else float("nan")
+    return {
+        "window_s": [float(t0_s), float(t1_s)],
+        "samples": n,
+        "rms_xy_m": rms(err.cross_track_m[m]),
+        "max_xy_m": float(np.max(err.cross_track_m[m])) if n else float("nan"),
+        "rms_z_m": rms(err.alt_err_m[m]),
+        "speed_mean_m_s": mean_speed,
+        "speed_frac_of_v_ref": mean_speed / mean_ref if mean_ref > 0 else float("nan"),
+    }

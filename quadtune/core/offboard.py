@@ -99,6 +99,86 @@ def lag_from_roll_gain(mc_roll_p: float | None, mc_pitch_p: float | None) -> flo
     return 1.0 / (sum(gains) / len(gains)) if gains else None
 
 
+#: The settle band's floor (m): an estimate better than this is judged against 5 cm.
+SETTLE_BAND_FLOOR_M = 0.05
+#: Settled means a mean velocity below this (m/s) over the window.
+SETTLE_SPEED_M_S = 0.1
+
+
+def settle_band_m(accuracy_m: float, wander_m: float) -> float:
+    """The band a mean position error is judged against (m): the estimator's own reported
+    1-sigma accuracy, or, where it reports none (non-finite or 0), twice the measured wander of
+    the estimate over the window; at least :data:`SETTLE_BAND_FLOOR_M`."""
+    noise = accuracy_m if math.isfinite(accuracy_m) and accuracy_m > 0 else 2.0 * wander_m
+    return max(SETTLE_BAND_FLOOR_M, noise)
+
+
+@dataclass(frozen=True)
+class SettleCheck:
+    """How far a window of estimate samples is from a setpoint, against its bands."""
+
+    span_s: float
+    err_h_m: float  # |mean horizontal position - setpoint|
+    err_v_m: float  # |mean height - setpoint height|
+    speed_m_s: float  # |mean velocity|
+    band_h_m: float
+    band_v_m: float
+
+    @property
+    def settled(self) -> bool:
+        return (
+            self.err_h_m < self.band_h_m
+            and self.err_v_m < self.band_v_m
+            and self.speed_m_s < SETTLE_SPEED_M_S
+        )
+
+    def describe(self) -> str:
+        return (
+            f"mean error {self.err_h_m:.3f} m horizontal (band {self.band_h_m:.3f} m), "
+            f"{self.err_v_m:.3f} m vertical (band {self.band_v_m:.3f} m), "
+            f"mean velocity {self.speed_m_s:.3f} m/s (band {SETTLE_SPEED_M_S:g} m/s) "
+            f"over {self.span_s:.2f} s"
+        )
+
+
+def settle_check(
+    samples: list[tuple[float, Vec3, Vec3]],
+    target_ned_m: Vec3,
+    accuracy_h_m: float,
+    accuracy_v_m: float,
+) -> SettleCheck:
+    """Judge ``samples`` (t_s, pos_ned_m, vel_ned_m_s) against ``target_ned_m``.
+
+    The means over the window are compared with :func:`settle_band_m` of the estimator's
+    reported accuracy (horizontal, vertical) and of the window's own standard deviation, so a
+    wandering estimate (EKF2 on GPS: about 0.3 m) is judged against its own noise, not 5 cm.
+    """
+    n = len(samples)
+    if n == 0:
+        nan = math.nan
+        return SettleCheck(0.0, nan, nan, nan, SETTLE_BAND_FLOOR_M, SETTLE_BAND_FLOOR_M)
+    xs = [p[0] for _, p, _ in samples]
+    ys = [p[1] for _, p, _ in samples]
+    zs = [p[2] for _, p, _ in samples]
+    mx, my, mz = sum(xs) / n, sum(ys) / n, sum(zs) / n
+    wander_h = math.sqrt(
+        sum((x - mx) ** 2 + (y - my) ** 2 for x, y in zip(xs, ys, strict=True)) / n
+    )
+    wander_v = math.sqrt(sum((z - mz) ** 2 for z in zs) / n)
+    # the mean velocity: a steady climb or drift shows, zero-mean estimate noise averages out
+    vx, vy, vz = (sum(v[i] for _, _, v in samples) / n for i in range(3))
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    tx, ty, tz = target_ned_m
+    return SettleCheck(
+        span_s=samples[-1][0] - samples[0][0],
+        err_h_m=math.hypot(mx - tx, my - ty),
+        err_v_m=abs(mz - tz),
+        speed_m_s=speed,
+        band_h_m=settle_band_m(accuracy_h_m, wander_h),
+        band_v_m=settle_band_m(accuracy_v_m, wander_v),
+    )
+
+
 @dataclass(frozen=True)
 class Fence:
     """A box in x/y (m, NED) and a height band (m, positive up) the vehicle must stay inside."""

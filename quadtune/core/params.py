@@ -353,6 +353,8 @@ class Offboard:
     fence_margin_m: float = field(default=1.0, metadata={"ge": 0.0})
     fence_height_m: Vec2 = (0.2, 3.0)  # height band above the local origin, positive up
     limit_stop_s: float = _pos(1.0)  # tilt or thrust limit active continuously this long
+    # fly's "steady" tracking numbers start this long after engagement (at most half of it)
+    steady_after_s: float = field(default=10.0, metadata={"ge": 0.0, "le": 3600.0})
 
     def check(self) -> None:
         lo, hi = self.fence_height_m

@@ -45,6 +45,7 @@ MSG_LOCAL_POSITION_NED = 32
 MSG_ESTIMATOR_STATUS = 230
 MSG_EXTENDED_SYS_STATE = 245
 MSG_ODOMETRY = 331
+MSG_CURRENT_MODE = 436  # PX4 sends it when vehicle_status changes; its HEARTBEAT is fixed at 1 Hz
 MAV_FRAME_BODY_FRD = 12
 
 # PX4 custom modes (quadtune.mavlink.px4_modes): (main << 16) | (sub << 24)
@@ -147,6 +148,16 @@ class AttitudeQuat:
 
 
 @dataclass(frozen=True)
+class ModeReport:
+    """CURRENT_MODE: the autopilot's mode as soon as it changes (its HEARTBEAT trails by up to
+    a second on PX4, which keeps that stream at 1 Hz)."""
+
+    system: int
+    component: int
+    custom_mode: int
+
+
+@dataclass(frozen=True)
 class CommandAck:
     command: int
     result: int
@@ -161,9 +172,12 @@ class ExtendedState:
 
 @dataclass(frozen=True)
 class EstimatorStatus:
-    """ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS bits)."""
+    """ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS bits) and the estimator's own 1-sigma
+    position accuracy (m; NaN where the sender gives none)."""
 
     flags: int
+    pos_horiz_accuracy_m: float = math.nan
+    pos_vert_accuracy_m: float = math.nan
 
     @property
     def valid(self) -> bool:
@@ -174,6 +188,7 @@ class EstimatorStatus:
 
 Incoming = (
     VehicleHeartbeat
+    | ModeReport
     | LocalPosition
     | AttitudeQuat
     | CommandAck
@@ -346,10 +361,12 @@ class MavutilOffboardLink:
             )
         if kind == "COMMAND_ACK":
             return CommandAck(msg.command, msg.result)
+        if kind == "CURRENT_MODE":
+            return ModeReport(src[0], src[1], msg.custom_mode)
         if kind == "EXTENDED_SYS_STATE":
             return ExtendedState(msg.landed_state)
         if kind == "ESTIMATOR_STATUS":
-            return EstimatorStatus(msg.flags)
+            return EstimatorStatus(msg.flags, msg.pos_horiz_accuracy, msg.pos_vert_accuracy)
         if kind == "PARAM_VALUE":
             raw = _raw_param_value(bytes(msg.get_msgbuf()))
             return ParamValue(
