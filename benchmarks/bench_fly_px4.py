@@ -1,0 +1,123 @@
+"""Tracking on a real PX4 SITL (SIH): the law against stock PX4's position control, same run.
+
+Boots PX4 (``tests/helpers/px4_sitl.py``: ``../shared/px4-sitl`` or ``QUADTUNE_PX4_SITL``), then
+for each flight boots a fresh PX4 and runs ``quadtune fly sih_circle --takeoff 0.85 --duration D
+--land`` (``--baseline px4-position`` for stock PX4). The numbers are computed from PX4's own
+ULog with pyulog and numpy, independently of quadtune's analyze:
+
+- the engaged window: from the first ``offboard_control_mode`` sample with ``attitude`` set
+  (the law) or the first ``trajectory_setpoint`` with a finite velocity (the baseline) to the
+  first change of ``vehicle_status.nav_state`` out of OFFBOARD; steady from 10 s after its start;
+- ``est_rms_m``: RMS over the steady window of | |p_xy - c| - r | with p from
+  ``vehicle_local_position`` (the EKF2 estimate the controllers fly on), c and r the circle's
+  centre and radius in the local frame;
+- ``truth_rms_m``: the same with p from ``vehicle_local_position_groundtruth`` (SIH's truth,
+  same local frame origin; the EKF's own offset from the truth is part of this error);
+- ``speed_frac``: the mean along-circle speed of the estimate over v_ref.
+
+Usage: python benchmarks/bench_fly_px4.py [--duration 40] [--speed 0.3] [--set key=value ...]
+Prints one line per flight and the ratios law / stock for estimate and truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from helpers.px4_sitl import start_px4  # noqa: E402
+
+CENTRE_NE_M = np.array([-0.65, 0.6])
+RADIUS_M = 0.4
+OFFBOARD = 14
+STEADY_AFTER_S = 10.0
+
+
+def px4_numbers(log: Path, law: bool, v_ref: float) -> dict[str, float]:
+    from pyulog import ULog
+
+    u = ULog(str(log))
+    d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
+    if law:
+        ocm = d["offboard_control_mode"]
+        t0 = ocm["timestamp"][np.flatnonzero(ocm["attitude"] == 1)[0]] / 1e6
+    else:
+        ts = d["trajectory_setpoint"]
+        t0 = ts["timestamp"][np.flatnonzero(np.isfinite(ts["velocity[0]"]))[0]] / 1e6
+    st = d["vehicle_status"]
+    tst, nav = st["timestamp"] / 1e6, st["nav_state"]
+    out = [t for t, n in zip(tst, nav, strict=True) if t > t0 and n != OFFBOARD]
+    t1 = out[0] if out else tst[-1]
+    res: dict[str, float] = {"engaged_s": t1 - t0}
+    for key, topic in (
+        ("est", "vehicle_local_position"),
+        ("truth", "vehicle_local_position_groundtruth"),
+    ):
+        p = d[topic]
+        t = p["timestamp"] / 1e6
+        m = (t >= t0 + STEADY_AFTER_S) & (t <= t1)
+        rel = np.c_[p["x"][m], p["y"][m]] - CENTRE_NE_M
+        res[f"{key}_rms_m"] = float(np.sqrt(np.mean((np.hypot(*rel.T) - RADIUS_M) ** 2)))
+        if key == "est":
+            v = np.c_[p["vx"][m], p["vy"][m]]
+            tang = np.c_[-rel[:, 1], rel[:, 0]] / np.hypot(*rel.T)[:, None]
+            res["speed_frac"] = float(np.mean(np.abs((v * tang).sum(axis=1)))) / v_ref
+    return res
+
+
+def fly_once(work: Path, name: str, duration: float, extra: list[str]) -> dict[str, float]:
+    px4 = start_px4(work / name)
+    try:
+        cmd = [sys.executable, "-m", "quadtune.cli", "fly", "sih_circle", "--connect"]
+        cmd += [px4.offboard_url, "--takeoff", "0.85", "--duration", str(duration), "--land"]
+        cmd += ["--ulog", str(work / f"{name}-fly.ulg"), "--json", *extra]
+        run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        doc = json.loads(run.stdout) if run.stdout.strip() else {}
+        if run.returncode != 0:
+            print(f"{name}: fly exit {run.returncode}\n{run.stderr[-2000:]}", file=sys.stderr)
+    finally:
+        px4.stop()
+    log = max(px4.logs(), key=lambda p: p.stat().st_size)
+    v_ref = float(doc.get("tracking", {}).get("v_ref_m_s", 0.3))
+    res = px4_numbers(log, "--baseline" not in extra, v_ref)
+    res["exit_code"] = run.returncode
+    res["fly_steady_rms_xy_m"] = (
+        doc.get("tracking", {}).get("steady", {}).get("rms_xy_m", float("nan"))
+    )
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--speed", type=float, default=0.3)
+    ap.add_argument("--set", action="append", default=[], help="config override for the law")
+    a = ap.parse_args()
+    speed = ["--set", f"movement.v_ref_m_s={a.speed}"]
+    law_sets = [x for kv in a.set for x in ("--set", kv)]
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        law = fly_once(work, "law", a.duration, speed + law_sets)
+        base = fly_once(work, "stock", a.duration, [*speed, "--baseline", "px4-position"])
+    for name, r in (("law", law), ("stock px4", base)):
+        print(
+            f"{name:10s} v_ref {a.speed:.2f} m/s: estimate RMS {r['est_rms_m']:.3f} m, "
+            f"truth RMS {r['truth_rms_m']:.3f} m, speed {100 * r['speed_frac']:.0f} % of v_ref, "
+            f"engaged {r['engaged_s']:.1f} s, exit {r['exit_code']}"
+        )
+    print(
+        f"law / stock: estimate {law['est_rms_m'] / base['est_rms_m']:.2f}, "
+        f"truth {law['truth_rms_m'] / base['truth_rms_m']:.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
