@@ -73,8 +73,22 @@ def px4_numbers(log: Path, law: bool, v_ref: float) -> dict[str, float]:
     return res
 
 
-def fly_once(work: Path, name: str, duration: float, extra: list[str]) -> dict[str, float]:
-    px4 = start_px4(work / name)
+def fly_once(
+    work: Path,
+    name: str,
+    duration: float,
+    extra: list[str],
+    px4_params: tuple[str, ...] = (),
+    mocap_noise_m: float | None = None,
+) -> dict[str, float]:
+    """One flight on a fresh PX4; with ``mocap_noise_m`` SIH's truth is fed back as vision."""
+    px4 = start_px4(work / name, *px4_params)
+    bridge = None
+    if mocap_noise_m is not None:
+        from mocap_bridge import MocapBridge
+
+        bridge = MocapBridge(px4.truth_port, 14280 + px4.instance, px4.system_id, mocap_noise_m)
+        bridge.start()
     try:
         cmd = [sys.executable, "-m", "quadtune.cli", "fly", "sih_circle", "--connect"]
         cmd += [px4.offboard_url, "--takeoff", "0.85", "--duration", str(duration), "--land"]
@@ -84,6 +98,8 @@ def fly_once(work: Path, name: str, duration: float, extra: list[str]) -> dict[s
         if run.returncode != 0:
             print(f"{name}: fly exit {run.returncode}\n{run.stderr[-2000:]}", file=sys.stderr)
     finally:
+        if bridge is not None:
+            bridge.close()
         px4.stop()
     log = max(px4.logs(), key=lambda p: p.stat().st_size)
     v_ref = float(doc.get("tracking", {}).get("v_ref_m_s", 0.3))
