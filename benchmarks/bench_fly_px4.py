@@ -46,14 +46,21 @@ def px4_numbers(log: Path, law: bool, v_ref: float) -> dict[str, float]:
 
     u = ULog(str(log))
     d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
-    if law:
-        ocm = d["offboard_control_mode"]
-        t0 = ocm["timestamp"][np.flatnonzero(ocm["attitude"] == 1)[0]] / 1e6
-    else:
-        ts = d["trajectory_setpoint"]
-        t0 = ts["timestamp"][np.flatnonzero(np.isfinite(ts["velocity[0]"]))[0]] / 1e6
     st = d["vehicle_status"]
     tst, nav = st["timestamp"] / 1e6, st["nav_state"]
+
+    def in_offboard(t: np.ndarray) -> np.ndarray:
+        i = np.clip(np.searchsorted(tst, t, side="right") - 1, 0, len(nav) - 1)
+        return np.asarray(nav[i] == OFFBOARD)
+
+    if law:
+        ocm = d["offboard_control_mode"]
+        t_ocm = ocm["timestamp"] / 1e6
+        t0 = t_ocm[np.flatnonzero((ocm["attitude"] == 1) & in_offboard(t_ocm))[0]]
+    else:  # the first velocity setpoint in OFFBOARD (fly's take-off sends positions only)
+        ts = d["trajectory_setpoint"]
+        t_ts = ts["timestamp"] / 1e6
+        t0 = t_ts[np.flatnonzero(np.isfinite(ts["velocity[0]"]) & in_offboard(t_ts))[0]]
     out = [t for t, n in zip(tst, nav, strict=True) if t > t0 and n != OFFBOARD]
     t1 = out[0] if out else tst[-1]
     res: dict[str, float] = {"engaged_s": t1 - t0}

@@ -23,7 +23,7 @@ import numpy as np
 
 EARTH_RADIUS_M = 6_371_000.0
 MAV_FRAME_LOCAL_NED = 1
-MAV_ESTIMATOR_TYPE_MOCAP = 6
+MAV_ESTIMATOR_TYPE_VISION = 2  # PX4 routes MOCAP (6) to vehicle_mocap_odometry, which EKF2 ignores
 
 #: EKF2 set to fuse vision (position, velocity, yaw) and neither GPS, baro, range finder nor mag.
 VISION_EKF2 = (
@@ -91,7 +91,7 @@ class MocapBridge:
                 usec, MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_NED,
                 *pos, list(m.attitude_quaternion), *vel,
                 m.rollspeed, m.pitchspeed, m.yawspeed,
-                cov, vcov, 0, MAV_ESTIMATOR_TYPE_MOCAP, 100,
+                cov, vcov, 0, MAV_ESTIMATOR_TYPE_VISION, 100,
             )  # fmt: skip
             self.sent += 1
 

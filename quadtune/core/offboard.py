@@ -249,6 +249,8 @@ class OffboardLaw:
         self._tangent = (1.0, 0.0)
         self._normal = (0.0, 1.0)
         self._last_t: float | None = None
+        self._tilt_prev: tuple[float, float] | None = None
+        self._tilt_rate = (0.0, 0.0)
 
     def engage(self, yaw_rad: float) -> None:
         """Hold ``yaw_rad`` (the heading at engagement) and start the integrals from zero."""
@@ -302,10 +304,32 @@ class OffboardLaw:
             active = pc.limits[name].active
             since = self._since[name]
             self._since[name] = (since if since is not None else t_s) if active else None
-        q = quat_from_euler((out.roll_ref_rad, out.pitch_ref_rad, out.yaw_ref_rad))
+        roll, pitch = self._lead(out.roll_ref_rad, out.pitch_ref_rad, dt)
+        q = quat_from_euler((roll, pitch, out.yaw_ref_rad))
         thr = normalised_thrust(out.thrust_n, self.weight_n, self.hover_thrust)
         qt = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
         return OffboardCommand(qt, thr, out, pos_p, vel_p, extra)
+
+    def _lead(self, roll_rad: float, pitch_rad: float, dt: float) -> tuple[float, float]:
+        """Lead on the tilt sent: ``theta + lead_s * d theta / dt`` with the derivative low-passed
+        by ``lead_filter_s``, so PX4's first-order attitude response (time constant about
+        1 / MC_ROLL_P) gives back about ``theta``. ``lead_s = 0`` sends ``theta`` unchanged."""
+        lead, tf = self.opts.lead_s, self.opts.lead_filter_s
+        prev = self._tilt_prev
+        self._tilt_prev = (roll_rad, pitch_rad)
+        if lead <= 0.0 or prev is None or dt <= 0.0:
+            return roll_rad, pitch_rad
+        k = dt / (tf + dt)
+        rates = tuple(
+            d + k * ((now - before) / dt - d)
+            for d, now, before in zip(self._tilt_rate, (roll_rad, pitch_rad), prev, strict=True)
+        )
+        self._tilt_rate = (rates[0], rates[1])
+        cap = math.radians(self.scenario.controller.tilt_max_deg)
+        return (
+            _clip(roll_rad + lead * rates[0], cap),
+            _clip(pitch_rad + lead * rates[1], cap),
+        )
 
     def limit_held(self, t_s: float) -> tuple[str, float] | None:
         """(name, seconds) of a tilt or thrust limit active continuously >= ``limit_stop_s``."""

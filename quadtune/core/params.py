@@ -344,6 +344,10 @@ class Offboard:
     ki_f: float = field(default=2.0, metadata={"ge": 0.0})
     ki_z: float = field(default=1.0, metadata={"ge": 0.0})
     ki_v: float = field(default=2.0, metadata={"ge": 0.0})
+    # lead on the tilt sent (s; 0 off) against PX4's first-order attitude response, and the
+    # low-pass time constant of its derivative (s)
+    lead_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0})
+    lead_filter_s: float = field(default=0.05, metadata={"ge": 0.005, "le": 1.0})
     integral_limit_m_s2: float = _pos(2.0)
     position_rate_hz: float = field(default=100.0, metadata={"ge": 50.0, "le": 1000.0})
     attitude_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
