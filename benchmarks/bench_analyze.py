@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-SAMPLES = REPO.parent / "shared" / "ulog-samples"
+SAMPLES = REPO / "tests" / "data" / "ulog-samples"
 LARGEST = "px4v1.6era_real_bench_unarmed_dropouts.ulg"  # 4.05 MB, never armed: stops at exit 7
 LARGEST_FLIGHT = "px4v1.8dev_sitl_quad_posctl_hover_old_actuator_controls.ulg"  # 2.99 MB
 

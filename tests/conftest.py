@@ -1,7 +1,9 @@
 """Shared pytest fixtures; the helpers they use live in tests/helpers/.
 
-With ``QUADTUNE_REQUIRE_SHARED=1`` (set by CI) a test skipped because ``../shared`` is missing
-fails instead: the real PX4 logs are part of what CI must run.
+The PX4 sample logs the tests read are in the repository (``tests/data/ulog-samples/``, with
+their provenance), so a clone anywhere runs every test but the real-PX4 ones. With
+``QUADTUNE_REQUIRE_SHARED=1`` (set by CI) a real-PX4 test skipped because no PX4 build was found
+(``../shared/px4-sitl`` or ``QUADTUNE_PX4_SITL``) fails instead.
 """
 
 from __future__ import annotations
@@ -12,17 +14,17 @@ import pytest
 from helpers.flights import write_synthetic_flight, write_trim_hover_log
 from helpers.peers import ParamServerPeer
 
-#: The shared PX4 sample logs, beside the repository (never copied into it).
-ULOG_SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "ulog-samples"
-#: Skip reasons that name this marker are about the shared folder (see pytest_runtest_makereport).
+#: The PX4 sample logs, copied into the repository (README.md there: provenance, licences, sha256).
+ULOG_SAMPLES = Path(__file__).resolve().parent / "data" / "ulog-samples"
+#: Skip reasons that name this marker are about ../shared (see pytest_runtest_makereport).
 NEEDS_SHARED = "needs ../shared"
 
 
 @pytest.fixture(scope="session")
 def ulog_samples() -> Path:
-    """Directory of the shared PX4 sample logs; skips when it is not available."""
-    if not ULOG_SAMPLES.is_dir():
-        pytest.skip(f"{NEEDS_SHARED}: shared ULog samples not found at {ULOG_SAMPLES}")
+    """Directory of the PX4 sample logs in the repository (a missing one is a broken checkout)."""
+    if not (ULOG_SAMPLES / "README.md").is_file():
+        pytest.fail(f"the sample logs are missing from {ULOG_SAMPLES}: restore tests/data from git")
     return ULOG_SAMPLES
 
 

@@ -1,6 +1,6 @@
 """Regenerate the analyze golden text files: ``python tests/golden/regen.py``.
 
-Runs from the repository root with the shared logs given by their relative path, so the text
+Runs from the repository root with the sample logs given by their relative path, so the text
 holds no machine-specific path. Review the diff before committing.
 """
 
@@ -22,7 +22,7 @@ def main() -> None:
     from quadtune.render.analyze import render_text
 
     for stem in LOGS:
-        rel = Path("..") / "shared" / "ulog-samples" / f"{stem}.ulg"
+        rel = Path("tests") / "data" / "ulog-samples" / f"{stem}.ulg"
         out = REPO / "tests" / "golden" / f"analyze_{stem}.txt"
         out.write_text(render_text(analyze_log(rel), width=100))
         print(f"wrote {out.relative_to(REPO)}")

@@ -1,1 +1,1 @@
-"""Test helpers: synthetic flights, MAVLink peers and relays, the shared sample names."""
+"""Test helpers: synthetic flights, MAVLink peers and relays, the sample log names."""

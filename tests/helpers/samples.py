@@ -1,4 +1,4 @@
-"""Names of the shared PX4 sample logs (in ``../shared/ulog-samples/``), one place for all tests."""
+"""Names of the PX4 sample logs (in ``tests/data/ulog-samples/``), one place for all tests."""
 
 V116 = "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"  # new format, real hover
 V115 = "px4v1.15dev_sitl_quad_takeoff_loiter_rtl.ulg"  # new format SITL, no long hover

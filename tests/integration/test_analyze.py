@@ -209,7 +209,7 @@ def test_json_schema(ulog_samples):
 @pytest.mark.parametrize("name", [V116, V18])
 def test_golden_text_summary(ulog_samples, name, monkeypatch):
     monkeypatch.chdir(REPO)
-    rel = Path("..") / "shared" / "ulog-samples" / name
+    rel = Path("tests") / "data" / "ulog-samples" / name
     got = render_text(analyze_log(rel), width=100)
     want = (GOLDEN / f"analyze_{Path(name).stem}.txt").read_text()
     assert got == want, "regenerate with: python tests/golden/regen.py (and review the diff)"

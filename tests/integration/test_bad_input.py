@@ -13,7 +13,6 @@ import os
 import shutil
 import stat
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import pytest
 from helpers import contract
 from helpers import ulog_bytes as ub
+from helpers.other_user import run_as_nobody, skip_unless_nobody_can_run
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -231,16 +231,12 @@ def test_links_are_read_through(tmp_path, ulog_samples, v116):
 
 
 def _as_nobody(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
-    exe = Path(sys.executable).with_name("quadtune")
-    cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", str(exe), *argv]
     env = {"PATH": os.environ.get("PATH", ""), "HOME": str(cwd), "NUMBA_CACHE_DIR": str(cwd)}
-    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=120, env=env)
+    return run_as_nobody(list(argv), cwd=cwd, env=env)
 
 
-@pytest.mark.skipif(
-    os.geteuid() != 0 or shutil.which("setpriv") is None, reason="needs root and setpriv"
-)
 def test_permissions_without_roots_override(ulog_samples):
+    skip_unless_nobody_can_run()
     root = Path(tempfile.mkdtemp(prefix="quadtune-perm-"))
     try:
         root.chmod(0o777)

@@ -1,6 +1,7 @@
-"""The package layout holds: import-linter's contracts, and no import cycle at all.
+"""The package layout holds: no import cycle at all.
 
-``lint-imports`` checks the layers (cli -> render | plots -> commands -> sim | ulog | mavlink |
+``lint-imports`` (a step of ``.ci/run`` and of ``.pre-commit-config.yaml``, not a test) checks
+the layers (cli -> render | plots -> commands -> sim | ulog | mavlink |
 parallel -> configedit -> config -> resources | fileio -> core) and that core imports none of
 the heavy libraries; it counts imports inside functions. The AST check below finds cycles
 between any two quadtune modules, also counting imports inside functions and under
@@ -10,21 +11,10 @@ between any two quadtune modules, also counting imports inside functions and und
 from __future__ import annotations
 
 import ast
-import subprocess
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "quadtune"
-
-
-def test_import_linter_contracts_are_kept() -> None:
-    exe = Path(sys.executable).with_name("lint-imports")
-    out = subprocess.run(
-        [str(exe)], cwd=ROOT, capture_output=True, text=True, check=False, timeout=120
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert "2 kept, 0 broken" in out.stdout
 
 
 def _module_name(path: Path) -> str:

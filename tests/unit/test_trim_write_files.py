@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import os
 import stat
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import pytest
+from helpers.other_user import run_as_nobody, skip_unless_nobody_can_run
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -89,9 +88,9 @@ def test_cli_refuses_a_read_only_config_before_reading_the_log(tmp_path):
     ]
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to drop to another user")
 def test_read_only_directory_is_one_error_line_without_roots_override(trim_hover_log):
     """As user 65534 (root would override the permissions): one error line, nothing changed."""
+    skip_unless_nobody_can_run()
     log = trim_hover_log()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -101,15 +100,8 @@ def test_read_only_directory_is_one_error_line_without_roots_override(trim_hover
         cfg.chmod(0o666)  # the file is writable; its directory is not
         folder.chmod(0o555)
         try:
-            cmd = [sys.executable, "-m", "quadtune.cli", "trim", str(folder / "hover.ulg")]
-            cmd += ["--write", str(cfg), "--method", "B"]
-            res = subprocess.run(
-                ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd],
-                capture_output=True,
-                text=True,
-                timeout=120,
-                cwd="/",
-            )
+            argv = ["trim", str(folder / "hover.ulg"), "--write", str(cfg), "--method", "B"]
+            res = run_as_nobody(argv, cwd="/")
         finally:
             folder.chmod(0o755)
         assert res.returncode == 2, res.stderr

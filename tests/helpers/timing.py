@@ -1,0 +1,32 @@
+"""The one place test timeouts come from: a base time on an idle machine, scaled with load.
+
+A timeout here is how long a test waits for something the protocol promises will happen (a
+reply, a boot, an engagement); it is never asserted as a bound on how fast it happened. The
+scale is ``QUADTUNE_TEST_TIME_SCALE`` when set, else the 1-minute load average per core (at
+least 1), so a test on a starved machine waits longer instead of failing.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def scale() -> float:
+    """How much slower than an idle machine this one is now (>= 1)."""
+    env = os.environ.get("QUADTUNE_TEST_TIME_SCALE")
+    if env:
+        try:
+            return max(1.0, float(env))
+        except ValueError:
+            pass
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # no load average on this platform
+        return 1.0
+    return max(1.0, load / (os.cpu_count() or 1))
+
+
+def timeout_s(idle_s: float) -> float:
+    """A wait of ``idle_s`` on an idle machine, stretched by :func:`scale` (then doubled for
+    margin: a timeout only ends a wait that would otherwise hang)."""
+    return 2.0 * idle_s * scale()
