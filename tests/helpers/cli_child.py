@@ -82,7 +82,13 @@ def run_cases(
     case_s: float = 20.0,
     total_s: float = 600.0,
 ) -> list[dict[str, Any]]:
-    """Run each argv in one limited child; returns the results in order."""
+    """Run each argv in one limited child; returns the results in order.
+
+    ``case_s`` and ``total_s`` are hang limits on an idle machine, scaled with the load.
+    """
+    from helpers.timing import scaled_s
+
+    case_s, total_s = scaled_s(case_s), scaled_s(total_s)
     lines = "".join(json.dumps({"argv": list(a), "cwd": str(cwd)}) + "\n" for a in cases)
     env = {**os.environ, "COLUMNS": "120", "PYTHONWARNINGS": "default"}
     proc = subprocess.run(

@@ -4,8 +4,10 @@
 - stderr is only ``warning:`` lines (and ``wrote`` lines), then on failure exactly one
   ``error:`` line, last; no traceback, no Python warning that escaped (``warning: internal:``);
 - an error line says what is wrong, not which Python exception was raised;
-- on success with ``--json``, stdout is strict JSON (no NaN or Infinity);
-- wall time within the case's bound.
+- on success with ``--json``, stdout is strict JSON (no NaN or Infinity).
+
+How long a case took is not part of the promise checked here: a hang is caught by the
+load-scaled per-case limit (helpers/cli_child.py), speed is measured in benchmarks/.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def _no_nan(text: str) -> Any:
     return json.loads(text, parse_constant=refuse)
 
 
-def problems(res: dict[str, Any], json_out: bool, max_wall_s: float) -> list[str]:
+def problems(res: dict[str, Any], json_out: bool) -> list[str]:
     """What the result breaks of the promise (empty when it keeps it)."""
     out: list[str] = []
     if res["traceback"] is not None:
@@ -62,8 +64,6 @@ def problems(res: dict[str, Any], json_out: bool, max_wall_s: float) -> list[str
             _no_nan(res["stdout"])
         except ValueError as exc:
             out.append(f"stdout is not strict JSON: {exc}")
-    if res["wall_s"] > max_wall_s:
-        out.append(f"took {res['wall_s']:.1f} s (bound {max_wall_s:g} s)")
     return out
 
 

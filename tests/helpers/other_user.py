@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers.timing import timeout_s
+from helpers.timing import scaled_s
 
 NOBODY = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
 
@@ -32,9 +32,7 @@ def why_nobody_cannot_run() -> str | None:
         return "needs setpriv (util-linux)"
     probe = [*NOBODY, sys.executable, "-c", "import quadtune.cli"]
     try:
-        res = subprocess.run(
-            probe, cwd="/", capture_output=True, text=True, timeout=timeout_s(60.0)
-        )
+        res = subprocess.run(probe, cwd="/", capture_output=True, text=True, timeout=scaled_s(60.0))
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"user nobody cannot start {sys.executable}: {exc}"
     if res.returncode == 0:
@@ -56,5 +54,5 @@ def run_as_nobody(argv: list[str], cwd: Path | str, env: dict[str, str] | None =
     """``python -m quadtune.cli ARGV`` as user 65534 (after :func:`skip_unless_nobody_can_run`)."""
     cmd = [*NOBODY, sys.executable, "-m", "quadtune.cli", *argv]
     return subprocess.run(
-        cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout_s(120.0), env=env
+        cmd, cwd=cwd, capture_output=True, text=True, timeout=scaled_s(120.0), env=env
     )

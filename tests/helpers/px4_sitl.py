@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from helpers.timing import scaled_s
+
 ROOT = Path(__file__).resolve().parents[2]
 NEEDS_PX4 = "needs PX4 SITL"
 HOW_TO_GET = (
@@ -37,7 +39,7 @@ INSTANCES = range(20, 40)
 OWN_PORT_BASES = (14580, 18570, 14280, 13030, 19450)
 #: Where SIH sends its ground truth (HIL_STATE_QUATERNION), by instance.
 TRUTH_PORT_BASE = 19410
-BOOT_TIMEOUT_S = 120.0  # 8-12 s idle; much longer on a starved machine
+BOOT_TIMEOUT_S = 60.0  # 8-12 s idle; scaled with the load (helpers/timing.py)
 
 
 def px4_dir() -> Path | None:
@@ -157,7 +159,7 @@ def start_px4(workdir: Path, *extra: str, stock: bool = False) -> Px4Sitl:
         [*args, *extra], stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT
     )
     px4 = Px4Sitl(workdir, instance, off, gcs, proc, lock, out)
-    deadline = time.monotonic() + BOOT_TIMEOUT_S
+    deadline = time.monotonic() + scaled_s(BOOT_TIMEOUT_S)
     while "Startup script returned successfully" not in px4.console_text():
         if proc.poll() is not None or time.monotonic() > deadline:
             text = px4.console_text()[-3000:]

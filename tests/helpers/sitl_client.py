@@ -19,6 +19,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from helpers.timing import scaled_s
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -51,6 +53,7 @@ class Client:
             msg = self.conn.recv_match(blocking=False)
 
     def wait(self, pred: Callable[[Client], bool], timeout_s: float, what: str) -> None:
+        timeout_s = scaled_s(timeout_s)  # the idle-machine wait, stretched by the load
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.pump(0.02)
@@ -132,7 +135,7 @@ class SitlProcess:
         )
         self._reader = threading.Thread(target=self._read_err, daemon=True)
         self._reader.start()
-        deadline = time.monotonic() + 60.0  # imports and numba's cache load on a busy machine
+        deadline = time.monotonic() + scaled_s(30.0)  # imports and numba's cache load
         while not any("ready:" in line for line in self.err_lines):
             if self.proc.poll() is not None or time.monotonic() > deadline:
                 self.kill()

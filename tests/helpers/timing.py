@@ -8,7 +8,10 @@ least 1), so a test on a starved machine waits longer instead of failing.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+from collections.abc import Iterator
 
 
 def scale() -> float:
@@ -26,7 +29,33 @@ def scale() -> float:
     return max(1.0, load / (os.cpu_count() or 1))
 
 
-def timeout_s(idle_s: float) -> float:
+def scaled_s(idle_s: float) -> float:
     """A wait of ``idle_s`` on an idle machine, stretched by :func:`scale` (then doubled for
     margin: a timeout only ends a wait that would otherwise hang)."""
     return 2.0 * idle_s * scale()
+
+
+class Hung(BaseException):
+    """A guarded block ran past its (scaled) limit: it hangs, it is not merely slow."""
+
+
+@contextlib.contextmanager
+def hang_guard(idle_s: float) -> Iterator[None]:
+    """Fail the block if it has not finished after :func:`scaled_s` ``(idle_s)``.
+
+    For work that would take hours if a guard in the code were missing (an alias bomb, a
+    formula whose constant parts explode); not a statement of how fast it normally is, which
+    belongs in benchmarks/. Main thread only (SIGALRM).
+    """
+    limit = scaled_s(idle_s)
+
+    def _ring(signum: int, frame: object) -> None:
+        raise Hung(f"still running after {limit:.0f} s (load-scaled): it hangs")
+
+    old = signal.signal(signal.SIGALRM, _ring)
+    signal.setitimer(signal.ITIMER_REAL, limit)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)

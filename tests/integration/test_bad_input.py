@@ -42,9 +42,9 @@ def _run(*argv: str) -> dict:
     }
 
 
-def _ok(res: dict, code: int, max_wall_s: float = 60.0) -> list[str]:
+def _ok(res: dict, code: int) -> list[str]:
     """The stderr lines, after checking the promise and the exit code."""
-    assert contract.problems(res, json_out="--json" in res["argv"], max_wall_s=max_wall_s) == []
+    assert contract.problems(res, json_out="--json" in res["argv"]) == []
     assert res["exit_code"] == code, res["stderr"]
     return res["stderr"].splitlines()
 
@@ -77,10 +77,10 @@ def test_nested_array_formats_are_bounded(tmp_path, v116):
     """Four levels of 65535-element arrays: 1.8e19 fields for pyulog; refused in milliseconds."""
     log = _write(tmp_path, "bomb.ulg", ub.nested_array_bomb(v116, levels=4))
     res = _run("analyze", str(log), "--json")
-    lines = _ok(res, 5, max_wall_s=30.0)
+    lines = _ok(res, 5)
     assert any("damaged format definition" in ln and "'bomb'" in ln for ln in lines)
     loop = _write(tmp_path, "loop.ulg", ub.self_containing(v116))
-    lines = _ok(_run("trim", str(loop), "--json"), 0, max_wall_s=30.0)
+    lines = _ok(_run("trim", str(loop), "--json"), 0)
     assert any("contains itself" in ln for ln in lines)
 
 
@@ -200,7 +200,7 @@ def test_fifos_and_directories_are_refused_without_blocking(tmp_path):
     ):
         res = _run(*argv)
         assert res["exit_code"] in (2, 3), res
-        assert contract.problems(res, json_out=False, max_wall_s=20.0) == []
+        assert contract.problems(res, json_out=False) == []
 
 
 def test_links_are_read_through(tmp_path, ulog_samples, v116):

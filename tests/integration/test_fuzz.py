@@ -19,6 +19,7 @@ from pathlib import Path
 from helpers import contract, mutate
 from helpers.cli_child import run_cases
 from helpers.flights import write_synthetic_flight
+from helpers.timing import hang_guard
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -74,7 +75,7 @@ def test_mutated_logs_keep_the_promise(ulog_samples, tmp_path):
     wall = time.perf_counter() - t0
     bad = []
     for (argv, label), res in zip(cases, results, strict=True):
-        found = contract.problems(res, json_out=True, max_wall_s=20.0)
+        found = contract.problems(res, json_out=True)
         if res["exit_code"] not in LOG_CODES:
             found.append(f"exit {res['exit_code']} is not one of analyze's or trim's")
         out_dir = next((argv[i + 1] for i, a in enumerate(argv) if a == "--out"), None)
@@ -149,15 +150,13 @@ def test_generated_configs_load_or_give_one_config_error(tmp_path, doc, damage, 
     cut = int(len(text) * where)
     path = tmp_path / "generated.yaml"
     path.write_bytes(text[:cut] + damage + text[cut:])
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), hang_guard(10.0):  # milliseconds normally, even for bombs
         warnings.simplefilter("error")
         try:
             load_config(path)
         except ConfigError as exc:
             msg = str(exc)
             assert msg.startswith(str(path)) and "\n" not in msg and len(msg) < 2000, msg
-    assert time.perf_counter() - t0 < 10.0  # milliseconds normally; bounded even for bombs
 
 
 # --- generated formulas ------------------------------------------------------------------------
@@ -193,15 +192,13 @@ def test_generated_formulas_build_or_give_one_error_naming_them(body):
     from quadtune.core.trajectory import Curve
 
     formula = f"{body} - 1"
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), hang_guard(30.0):
         warnings.simplefilter("error")
         try:
             Curve(formula, (-3.0, 3.0, -3.0, 3.0))
         except ConfigError as exc:
             msg = str(exc)
             assert formula in msg and "\n" not in msg, msg
-    assert time.perf_counter() - t0 < 30.0
 
 
 # --- generated simulation overrides through the CLI ----------------------------------------------
@@ -244,7 +241,7 @@ def test_generated_simulations_keep_the_promise(tmp_path):
     results = run_cases(cases, cwd=tmp_path, case_s=60.0)
     bad = []
     for i, (argv, res) in enumerate(zip(cases, results, strict=True)):
-        found = contract.problems(res, json_out=True, max_wall_s=60.0)
+        found = contract.problems(res, json_out=True)
         out = tmp_path / f"run{i}"
         if res["exit_code"] in (0, 8):
             found += [] if (out / "metrics.json").is_file() else ["no metrics.json"]

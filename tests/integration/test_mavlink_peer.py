@@ -17,6 +17,7 @@ import subprocess
 import sys
 
 import pytest
+from helpers.timing import scaled_s
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -142,7 +143,7 @@ def test_unreachable_url_is_a_one_line_timeout(tmp_path, cfg):
     p = subprocess.run(
         [sys.executable, "-m", "quadtune.cli", "upload", str(cfg), "--connect", url, "--yes",
          "--timeout", "0.2"],  # the heartbeat wait is still 1.5 s (HEARTBEAT_WAIT_MIN_S)
-        capture_output=True, text=True, timeout=30,
+        capture_output=True, text=True, timeout=scaled_s(30.0),
     )  # fmt: skip
     assert p.returncode == 10, p.stderr
     assert p.stderr.strip() == f"error: {url}: no vehicle HEARTBEAT within 1.5 s"
@@ -310,7 +311,7 @@ def test_peer_quirk_only_exact_target_and_no_reply_for_unknown_or_wrong_type(par
     peer = param_server()
     link = MavutilLink(peer.url)
     try:
-        s = connect(link, 3.0)
+        s = connect(link, scaled_s(3.0))
         assert (s.target.system, s.target.component) == (1, 1)
 
         def reply_to(system, component, name, raw, ptype):

@@ -14,6 +14,7 @@ import time
 
 import pytest
 from helpers.peers import free_udp_port
+from helpers.timing import scaled_s
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -87,7 +88,7 @@ def test_full_list_read_and_set_through_the_client(udp_server):
     peer = udp_server(srv)
     link = MavutilLink(peer.url)
     try:
-        s = connect(link, 3.0)
+        s = connect(link, scaled_s(3.0))
         assert (s.target.system, s.target.component) == (1, 1)
         t0 = time.monotonic()
         got = fetch_all(s)

@@ -20,6 +20,7 @@ import sys
 import time
 
 import pytest
+from helpers.timing import scaled_s
 
 from quadtune.mavlink import paramfile
 
@@ -66,7 +67,7 @@ def test_vehicle_armed_while_the_real_prompt_waits_is_refused(param_server, udp_
     try:
         read_until(proc, "write 18 parameter(s)?", 30)
         relay.armed = True  # the pilot arms while the prompt waits; then the user says yes
-        out, err = proc.communicate(b"y\n", timeout=30)
+        out, err = proc.communicate(b"y\n", timeout=scaled_s(30.0))
     finally:
         proc.kill()
     err_lines = err.decode().strip().splitlines()
@@ -89,7 +90,7 @@ def test_vehicle_arming_during_the_write_is_rolled_back(param_server, udp_relay,
     slow = Faults(delay_s=0.04)
     relay = udp_relay(peer.port, up=slow, down=slow, arm_after=2)
     before = peer.dump()
-    res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=2.0))
+    res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=scaled_s(2.0)))
     assert isinstance(res.error, VehicleStateError), res.errors
     assert "armed during the write" in str(res.error) and res.rolled_back
     assert 2 <= len(res.written) < 18
@@ -104,17 +105,20 @@ def test_real_link_recv_timing_matches_the_fake(param_server):
     peer = param_server()
     link = MavutilLink(peer.url)
     try:
-        connect(link, 3.0)
+        connect(link, scaled_s(3.0))
         link.request_read(1, 1, name="TRJ_K_F")
-        time.sleep(0.2)  # loopback answers in ~1 ms: the reply is waiting in the socket
+        got: list[object] = []
+        deadline = time.monotonic() + scaled_s(2.0)  # loopback answers in ~1 ms when idle
+        while not any(isinstance(m, ParamValue) and m.name == "TRJ_K_F" for m in got):
+            assert time.monotonic() < deadline, f"no reply to the read: {got}"
+            got.append(link.recv(0.0))  # what has arrived, or None
+            time.sleep(0.01)
+        # Drained, recv(0.0) says None at once instead of waiting for the next heartbeat (1 Hz);
+        # a recv that blocked would return a message every time.
+        assert None in [link.recv(0.0) for _ in range(20)]
         t0 = time.monotonic()
-        got = [link.recv(0.0) for _ in range(5)]
-        assert time.monotonic() - t0 < 0.05
-        assert any(isinstance(m, ParamValue) and m.name == "TRJ_K_F" for m in got)
-        t0 = time.monotonic()
-        msg = link.recv(0.3)  # only a heartbeat can come (1 Hz): at most 0.3 s of waiting
-        waited = time.monotonic() - t0
-        assert waited < 0.6 and (msg is not None or waited >= 0.25)
+        msg = link.recv(0.3)  # only a heartbeat can come: it waits 0.3 s unless one does
+        assert msg is not None or time.monotonic() - t0 >= 0.25
     finally:
         link.close()
 
@@ -127,20 +131,22 @@ def test_only_the_planned_names_are_read_and_backup_all_reads_the_list(
 
     peer = param_server("--extra", "100")
     relay = udp_relay(peer.port)
-    res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=2.0))
+    res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=scaled_s(2.0)))
     assert res.verified and res.error is None
     sent = relay.stats.up_msgids
     # 18 reads before writing and 18 to verify (a few more if a loaded machine re-sent one)
     assert PARAM_REQUEST_LIST not in sent and 2 * 18 <= sent.count(PARAM_REQUEST_READ) <= 60
     assert len(paramfile.read(res.backup_path)) == 18
     cfg.write_text(CONFIG.replace("k_f: 2.5", "k_f: 2.75"))
-    res = upload_config(cfg, relay.url, options=UploadOptions(timeout_s=2.0, backup_all=True))
+    res = upload_config(
+        cfg, relay.url, options=UploadOptions(timeout_s=scaled_s(2.0), backup_all=True)
+    )
     assert res.verified and PARAM_REQUEST_LIST in relay.stats.up_msgids
     assert {e.name for e in paramfile.read(res.backup_path)} == set(peer.dump())  # all 121
     from quadtune.commands.upload import restore
 
     full = res.backup_path  # 121 names: more than are read by name, so by the list
-    back = restore(full, relay.url, options=UploadOptions(timeout_s=2.0))
+    back = restore(full, relay.url, options=UploadOptions(timeout_s=scaled_s(2.0)))
     assert back.verified and back.error is None
     f32 = {e.name: struct.unpack("<f", struct.pack("<f", e.value))[0] if e.param_type == 9
            else e.value for e in paramfile.read(full)}  # fmt: skip

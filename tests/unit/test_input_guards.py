@@ -8,10 +8,10 @@ RuntimeWarning behind the exception fails the test.
 from __future__ import annotations
 
 import os
-import time
 import warnings
 
 import pytest
+from helpers.timing import hang_guard
 
 from quadtune.config import MAX_YAML_DEPTH, MAX_YAML_VALUES, build_scenario, load_config
 from quadtune.core.errors import ConfigError
@@ -64,9 +64,8 @@ def test_recursive_anchor_is_refused(tmp_path):
 def test_alias_bomb_is_refused_quickly(tmp_path):
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
     lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 10)]
-    t0 = time.perf_counter()
-    msg = _refused(tmp_path, ("\n".join(lines) + "\n").encode(), f"more than {MAX_YAML_VALUES}")
-    assert time.perf_counter() - t0 < 5.0  # 9**10 values expanded would take hours
+    with hang_guard(5.0):  # 9**10 values expanded would take hours
+        msg = _refused(tmp_path, ("\n".join(lines) + "\n").encode(), f"more than {MAX_YAML_VALUES}")
     assert len(msg) < 300
 
 
@@ -143,10 +142,8 @@ BOUNDS = (-3.0, 3.0, -3.0, 3.0)
     ],
 )
 def test_constant_parts_that_have_no_value(formula, says):
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError) as exc:
+    with hang_guard(2.0), pytest.raises(ConfigError) as exc:
         Curve(formula, BOUNDS)
-    assert time.perf_counter() - t0 < 2.0
     msg = str(exc.value)
     assert msg.startswith("trajectory.expression: ") and repr(formula) in msg and says in msg
 

@@ -6,6 +6,7 @@ import math
 import struct
 
 import pytest
+from helpers.timing import scaled_s
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -208,7 +209,7 @@ def test_fetch_all_skips_hash_check_and_survives_loss_and_duplicates():
 def test_fetch_all_rerequests_only_missing_indices():
     v = vehicle(30, drop=0.2, seed=1)
     link = FakeLink(v)
-    s = connect(link, 0.5)
+    s = connect(link, scaled_s(0.5))
     s.retry_s, s.retry_fixed = 0.01, True
     fetch_all(s)
     reads = [kw["index"] for kind, kw in link.sent if kind == "read"]
@@ -227,7 +228,7 @@ def test_fetch_all_out_of_order():
 
 
 def session_of(link):
-    s = connect(link, 0.5)
+    s = connect(link, scaled_s(0.5))
     s.retry_s, s.retry_fixed = 0.01, True
     return s
 

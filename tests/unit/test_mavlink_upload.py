@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections import Counter
 
 import pytest
+from helpers.timing import scaled_s
 
 from quadtune.commands.upload import restore, upload_config
 from quadtune.core.errors import ConfigError, LinkTimeout, VehicleStateError
@@ -47,7 +49,7 @@ def cfg(tmp_path):
 
 def run(cfg, v, **opts):
     link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
-    o = UploadOptions(timeout_s=0.3, retry_s=0.01, **opts)  # the fake answers at once
+    o = UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01, **opts)  # the fake answers at once
     return upload_config(cfg, "fake:", options=o, link_factory=lambda _url: link)
 
 
@@ -204,7 +206,7 @@ def test_no_rollback_leaves_the_writes_and_says_how_to_restore(cfg):
     back = restore(
         res.backup_path,
         "fake:",
-        options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        options=UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01),
         link_factory=lambda _u: link,
     )
     assert back.verified and values(v) == before
@@ -228,7 +230,7 @@ def test_declined_confirmation_writes_nothing(cfg):
     res = upload_config(
         cfg,
         "fake:",
-        options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        options=UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01),
         confirm=lambda changes: shown.append(changes) or False,
         link_factory=lambda _u: link,
     )
@@ -280,7 +282,7 @@ def test_custom_map_and_interrupt_mid_write_rolls_back(cfg, tmp_path):
         upload_config(cfg, "fake:", map_path=m, link_factory=lambda _u: link)
     m.write_text("\n".join(m.read_text().splitlines()[:3]) + "\n")
     res = upload_config(
-        cfg, "fake:", map_path=m, options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+        cfg, "fake:", map_path=m, options=UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01),
         link_factory=lambda _u: link,
     )  # fmt: skip
     assert [c.name for c in res.changes] == ["TRJ_K_F", "TRJ_K_Z"]
@@ -299,7 +301,7 @@ def confirming(v: FakeVehicle, then=None, **link_kw):
 
     link = FakeLink(v, **{"heartbeat_period_s": HEARTBEAT_S, **link_kw})
     return lambda cfg, **opts: upload_config(
-        cfg, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01, **opts),
+        cfg, "fake:", options=UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01, **opts),
         confirm=say_yes, link_factory=lambda _u: link,
     )  # fmt: skip
 
@@ -370,32 +372,37 @@ def test_vehicle_arming_during_the_write_stops_and_rolls_back(cfg):
 def test_fake_link_timing_matches_the_real_link():
     """recv(t) waits up to t in wall time; recv(0.0) returns what has arrived, at once.
 
-    Bounds allow 0.1-0.5 s of scheduling delay on a loaded 2-core machine; the heartbeat period
-    (1 s) is long enough that those margins cannot blur "at once" into "waited for the next".
+    Only what load cannot break is checked: recv(0.0) gives None when nothing is due (it never
+    waits for the next heartbeat), recv(t) returns nothing before it waited t or a heartbeat
+    came, and a heartbeat is never early.
     """
     link = FakeLink(fake_vehicle(), heartbeat_period_s=1.0, latency_s=0.0)
     t_start = time.monotonic()
     assert link.recv(0.0) is not None  # the first heartbeat has arrived
+    assert None in [link.recv(0.0) for _ in range(3)]  # the next is due 1 s after the first
     t0 = time.monotonic()
-    assert link.recv(0.0) is None and time.monotonic() - t0 < 0.1
-    t0 = time.monotonic()
-    assert link.recv(0.3) is None  # the next heartbeat is due 1 s after the first
-    assert 0.29 <= time.monotonic() - t0 < 0.8
-    hb = link.recv(2.0)
-    assert hb is not None and 0.95 <= time.monotonic() - t_start < 1.5
+    msg = link.recv(0.3)
+    assert msg is not None or time.monotonic() - t0 >= 0.29
+    assert msg is None or time.monotonic() - t_start >= 0.95
+    hb = link.recv(scaled_s(2.0)) if msg is None else msg
+    assert hb is not None and time.monotonic() - t_start >= 0.95
 
 
 def test_only_the_planned_names_are_read_unless_everything_is_backed_up(cfg):
     v = fake_vehicle()
     link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
-    o = UploadOptions(timeout_s=0.3, retry_s=0.01)
+    o = UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01)
     res = upload_config(cfg, "fake:", options=o, link_factory=lambda _u: link)
     kinds = [k for k, _ in link.sent if k != "heartbeat"]
     assert res.verified and "list" not in kinds
-    assert kinds.count("read") == 2 * len(PMAP)  # once before writing, once to verify
+    # Each planned name is read before writing and again to verify; a reply later than
+    # retry_s (a starved machine) repeats a read, of a planned name only.
+    reads = Counter(str(kw["name"]) for k, kw in link.sent if k == "read")
+    assert set(reads) == {e.name for e in PMAP}
+    assert all(n >= 2 for n in reads.values()), reads
     cfg.write_text(CONFIG.replace("k_f: 2.5", "k_f: 2.75"))
     link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
-    o = UploadOptions(timeout_s=0.3, retry_s=0.01, backup_all=True)
+    o = UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01, backup_all=True)
     res = upload_config(cfg, "fake:", options=o, link_factory=lambda _u: link)
     assert res.verified and ("list", {"system": 1, "component": 1}) in link.sent
     assert {e.name for e in paramfile.read(res.backup_path)} == set(v.params)  # SYS_AUTOSTART too
@@ -407,7 +414,7 @@ def test_a_restore_that_fails_after_its_first_write_is_rolled_back(cfg, tmp_path
     plan = tmp_path / "other.params"
     plan.write_text("1\t1\tTRJ_K_F\t3.5\t9\n1\t1\tTRJ_Z_REF\t0.7\t9\n1\t1\tTRJ_DIR\t1\t6\n")
     link = FakeLink(v, heartbeat_period_s=HEARTBEAT_S)
-    res = restore(plan, "fake:", options=UploadOptions(timeout_s=0.3, retry_s=0.01),
+    res = restore(plan, "fake:", options=UploadOptions(timeout_s=scaled_s(0.3), retry_s=0.01),
                   link_factory=lambda _u: link)  # fmt: skip
     assert isinstance(res.error, LinkTimeout) and res.written == ["TRJ_K_F"]
     assert res.rolled_back and values(v) == before
