@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from quadtune.core.errors import QuadtuneError
+from quadtune.core.errors import OutputError, QuadtuneError
 
 if TYPE_CHECKING:
     from quadtune.ulog.segments import HoverThresholds
@@ -148,11 +148,25 @@ class Commands(TyperGroup):
                 _echo_warnings(caught)
                 typer.echo(f"error: {exc}", err=True)
                 ctx.exit(exc.exit_code)
+            except OSError as exc:
+                if exc.filename is None:  # not about a path: a defect, shown as one
+                    _echo_warnings(caught)
+                    raise
+                _echo_warnings(caught)
+                typer.echo(f"error: {_path_line(exc)}", err=True)
+                ctx.exit(OutputError.exit_code)
             except BaseException:
                 _echo_warnings(caught)
                 raise
         _echo_warnings(caught)
         return result
+
+
+def _path_line(exc: OSError) -> str:
+    """A path error no check caught (e.g. a file system that fails mid-run): path and reason."""
+    from quadtune.fileio import reason
+
+    return f"{exc.filename}: {reason(exc).lower()}"
 
 
 def _echo_warnings(caught: list[Any] | None) -> None:

@@ -3,6 +3,10 @@
 A crash or an error mid-write leaves the previous file (or none) in place, never half a file.
 The new file gets the mode a plain ``open(path, "w")`` would give (0o666 minus the umask), or
 the mode asked for (e.g. an existing config's).
+
+This is the home of output-path errors: any OSError making or writing an output (mkdir, the
+temp file, a write that hits a full disk, the final replace) becomes one
+:class:`~quadtune.core.errors.OutputError` naming the path and the reason.
 """
 
 from __future__ import annotations
@@ -14,12 +18,40 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
+from quadtune.core.errors import OutputError, QuadtuneError
+
 
 def default_mode() -> int:
     """0o666 minus the process umask."""
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
+def reason(exc: OSError) -> str:
+    """The OS's words for ``exc`` (``No space left on device``), never the exception's name."""
+    return exc.strerror or os.strerror(exc.errno or 0) or "input/output error"
+
+
+def output_error(path: Path | str, exc: OSError, what: str = "output") -> OutputError:
+    """One line for an OSError on an output: ``PATH: cannot write the WHAT (REASON)``."""
+    return OutputError(f"{path}: cannot write the {what} ({reason(exc)})")
+
+
+def probe_directory(directory: Path) -> str | None:
+    """None if a file can be created in ``directory`` now, else why not.
+
+    ``os.access`` says yes to root on a read-only mount's files and on pseudo file systems
+    (``/proc``); creating (and at once removing) a temp file there is the only sure test.
+    """
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".quadtune-probe.", dir=directory)
+    except OSError as exc:
+        return reason(exc)
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+    return None
 
 
 def make_out_dir(out_dir: Path, option: str, error: type[Exception] = ValueError) -> None:
@@ -33,6 +65,9 @@ def make_out_dir(out_dir: Path, option: str, error: type[Exception] = ValueError
         raise error(f"{option} {out_dir}: cannot create the directory ({exc.strerror})") from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
         raise error(f"{option} {out_dir}: directory is not writable")
+    why = probe_directory(out_dir)
+    if why is not None:
+        raise error(f"{option} {out_dir}: cannot write in the directory ({why})")
 
 
 @contextlib.contextmanager
@@ -45,7 +80,10 @@ def atomic_open(
     complete file is hard-linked into place, which fails if the name is taken).
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    except OSError as exc:
+        raise output_error(path, exc) from None
     try:
         os.chmod(tmp, default_mode() if mode is None else mode)
         with os.fdopen(fd, "wb") as fh:
@@ -57,8 +95,10 @@ def atomic_open(
             Path(tmp).unlink()
         else:
             os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, (QuadtuneError, FileExistsError)):
+            raise output_error(path, exc) from None
         raise
 
 
@@ -152,6 +192,9 @@ def check_writable(
         raise error(f"{path}: cannot create the {what}: {target} is not a directory")
     if not os.access(target, os.W_OK | os.X_OK):
         raise error(f"{path}: cannot write the {what} ({target}: permission denied)")
+    why = probe_directory(target)
+    if why is not None:
+        raise error(f"{path}: cannot write the {what} ({target}: {why})")
 
 
 def read_text_regular(

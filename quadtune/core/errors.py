@@ -5,7 +5,8 @@ describes it best, so callers may catch either::
 
     QuadtuneError
     ├── ConfigError(ValueError)          a config file, key or value is wrong
-    │   └── TrajectoryError              the curve breaks a constraint (gradient, crossing)
+    │   ├── TrajectoryError              the curve breaks a constraint (gradient, crossing)
+    │   └── OutputError                  an output path cannot be made or written (exit 2)
     ├── LogError(ValueError)             a ULog is unreadable or lacks what is needed
     │   ├── NotAULogError                not a ULog at all
     │   ├── CorruptLogError              truncated or corrupted beyond use
@@ -39,6 +40,14 @@ class ConfigError(QuadtuneError, ValueError):
 
 class TrajectoryError(ConfigError):
     """The trajectory violates a thesis constraint (vanishing gradient, self-crossing)."""
+
+
+class OutputError(ConfigError):
+    """An output (file or directory) cannot be made or written: the path and the reason.
+
+    Exit 2 like the other bad options: the output path given is the problem (a read-only or
+    pseudo file system, no permission, a full disk). Nothing half-written is left behind.
+    """
 
 
 class LogError(QuadtuneError, ValueError):
