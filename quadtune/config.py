@@ -365,6 +365,9 @@ def _convert(tp: Any, value: Any, keypath: str, source: str) -> Any:
     raise ConfigError(f"{source}: {keypath}: unsupported type {tp}")  # pragma: no cover
 
 
+#: The largest finite float32: every config number may end up in a ULog column or parameter.
+FLOAT32_MAX = 3.4028234663852886e38
+
 #: A decimal number as a person writes it; YAML 1.1 (``%YAML 1.1``) reads ``1e9`` as a string.
 _NUMBER_TEXT = re.compile(r"[-+]?(?:\d[\d_]*\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
@@ -379,9 +382,10 @@ def _convert_float(value: Any, keypath: str, source: str) -> float:
         number = float(value)
     except OverflowError:  # an integer beyond the float range
         number = math.inf
-    if not math.isfinite(number):
+    if not math.isfinite(number) or abs(number) > FLOAT32_MAX:
         raise ConfigError(
-            f"{source}: {keypath}: expected a finite number (|x| < 1.8e308), got {_show(value)}"
+            f"{source}: {keypath}: expected a finite number that fits a float32"
+            f" (|x| <= 3.4e38: the ULog and PX4's parameters store float32), got {_show(value)}"
         )
     return number
 

@@ -398,7 +398,7 @@ def _verify(
     from quadtune.sim.metrics import tracking
 
     sim, m = _fly(config, overrides, settings)
-    t0 = m["steady_window_s"][0]
+    t0 = m["steady_start_s"]
     xt = tracking(sim).cross_track_m
     band = max(opts.rules.settle_fraction * float(abs(xt[0])), opts.rules.tolerance_m)
     settled = transient.settle_time(sim.log["t_s"], xt, band)
@@ -461,7 +461,7 @@ def _optimize(
         worst = _worst(D.budgets(scenario, ctx.curve, gains, ctx.samples, v, rules, ctx.delay_s))
         excess = max(0.0, worst.ratio - 1.0)
         sim, m = _fly(config, base, design_settings(gains, ctx.delay_s, None))
-        sat = _steady_saturation(sim, m["steady_window_s"][0])
+        sat = _steady_saturation(sim, m["steady_start_s"])
         rms = m["rms_xy_m"] if m["rms_xy_m"] is not None and m["diverged"] is None else 10.0
         c = rms + sat["tilt_limit_s"] + sat["motors_saturated_s"] + excess
         evals.append((p_att, p_pos, c))

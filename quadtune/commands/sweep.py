@@ -272,11 +272,17 @@ def sweep(
 # --- the table and the summary ------------------------------------------------------------
 
 
+#: metrics.json pairs that are null for some runs (stopped before the window): two null columns.
+_NULLABLE_PAIRS = ("steady_window_s",)
+
+
 def flatten(m: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Nested mappings and lists as dotted keys: ``{"a": {"b": [1, 2]}}`` -> a.b.0, a.b.1."""
     out: dict[str, Any] = {}
     for k, v in m.items():
         key = f"{prefix}{k}"
+        if v is None and k in _NULLABLE_PAIRS:
+            v = [None, None]
         if isinstance(v, Mapping):
             out.update(flatten(v, key + "."))
         elif isinstance(v, list | tuple):

@@ -23,6 +23,14 @@ def _pos(default: float, **kw: float) -> float:
     return field(default=default, metadata={"gt": 0.0, **kw})
 
 
+# Physical ranges of positions, heights and speeds (every value reaches a ULog as float32, and
+# several a PX4 parameter): far beyond any flight, well inside float32's exact integers.
+_PLANE = {"ge": -1e6, "le": 1e6}  # m, a position in the local frame (1000 km)
+_HEIGHT = {"ge": -1e4, "le": 1e4}  # m, above the local origin
+_SPEED = {"ge": 0.0, "le": 100.0}  # m/s, along the path
+_LENGTH = {"gt": 0.0, "le": 1e5}  # m, a radius or semi-axis
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """Rigid-body and motor parameters (SI)."""
@@ -49,16 +57,18 @@ class Trajectory:
     """The planar curve f(x, y) = 0, x north and y east in PX4's local frame (m)."""
 
     shape: Literal["circle", "ellipse", "line", "superellipse", "expression"] = "circle"
-    center_m: Vec2 = (-0.65, 0.6)
-    radius_m: float = _pos(0.4)
+    center_m: Vec2 = field(default=(-0.65, 0.6), metadata=_PLANE)
+    radius_m: float = field(default=0.4, metadata=_LENGTH)
     form: Literal["distance", "squared"] = "distance"  # circle: r - R, or r^2 - R^2
-    semi_axes_m: Vec2 = field(default=(0.5, 0.3), metadata={"gt": 0.0})
+    semi_axes_m: Vec2 = field(default=(0.5, 0.3), metadata=_LENGTH)
     rotation_deg: float = 0.0  # ellipse/superellipse major axis from north, towards east
     exponent: float = field(default=4.0, metadata={"ge": 2.0})  # superellipse |u|^n + |v|^n
-    point_m: Vec2 = (0.0, 0.0)  # line: a point on it
+    point_m: Vec2 = field(default=(0.0, 0.0), metadata=_PLANE)  # line: a point on it
     heading_deg: float = 0.0  # line: direction from north, towards east
     expression: str | None = None  # shape "expression": f in x, y, e.g. "(x+0.65)**2 + ..."
-    bounds_m: tuple[float, float, float, float] = (-10.0, 10.0, -10.0, 10.0)  # x0, x1, y0, y1
+    bounds_m: tuple[float, float, float, float] = field(
+        default=(-10.0, 10.0, -10.0, 10.0), metadata=_PLANE
+    )  # x0, x1, y0, y1
 
     def check(self) -> None:
         if self.shape == "expression" and not self.expression:
@@ -74,11 +84,13 @@ class Region:
 
     kind: Literal["halfplane", "box", "polygon"] = "box"
     normal: Vec2 = (1.0, 0.0)  # halfplane: points with normal . p >= offset_m
-    offset_m: float = 0.0
-    box_m: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 1.0)  # x0, x1, y0, y1
+    offset_m: float = field(default=0.0, metadata=_PLANE)
+    box_m: tuple[float, float, float, float] = field(
+        default=(0.0, 1.0, 0.0, 1.0), metadata=_PLANE
+    )  # x0, x1, y0, y1
     vertices_m: tuple[Vec2, ...] = ()  # polygon, any orientation
-    z_ref_m: float | None = None
-    v_ref_m_s: float | None = field(default=None, metadata={"ge": 0.0})
+    z_ref_m: float | None = field(default=None, metadata=_HEIGHT)
+    v_ref_m_s: float | None = field(default=None, metadata=_SPEED)
 
     def check(self) -> None:
         if self.kind == "polygon" and len(self.vertices_m) < 3:
@@ -91,8 +103,8 @@ class Region:
 class Movement:
     """Piecewise-constant references and the direction of travel."""
 
-    z_ref_m: float = 0.85  # height above the local origin, positive up
-    v_ref_m_s: float = field(default=0.3, metadata={"ge": 0.0})
+    z_ref_m: float = field(default=0.85, metadata=_HEIGHT)  # above the local origin, up
+    v_ref_m_s: float = field(default=0.3, metadata=_SPEED)
     regions: tuple[Region, ...] = ()
     direction: Literal["ccw", "cw"] = "ccw"  # seen from above
     yaw_mode: Literal["fixed", "tangent"] = "fixed"

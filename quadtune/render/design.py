@@ -101,8 +101,9 @@ def _envelope_table(r: DesignResult) -> Table:
 
 
 def _verify_table(v: dict[str, Any]) -> Table:
-    t = Table(title="verify: predicted against simulated (steady window "
-              f"{v['steady_window_s'][0]:g}-{v['steady_window_s'][1]:g} s)")  # fmt: skip
+    w = v["steady_window_s"]
+    span = "never reached" if w is None else f"{w[0]:g}-{w[1]:g} s"
+    t = Table(title=f"verify: predicted against simulated (steady window {span})")
     for col in ("quantity", "predicted", "simulated"):
         t.add_column(col, justify="left" if col == "quantity" else "right")
     for key in ("rms_xy_m", "peak_tilt_deg", "settle_time_s", "tilt_limit_s", "motors_saturated_s"):

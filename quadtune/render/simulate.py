@@ -21,9 +21,10 @@ def _fmt(v: object, unit: str = "") -> str:
 
 
 def _steady(m: Mapping[str, Any]) -> str:
+    if m["steady_window_s"] is None:
+        t0, stop = m["steady_start_s"], m["duration_s"]
+        return f"never reached (from {t0:.4g} s; the run stopped at {stop:.4g} s)"
     t0, t1 = m["steady_window_s"]
-    if t1 < t0:
-        return f"never reached (from {t0:.4g} s; the run stopped at {m['duration_s']:.4g} s)"
     return f"{t0:.4g}-{t1:.4g} s"
 
 

@@ -125,7 +125,8 @@ def compute_metrics(result: SimResult, controller_name: str) -> dict[str, Any]:
         "duration_s": duration,
         "duration_planned_s": s.simulation.duration_s,
         "diverged": result.diverged,
-        "steady_window_s": [t0, t1],  # t1 < t0: the run stopped before the window
+        "steady_start_s": t0,
+        "steady_window_s": [t0, t1] if t0 <= t1 else None,  # None: stopped before t0
         "n_samples": int(sel.sum()),
         "rms_xy_m": finite_or_none(rms(err.cross_track_m[sel])),
         "max_xy_m": float(np.max(err.cross_track_m[sel])) if sel.any() else None,

@@ -17,6 +17,7 @@ file is written to a temporary file beside the target and moved into place with 
 
 from __future__ import annotations
 
+import math
 import re
 import struct
 from collections.abc import Mapping, Sequence
@@ -51,6 +52,7 @@ ULOG_TYPES: dict[str, str] = {
 _TYPE_RE = re.compile(r"^([a-z0-9_]+)(?:\[(\d+)\])?$")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CHUNK_RECORDS = 1 << 16
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,18 @@ def _check_int_range(topic: str, col: str, base: str, values: np.ndarray) -> Non
         )
 
 
+def _check_float32(topic: str, col: str, values: np.ndarray) -> None:
+    """Reject finite values that float32 would turn into infinity (NaN and inf pass as is)."""
+    if values.size == 0 or values.dtype.kind not in "fiu":
+        return
+    finite = values[np.isfinite(values)] if values.dtype.kind == "f" else values
+    if finite.size and float(np.max(np.abs(finite))) > _FLOAT32_MAX:
+        raise LogError(
+            f"topic {topic!r}, column {col!r}: a value of {float(np.max(np.abs(finite))):g}"
+            " does not fit float32 (|x| <= 3.4e38)"
+        )
+
+
 def _records(topic: TopicData, msg_id: int) -> tuple[np.ndarray, np.ndarray]:
     """The topic's 'D' messages as an (n, size) uint8 array, and its timestamps [us]."""
     if not topic.fields or topic.fields[0] != ("uint64_t", "timestamp"):
@@ -138,6 +152,8 @@ def _records(topic: TopicData, msg_id: int) -> tuple[np.ndarray, np.ndarray]:
             )
         if base == "bool":
             values = values != 0
+        elif base == "float":
+            _check_float32(topic.name, col, values)
         else:
             _check_int_range(topic.name, col, base, values)
         rec[col] = values
@@ -177,7 +193,13 @@ def _key_value(key: str, value: str | int | float, *, param: bool) -> bytes:
             raise LogError(f"parameter {key!r} = {v} does not fit int32_t")
     elif isinstance(value, float | np.floating):
         if param:
-            type_key, val = f"float {key}", struct.pack("<f", float(value))
+            f = float(value)
+            if not math.isfinite(f) or abs(f) > _FLOAT32_MAX:
+                raise LogError(
+                    f"parameter {key!r} = {f:g} does not fit a float32"
+                    " (a finite value, |x| <= 3.4e38)"
+                )
+            type_key, val = f"float {key}", struct.pack("<f", f)
         else:
             type_key, val = f"double {key}", struct.pack("<d", float(value))
     else:
