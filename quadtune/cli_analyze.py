@@ -90,7 +90,7 @@ def analyze_one(
             items.append(comparison_table(comparison))
         print_renderables(items, min_width=render_analyze.TEXT_WIDTH)
     for path in written:
-        typer.echo(f"wrote {path}", err=True)
+        typer.echo(f"note: wrote {path}", err=True)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
     if result.damaged:  # the results of the valid part are out; the exit says it was damaged
@@ -141,10 +141,15 @@ def analyze_many(
     else:
         print_renderables([render_many.table_renderable(res)], min_width=render_many.TEXT_WIDTH)
     for path in written:
-        typer.echo(f"wrote {path}", err=True)
-    for msg in res.table["error"].dropna():
-        typer.echo(f"error: {msg}", err=True)
+        typer.echo(f"note: wrote {path}", err=True)
+    for msg in res.table["error"].dropna():  # each failed log once; the one error line last
+        typer.echo(f"warning: {msg}", err=True)
     if res.n_failed:
+        typer.echo(
+            f"error: {res.n_failed} of {res.n_logs} log(s) could not be analysed (see the"
+            " warnings above and the table's error column)",
+            err=True,
+        )
         raise typer.Exit(12)
 
 

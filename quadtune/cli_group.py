@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Commands",
+    "ask_yes_no",
     "MaxRateOpt",
     "MaxSpeedOpt",
     "MaxSpikeOpt",
@@ -238,7 +239,9 @@ def progress_bar(enabled: bool):  # type: ignore[no-untyped-def]
     @contextlib.contextmanager
     def bar():  # type: ignore[no-untyped-def]
         start = time.perf_counter()
-        with Progress(transient=True, disable=False) as prog:
+        from rich.console import Console
+
+        with Progress(transient=True, disable=False, console=Console(stderr=True)) as prog:
             task = prog.add_task("simulating", total=1.0, visible=False)
 
             def update(frac: float) -> None:
@@ -271,3 +274,19 @@ def count_progress(enabled: bool):  # type: ignore[no-untyped-def]
             yield update
 
     return bar()
+
+
+def ask_yes_no(question: str) -> bool:
+    """``QUESTION [y/N]: `` on stderr and one line read from stdin; the prompt's line always ends.
+
+    Unlike click's confirm nothing goes to stdout (``--json`` output stays JSON or nothing), and
+    when the answer is not echoed (piped input, end of input) a newline ends the prompt's line
+    before anything else is printed, an error line included.
+    """
+    sys.stderr.write(f"{question} [y/N]: ")
+    sys.stderr.flush()
+    answer = sys.stdin.readline()
+    if not answer.endswith("\n") or not sys.stdin.isatty():
+        sys.stderr.write("\n")
+        sys.stderr.flush()
+    return answer.strip().lower() in ("y", "yes")

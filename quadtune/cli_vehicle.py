@@ -13,6 +13,7 @@ import typer
 
 from quadtune.cli_group import (
     SetOpt,
+    ask_yes_no,
 )
 
 
@@ -103,16 +104,16 @@ def upload(
     from quadtune.render import upload as render_up
 
     def say(msg: str) -> None:
-        typer.echo(msg, err=True)
+        typer.echo(f"note: {msg}", err=True)
 
     def show_changes(changes: list[Change]) -> None:
         for line in render_up.format_changes(changes):
-            typer.echo(line, err=json_out)
+            typer.echo(line if not json_out else f"note: {line.strip()}", err=json_out)
 
     def ask(changes: list[Change]) -> bool:
         if not json_out:
             show_changes(changes)
-        return typer.confirm(f"write {len(changes)} parameter(s)?", err=True)
+        return ask_yes_no(f"write {len(changes)} parameter(s)?")
 
     confirm = None if yes else ask  # no prompt: no wait for a heartbeat after it either
     opts = up.UploadOptions(
@@ -154,7 +155,7 @@ def upload(
     if res.error is not None:
         raise res.error
     if res.cancelled:
-        typer.echo("cancelled: nothing written", err=True)
+        typer.echo("error: cancelled at the prompt: nothing written", err=True)
         raise typer.Exit(1)
 
 
@@ -334,7 +335,7 @@ def sitl(
         previous[sig] = signal.signal(sig, lambda *_: stop.set())
 
     def say(msg: str) -> None:
-        typer.echo(f"sitl: {msg}", err=True)
+        typer.echo(f"note: sitl: {msg}", err=True)
 
     try:
         res = cmd.run_sitl(config, tuple(set_ or ()), opts, stop, say)

@@ -35,7 +35,9 @@ def reason(exc: OSError) -> str:
 
 def output_error(path: Path | str, exc: OSError, what: str = "output") -> OutputError:
     """One line for an OSError on an output: ``PATH: cannot write the WHAT (REASON)``."""
-    return OutputError(f"{path}: cannot write the {what} ({reason(exc)})")
+    return OutputError(
+        f"{path}: cannot write the {what} ({reason(exc)})", exc.errno, reason(exc), str(path)
+    )
 
 
 def probe_directory(directory: Path) -> str | None:
@@ -97,7 +99,7 @@ def atomic_open(
             os.replace(tmp, path)
     except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and not isinstance(exc, (QuadtuneError, FileExistsError)):
+        if isinstance(exc, OSError) and not isinstance(exc, QuadtuneError | FileExistsError):
             raise output_error(path, exc) from None
         raise
 

@@ -166,3 +166,36 @@ def pytest_runtest_makereport(item, call):
     if NEEDS_SHARED in reason:
         report.outcome = "failed"
         report.longrepr = f"QUADTUNE_REQUIRE_SHARED=1 but skipped: {reason}"
+
+
+# --- tiers: ``pytest -m "not slow"`` is the fast inner loop (README "Tests and benchmarks") -------
+
+#: Modules whose every test is slow: real peers over UDP, subprocess fleets, Dask clusters,
+#: whole simulated flights or compiled-engine sweeps, headless Chromium, the wheel build.
+SLOW_MODULES = frozenset(
+    {
+        "test_analyze_many.py",  # a local review server and many logs
+        "test_analyze_many_dask.py",  # a private Dask cluster
+        "test_analyze_report.py",  # headless Chromium
+        "test_analyze_sitl.py",  # a sitl stand-in flown for laps
+        "test_design.py",  # verification flights
+        "test_engine.py",  # the compiled loop against the Python loop, every scenario
+        "test_fly_sitl.py",  # twelve flights through two sitl stand-ins
+        "test_fuzz.py",  # hundreds of mutated logs and configs in a limited child
+        "test_mavlink_peer.py",  # the MAVSDK ParamServer, one process per test
+        "test_param_server_udp.py",  # the parameter server over UDP
+        "test_roundtrip.py",  # simulate then analyze, per scenario
+        "test_sitl_udp.py",  # the sitl stand-in over UDP
+        "test_sweep_dask.py",  # a private Dask cluster
+        "test_trim_loop.py",  # the closed trim loop: two simulations and two trims
+        "test_upload_real_safety.py",  # the real prompt and real link against the peer
+        "test_wheel.py",  # builds and installs the wheel
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark the slow tier: the modules above, and every real-PX4 test."""
+    for item in items:
+        if item.path.name in SLOW_MODULES or item.get_closest_marker("px4") is not None:
+            item.add_marker(pytest.mark.slow)

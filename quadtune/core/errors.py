@@ -42,12 +42,28 @@ class TrajectoryError(ConfigError):
     """The trajectory violates a thesis constraint (vanishing gradient, self-crossing)."""
 
 
-class OutputError(ConfigError):
+class OutputError(ConfigError, OSError):
     """An output (file or directory) cannot be made or written: the path and the reason.
 
     Exit 2 like the other bad options: the output path given is the problem (a read-only or
-    pseudo file system, no permission, a full disk). Nothing half-written is left behind.
+    pseudo file system, no permission, a full disk). Nothing half-written is left behind. It is
+    an OSError too, with the OS's ``errno``, ``strerror`` and ``filename``, so a caller that
+    adds context to a failed write (``except OSError``) still can.
     """
+
+    def __init__(
+        self,
+        message: str,
+        errno: int | None = None,
+        strerror: str | None = None,
+        filename: str | None = None,
+    ) -> None:
+        Exception.__init__(self, message)
+        self.message = message
+        self.errno, self.strerror, self.filename = errno, strerror, filename
+
+    def __str__(self) -> str:
+        return self.message
 
 
 class LogError(QuadtuneError, ValueError):

@@ -33,7 +33,7 @@ def upload_json(res: UploadResult) -> dict[str, Any]:
         "errors": res.errors,
         "timings_s": {k: round(v, 4) for k, v in res.timings_s.items()},
         "per_param_s": {k: round(v, 5) for k, v in res.per_param_s.items()},
-        "exit_code": res.error.exit_code if res.error else 0,
+        "exit_code": res.error.exit_code if res.error else (1 if res.cancelled else 0),
     }
 
 
@@ -53,9 +53,9 @@ def format_changes(changes: Sequence[Change]) -> list[str]:
 
 
 def format_summary(res: UploadResult) -> list[str]:
-    """A few lines saying what happened."""
+    """A few lines saying what happened (the skipped fields are said once, as notes on stderr)."""
     t = res.target
-    lines = [f"skipped {note}" for note in res.skipped]
+    lines: list[str] = []
     if res.export_path:
         lines.append(f"exported {res.n_exported} parameter(s) to {res.export_path}")
     if t is None:

@@ -1,8 +1,8 @@
 """The promise every command keeps for any input, as one checker (README "Reliability").
 
 - the exit code is a documented one;
-- stderr is only ``warning:`` lines (and ``wrote`` lines), then on failure exactly one
-  ``error:`` line, last; no traceback, no Python warning that escaped (``warning: internal:``);
+- stderr is only ``note:`` and ``warning:`` lines, then on failure exactly one ``error:``
+  line, last; no traceback, no Python warning that escaped (``warning: internal:``);
 - an error line says what is wrong, not which Python exception was raised;
 - on success with ``--json``, stdout is strict JSON (no NaN or Infinity).
 
@@ -24,7 +24,7 @@ DOCUMENTED = frozenset(range(0, 12))
 _EXCEPTION_NAME = re.compile(
     r"\b[A-Z]\w*(Error|Exception)\b|Errno|Traceback|\bwarnings?\.warn|RuntimeWarning"
 )
-_ALLOWED_LINE = re.compile(r"^(warning: |error: |wrote |cancelled: )")
+_ALLOWED_LINE = re.compile(r"^(note: |warning: |error: )")
 
 
 def _no_nan(text: str) -> Any:

@@ -342,7 +342,7 @@ def test_console_script_one_line_and_exit_code(ulog_samples, name, code, text):
     lines = [ln for ln in proc.stderr.splitlines() if text in ln]
     assert lines and all(str(path) in ln for ln in lines)
     for ln in proc.stderr.splitlines():
-        assert ln.startswith(("error: ", "warning: ", "wrote "))
+        assert ln.startswith(("error: ", "warning: ", "note: "))
 
 
 def test_simulated_log_gives_simulate_metrics(tmp_path):

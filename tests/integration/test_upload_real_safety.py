@@ -65,7 +65,7 @@ def test_vehicle_armed_while_the_real_prompt_waits_is_refused(param_server, udp_
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)  # fmt: skip
     try:
-        read_until(proc, "write 18 parameter(s)?", 30)
+        read_until(proc, "write 18 parameter(s)?", scaled_s(30.0))
         relay.armed = True  # the pilot arms while the prompt waits; then the user says yes
         out, err = proc.communicate(b"y\n", timeout=scaled_s(30.0))
     finally:

@@ -253,3 +253,68 @@ def test_any_map_text_gives_entries_or_one_config_error(tmp_path, text):
         load_param_map(m)
     except ConfigError as exc:
         assert str(exc).startswith(f"{m}: ") and "\n" not in str(exc)
+
+
+# --- one stderr grammar: notes and warnings, one final error; the prompt ends its line -----------
+
+
+def _with_fake_vehicle(monkeypatch, hover_thrust_set: bool = False):
+    """``upload --connect fake:`` through the CLI, against the in-memory vehicle."""
+    import functools
+
+    from quadtune.commands import upload as up
+    from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
+    from quadtune.mavlink.params import encode
+
+    params = {
+        e.name: FakeParam(encode(0 if e.param_type == INT32 else 1.0, e.param_type), e.param_type)
+        for e in load_param_map()
+    }
+    vehicle = FakeVehicle(params)
+    link = FakeLink(vehicle, heartbeat_period_s=0.05)
+    real = up.upload_config
+    factory = functools.partial(real, link_factory=lambda _u: link)
+    monkeypatch.setattr(up, "upload_config", factory)
+    return vehicle
+
+
+def test_a_skipped_field_is_one_note_on_stderr_only(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("gains: {k_f: 2.5}\ntrim: {hover_thrust: null}\n")
+    out = tmp_path / "planned.params"
+    r = CliRunner().invoke(app, ["upload", str(cfg), "--export", str(out)])
+    assert r.exit_code == 0, r.output
+    note = "note: skipped MPC_THR_HOVER: trim.hover_thrust is not set"
+    assert r.stderr.splitlines() == [note]
+    assert r.stdout.splitlines() == [f"exported 17 parameter(s) to {out}"]
+
+
+def test_every_stderr_line_is_a_note_a_warning_or_the_last_error(cfg, monkeypatch):
+    _with_fake_vehicle(monkeypatch)
+    r = CliRunner().invoke(app, ["upload", str(cfg), "--connect", "fake:", "--yes"])
+    assert r.exit_code == 0, r.output
+    lines = r.stderr.splitlines()
+    assert lines and all(ln.startswith(("note: ", "warning: ")) for ln in lines), lines
+
+
+@pytest.mark.parametrize("answer", ["n\n", ""])  # declined, and end of input
+def test_the_prompt_ends_its_line_before_the_error(cfg, monkeypatch, answer):
+    _with_fake_vehicle(monkeypatch)
+    r = CliRunner().invoke(app, ["upload", str(cfg), "--connect", "fake:"], input=answer)
+    assert r.exit_code == 1, r.output
+    lines = r.stderr.splitlines()
+    assert lines[-2] == "write 18 parameter(s)? [y/N]: "  # the prompt, on a line of its own
+    assert lines[-1] == "error: cancelled at the prompt: nothing written"
+
+
+def test_json_stdout_is_json_or_nothing_with_the_prompt(cfg, monkeypatch):
+    import json
+
+    _with_fake_vehicle(monkeypatch)
+    r = CliRunner().invoke(app, ["upload", str(cfg), "--connect", "fake:", "--json"], input="n\n")
+    doc = json.loads(r.stdout)  # the whole of stdout: no stray space from the prompt
+    assert r.exit_code == 1 and doc["cancelled"] is True and doc["exit_code"] == 1
+    r = CliRunner().invoke(app, ["upload", str(cfg), "--connect", "fake:", "--json"], input="y\n")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["verified"] is True
+    assert all(ln.startswith(("note: ", "write 18")) for ln in r.stderr.splitlines()), r.stderr
