@@ -26,6 +26,7 @@ from quadtune.cli_group import (
     count_progress,
     progress_bar,
     thresholds,
+    warm_engine,
 )
 from quadtune.cli_vehicle import fly, sitl, upload
 
@@ -49,10 +50,28 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+def _warm_up(value: bool) -> None:
+    if value:
+        from quadtune.sim import jitcache
+
+        warm_engine()
+        typer.echo(f"the simulator is compiled; numba's cache: {jitcache.cache_location()}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _root(
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+    warm_up: Annotated[
+        bool,
+        typer.Option(
+            "--warm-up",
+            callback=_warm_up,
+            is_eager=True,
+            help="Compile the simulator now (once per machine, about 25 s), then exit.",
+        ),
     ] = False,
 ) -> None:
     """Tune a structural-synthesis quadrotor trajectory controller and analyse PX4 flights."""
@@ -90,7 +109,12 @@ def simulate(
     try:
         with progress_bar(enabled=not json_out) as progress:
             result = run_simulation(
-                config, out, set_ or (), progress=progress, limits=not no_limits
+                config,
+                out,
+                set_ or (),
+                progress=progress,
+                limits=not no_limits,
+                before_compile=warm_engine,
             )
     except SimulationDiverged as exc:  # show the partial run, then exit 8 via the error tree
         _show_simulation(exc.partial, json_out, plots=not no_plots)
@@ -191,6 +215,8 @@ def sweep(
     if rerun is not None:
         _rerun(spec, rerun, out, json_out, not no_plots)
         return
+    if scheduler is None:  # a cluster's workers compile (or load) in their own processes
+        warm_engine()
     with count_progress(enabled=not json_out) as progress:
         result = sw.sweep(
             spec, out, scheduler=scheduler, workers=workers, chunk_size=chunk, progress=progress
@@ -277,6 +303,8 @@ def design(
         optimize=optimize,
         write_path=write,
     )
+    if verify or optimize:
+        warm_engine()
     result = run_design(config, tuple(set_ or ()), opts)
     if json_out:
         typer.echo(json.dumps(design_json(result), indent=2, allow_nan=False))
@@ -285,7 +313,7 @@ def design(
 
         print_renderables(design_renderables(result))
     for line in written_lines(result):
-        typer.echo(line, err=json_out)
+        typer.echo(f"note: {line}" if json_out else line, err=json_out)
     if not result.feasible:
         raise InfeasibleDesign(f"{result.config}: {result.refusal}")
 

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 __all__ = [
     "Commands",
     "ask_yes_no",
+    "warm_engine",
     "MaxRateOpt",
     "MaxSpeedOpt",
     "MaxSpikeOpt",
@@ -290,3 +291,28 @@ def ask_yes_no(question: str) -> bool:
         sys.stderr.write("\n")
         sys.stderr.flush()
     return answer.strip().lower() in ("y", "yes")
+
+
+def warm_engine() -> None:
+    """Before the compiled loop's first use: on a cold numba cache (:mod:`quadtune.sim.jitcache`)
+    say so, with a spinner on a terminal, while it compiles; on a warm one, nothing."""
+    from quadtune.sim import jitcache
+
+    if "quadtune.sim.loop" in sys.modules or jitcache.is_warm():
+        return
+    typer.echo(
+        f"note: compiling the simulator (first run on this machine, about {jitcache.COMPILE_S} s)",
+        err=True,
+    )
+    if sys.stderr.isatty():
+        from rich.console import Console
+
+        with Console(stderr=True).status("compiling the simulator"):
+            _compile_engine()
+    else:
+        _compile_engine()
+
+
+def _compile_engine() -> None:
+    """Import the compiled loop: numba compiles its signatures (or loads them from the cache)."""
+    import quadtune.sim.engine  # noqa: F401

@@ -180,12 +180,17 @@ SLOW_MODULES = frozenset(
         "test_analyze_sitl.py",  # a sitl stand-in flown for laps
         "test_design.py",  # verification flights
         "test_engine.py",  # the compiled loop against the Python loop, every scenario
+        "test_fly_fake.py",  # whole flights against the in-memory PX4
         "test_fly_sitl.py",  # twelve flights through two sitl stand-ins
         "test_fuzz.py",  # hundreds of mutated logs and configs in a limited child
         "test_mavlink_peer.py",  # the MAVSDK ParamServer, one process per test
         "test_param_server_udp.py",  # the parameter server over UDP
+        "test_plots_simulate.py",  # every simulate PNG drawn
+        "test_px4_model.py",  # the PX4 model flown for tens of seconds
+        "test_refderiv.py",  # the law's derivatives along whole rigid-body flights
         "test_roundtrip.py",  # simulate then analyze, per scenario
         "test_sitl_udp.py",  # the sitl stand-in over UDP
+        "test_sweep_cli.py",  # sweeps of simulated flights
         "test_sweep_dask.py",  # a private Dask cluster
         "test_trim_loop.py",  # the closed trim loop: two simulations and two trims
         "test_upload_real_safety.py",  # the real prompt and real link against the peer
@@ -194,8 +199,24 @@ SLOW_MODULES = frozenset(
 )
 
 
+#: Single tests of otherwise fast modules that take seconds (subprocesses as another user,
+#: plots and HTML written end to end, whole simulated flights).
+SLOW_TESTS = frozenset(
+    {
+        "test_bad_input.py::test_permissions_without_roots_override",
+        "test_trim_write_files.py::test_read_only_directory_is_one_error_line_without_roots_override",
+        "test_analyze.py::test_cli_plots_and_html",
+    }
+)
+
+
 def pytest_collection_modifyitems(config, items) -> None:
-    """Mark the slow tier: the modules above, and every real-PX4 test."""
+    """Mark the slow tier: the modules and tests above, and every real-PX4 test."""
     for item in items:
-        if item.path.name in SLOW_MODULES or item.get_closest_marker("px4") is not None:
+        name = f"{item.path.name}::{item.originalname}"
+        if (
+            item.path.name in SLOW_MODULES
+            or name in SLOW_TESTS
+            or item.get_closest_marker("px4") is not None
+        ):
             item.add_marker(pytest.mark.slow)

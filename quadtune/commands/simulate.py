@@ -45,11 +45,14 @@ def run_simulation(
     overrides: Sequence[str] = (),
     progress: Callable[[float], None] | None = None,
     limits: bool = True,
+    before_compile: Callable[[], None] | None = None,
 ) -> SimulationOutput:
     """Simulate ``config``; the ULog and metrics are written even when the run diverged.
 
     A diverged run raises :class:`SimulationDiverged` after writing, with the output attached.
     With ``limits``, a run estimated beyond the memory or time limit is refused before it starts.
+    ``before_compile`` runs once the inputs are checked, before the engine is first imported
+    (the CLI's "compiling" note).
     """
     config = scenario_path(Path(config))
     out = out_dir if out_dir is not None else default_out_dir(config)
@@ -57,6 +60,8 @@ def run_simulation(
     scenario = load_config(config, overrides)
     if limits:
         check_run_size(scenario, str(config))
+    if before_compile is not None:
+        before_compile()
     return simulate_scenario(
         scenario, out, config.stem, progress, source=str(config), overrides=overrides
     )

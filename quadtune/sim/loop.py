@@ -11,9 +11,7 @@ that fills them is :mod:`quadtune.sim.engine`.
 
 from __future__ import annotations
 
-import hashlib
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,7 +29,7 @@ from quadtune.core import (
     se3,
     trajectory,
 )
-from quadtune.sim import kernels, layout
+from quadtune.sim import jitcache, kernels
 from quadtune.sim.layout import (
     F_ATT,
     F_ATT_NEXT,
@@ -103,39 +101,7 @@ from quadtune.sim.layout import (
     STATUS_GRAD,
 )
 
-
-def _drop_stale_cache() -> None:
-    """numba keys a cached kernel on its own file alone, so the kernels compiled from core's
-    functions are dropped from the cache whenever one of those sources changed."""
-    deps = (
-        frames,
-        movement,
-        limits,
-        position,
-        attitude,
-        mixer,
-        refderiv,
-        se3,
-        trajectory,
-        kernels,
-        layout,
-    )
-    try:
-        digest = hashlib.sha256(b"".join(Path(str(m.__file__)).read_bytes() for m in deps))
-        cache = Path(__file__).parent / "__pycache__"
-        stamp = cache / "loop.sources.sha256"
-        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
-            return
-        for pattern in ("loop.*.nb[ic]", "kernels.*.nb[ic]"):
-            for f in cache.glob(pattern):
-                f.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest.hexdigest())
-    except OSError:  # a read-only install: its sources do not change either
-        pass
-
-
-_drop_stale_cache()
+jitcache.drop_stale()  # numba keys a cached kernel on its own file alone
 for _fn in (
     frames.wrap_pi_s,
     frames.euler_from_quat_s,

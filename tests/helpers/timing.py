@@ -30,9 +30,9 @@ def scale() -> float:
 
 
 def scaled_s(idle_s: float) -> float:
-    """A wait of ``idle_s`` on an idle machine, stretched by :func:`scale` (then doubled for
-    margin: a timeout only ends a wait that would otherwise hang)."""
-    return 2.0 * idle_s * scale()
+    """A wait of ``idle_s`` on an idle machine (the value the test chose), stretched by
+    :func:`scale`: the same on an idle machine, longer on a starved one."""
+    return idle_s * scale()
 
 
 class Hung(BaseException):
