@@ -253,3 +253,137 @@ def test_generated_simulations_keep_the_promise(tmp_path):
             bad.append(f"{argv}: {found}")
     assert contract.digests([cfg]) == before
     assert not bad, "\n".join(bad)
+
+
+# --- one seeded case per class of the reliability residue -----------------------------------------
+
+#: Outputs that cannot be made: pseudo file systems, a file where a directory must be, no such
+#: parent. Root passes os.access on each; the write itself fails.
+_BAD_OUT = ("/proc/quadtune-x", "/proc/self/quadtune-x", "/sys/quadtune-x", "{file}/below")
+
+
+def test_unwritable_outputs_are_one_error_line_naming_the_path(tmp_path):
+    rng = random.Random(SEED)
+    log = write_synthetic_flight(tmp_path / "f.ulg", duration_s=8.0, armed_s=(1, 7))
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("trim: {hover_thrust: null}\n")
+    (tmp_path / "a_file").write_text("x")
+    commands = [
+        lambda p: ["analyze", str(log), "--out", p],
+        lambda p: ["analyze", str(log), "--html", p + ".html"],
+        lambda p: ["simulate", "thesis_circle", "--out", p, "--no-plots"],
+        lambda p: ["trim", str(log), "--plot", p + ".png"],
+        lambda p: ["upload", str(cfg), "--export", p + ".params"],
+    ]
+    cases, targets = [], []
+    for _ in range(10):
+        targets.append(rng.choice(_BAD_OUT).format(file=tmp_path / "a_file"))
+        cases.append(rng.choice(commands)(targets[-1]))
+    before = contract.tree(tmp_path)
+    results = run_cases(cases, cwd=tmp_path)
+    bad = []
+    for argv, target, res in zip(cases, targets, results, strict=True):
+        found = contract.problems(res, json_out=False)
+        last = (res["stderr"].splitlines() or [""])[-1]
+        if res["exit_code"] != 2 or target not in last:
+            found.append(f"exit {res['exit_code']}: {last}")
+        if found:
+            bad.append(f"{argv}: {found}")
+    assert contract.tree(tmp_path) == before  # nothing made, nothing half-written
+    assert not bad, "\n".join(bad)
+
+
+#: Config floats that reach the ULog (data, parameters) or a MAVLink parameter.
+_REACHES_ULOG = (
+    "movement.z_ref_m",
+    "movement.v_ref_m_s",
+    "trajectory.radius_m",
+    "gains.k_f",
+    "gains.alpha_z",
+    "trim.hover_thrust",
+    "trajectory.center_m",
+)
+
+
+def test_config_numbers_beyond_float32_or_physics_name_the_key(tmp_path):
+    rng = random.Random(SEED)
+    cases, keys = [], []
+    for i in range(8):
+        key = rng.choice(_REACHES_ULOG)
+        value = f"{rng.choice([1, -1]) * rng.uniform(1, 9):.3f}e{rng.randint(39, 308)}"
+        if key == "trajectory.radius_m":  # a radius past any flight but inside float32
+            value = f"{rng.uniform(2, 9):.2f}e{rng.randint(5, 30)}"
+        setting = f"{key}=[{value},0]" if key.endswith("center_m") else f"{key}={value}"
+        cases.append(["simulate", "thesis_circle", "--out", str(tmp_path / f"r{i}"), "--json",
+                      "--set", setting])  # fmt: skip
+        keys.append(key)
+    results = run_cases(cases, cwd=tmp_path)
+    bad = []
+    for argv, key, res in zip(cases, keys, results, strict=True):
+        found = contract.problems(res, json_out=True)
+        last = (res["stderr"].splitlines() or [""])[-1]
+        if res["exit_code"] != 2 or key not in last:
+            found.append(f"exit {res['exit_code']}: {last}")
+        if found:
+            bad.append(f"{argv}: {found}")
+    assert not bad, "\n".join(bad)
+    assert not any((tmp_path / f"r{i}").exists() for i in range(8))
+
+
+def test_runs_that_stop_at_once_print_consistent_json(tmp_path):
+    """A run that diverges at its first step (or any step): no window ends before it starts."""
+    import json
+
+    rng = random.Random(SEED)
+    first_step = ["simulation.bound_m=0.01", "initial.vel_ned_m_s=[1e6,0,0]",
+                  "initial.euler_deg=[180,0,0]", "initial.vel_ned_m_s=[30,0,0]"]  # fmt: skip
+    cases = []
+    for i in range(6):
+        argv = ["simulate", "thesis_circle", "--out", str(tmp_path / f"d{i}"), "--json"]
+        argv += ["--no-plots", "--set", rng.choice(first_step)]
+        argv += ["--set", f"simulation.duration_s={rng.choice([0.5, 3.0, 30.0])}"]
+        cases.append(argv)
+    results = run_cases(cases, cwd=tmp_path)
+    bad = []
+    for argv, res in zip(cases, results, strict=True):
+        found = contract.problems(res, json_out=True)
+        m = json.loads(res["stdout"]) if res["stdout"].strip() else {}
+        w = m.get("steady_window_s", "absent")
+        if res["exit_code"] != 8 or w == "absent":
+            found.append(f"exit {res['exit_code']}, window {w}")
+        elif w is None:
+            ok = m["n_samples"] == 0 and m["rms_xy_m"] is None
+            found += [] if ok and m["steady_start_s"] > m["duration_s"] else [f"null window: {m}"]
+        elif not (w[0] <= w[1] <= m["duration_planned_s"]):
+            found.append(f"impossible window {w}")
+        if found:
+            bad.append(f"{argv}: {found}")
+    assert not bad, "\n".join(bad)
+
+
+def test_every_stderr_line_follows_the_grammar(tmp_path):
+    """note:, warning:, one final error:; each message once; stdout JSON or nothing."""
+    rng = random.Random(SEED)
+    cfgs = []
+    for i, body in enumerate(["trim: {hover_thrust: null}\n", "gains: {k_f: 2.5}\n",
+                              "gains: {k_f: -1}\n", "trim: {hover_thrust: 0.95}\n"]):  # fmt: skip
+        cfgs.append(tmp_path / f"c{i}.yaml")
+        cfgs[-1].write_text(body)
+    cases = []
+    for i in range(8):
+        cfg = rng.choice(cfgs)
+        argv = ["upload", str(cfg), "--export", str(tmp_path / f"e{i}.params")]
+        cases.append(argv + (["--json"] if rng.random() < 0.5 else []))
+    results = run_cases(cases, cwd=tmp_path)
+    bad = []
+    for argv, res in zip(cases, results, strict=True):
+        found = contract.problems(res, json_out="--json" in argv)
+        lines = res["stderr"].splitlines()
+        if len(set(lines)) != len(lines):
+            found.append(f"a line twice: {lines}")
+        said = res["stdout"] + "\n".join(lines)
+        if said.count("skipped MPC_THR_HOVER") > 1:
+            found.append("the skipped note said twice")
+        if found:
+            bad.append(f"{argv}: {found}")
+    assert not bad, "\n".join(bad)
