@@ -206,6 +206,10 @@ SLOW_TESTS = frozenset(
         "test_bad_input.py::test_permissions_without_roots_override",
         "test_trim_write_files.py::test_read_only_directory_is_one_error_line_without_roots_override",
         "test_analyze.py::test_cli_plots_and_html",
+        "test_analyze.py::test_property_analyze_damaged_files_never_crash",  # hypothesis
+        "test_ulog_writer.py::test_property_round_trip",  # hypothesis
+        "test_ulog_reader.py::test_property_truncated_iff_cut_inside_a_message",  # hypothesis
+        "test_ulog_reader.py::test_property_damaged_files_never_crash",  # hypothesis
     }
 )
 
