@@ -426,7 +426,7 @@ def trim(
         print_renderables(render_trim.trim_renderables(doc, run.plot_path))
     if run.written is not None:
         for line in render_trim.written_lines(run.written):
-            typer.echo(line, err=json_out)
+            typer.echo(f"note: {line}" if json_out else line, err=json_out)
 
 
 @app.command()
