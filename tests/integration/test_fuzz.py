@@ -5,7 +5,9 @@ Seeded and bounded. The log fuzzer runs ``QUADTUNE_FUZZ_CASES`` cases (default 1
 case; ``QUADTUNE_FUZZ_SEED`` picks another sequence (default fixed, so CI is reproducible).
 Every result is held to :func:`helpers.contract.problems`; a failure prints the seed, the case
 number and the operators, so it can be replayed. The hypothesis tests run in process with
-warnings as errors (derandomized: CI sees the same examples each run).
+warnings as errors (derandomized: CI sees the same examples each run). One seeded case per
+class of the reliability rules closes the file: unwritable outputs, config numbers beyond
+float32 or physics, runs that stop at once, the stderr grammar.
 """
 
 from __future__ import annotations
