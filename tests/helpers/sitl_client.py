@@ -135,7 +135,7 @@ class SitlProcess:
         )
         self._reader = threading.Thread(target=self._read_err, daemon=True)
         self._reader.start()
-        deadline = time.monotonic() + scaled_s(30.0)  # imports and numba's cache load
+        deadline = time.monotonic() + scaled_s(60.0)  # imports, numba's cache load or compile
         while not any("ready:" in line for line in self.err_lines):
             if self.proc.poll() is not None or time.monotonic() > deadline:
                 self.kill()
