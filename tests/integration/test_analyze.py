@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers.samples import APPENDED, BENCH, GOOD, V18, V116
+from helpers.timing import scaled_s
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
@@ -335,7 +336,7 @@ def test_console_script_one_line_and_exit_code(ulog_samples, name, code, text):
     path = ulog_samples / name
     proc = subprocess.run(
         [sys.executable, "-c", "from quadtune.cli import main; main()", "analyze", str(path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=scaled_s(120.0),
     )  # fmt: skip
     assert proc.returncode == code, proc.stderr
     assert "Traceback" not in proc.stderr

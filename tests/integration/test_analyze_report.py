@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from helpers.flights import write_px4_circle_flight
+from helpers.timing import scaled_s
 from typer.testing import CliRunner
 
 from quadtune import __version__
@@ -106,7 +107,7 @@ def test_report_renders_in_headless_chromium(report, tmp_path) -> None:
     ]
     dom = subprocess.run(
         [*common, "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
-        capture_output=True, text=True, timeout=120, check=True,
+        capture_output=True, text=True, timeout=scaled_s(120.0), check=True,
     ).stdout  # fmt: skip
     found = re.search(r'<pre id="qt-check">(.*?)</pre>', dom, re.S)
     assert found, dom[-2000:]
@@ -119,6 +120,6 @@ def test_report_renders_in_headless_chromium(report, tmp_path) -> None:
     shot = tmp_path / "shot.png"
     subprocess.run(
         [*common, "--window-size=1200,2000", f"--screenshot={shot}", report.as_uri()],
-        capture_output=True, timeout=120, check=True,
+        capture_output=True, timeout=scaled_s(120.0), check=True,
     )  # fmt: skip
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000

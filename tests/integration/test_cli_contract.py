@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import pytest
+from helpers.timing import scaled_s
 from typer.testing import CliRunner
 
 from quadtune.cli import app
@@ -72,7 +73,11 @@ def test_shell_completion_is_on_and_completes():
     env = dict(os.environ, _QUADTUNE_COMPLETE="complete_bash")
     env.update(COMP_WORDS="quadtune trim x --max-sp", COMP_CWORD="3")
     out = subprocess.run(
-        [sys.executable, "-m", "quadtune.cli"], env=env, capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "quadtune.cli"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=scaled_s(60.0),
     )
     assert out.returncode == 0 and out.stdout.split() == ["--max-speed", "--max-spike"]
 

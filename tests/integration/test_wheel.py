@@ -18,13 +18,14 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from helpers.timing import scaled_s
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _run(*args: str | Path, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [str(a) for a in args], cwd=cwd, capture_output=True, text=True, timeout=300
+        [str(a) for a in args], cwd=cwd, capture_output=True, text=True, timeout=scaled_s(300.0)
     )
 
 

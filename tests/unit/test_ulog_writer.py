@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers.timing import scaled_s
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -117,7 +118,7 @@ def test_pyulog_command_line_tools_read_it(flight_log, tool):
     path, _ = flight_log
     exe = shutil.which(tool)
     cmd = [exe, str(path)] if exe else [sys.executable, "-m", f"pyulog.{tool[5:]}", str(path)]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=scaled_s(60.0))
     assert out.returncode == 0, out.stderr
     expected = "MC_ROLLRATE_P" if tool == "ulog_params" else "vehicle_local_position"
     assert expected in out.stdout
