@@ -17,13 +17,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from quadtune.core.errors import QuadtuneError
+from quadtune.core.errors import OutputError, QuadtuneError
 
 if TYPE_CHECKING:
     from quadtune.ulog.segments import HoverThresholds
 
 __all__ = [
     "Commands",
+    "ask_yes_no",
+    "warm_engine",
     "MaxRateOpt",
     "MaxSpeedOpt",
     "MaxSpikeOpt",
@@ -148,11 +150,25 @@ class Commands(TyperGroup):
                 _echo_warnings(caught)
                 typer.echo(f"error: {exc}", err=True)
                 ctx.exit(exc.exit_code)
+            except OSError as exc:
+                if exc.filename is None:  # not about a path: a defect, shown as one
+                    _echo_warnings(caught)
+                    raise
+                _echo_warnings(caught)
+                typer.echo(f"error: {_path_line(exc)}", err=True)
+                ctx.exit(OutputError.exit_code)
             except BaseException:
                 _echo_warnings(caught)
                 raise
         _echo_warnings(caught)
         return result
+
+
+def _path_line(exc: OSError) -> str:
+    """A path error no check caught (e.g. a file system that fails mid-run): path and reason."""
+    from quadtune.fileio import reason
+
+    return f"{exc.filename}: {reason(exc).lower()}"
 
 
 def _echo_warnings(caught: list[Any] | None) -> None:
@@ -224,7 +240,9 @@ def progress_bar(enabled: bool):  # type: ignore[no-untyped-def]
     @contextlib.contextmanager
     def bar():  # type: ignore[no-untyped-def]
         start = time.perf_counter()
-        with Progress(transient=True, disable=False) as prog:
+        from rich.console import Console
+
+        with Progress(transient=True, disable=False, console=Console(stderr=True)) as prog:
             task = prog.add_task("simulating", total=1.0, visible=False)
 
             def update(frac: float) -> None:
@@ -257,3 +275,44 @@ def count_progress(enabled: bool):  # type: ignore[no-untyped-def]
             yield update
 
     return bar()
+
+
+def ask_yes_no(question: str) -> bool:
+    """``QUESTION [y/N]: `` on stderr and one line read from stdin; the prompt's line always ends.
+
+    Unlike click's confirm nothing goes to stdout (``--json`` output stays JSON or nothing), and
+    when the answer is not echoed (piped input, end of input) a newline ends the prompt's line
+    before anything else is printed, an error line included.
+    """
+    sys.stderr.write(f"{question} [y/N]: ")
+    sys.stderr.flush()
+    answer = sys.stdin.readline()
+    if not answer.endswith("\n") or not sys.stdin.isatty():
+        sys.stderr.write("\n")
+        sys.stderr.flush()
+    return answer.strip().lower() in ("y", "yes")
+
+
+def warm_engine() -> None:
+    """Before the compiled loop's first use: on a cold numba cache (:mod:`quadtune.sim.jitcache`)
+    say so, with a spinner on a terminal, while it compiles; on a warm one, nothing."""
+    from quadtune.sim import jitcache
+
+    if "quadtune.sim.loop" in sys.modules or jitcache.is_warm():
+        return
+    typer.echo(
+        f"note: compiling the simulator (first run on this machine, about {jitcache.COMPILE_S} s)",
+        err=True,
+    )
+    if sys.stderr.isatty():
+        from rich.console import Console
+
+        with Console(stderr=True).status("compiling the simulator"):
+            _compile_engine()
+    else:
+        _compile_engine()
+
+
+def _compile_engine() -> None:
+    """Import the compiled loop: numba compiles its signatures (or loads them from the cache)."""
+    import quadtune.sim.engine  # noqa: F401

@@ -1,7 +1,9 @@
 """Shared pytest fixtures; the helpers they use live in tests/helpers/.
 
-With ``QUADTUNE_REQUIRE_SHARED=1`` (set by CI) a test skipped because ``../shared`` is missing
-fails instead: the real PX4 logs are part of what CI must run.
+The PX4 sample logs the tests read are in the repository (``tests/data/ulog-samples/``, with
+their provenance), so a clone anywhere runs every test but the real-PX4 ones. With
+``QUADTUNE_REQUIRE_SHARED=1`` (set by CI) a real-PX4 test skipped because no PX4 build was found
+(``../shared/px4-sitl`` or ``QUADTUNE_PX4_SITL``) fails instead.
 """
 
 from __future__ import annotations
@@ -12,17 +14,17 @@ import pytest
 from helpers.flights import write_synthetic_flight, write_trim_hover_log
 from helpers.peers import ParamServerPeer
 
-#: The shared PX4 sample logs, beside the repository (never copied into it).
-ULOG_SAMPLES = Path(__file__).resolve().parents[1].parent / "shared" / "ulog-samples"
-#: Skip reasons that name this marker are about the shared folder (see pytest_runtest_makereport).
+#: The PX4 sample logs, copied into the repository (README.md there: provenance, licences, sha256).
+ULOG_SAMPLES = Path(__file__).resolve().parent / "data" / "ulog-samples"
+#: Skip reasons that name this marker are about ../shared (see pytest_runtest_makereport).
 NEEDS_SHARED = "needs ../shared"
 
 
 @pytest.fixture(scope="session")
 def ulog_samples() -> Path:
-    """Directory of the shared PX4 sample logs; skips when it is not available."""
-    if not ULOG_SAMPLES.is_dir():
-        pytest.skip(f"{NEEDS_SHARED}: shared ULog samples not found at {ULOG_SAMPLES}")
+    """Directory of the PX4 sample logs in the repository (a missing one is a broken checkout)."""
+    if not (ULOG_SAMPLES / "README.md").is_file():
+        pytest.fail(f"the sample logs are missing from {ULOG_SAMPLES}: restore tests/data from git")
     return ULOG_SAMPLES
 
 
@@ -164,3 +166,61 @@ def pytest_runtest_makereport(item, call):
     if NEEDS_SHARED in reason:
         report.outcome = "failed"
         report.longrepr = f"QUADTUNE_REQUIRE_SHARED=1 but skipped: {reason}"
+
+
+# --- tiers: ``pytest -m "not slow"`` is the fast inner loop (README "Tests and benchmarks") -------
+
+#: Modules whose every test is slow: real peers over UDP, subprocess fleets, Dask clusters,
+#: whole simulated flights or compiled-engine sweeps, headless Chromium, the wheel build.
+SLOW_MODULES = frozenset(
+    {
+        "test_analyze_many.py",  # a local review server and many logs
+        "test_analyze_many_dask.py",  # a private Dask cluster
+        "test_analyze_report.py",  # headless Chromium
+        "test_analyze_sitl.py",  # a sitl stand-in flown for laps
+        "test_design.py",  # verification flights
+        "test_engine.py",  # the compiled loop against the Python loop, every scenario
+        "test_fly_fake.py",  # whole flights against the in-memory PX4
+        "test_fly_sitl.py",  # twelve flights through two sitl stand-ins
+        "test_fuzz.py",  # hundreds of mutated logs and configs in a limited child
+        "test_mavlink_peer.py",  # the MAVSDK ParamServer, one process per test
+        "test_param_server_udp.py",  # the parameter server over UDP
+        "test_plots_simulate.py",  # every simulate PNG drawn
+        "test_px4_model.py",  # the PX4 model flown for tens of seconds
+        "test_refderiv.py",  # the law's derivatives along whole rigid-body flights
+        "test_roundtrip.py",  # simulate then analyze, per scenario
+        "test_sitl_udp.py",  # the sitl stand-in over UDP
+        "test_sweep_cli.py",  # sweeps of simulated flights
+        "test_sweep_dask.py",  # a private Dask cluster
+        "test_trim_loop.py",  # the closed trim loop: two simulations and two trims
+        "test_upload_real_safety.py",  # the real prompt and real link against the peer
+        "test_wheel.py",  # builds and installs the wheel
+    }
+)
+
+
+#: Single tests of otherwise fast modules that take seconds (subprocesses as another user,
+#: plots and HTML written end to end, whole simulated flights).
+SLOW_TESTS = frozenset(
+    {
+        "test_bad_input.py::test_permissions_without_roots_override",
+        "test_trim_write_files.py::test_read_only_directory_is_one_error_line_without_roots_override",
+        "test_analyze.py::test_cli_plots_and_html",
+        "test_analyze.py::test_property_analyze_damaged_files_never_crash",  # hypothesis
+        "test_ulog_writer.py::test_property_round_trip",  # hypothesis
+        "test_ulog_reader.py::test_property_truncated_iff_cut_inside_a_message",  # hypothesis
+        "test_ulog_reader.py::test_property_damaged_files_never_crash",  # hypothesis
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Mark the slow tier: the modules and tests above, and every real-PX4 test."""
+    for item in items:
+        name = f"{item.path.name}::{item.originalname}"
+        if (
+            item.path.name in SLOW_MODULES
+            or name in SLOW_TESTS
+            or item.get_closest_marker("px4") is not None
+        ):
+            item.add_marker(pytest.mark.slow)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers.samples import APPENDED, BENCH, GOOD, V18, V116
+from helpers.timing import scaled_s
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pyulog import ULog
@@ -209,7 +210,7 @@ def test_json_schema(ulog_samples):
 @pytest.mark.parametrize("name", [V116, V18])
 def test_golden_text_summary(ulog_samples, name, monkeypatch):
     monkeypatch.chdir(REPO)
-    rel = Path("..") / "shared" / "ulog-samples" / name
+    rel = Path("tests") / "data" / "ulog-samples" / name
     got = render_text(analyze_log(rel), width=100)
     want = (GOLDEN / f"analyze_{Path(name).stem}.txt").read_text()
     assert got == want, "regenerate with: python tests/golden/regen.py (and review the diff)"
@@ -335,14 +336,14 @@ def test_console_script_one_line_and_exit_code(ulog_samples, name, code, text):
     path = ulog_samples / name
     proc = subprocess.run(
         [sys.executable, "-c", "from quadtune.cli import main; main()", "analyze", str(path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=scaled_s(120.0),
     )  # fmt: skip
     assert proc.returncode == code, proc.stderr
     assert "Traceback" not in proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if text in ln]
     assert lines and all(str(path) in ln for ln in lines)
     for ln in proc.stderr.splitlines():
-        assert ln.startswith(("error: ", "warning: ", "wrote "))
+        assert ln.startswith(("error: ", "warning: ", "note: "))
 
 
 def test_simulated_log_gives_simulate_metrics(tmp_path):
