@@ -223,11 +223,11 @@ class Flight:
                 self.hb = msg
         elif isinstance(msg, ob.ModeReport):
             hb = self.hb
-            if hb is not None and (msg.system, msg.component) == (hb.system, hb.component):
-                if msg.custom_mode != hb.custom_mode:
-                    self.hb = replace(hb, custom_mode=msg.custom_mode)
-                    nav = self.hb.nav_state
-                    self.rec.status.append((now, 255 if nav is None else nav, int(hb.armed)))
+            ours = hb is not None and (msg.system, msg.component) == (hb.system, hb.component)
+            if ours and hb is not None and msg.custom_mode != hb.custom_mode:
+                self.hb = replace(hb, custom_mode=msg.custom_mode)
+                nav = self.hb.nav_state
+                self.rec.status.append((now, 255 if nav is None else nav, int(hb.armed)))
         elif isinstance(msg, ob.LocalPosition):
             if msg.source != self.s.offboard.position_source:
                 return None  # the other position message: not the one fly flies on
