@@ -133,7 +133,7 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
 
     fl.event(f"takeoff to {h:g} m: streaming position setpoints")
     fl.wait(fl.s.offboard.pre_stream_s, stream)
-    if not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream):
+    if not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream, retry_refused=True):
         raise _Stop("engage_failed", "takeoff: OFFBOARD refused")
     want = fl.hb.custom_mode
     _arm(fl, stream, want)
@@ -213,8 +213,13 @@ def engage(fl: Flight) -> None:
             break
         if not fl.opts.wait_for_pilot:
             _check_mode(fl, mode, "before engagement")
-    if not fl.opts.wait_for_pilot and not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream):
-        raise _Stop("engage_failed", "OFFBOARD refused or not confirmed within 3 s")
+    if not fl.opts.wait_for_pilot and not fl.set_mode(
+        ob.PX4_MAIN_OFFBOARD, stream=stream, retry_refused=True
+    ):
+        raise _Stop(
+            "engage_failed",
+            f"OFFBOARD refused or not confirmed within {fl.s.offboard.mode_confirm_s:g} s",
+        )
     fl.law.reset()
     fl.engaged_at = fl.link.now()
     yaw_deg = fl.law.position.movement.yaw_deg

@@ -30,7 +30,6 @@ from quadtune.ulog.fly_log import FlightRecord, law_row
 Baseline = Literal["law", "px4-position"]
 OnStop = Literal["hold", "land", "none"]
 MIN_SETPOINT_RATE_HZ = 50.0
-MODE_CONFIRM_S = 3.0
 #: A hand-over mode must show in the heartbeat within this (s), else the next one is asked.
 HANDOVER_CONFIRM_S = 1.0
 
@@ -447,14 +446,19 @@ class Flight:
         main: int,
         sub: int = 0,
         stream: Callable[[ob.Incoming | None], object] | None = None,
-        confirm_s: float = MODE_CONFIRM_S,
+        confirm_s: float | None = None,
+        retry_refused: bool = False,
     ) -> bool:
         """DO_SET_MODE and wait for the heartbeat to show it (re-sent every 0.5 s).
 
         ``stream(msg)`` is called after every receive, to keep setpoints flowing meanwhile.
         False at once when PX4 acknowledges with a refusal (PX4 first ACCEPTs a mode it cannot
-        enter, then sends TEMPORARILY_REJECTED), or after ``confirm_s`` without the mode.
+        enter, then sends TEMPORARILY_REJECTED), unless ``retry_refused`` (OFFBOARD, which PX4
+        refuses until it has seen the setpoint stream for a while: asked again every 0.5 s), or
+        after ``confirm_s`` (default ``offboard.mode_confirm_s``) without the mode.
         """
+        if confirm_s is None:
+            confirm_s = self.s.offboard.mode_confirm_s
         want = ob.px4_mode(main, sub)
         self.our_mode_request = want
         self.acks.pop(ob.CMD_DO_SET_MODE, None)
@@ -475,7 +479,9 @@ class Flight:
                 if ack is not None:
                     self.last_mode_ack = ack
                 if ack not in (None, 0, 5):  # 0 accepted, 5 in progress
-                    return False
+                    if not retry_refused:
+                        return False
+                    self.acks.pop(ob.CMD_DO_SET_MODE, None)
         return False
 
 

@@ -365,6 +365,8 @@ class Offboard:
     attitude_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
     heartbeat_rate_hz: float = field(default=10.0, metadata={"ge": 1.0, "le": 100.0})
     pre_stream_s: float = field(default=1.2, metadata={"ge": 1.0})
+    # a requested mode must show within this (s); a refused OFFBOARD is asked again meanwhile
+    mode_confirm_s: float = field(default=3.0, metadata={"ge": 0.5, "le": 120.0})
     stream_timeout_s: float = _pos(0.3)
     fence_margin_m: float = field(default=1.0, metadata={"ge": 0.0})
     fence_height_m: Vec2 = (0.2, 3.0)  # height band above the local origin, positive up

@@ -28,10 +28,12 @@ from typing import Any
 import pytest
 from helpers.peers import free_udp_port
 from helpers.sitl_client import ROOT, SitlProcess
+from helpers.timing import scaled_s
 
 SPEED = 3.0
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SETTLE_SIM_S = 8.0  # "steady" for the law: from 8 s of simulated time after engagement
+TAKEOFF_SIM_S = 10.0  # arming, the climb to 0.85 m and 1 s settled, in simulated time
 BASE_SETTLE_SIM_S = 5.0  # PX4's position loop settles on the circle within 5 s
 DROP_S, DROP_END_S = 48.0, 50.0  # the stand-in's position dropout (simulated s)
 INJECT_FAILURE, GPS, UPLINK, OK, OFF = 420, 4, 105, 0, 1  # MAV_CMD_INJECT_FAILURE
@@ -45,6 +47,8 @@ class Fly:
         if name != "law":  # only the law's flight tests stream loss (at the default 0.3 s);
             # elsewhere a process starved for 0.3 s on a loaded 2-core machine is not the test
             args = ("--set", "offboard.stream_timeout_s=1.0", *args)
+        # a starved stand-in shows a granted mode late: its confirmation window scales with load
+        args = ("--set", f"offboard.mode_confirm_s={min(120.0, scaled_s(3.0)):.1f}", *args)
         cmd = [
             sys.executable,
             "-m",
@@ -165,8 +169,12 @@ def _sequence_b(tmp: Path, out: dict[str, Any]) -> None:
         out["fence"] = f.result()
         f = Fly(port, tmp, "pilot", "--wait-for-pilot", "--duration", "1")
         f.wait_for("streaming setpoints")
-        time.sleep(1.0 / SPEED + 0.3)  # the sitl needs 1 s of simulated stream first
-        out["pilot_mode_result"] = gcs.set_mode(6)  # the pilot selects OFFBOARD on the GCS
+        # the pilot selects OFFBOARD on the GCS; the sitl refuses it until 1 s of simulated
+        # stream has arrived, which a starved machine may take long to deliver: ask again
+        deadline = time.monotonic() + scaled_s(30.0)
+        while (res := gcs.set_mode(6)) != 0 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        out["pilot_mode_result"] = res
         out["pilot"] = f.result()
         f = Fly(port, tmp, "estimate", "--duration", "60")
         f.wait_for("engaged")
@@ -226,9 +234,12 @@ def test_the_law_meets_1_cm_steady_and_beats_the_stock_px4_baseline(flights) -> 
     assert code == 0 and base["stop_reason"] == "duration", base
     ulog = Path(flights["sitl"][1]["ulog"])
     segs = flights["sitl_analysis"]["segments"]
-    # OFFBOARD segments of stand-in A: [takeoff climb, law, baseline, live, limit]
-    law_doc = _analyze(ulog, "--window", _sim_window(segs, 1, DROP_S - 0.05, SETTLE_SIM_S))
-    base_doc = _analyze(ulog, "--window", _sim_window(segs, 2, None, BASE_SETTLE_SIM_S))
+    # OFFBOARD segments of stand-in A: [takeoff climb and the law (fly engages in OFFBOARD
+    # after its own take-off), baseline, live, limit]; the climb and its settling take under
+    # TAKEOFF_SIM_S of simulated time
+    law_settle = TAKEOFF_SIM_S + SETTLE_SIM_S
+    law_doc = _analyze(ulog, "--window", _sim_window(segs, 0, DROP_S - 0.05, law_settle))
+    base_doc = _analyze(ulog, "--window", _sim_window(segs, 1, None, BASE_SETTLE_SIM_S))
     print(
         f"steady RMS cross-track: law {law_doc['rms_xy_m']:.4f} m, "
         f"baseline {base_doc['rms_xy_m']:.4f} m"
@@ -333,7 +344,7 @@ def test_wait_for_pilot_engages_when_the_gcs_selects_offboard(flights) -> None: 
     events = _sitl_events(flights, "sitl_b")
     to_offboard = [t for t in events if t.endswith("-> OFFBOARD (from offboard link)")]
     from_gcs = [t for t in events if t.endswith("-> OFFBOARD (from gcs link)")]
-    # fly asked for OFFBOARD for its takeoff, then to engage the fence, estimate and sigint
-    # flights (the refused one was denied); the pilot flight's switch came from the ground
-    # station, and fly never asked for it
-    assert len(from_gcs) == 1 and len(to_offboard) == 4, events
+    # fly asked for OFFBOARD for the fence flight's take-off (it engaged from there), then to
+    # engage the estimate and sigint flights (the refused one was denied); the pilot flight's
+    # switch came from the ground station, and fly never asked for it
+    assert len(from_gcs) == 1 and len(to_offboard) == 3, events
