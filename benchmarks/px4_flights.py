@@ -55,15 +55,15 @@ vehicle_angular_velocity 0
 vehicle_attitude_setpoint 0
 vehicle_attitude 10
 actuator_motors 10
-vehicle_thrust_setpoint 10
-vehicle_torque_setpoint 10
-vehicle_acceleration 10
+vehicle_thrust_setpoint 20
+vehicle_torque_setpoint 20
+vehicle_acceleration 20
 vehicle_local_position 20
 vehicle_local_position_setpoint 20
 trajectory_setpoint 20
 vehicle_local_position_groundtruth 20
 vehicle_attitude_groundtruth 20
-vehicle_angular_velocity_groundtruth 10
+vehicle_angular_velocity_groundtruth 20
 hover_thrust_estimate 100
 vehicle_status 200
 vehicle_control_mode 200
@@ -335,10 +335,11 @@ def attitude_window(
         f.link.attitude(r, p, y, _thrust(f, r, p))
 
     f.window(name, seconds, send, setpoint="attitude", **info)
-    f.hold("recover_" + name, f.hold_pos, 3.0)
+    f.hold("recover_" + name, f.hold_pos, RECOVER_S)
 
 
 Rpy = tuple[float, float, float]
+RECOVER_S = 2.0  # position hold after each attitude window
 
 
 def _on_axis(axis: str, value: float) -> Rpy:
@@ -349,11 +350,11 @@ def _on_axis(axis: str, value: float) -> Rpy:
 def excite(f: Flight, args: argparse.Namespace) -> dict[str, Any]:
     f.arm_and_offboard()
     f.takeoff()
-    f.hold("hold_hover", f.hold_pos, 4.0)
+    f.hold("hold_hover", f.hold_pos, 3.0)
     amp = math.radians(args.amp_deg)
     sines = []
     for axis in ("roll", "pitch", "yaw"):
-        for hz in args.freqs:
+        for hz in args.yaw_freqs if axis == "yaw" else args.freqs:
             a = amp * (2 if axis == "yaw" else 1)
             cycles = max(3, round(hz * 3))
             dur = cycles / hz
@@ -367,21 +368,30 @@ def excite(f: Flight, args: argparse.Namespace) -> dict[str, Any]:
     for axis in ("roll", "pitch", "yaw"):
         a = amp * (2 if axis == "yaw" else 1)
 
-        def step(t: float, ax: str = axis, a: float = a) -> Rpy:
-            return _on_axis(ax, a if int(t / 0.6) % 2 == 0 else -a)
+        def step(t: float, ax: str = axis, a: float = a, half: float = args.step_half_s) -> Rpy:
+            return _on_axis(ax, a if int(t / half) % 2 == 0 else -a)
 
-        attitude_window(f, f"steps_{axis}", 2.4, step, axis=axis, amp_rad=a, half_period_s=0.6)
+        attitude_window(
+            f,
+            f"steps_{axis}",
+            args.steps_s,
+            step,
+            axis=axis,
+            amp_rad=a,
+            half_period_s=args.step_half_s,
+        )
     # a fast straight leg there and back, for drag
     x, y, z = f.hold_pos
     for sign in (1, -1):
         a_pos = f.hold_pos
         b_pos = (a_pos[0] + sign * args.leg_m, a_pos[1], z)
         leg_transit(f, f"leg_{'north' if sign > 0 else 'south'}", a_pos, b_pos, args.leg_speed)
-        f.hold(f"hold_leg_{sign:+d}", b_pos, 3.0)
+        f.hold(f"hold_leg_{sign:+d}", b_pos, 2.0)
     f.land()
     return {
         "amp_deg": args.amp_deg,
         "freqs_hz": args.freqs,
+        "yaw_freqs_hz": args.yaw_freqs,
         "sines": sines,
         "leg_speed_m_s": args.leg_speed,
         "leg_m": args.leg_m,
@@ -474,8 +484,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--laps", type=int, default=3)
     ap.add_argument("--amp-deg", type=float, default=5.0)
     ap.add_argument("--freqs", type=float, nargs="+", default=[0.5, 1.0, 2.0])
+    ap.add_argument("--yaw-freqs", type=float, nargs="*", default=[0.5])
+    ap.add_argument("--steps-s", type=float, default=4.0, help="attitude steps per axis, s")
+    ap.add_argument("--step-half-s", type=float, default=0.4, help="time between steps, s")
     ap.add_argument("--leg-speed", type=float, default=2.0)
-    ap.add_argument("--leg-m", type=float, default=10.0)
+    ap.add_argument("--leg-m", type=float, default=8.0)
     ap.add_argument("--name", default=None, help="file stem (default from kind and speed)")
     ap.add_argument("--out", type=Path, default=Path("/work/px4-flights"))
     args = ap.parse_args(argv)
