@@ -350,7 +350,7 @@ def _on_axis(axis: str, value: float) -> Rpy:
 def excite(f: Flight, args: argparse.Namespace) -> dict[str, Any]:
     f.arm_and_offboard()
     f.takeoff()
-    f.hold("hold_hover", f.hold_pos, 3.0)
+    f.hold("hold_hover", f.hold_pos, args.hover_s)
     amp = math.radians(args.amp_deg)
     sines = []
     for axis in ("roll", "pitch", "yaw"):
@@ -485,6 +485,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--amp-deg", type=float, default=5.0)
     ap.add_argument("--freqs", type=float, nargs="+", default=[0.5, 1.0, 2.0])
     ap.add_argument("--yaw-freqs", type=float, nargs="*", default=[0.5])
+    ap.add_argument("--hover-s", type=float, default=8.0, help="excite: hover before, s")
     ap.add_argument("--steps-s", type=float, default=4.0, help="attitude steps per axis, s")
     ap.add_argument("--step-half-s", type=float, default=0.4, help="time between steps, s")
     ap.add_argument("--leg-speed", type=float, default=2.0)

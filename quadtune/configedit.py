@@ -210,8 +210,12 @@ def write_values(
     *,
     backup_path: Path | None = None,
     force: bool = False,
+    comments: Mapping[str, str] | None = None,
 ) -> WriteSummary:
     """Set dotted keys (``gains.k_f``, ``trim.torque_frd_nm``) in a config, comments kept.
+
+    ``comments`` (key -> text) replaces a written key's end-of-line comment, e.g. where the
+    value came from (``identify``).
 
     Sections are created when missing; a list replaces an existing list of the same length in
     place (its flow style and comments stay). ``what`` names the values in messages ("trim",
@@ -230,6 +234,8 @@ def write_values(
     crlf = b"\r\n" in original
     data = _load(path, original.decode("utf-8"), what)
     changes = tuple(_set(data, path, key, value) for key, value in values.items())
+    for key, text in (comments or {}).items():
+        _comment(data, key, text)
     buf = io.StringIO()
     _yaml().dump(data, buf)
     text = buf.getvalue()
@@ -293,6 +299,22 @@ def _set(data: Any, path: Path, key: str, value: Any) -> TrimChange:
     else:
         node[name] = value
     return change
+
+
+def _comment(data: Any, key: str, text: str) -> None:
+    """Set the end-of-line comment of the (already written) dotted ``key``."""
+    *sections, name = key.split(".")
+    node = data
+    for part in sections:
+        node = node[part]
+    text = "# " + text.replace("\n", " ")
+    old = node.ca.items.get(name)
+    token = old[2] if old and len(old) > 2 else None
+    if token is not None:  # the old comment goes; the lines after it (blank ones) stay
+        _, nl, tail = token.value.partition("\n")
+        token.value = text + nl + tail
+    else:
+        node.yaml_add_eol_comment(text, name)
 
 
 def _anchor(node: Any) -> str | None:

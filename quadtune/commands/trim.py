@@ -374,7 +374,7 @@ def _method_b(
     )
 
 
-def _hover_thrust(
+def hover_thrust_in_window(
     log: FlightLog, window: tuple[float, float], warnings: list[str]
 ) -> core_trim.MeanCI | None:
     """``MPC_THR_HOVER`` over the window's thrust-setpoint samples, or None without them."""
@@ -402,7 +402,7 @@ HOVER_PARAM = "MPC_THR_HOVER"
 HOVER_PREDICTION_RATIO = 1.25
 
 
-def _px4_hover_thrust(
+def px4_hover_thrust(
     log: FlightLog, window: tuple[float, float]
 ) -> tuple[float | None, float | None]:
     """The log's ``MPC_THR_HOVER``, and PX4's mean valid hover-thrust estimate in the window."""
@@ -484,8 +484,8 @@ def run_trim(
         off = _method_a(log, scenario, att_t, q_att, q_ref, window, warnings)
     else:
         off = _method_b(log, scenario, window, warnings)
-    hover = _hover_thrust(log, window, warnings)
-    px4 = _px4_hover_thrust(log, window)
+    hover = hover_thrust_in_window(log, window, warnings)
+    px4 = px4_hover_thrust(log, window)
     predicted = _predicted_hover_thrust(scenario, hover, warnings, log_path)
     torque_t = torque = None
     if method == "B" and log.torque_sp_norm is not None:
