@@ -402,6 +402,86 @@ def trim(
 
 
 @app.command()
+def identify(
+    log: Annotated[Path, typer.Argument(help="A PX4 ULog of a flight.")],
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", "-c", help="Scenario YAML: the vehicle's mass (for the drag)."),
+    ] = None,
+    set_: SetOpt = None,
+    window: Annotated[
+        str | None,
+        typer.Option("--window", help="T0:T1 in seconds since the log start (only this part)."),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Store the identified model in this config (with a backup)."),
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="--write even a read-only (0444) config.")
+    ] = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot", help="Write the lag fit and step response PNGs into this directory."
+        ),
+    ] = None,
+) -> None:
+    """Identify the vehicle model from its flight log: hover thrust, lags, drag, motors.
+
+    Each estimate has its 95 % CI and samples, or is null with one line why.
+
+    \b
+    Exit codes:
+      0  identified (and written with --write)
+      2  bad option or config; --write or --plot path refused
+      3  the log cannot be read (e.g. it does not exist); --write with nothing identified
+      4  not a ULog
+      5  truncated or corrupt beyond use
+      6  a needed topic is missing
+      7  never armed or airborne: nothing to identify (the result is printed first)
+    """
+    import json
+
+    from quadtune.commands.identify import IdentifyOptions, identify_log, store_model
+    from quadtune.core.errors import NoFlightError
+    from quadtune.render import identify as render_identify
+    from quadtune.ulog.segments import parse_window
+
+    if plot is not None:  # output paths are checked before the work
+        from quadtune.plots.identify import check_plot_dir
+
+        check_plot_dir(plot)
+    if write is not None:
+        from quadtune.configedit import check_config_writable
+
+        check_config_writable(write, force=force)
+    opts = IdentifyOptions(window_s=None if window is None else parse_window(window))
+    result = identify_log(log, config if config is not None else write, tuple(set_ or ()), opts)
+    if plot is not None:
+        from quadtune.plots.identify import save_identify_plots
+
+        result = dataclasses.replace(result, plot_paths=tuple(save_identify_plots(result, plot)))
+    if write is not None and result.flying_s:
+        result = store_model(result, write, force=force)
+    for w in result.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    doc = render_identify.identify_json(result)
+    if json_out:
+        typer.echo(json.dumps(doc, indent=2, allow_nan=False))
+    else:
+        from quadtune.render import print_renderables
+
+        print_renderables(render_identify.identify_renderables(doc, result))
+    if result.written is not None:
+        for line in render_identify.written_lines(result.written, str(write)):
+            typer.echo(line, err=json_out)
+    if not result.flying_s:
+        raise NoFlightError(result.hover_thrust.reason or f"{log}: no flight to identify")
+
+
+@app.command()
 def analyze(
     logs: Annotated[
         list[str],

@@ -44,9 +44,7 @@ from quadtune.estimate import trim as est_trim
 from quadtune.ulog.reader import FlightLog, Series, load_flight
 from quadtune.ulog.segments import (
     HoverThresholds,
-    flight_mask,
     hover_candidates,
-    in_window,
     require_flight,
     runs,
 )
@@ -244,7 +242,9 @@ def _lag_axis(
 ) -> tuple[Estimate, LagTrace | None]:
     n = sum(u.size for u, _ in segs)
     if n * LAG_DT_S < 2 * MIN_RUN_S:
-        return Estimate.null(f"only {n * LAG_DT_S:.1f} s of flight with attitude and setpoint"), None
+        return Estimate.null(
+            f"only {n * LAG_DT_S:.1f} s of flight with attitude and setpoint"
+        ), None
     sp_std = math.degrees(float(np.std(np.concatenate([u - u.mean() for u, _ in segs]))))
     if sp_std < MIN_SETPOINT_STD_DEG:
         return Estimate.null(
@@ -279,9 +279,7 @@ def _lag_axis(
     return Estimate(fit.lag_s, fit.lag_ci_s, fit.n_samples, None, detail), trace
 
 
-def _attitude_lag(
-    log: FlightLog, fr: _Runs
-) -> tuple[dict[str, Estimate], dict[str, LagTrace]]:
+def _attitude_lag(log: FlightLog, fr: _Runs) -> tuple[dict[str, Estimate], dict[str, LagTrace]]:
     if log.q_att is None or log.q_sp is None or not len(log.q_att) or not len(log.q_sp):
         why = "topic 'vehicle_attitude' or 'vehicle_attitude_setpoint' (q_d) is missing"
         return {a: Estimate.null(why) for a in AXES}, {}
@@ -329,7 +327,9 @@ def _rate_step(
     responses: dict[str, est_step.StepResponse] = {}
     for j, axis in enumerate(AXES):
         if not u_parts:
-            estimates[axis] = Estimate.null(f"no {MIN_RUN_S:g} s of flight with rate setpoint and rates")
+            estimates[axis] = Estimate.null(
+                f"no {MIN_RUN_S:g} s of flight with rate setpoint and rates"
+            )
             continue
         try:
             r = _step_over_runs([u[:, j] for u in u_parts], [y[:, j] for y in y_parts])
@@ -358,6 +358,7 @@ def _step_over_runs(us: list[np.ndarray], ys: list[np.ndarray]) -> est_step.Step
 def _step_estimate(r: est_step.StepResponse, axis: str, rate_hz: float) -> Estimate:
     detail = {
         "final_value": r.final_value,
+        "plain_mean_final_value": float(r.mean[int(0.6 * r.mean.size) :].mean()),
         "rise_time_s": r.rise_time_s,
         "overshoot_pct": r.overshoot_pct,
         "settling_time_s": r.settling_time_s,
@@ -383,9 +384,7 @@ def _step_estimate(r: est_step.StepResponse, axis: str, rate_hz: float) -> Estim
 # --- drag and motors -------------------------------------------------------------------------
 
 
-def _drag(
-    log: FlightLog, fr: _Runs, scenario: Scenario | None, hover: Estimate
-) -> Estimate:
+def _drag(log: FlightLog, fr: _Runs, scenario: Scenario | None, hover: Estimate) -> Estimate:
     th = log.thrust_sp_norm
     if th is None or log.q_att is None or not len(th) or not len(log.q_att):
         return Estimate.null("needs the thrust setpoint and the attitude; the log lacks one")
@@ -523,10 +522,14 @@ def identify_log(
         return _all_null(log, config_path, options, str(exc), warnings)
     hover = _guard("hover thrust", lambda: _hover(log, options, warnings), Estimate.null)
     lag, traces = _guard(
-        "attitude lag", lambda: _attitude_lag(log, fr), lambda r: ({a: Estimate.null(r) for a in AXES}, {})
+        "attitude lag",
+        lambda: _attitude_lag(log, fr),
+        lambda r: ({a: Estimate.null(r) for a in AXES}, {}),
     )
     step, responses = _guard(
-        "rate step response", lambda: _rate_step(log, fr), lambda r: ({a: Estimate.null(r) for a in AXES}, {})
+        "rate step response",
+        lambda: _rate_step(log, fr),
+        lambda r: ({a: Estimate.null(r) for a in AXES}, {}),
     )
     drag = _guard("drag", lambda: _drag(log, fr, scenario, hover), Estimate.null)
     motor = _guard("motor time constant", lambda: _motor_tau(log, fr), Estimate.null)

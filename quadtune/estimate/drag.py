@@ -14,11 +14,14 @@ squares. ``k = m (k / m)``, with the mass from the config. The acceleration is t
 Savitzky-Golay derivative of the velocity (centred, no lag). The interval is the slope's
 standard error widened by the residuals' integrated autocorrelation time.
 
-**Motor time constant.** The roll and pitch torques of a quad X are fixed sign combinations of
-the four motor commands (``actuator_motors``, PX4's order, :data:`quadtune.core.mixer.ROTOR_SIGNS_XY`);
-the angular acceleration follows them through the motors' first-order lag ``tau``:
-``omega_dot = K lowpass_tau(torque_cmd) + c`` per axis. :func:`fit_motor_tau` fits ``tau`` (shared)
-and ``K, c`` (per axis) by least squares, after a coarse grid search for ``tau``.
+**Motor time constant.** The roll and pitch torques of a quad X are fixed sign combinations
+of the four motor commands (``actuator_motors``, PX4's order,
+:data:`quadtune.core.mixer.ROTOR_SIGNS_XY`); the angular acceleration follows them through
+the motors' first-order lag ``tau``: ``omega_dot = K lowpass_tau(torque_cmd) + c`` per axis.
+:func:`fit_motor_tau` fits ``tau`` (shared) and ``K, c`` (per axis) by least squares, after a
+coarse grid search for ``tau``. In closed loop the commands react to the same gyro noise the
+acceleration shows, at once; the caller low-passes both (zero phase) first, so that only the
+manoeuvres, not that noise, decide ``tau``.
 """
 
 from __future__ import annotations
@@ -93,9 +96,7 @@ def _slope_ci(res: F64, design: F64, coef: F64, tau: float) -> tuple[float, floa
     return float(coef[0] - half), float(coef[0] + half)
 
 
-def fit_drag(
-    vel_h_m_s: F64, acc_h_m_s2: F64, thrust_h_norm: F64, hover_thrust: float
-) -> DragFit:
+def fit_drag(vel_h_m_s: F64, acc_h_m_s2: F64, thrust_h_norm: F64, hover_thrust: float) -> DragFit:
     """Fit ``k / m`` from (N, 2) horizontal velocity, acceleration and ``T_z_norm R[0:2, 2]``."""
     v, a, th = (np.asarray(x, float).reshape(-1, 2) for x in (vel_h_m_s, acc_h_m_s2, thrust_h_norm))
     ok = np.isfinite(v).all(1) & np.isfinite(a).all(1) & np.isfinite(th).all(1)
@@ -110,7 +111,11 @@ def fit_drag(
     ys = np.concatenate([y[:, 0], y[:, 1]])
     ones, zeros = np.ones(n), np.zeros(n)
     design = np.column_stack(
-        [np.concatenate([v[:, 0], v[:, 1]]), np.concatenate([ones, zeros]), np.concatenate([zeros, ones])]
+        [
+            np.concatenate([v[:, 0], v[:, 1]]),
+            np.concatenate([ones, zeros]),
+            np.concatenate([zeros, ones]),
+        ]
     )
     coef, *_ = np.linalg.lstsq(design, ys, rcond=None)
     res = ys - design @ coef
@@ -142,7 +147,7 @@ def _motor_sse(tau: float, cmd: F64, wdot: F64, dt_s: float) -> tuple[float, lis
         coef, *_ = np.linalg.lstsq(design, wdot[:, j], rcond=None)
         r = wdot[:, j] - design @ coef
         sse += float(r @ r)
-        coefs.append(coef)
+        coefs.append(np.asarray(coef, dtype=float))
     return sse, coefs
 
 

@@ -64,9 +64,7 @@ class LagFit:
     rms_residual: float
 
 
-def simulate_lag(
-    u: F64, dt_s: float, time_constant_s: float, dead_time_s: float, x0: float
-) -> F64:
+def simulate_lag(u: F64, dt_s: float, time_constant_s: float, dead_time_s: float, x0: float) -> F64:
     """``x`` on the grid: exact zero-order-hold step of ``T x' = u(t - d) - x`` from ``x0``.
 
     The delayed input ``u(t - d)`` is interpolated on the grid (its first value before the
@@ -85,9 +83,7 @@ def simulate_lag(
     return x
 
 
-def _residuals(
-    p: F64, segs: Sequence[tuple[F64, F64]], dt_s: float
-) -> F64:  # p = (T, d, b)
+def _residuals(p: F64, segs: Sequence[tuple[F64, F64]], dt_s: float) -> F64:  # p = (T, d, b)
     out = []
     for u, y in segs:
         x = simulate_lag(u, dt_s, p[0], p[1], y[0] - p[2])
@@ -116,7 +112,9 @@ def fit_lag(
     x0 = np.array([guess_s[0], guess_s[1], 0.0])
     lo = [T_BOUNDS_S[0], D_BOUNDS_S[0], -np.inf]
     hi = [T_BOUNDS_S[1], D_BOUNDS_S[1], np.inf]
-    sol = least_squares(_residuals, x0, bounds=(lo, hi), args=(segs, dt_s), x_scale=[0.1, 0.02, 0.01])
+    sol = least_squares(
+        _residuals, x0, bounds=(lo, hi), args=(segs, dt_s), x_scale=[0.1, 0.02, 0.01]
+    )
     res = sol.fun
     t_c, d, b = (float(v) for v in sol.x)
     tau = integrated_autocorr_time(res)

@@ -14,28 +14,36 @@ flight; this follows it:
 5. frames whose largest ``|u|`` is below ``min_input_deg_s`` (20 deg/s) are dropped: too little
    input to deconvolve.
 
-Flight Review then draws the weighted histogram mode of the frames' responses. Here the mean
-response is the mean over the kept frames, with a 95 % band from their spread, counting
-``superpos`` overlapping frames as one independent one. From the mean: rise time (10 % to 90 %
-of the final value), overshoot (peak over final, in %), settling time (the last time the
-response is outside +-5 % of the final value); the final value is the mean over the last 40 %
-of the window. numpy and scipy (FFT, Gaussian filter), no IO.
+6. the response is Flight Review's weighted mode average (``weighted_mode_avr``): at each time,
+   a histogram of the frames' values over [-1.5, 3.5] in 1000 bins, smoothed by a Gaussian of
+   7 bins along the values and normalised to its peak ``p``; the response is the mean value
+   weighted by ``p^2``. It follows the frames that agree and ignores the few that do not, where
+   the plain mean (also given) is pulled by frames that carry little real input.
+
+The band is the frames' interquartile range at each time. From the response: rise time (10 %
+to 90 % of the final value), overshoot (peak over final, in %), settling time (the last time
+the response is outside +-5 % of the final value); the final value is the mean over the last
+40 % of the window. numpy and scipy (FFT, Gaussian filter), no IO.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quadtune.core.errors import LogError
-from quadtune.estimate.stats import t_quantile
 
 F64 = NDArray[np.float64]
 
-__all__ = ["StepResponse", "step_response", "wiener_deconvolution", "step_metrics"]
+__all__ = [
+    "StepResponse",
+    "step_metrics",
+    "step_response",
+    "weighted_mode_average",
+    "wiener_deconvolution",
+]
 
 FRAME_S = 1.0
 RESPONSE_S = 0.5
@@ -43,6 +51,9 @@ CUT_HZ = 25.0
 SUPERPOS = 16
 MIN_INPUT_DEG_S = 20.0
 SETTLE_BAND = 0.05
+HIST_RANGE = (-1.5, 3.5)
+HIST_BINS = 1000
+HIST_SMOOTH_BINS = 7
 
 
 @dataclass(frozen=True)
@@ -50,9 +61,11 @@ class StepResponse:
     """The mean step response of one rate axis and its figures."""
 
     t_s: F64
-    mean: F64
-    band_low: F64
-    band_high: F64
+    response: F64  # Flight Review's weighted mode average
+    mean: F64  # the plain mean over the frames
+    band_low: F64  # 25th percentile of the frames
+    band_high: F64  # 75th percentile
+    histogram: F64  # (HIST_BINS // 4, samples) smoothed histogram, rows from HIST_RANGE[0] up
     n_frames: int  # frames kept (enough input)
     n_frames_total: int
     final_value: float
@@ -91,6 +104,32 @@ def _frames(x: F64, flen: int, shift: int) -> F64:
     count = (x.size - flen) // shift
     idx = np.arange(flen)[None, :] + shift * np.arange(count)[:, None]
     return x[idx]
+
+
+def weighted_mode_average(responses: F64) -> tuple[F64, F64]:
+    """Flight Review's response from (frames, samples): the ``p^2``-weighted histogram mean.
+
+    Returns the response and the smoothed, peak-normalised histogram (bins, samples).
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    lo, hi = HIST_RANGE
+    n_t = responses.shape[1]
+    idx = np.floor((responses - lo) / (hi - lo) * HIST_BINS).astype(np.int64)
+    inside = (idx >= 0) & (idx < HIST_BINS)
+    cols = np.broadcast_to(np.arange(n_t), responses.shape)
+    hist = np.zeros((HIST_BINS, n_t))
+    np.add.at(hist, (idx[inside], cols[inside]), 1.0)
+    smooth = gaussian_filter1d(hist, HIST_SMOOTH_BINS, axis=0, mode="constant")
+    peak = smooth.max(axis=0)
+    smooth = smooth / np.where(peak > 0, peak, 1.0)
+    centres = lo + (np.arange(HIST_BINS) + 0.5) * (hi - lo) / HIST_BINS
+    w = smooth * smooth
+    total = w.sum(axis=0)
+    avr = np.where(
+        total > 0, (centres[:, None] * w).sum(axis=0) / np.where(total > 0, total, 1), 0.0
+    )
+    return avr, smooth
 
 
 def _crossing(t: F64, r: F64, level: float) -> float | None:
@@ -157,19 +196,16 @@ def step_response(
             f" (largest {float(np.max(np.abs(u))):.1f} deg/s): no fast manoeuvres"
         )
     resp = np.cumsum(wiener_deconvolution(fu[keep], fy[keep], dt_s)[:, :rlen], axis=1)
-    mean = resp.mean(axis=0)
-    n_ind = keep.sum() / SUPERPOS  # overlapping frames: superpos of them count as one
-    if n_ind >= 2:
-        half = t_quantile(0.975, n_ind - 1) * resp.std(axis=0, ddof=1) / math.sqrt(n_ind)
-    else:
-        half = np.full(rlen, np.nan)
-    t = np.arange(rlen) * dt_s
-    final, rise, over, settle, peak = step_metrics(t, mean)
+    avr, hist = weighted_mode_average(resp)
+    t = np.arange(rlen, dtype=float) * dt_s
+    final, rise, over, settle, peak = step_metrics(t, avr)
     return StepResponse(
         t_s=t,
-        mean=mean,
-        band_low=mean - half,
-        band_high=mean + half,
+        response=avr,
+        mean=resp.mean(axis=0),
+        band_low=np.percentile(resp, 25, axis=0),
+        band_high=np.percentile(resp, 75, axis=0),
+        histogram=hist.reshape(HIST_BINS // 4, 4, -1).sum(axis=1),
         n_frames=int(keep.sum()),
         n_frames_total=int(keep.size),
         final_value=final,
