@@ -351,6 +351,9 @@ def excite(f: Flight, args: argparse.Namespace) -> dict[str, Any]:
     f.arm_and_offboard()
     f.takeoff()
     f.hold("hold_hover", f.hold_pos, args.hover_s)
+    x, y, z = f.hold_pos
+    f.transit((x, y + 1.5, z), speed=0.6)  # ends the hover clearly (speed above 0.3 m/s)
+    f.hold("hold_after_transit", f.hold_pos, 2.0)
     amp = math.radians(args.amp_deg)
     sines = []
     for axis in ("roll", "pitch", "yaw"):

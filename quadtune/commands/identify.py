@@ -270,6 +270,12 @@ def _lag_axis(
         np.concatenate([np.concatenate([y, nan]) for _, y in segs]),
         np.concatenate([np.concatenate([m, nan]) for m in model]),
     )
+    if fit.time_constant_s <= 1.01 * est_lag.T_BOUNDS_S[0] and fit.dead_time_s < LAG_DT_S:
+        return Estimate.null(
+            f"the {axis} setpoint follows the {axis} itself (the fitted lag is at its lower"
+            " bound): the log does not command this axis",
+            **detail,
+        ), trace
     if not fit.r2 >= MIN_R2:
         return Estimate.null(
             f"a first-order lag explains only {100 * fit.r2:.0f} % of the {axis} response"
@@ -367,16 +373,27 @@ def _step_estimate(r: est_step.StepResponse, axis: str, rate_hz: float) -> Estim
         "frames_total": r.n_frames_total,
         "log_rate_hz": rate_hz,
     }
-    note = None
+    notes = []
     if abs(r.final_value - 1.0) > STEP_FINAL_TOLERANCE:
-        note = (
+        notes.append(
             f"the {axis} response settles at {r.final_value:.2f}, not near 1: the rate setpoint"
             " lacks broadband content (steps, quick stick inputs) for the deconvolution"
         )
     if rate_hz < 2 * est_step.CUT_HZ:
-        note = (
+        notes.append(
             f"rates logged at {rate_hz:.0f} Hz, below twice the {est_step.CUT_HZ:g} Hz the"
             " deconvolution trusts: the response is smoothed"
+        )
+    note = "; ".join(notes) or None
+    if r.rise_time_s is None:
+        return dataclasses.replace(
+            Estimate.null(
+                f"the {axis} response does not rise to a final value (it ends at"
+                f" {r.final_value:.2f}): too little rate input for the deconvolution",
+                **detail,
+            ),
+            n_samples=r.n_frames,
+            note=note,
         )
     return Estimate(r.rise_time_s, None, r.n_frames, None, detail, note)
 

@@ -6,14 +6,19 @@ The design rules (every factor is a field of :class:`DesignRules`):
   ``alpha = k`` closed form) are as fast as the hardware allows: ``p_att <= 1 / (motor_factor
   tau_motor)`` and ``p_att <= control_rate / rate_factor`` (also the attitude sensor's rate).
   The position loop is slower by ``separation``: its poles ``p_pos <= p_att / separation``.
+  With ``offboard.lag_s`` set (the vehicle's own attitude loop, e.g. identified from its log
+  by ``quadtune identify``) that inner loop bounds the attitude pole too: ``p_att <= 1 /
+  lag_s``, so the position loop stays ``separation`` times slower than the real inner loop.
 - **Position and speed gains from a settle time S.** ``k_f = alpha_f = k_z = alpha_z = x / S``
   where ``(1 + x) e^{-x} = settle_fraction`` (the ``alpha = k`` closed form from rest, solved by
   the caller), and ``alpha_v = ln(1 / settle_fraction) / S``.
 - **Budgets along the whole curve at v_ref** (the vehicle on the path at its reference speed and
   height; ratios <= 1 are feasible):
 
-  - ``tilt``: ``v^2 kappa`` against ``tilt_margin g tan(tilt_max)``;
-  - ``thrust``: ``m sqrt(g^2 + (v^2 kappa)^2)`` against ``thrust_margin 4 F_max``;
+  - ``tilt``: the horizontal acceleration ``a_h = |(v^2 kappa, c v)|`` against ``tilt_margin g
+    tan(tilt_max)``, where ``c v`` (``c = drag_coeff_n_s_m / m``, the vehicle's linear drag,
+    ``disturbances.wind``) is what holds the speed against the drag, along the path;
+  - ``thrust``: ``m sqrt(g^2 + a_h^2)`` against ``thrust_margin 4 F_max``;
   - ``torque``: the motor thrust differential for the reference angular accelerations
     (:mod:`quadtune.core.refderiv`, exact) plus ``noise_sigmas`` standard deviations of the
     torque noise, against ``torque_margin`` of the headroom ``min(u/4, F_max - u/4)``;
@@ -64,6 +69,7 @@ class PoleLimits:
     motors_1_s: float
     control_rate_1_s: float
     attitude_sensor_1_s: float
+    inner_loop_1_s: float = math.inf  # 1 / offboard.lag_s (inf without one)
 
     def binding(self) -> tuple[str, float]:
         """(name, value) of the smallest bound."""
@@ -71,13 +77,15 @@ class PoleLimits:
             "motors": self.motors_1_s,
             "control_rate": self.control_rate_1_s,
             "attitude_sensor": self.attitude_sensor_1_s,
+            "inner_loop": self.inner_loop_1_s,
         }
         name = min(items, key=lambda k: items[k])
         return name, items[name]
 
 
 def pole_limits(scenario: Scenario, rules: DesignRules) -> PoleLimits:
-    """Attitude pole bounds from the motor time constant, control rate and attitude sensor."""
+    """Attitude pole bounds from the motor time constant, control rate, attitude sensor and
+    the inner loop's lag (``offboard.lag_s``, when set)."""
     tau = scenario.vehicle.motor_time_constant_s
     motors = 1.0 / (rules.motor_factor * tau) if tau > 0 else math.inf
     control = scenario.simulation.control_rate_hz / rules.rate_factor
@@ -85,7 +93,9 @@ def pole_limits(scenario: Scenario, rules: DesignRules) -> PoleLimits:
     sensor = att.rate_hz / rules.rate_factor
     if att.delay_s > 0:
         sensor = min(sensor, 1.0 / (rules.motor_factor * att.delay_s))
-    return PoleLimits(motors, control, sensor)
+    lag = scenario.offboard.lag_s
+    inner = 1.0 / lag if lag is not None and lag > 0 else math.inf
+    return PoleLimits(motors, control, sensor, inner)
 
 
 def position_delay_s(scenario: Scenario) -> float:
@@ -303,7 +313,8 @@ def budgets(
     veh = scenario.vehicle
     kap = samples.kappa_1_m
     v_m_s = effective_speeds(scenario, samples, v_m_s)
-    a_lat = v_m_s * v_m_s * kap
+    drag_1_s = scenario.disturbances.wind.drag_coeff_n_s_m / veh.mass_kg
+    a_lat = np.hypot(v_m_s * v_m_s * kap, drag_1_s * v_m_s)
     tilt_lim = rules.tilt_margin * G_M_S2 * math.tan(math.radians(scenario.controller.tilt_max_deg))
     thrust = veh.mass_kg * np.hypot(G_M_S2, a_lat)
     thrust_lim = rules.thrust_margin * 4.0 * veh.motor_max_thrust_n

@@ -54,6 +54,7 @@ def design_json(r: DesignResult) -> dict[str, Any]:
             "motors": finite_or_none(lim.motors_1_s),
             "control_rate": lim.control_rate_1_s,
             "attitude_sensor": lim.attitude_sensor_1_s,
+            "inner_loop": finite_or_none(lim.inner_loop_1_s),
         },
         "torque_noise_std_nm": list(r.torque_noise_std_nm),
         "regions": [_region_json(x) for x in r.regions],
@@ -76,7 +77,12 @@ def _reasons(r: DesignResult) -> list[str]:
     return [
         f"attitude poles k = alpha = {r.attitude_pole_1_s:.3g}/s: the {name} bound "
         f"({value:.3g}/s; motors {lim.motors_1_s:.3g}, control rate {lim.control_rate_1_s:.3g}, "
-        f"attitude sensor {lim.attitude_sensor_1_s:.3g})",
+        f"attitude sensor {lim.attitude_sensor_1_s:.3g}"
+        + (
+            f", inner loop 1 / offboard.lag_s {lim.inner_loop_1_s:.3g})"
+            if math.isfinite(lim.inner_loop_1_s)
+            else ")"
+        ),
         f"position poles k = alpha = {r.position_pole_1_s:.3g}/s: settle time "
         f"{r.settle_time_s:.3g} s (fastest allowed {r.min_settle_time_s:.3g} s by the time-scale "
         "separation)",
