@@ -65,16 +65,18 @@ class LagFit:
 
 
 def simulate_lag(u: F64, dt_s: float, time_constant_s: float, dead_time_s: float, x0: float) -> F64:
-    """``x`` on the grid: exact zero-order-hold step of ``T x' = u(t - d) - x`` from ``x0``.
+    """``x`` on the grid: ``T x' = u(t - d) - x`` stepped exactly from ``x0``.
 
-    The delayed input ``u(t - d)`` is interpolated on the grid (its first value before the
-    start); ``x[k+1] = a x[k] + (1 - a) u_d[k]`` with ``a = exp(-dt / T)``.
+    ``x[k+1] = a x[k] + (1 - a) u_d[k]`` with ``a = exp(-dt / T)``, where ``u_d[k]`` is the
+    delayed input at the middle of the step, ``u((k + 1/2) dt - d)``, linearly interpolated
+    (its first value before the start). Taking the middle, not the start, of each step keeps
+    the half-sample delay of a zero-order hold out of the fitted dead time.
     """
     from scipy.signal import lfilter
 
     n = u.size
     k = np.arange(n, dtype=float)
-    ud = np.interp(k - dead_time_s / dt_s, k, u)
+    ud = np.interp(k + 0.5 - dead_time_s / dt_s, k, u)
     a = math.exp(-dt_s / time_constant_s)
     x = np.empty(n)
     x[0] = x0

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from quadtune.cli import app
 
 runner = CliRunner()
-COMMANDS = ("simulate", "design", "sweep", "trim", "analyze", "upload", "sitl", "fly")
+COMMANDS = ("simulate", "design", "sweep", "trim", "identify", "analyze", "upload", "sitl", "fly")
 
 
 @pytest.mark.parametrize("command", COMMANDS)
