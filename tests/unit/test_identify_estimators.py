@@ -28,8 +28,10 @@ DT = 0.01
 
 def _excitation(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     steps = np.radians(3.0) * np.sign(np.sin(2 * np.pi * 0.3 * t + 0.2))
-    return np.radians(5.0) * np.sin(2 * np.pi * 0.5 * t) + steps + np.radians(0.5) * rng.normal(
-        size=t.size
+    return (
+        np.radians(5.0) * np.sin(2 * np.pi * 0.5 * t)
+        + steps
+        + np.radians(0.5) * rng.normal(size=t.size)
     )
 
 
