@@ -62,7 +62,7 @@ __all__ = [
 
 AXES = ("roll", "pitch", "yaw")
 #: Uniform grids [s]: attitude fit, rate deconvolution, drag, motors.
-LAG_DT_S = 0.01
+LAG_DT_S = 0.02
 RATE_DT_S = 0.004
 DRAG_DT_S = 0.02
 MOTOR_DT_S = 0.004
@@ -78,6 +78,8 @@ DRAG_MIN_SPEED_M_S = 1.0
 DRAG_MIN_FAST_S = 2.0
 #: The motor fit: both signals low-passed (zero phase) below this, closed-loop noise removed.
 MOTOR_LOWPASS_HZ = 5.0
+#: ... and then fitted every this many grid samples (50 Hz: ten times the low-pass).
+MOTOR_DECIMATE = 5
 MOTOR_MIN_RATE_DEG_S = 30.0
 #: The step response is doubtful when its final value is outside 1 +- this.
 STEP_FINAL_TOLERANCE = 0.3
@@ -134,6 +136,8 @@ class IdentifyResult:
     step_responses: Mapping[str, est_step.StepResponse] = field(default_factory=dict)
     written: WriteSummary | None = None
     plot_paths: tuple[Path, ...] = ()
+    #: The log's own attitude-loop gains (PX4 parameters), for the stand-in's inner loop.
+    attitude_gains: Mapping[str, float] = field(default_factory=dict)
 
     def estimates(self) -> dict[str, Estimate]:
         """Every estimate by its JSON name."""
@@ -479,8 +483,9 @@ def _motor_tau(log: FlightLog, fr: _Runs) -> Estimate:
             w = _interp(om, grid[sl], (0, 1))
             peak = max(peak, float(np.degrees(np.abs(w)).max()))
             acc = est_drag.derivative(w, MOTOR_DT_S, 0.02)
-            cmd_parts.append(sosfiltfilt(sos, est_drag.motor_torques(m), axis=0))
-            acc_parts.append(sosfiltfilt(sos, acc, axis=0))
+            k = MOTOR_DECIMATE
+            cmd_parts.append(sosfiltfilt(sos, est_drag.motor_torques(m), axis=0)[::k])
+            acc_parts.append(sosfiltfilt(sos, acc, axis=0)[::k])
     if not cmd_parts:
         return Estimate.null(f"no {MIN_RUN_S:g} s of flight with motor commands and rates")
     if peak < MOTOR_MIN_RATE_DEG_S:
@@ -489,7 +494,9 @@ def _motor_tau(log: FlightLog, fr: _Runs) -> Estimate:
             f" {MOTOR_MIN_RATE_DEG_S:g})"
         )
     motor_hz = _rate_hz(mo)
-    fit = est_drag.fit_motor_tau(np.concatenate(cmd_parts), np.concatenate(acc_parts), MOTOR_DT_S)
+    fit = est_drag.fit_motor_tau(
+        np.concatenate(cmd_parts), np.concatenate(acc_parts), MOTOR_DT_S * MOTOR_DECIMATE
+    )
     detail = {"r2": fit.r2, "n_eff": fit.n_eff, "lowpass_hz": MOTOR_LOWPASS_HZ,
               "motor_log_rate_hz": motor_hz}  # fmt: skip
     if not fit.r2 >= MIN_R2:
@@ -564,6 +571,7 @@ def identify_log(
         warnings=tuple(warnings),
         lag_traces=traces,
         step_responses=responses,
+        attitude_gains={p: float(log.parameters[p]) for p in ATTITUDE_GAINS if p in log.parameters},
     )
 
 
@@ -592,15 +600,21 @@ def _all_null(
 
 # --- --write ---------------------------------------------------------------------------------
 
-#: Config key -> how it is taken from the result.
+#: The config keys ``--write`` may set (:func:`model_values`).
 WRITE_KEYS = (
     "trim.hover_thrust",
     "offboard.lag_s",
     "offboard.drag_coeff_n_s_m",
     "disturbances.wind.drag_coeff_n_s_m",
     "vehicle.motor_time_constant_s",
+    "sitl.px4.MC_ROLL_P",
+    "sitl.px4.MC_PITCH_P",
+    "sitl.px4.MC_YAW_P",
 )
 DECIMALS = {"trim.hover_thrust": 4, "offboard.lag_s": 4, "vehicle.motor_time_constant_s": 4}
+#: PX4's attitude gains: the stand-in (``sitl.px4``) flies the log's own values, so its
+#: attitude loop has the lag the vehicle showed.
+ATTITUDE_GAINS = ("MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P")
 
 
 def model_values(result: IdentifyResult) -> dict[str, float]:
@@ -608,7 +622,8 @@ def model_values(result: IdentifyResult) -> dict[str, float]:
 
     ``offboard.lag_s`` is the roll and pitch lags' mean (the law predicts the horizontal
     motion, which the tilt axes make); the drag goes to both the vehicle's drag (the simulator
-    and ``sitl`` fly it) and ``fly``'s feed-forward.
+    and ``sitl`` fly it) and ``fly``'s feed-forward; with a lag, the log's own attitude gains
+    (``MC_ROLL_P``, ``MC_PITCH_P``, ``MC_YAW_P``) go to ``sitl.px4``, the stand-in's inner loop.
     """
     out: dict[str, float] = {}
     if result.hover_thrust.value is not None:
@@ -622,6 +637,9 @@ def model_values(result: IdentifyResult) -> dict[str, float]:
         out["disturbances.wind.drag_coeff_n_s_m"] = result.drag.value
     if result.motor_time_constant.value is not None:
         out["vehicle.motor_time_constant_s"] = result.motor_time_constant.value
+    if known:
+        for name, value in result.attitude_gains.items():
+            out[f"sitl.px4.{name}"] = value
     return {k: round(v, DECIMALS.get(k, 3)) + 0.0 for k, v in out.items()}
 
 
@@ -650,8 +668,9 @@ def _comments(result: IdentifyResult, values: Mapping[str, float]) -> dict[str, 
     base = provenance(result)
     out = {}
     for key in values:
-        window = {
-            "trim.hover_thrust": result.hover_thrust.detail.get("window_s"),
-        }.get(key)
-        out[key] = base if window is None else f"{base} hover {window[0]:g}-{window[1]:g} s"
+        window = result.hover_thrust.detail.get("window_s") if key == "trim.hover_thrust" else None
+        if key.startswith("sitl.px4."):
+            out[key] = f"the vehicle's own value, from {result.log_path.name}"
+        else:
+            out[key] = base if window is None else f"{base} hover {window[0]:g}-{window[1]:g} s"
     return out

@@ -50,7 +50,7 @@ __all__ = [
 
 G_M_S2 = 9.80665
 MIN_DRAG_SAMPLES = 50
-TAU_GRID_S = np.geomspace(0.005, 0.3, 40)
+TAU_GRID_S = np.geomspace(0.005, 0.3, 24)
 
 
 @dataclass(frozen=True)
@@ -174,7 +174,7 @@ def fit_motor_tau(torque_cmd: F64, omega_dot: F64, dt_s: float) -> MotorFit:
     p0 = np.concatenate([[tau0], np.concatenate(coefs)])
     lo = np.concatenate([[1e-3], np.full(2 * k, -np.inf)])
     hi = np.concatenate([[1.0], np.full(2 * k, np.inf)])
-    sol = least_squares(resid, p0, bounds=(lo, hi))
+    sol = least_squares(resid, p0, bounds=(lo, hi), xtol=1e-4, ftol=1e-6)
     res = sol.fun
     tau_res = max(integrated_autocorr_time(res[j * n : (j + 1) * n]) for j in range(k))
     n_eff = max(k * n / tau_res, 4.0)

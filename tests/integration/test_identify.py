@@ -139,6 +139,7 @@ def test_write_puts_the_model_into_the_config_with_provenance_and_a_backup(tmp_p
     assert s.offboard.lag_s == pytest.approx(0.25, rel=0.25)
     assert s.offboard.drag_coeff_n_s_m == s.disturbances.wind.drag_coeff_n_s_m
     assert s.vehicle.motor_time_constant_s == pytest.approx(0.05, rel=0.25)
+    assert (s.sitl.px4.MC_ROLL_P, s.sitl.px4.MC_PITCH_P) == (4.0, 4.0)  # the log's, not 6.5
     text = cfg.read_text()
     assert text.count(f"# identified from {EXCITE.name}") == 5
     assert len(list(tmp_path.glob("sih.yaml.*.bak"))) == 1
