@@ -186,3 +186,53 @@ def test_every_shared_log_gives_results_or_one_line_per_estimate(ulog_samples):
         if res.exit_code == 7:  # never flew: every estimate says why, then one error line
             assert all(e["value"] is None for e in estimates)
             assert lines[-1].startswith("error: ") and "never armed" in lines[-1]
+
+
+def test_a_steady_hover_log_gives_the_hover_and_says_why_for_the_rest(trim_hover_log):
+    path = trim_hover_log("hover.ulg")
+    res = _identify(path, "--json")
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["hover_thrust"]["value"] is not None
+    assert "no steady forward flight" in doc["drag_coeff_n_s_m"]["reason"]
+    for axis in ("roll", "pitch", "yaw"):
+        assert doc["attitude_lag_s"][axis]["reason"]  # a still hover: no manoeuvres
+
+
+def test_missing_topics_give_one_line_each_not_a_failure(trim_hover_log):
+    path = trim_hover_log("bare.ulg", omit=("vehicle_attitude_setpoint", "vehicle_thrust_setpoint"))
+    res = _identify(path, "--json")
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert "vehicle_attitude_setpoint" in doc["attitude_lag_s"]["roll"]["reason"]
+    assert doc["hover_thrust"]["reason"] and doc["drag_coeff_n_s_m"]["reason"]
+    assert "vehicle_rates_setpoint" in doc["rate_step_response"]["roll"]["reason"]
+
+
+def test_a_never_armed_log_prints_the_reasons_then_exits_7(synthetic_flight):
+    path = synthetic_flight("bench.ulg", armed_s=None, airborne_s=None)
+    res = _identify(path, "--json")
+    assert res.exit_code == 7
+    doc = json.loads(res.stdout)
+    assert "never armed" in doc["attitude_lag_s"]["pitch"]["reason"]
+    assert res.stderr.splitlines()[-1].startswith("error: ")
+
+
+@pytest.mark.parametrize(
+    ("content", "code"), [(b"not a log at all\n", 4), (b"ULog\x01\x12\x35\x01" + bytes(8), 5)]
+)
+def test_unreadable_files_are_one_error_line(tmp_path, content, code):
+    path = tmp_path / "bad.ulg"
+    path.write_bytes(content)
+    res = _identify(path, "--json")
+    assert res.exit_code == code and res.stdout == ""
+    assert len(res.stderr.splitlines()) == 1 and res.stderr.startswith("error: ")
+
+
+def test_a_missing_log_and_a_bad_plot_dir_are_refused(tmp_path):
+    res = _identify(tmp_path / "nope.ulg")
+    assert res.exit_code == 3 and res.stderr.startswith("error: ")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = _identify(EXCITE, "--plot", blocker)
+    assert res.exit_code == 2 and "not a directory" in res.stderr
