@@ -85,12 +85,48 @@ def simulate_lag(u: F64, dt_s: float, time_constant_s: float, dead_time_s: float
     return x
 
 
-def _residuals(p: F64, segs: Sequence[tuple[F64, F64]], dt_s: float) -> F64:  # p = (T, d, b)
-    out = []
-    for u, y in segs:
-        x = simulate_lag(u, dt_s, p[0], p[1], y[0] - p[2])
-        out.append(x + p[2] - y)
-    return np.concatenate(out)
+@dataclass(frozen=True)
+class _Joined:
+    """Segments joined end to end, so that one filter pass simulates them all."""
+
+    u: F64
+    y: F64
+    start: F64  # per sample: the index of its segment's first sample
+    first: NDArray[np.int64]  # per segment: its first sample's index
+    seg: NDArray[np.int64]  # per sample: its segment
+
+    @classmethod
+    def of(cls, segs: Sequence[tuple[F64, F64]]) -> _Joined:
+        lengths = np.array([u.size for u, _ in segs])
+        first = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        seg = np.repeat(np.arange(len(segs)), lengths)
+        u = np.concatenate([u for u, _ in segs])
+        y = np.concatenate([y for _, y in segs])
+        return cls(u, y, first[seg].astype(float), first, seg)
+
+
+def _simulate_joined(j: _Joined, dt_s: float, t_c: float, d: float, x0: F64) -> F64:
+    """:func:`simulate_lag` on every segment of ``j`` at once, segment ``i`` from ``x0[i]``.
+
+    The delayed input is clamped to each segment's own start; one filter pass runs over the
+    joined input, and each segment's response is then corrected by ``a^(k - k0) (x0 - x[k0])``
+    (the recursion is linear, so that is exactly a fresh start at ``k0``).
+    """
+    from scipy.signal import lfilter
+
+    k = np.arange(j.u.size, dtype=float)
+    ud = np.interp(np.maximum(k + 0.5 - d / dt_s, j.start), k, j.u)
+    a = math.exp(-dt_s / t_c)
+    x = np.empty(j.u.size)
+    x[0] = x0[0]
+    if j.u.size > 1:
+        x[1:], _ = lfilter([1.0 - a], [1.0, -a], ud[:-1], zi=[a * x0[0]])
+    jump = x0 - x[j.first]
+    return x + jump[j.seg] * np.power(a, k - j.start)
+
+
+def _residuals(p: F64, j: _Joined, dt_s: float) -> F64:  # p = (T, d, b)
+    return _simulate_joined(j, dt_s, p[0], p[1], j.y[j.first] - p[2]) + p[2] - j.y
 
 
 def _ci(value: float, sd: float, q: float) -> tuple[float, float]:
@@ -114,9 +150,11 @@ def fit_lag(
     x0 = np.array([guess_s[0], guess_s[1], 0.0])
     lo = [T_BOUNDS_S[0], D_BOUNDS_S[0], -np.inf]
     hi = [T_BOUNDS_S[1], D_BOUNDS_S[1], np.inf]
+    joined = _Joined.of(segs)
     sol = least_squares(
-        _residuals, x0, bounds=(lo, hi), args=(segs, dt_s), x_scale=[0.1, 0.02, 0.01]
-    )
+        _residuals, x0, bounds=(lo, hi), args=(joined, dt_s), x_scale=[0.1, 0.02, 0.01],
+        xtol=1e-4, ftol=1e-6,
+    )  # fmt: skip
     res = sol.fun
     t_c, d, b = (float(v) for v in sol.x)
     tau = integrated_autocorr_time(res)

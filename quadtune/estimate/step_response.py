@@ -90,14 +90,18 @@ def _snr_weight(n_fft: int, dt_s: float, cut_hz: float) -> F64:
 
 
 def wiener_deconvolution(u: F64, y: F64, dt_s: float, cut_hz: float = CUT_HZ) -> F64:
-    """Impulse responses (frames, samples) of ``y`` to ``u``, frames along axis 0."""
+    """Impulse responses (frames, samples) of ``y`` to ``u``, frames along axis 0.
+
+    Real signals: the half spectrum (``rfft``) gives the same result as Flight Review's full
+    one, at half the work; ``sn`` is taken from the full-spectrum definition.
+    """
     n = u.shape[-1]
     n_fft = n + (1024 - n % 1024)
-    h = np.fft.fft(u, n_fft, axis=-1)
-    g = np.fft.fft(y, n_fft, axis=-1)
-    sn = _snr_weight(n_fft, dt_s, cut_hz)
+    h = np.fft.rfft(u, n_fft, axis=-1)
+    g = np.fft.rfft(y, n_fft, axis=-1)
+    sn = _snr_weight(n_fft, dt_s, cut_hz)[: n_fft // 2 + 1]
     hc = np.conj(h)
-    return np.real(np.fft.ifft(g * hc / (h * hc + 1.0 / sn), axis=-1))
+    return np.fft.irfft(g * hc / (h * hc + 1.0 / sn), n_fft, axis=-1)
 
 
 def _frames(x: F64, flen: int, shift: int) -> F64:
