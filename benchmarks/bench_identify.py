@@ -30,23 +30,23 @@ CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SHARED = ROOT.parent / "shared" / "ulog-samples"
 
 
-def _best(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def timing(path: Path, repeat: int) -> dict[str, float]:
+    """Best of ``repeat`` of each, the two interleaved so that both see the same load."""
     from pyulog import ULog
 
     from quadtune.commands.identify import identify_log
 
-    base = _best(lambda: ULog(str(path)), repeat)
-    ident = _best(lambda: identify_log(path, CONFIG), repeat)
-    return {"pyulog_s": base, "identify_s": ident, "ratio": ident / base}
+    identify_log(path, CONFIG)  # imports and caches warm, as for the baseline's first run
+    base, ident = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        ULog(str(path))
+        t1 = time.perf_counter()
+        identify_log(path, CONFIG)
+        t2 = time.perf_counter()
+        base.append(t1 - t0)
+        ident.append(t2 - t1)
+    return {"pyulog_s": min(base), "identify_s": min(ident), "ratio": min(ident) / min(base)}
 
 
 def _sine_lags(path: Path) -> dict[str, list[tuple[float, float]]]:
@@ -110,8 +110,11 @@ def main() -> int:
         raise SystemExit("error: no log: ../shared/ulog-samples is missing and no --px4 DIR")
     for path in logs:
         t = timing(path, args.repeat)
-        print(f"{path.name} ({path.stat().st_size / 1e6:.2f} MB): pyulog {t['pyulog_s']:.3f} s,"
-              f" identify {t['identify_s']:.3f} s, ratio {t['ratio']:.2f} (target <= 2)")  # fmt: skip
+        mb = path.stat().st_size / 1e6
+        print(
+            f"{path.name} ({mb:.2f} MB): pyulog {t['pyulog_s']:.3f} s, identify"
+            f" {t['identify_s']:.3f} s, ratio {t['ratio']:.2f} (target <= 2)"
+        )
     for path in px4:
         if path.with_suffix(".json").is_file() and "excite" in path.name:
             accuracy(path)
