@@ -123,3 +123,68 @@ def test_engage_holds_the_heading_and_drag_feed_forward_cancels_drag() -> None:
     cmd = law.step(0.0, (-0.65, 0.2, -0.85), (0.3, 0.0, 0.1))
     assert cmd.law.yaw_ref_rad == pytest.approx(math.radians(30.0))
     assert cmd.accel_int_ned_m_s2 == pytest.approx((0.3, 0.0, 0.1))  # c/m * v, m = 1 kg
+
+
+# --- the take-off settle rule: judged against the estimate's own noise ----------------------
+
+
+def _window(
+    n: int, pos: tuple[float, float, float], wobble_m: float = 0.0, vel_z: float = 0.0
+) -> list[tuple[float, tuple[float, float, float], tuple[float, float, float]]]:
+    """``n`` samples over 1 s at ``pos``, x alternating by +-``wobble_m``, climbing at vel_z."""
+    out = []
+    for i in range(n):
+        t = i / (n - 1)
+        x = pos[0] + (wobble_m if i % 2 else -wobble_m)
+        out.append((t, (x, pos[1], pos[2] + vel_z * t), (0.0, 0.0, vel_z)))
+    return out
+
+
+def test_settle_band_is_the_reported_accuracy_else_twice_the_wander_never_below_5_cm() -> None:
+    from quadtune.core.offboard import SETTLE_BAND_FLOOR_M, settle_band_m
+
+    assert settle_band_m(0.3, 0.01) == pytest.approx(0.3)  # EKF2 on GPS reports ~0.3 m
+    assert settle_band_m(math.nan, 0.1) == pytest.approx(0.2)  # nothing reported: the wander
+    assert settle_band_m(0.0, 0.1) == pytest.approx(0.2)  # 0 means "not reported" too
+    assert settle_band_m(0.001, 0.0) == SETTLE_BAND_FLOOR_M  # mocap: the 5 cm floor
+
+
+def test_a_wandering_estimate_settles_within_its_accuracy_where_5_cm_would_not() -> None:
+    from quadtune.core.offboard import settle_check
+
+    target = (0.0, 0.0, -0.85)
+    # mean 0.15 m off in x, 0.3 m wander: inside the reported 0.3 m, outside a fixed 5 cm
+    w = _window(50, (0.15, 0.0, -0.85), wobble_m=0.3)
+    assert settle_check(w, target, 0.3, 0.15).settled
+    assert not settle_check(w, target, 0.01, 0.01).settled  # a precise estimator: not yet
+    # the mean, not one sample, decides: the same wander centred on the target settles at 5 cm
+    centred = _window(50, target, wobble_m=0.3)
+    assert settle_check(centred, target, 0.01, 0.01).err_h_m < 1e-9
+
+
+def test_a_steady_climb_is_not_settled_even_when_it_passes_the_target() -> None:
+    from quadtune.core.offboard import SETTLE_SPEED_M_S, settle_check
+
+    climbing = _window(50, (0.0, 0.0, -0.85 + 0.1), vel_z=-0.2)  # crossing -0.85 at 0.2 m/s
+    check = settle_check(climbing, (0.0, 0.0, -0.85), 0.3, 0.3)
+    assert check.err_v_m < check.band_v_m and check.speed_m_s > SETTLE_SPEED_M_S
+    assert not check.settled
+    assert "mean velocity" in check.describe()
+
+
+def test_an_empty_window_is_not_settled() -> None:
+    from quadtune.core.offboard import settle_check
+
+    assert not settle_check([], (0.0, 0.0, -1.0), 0.3, 0.3).settled
+
+
+def test_lead_sends_the_tilt_plus_lead_times_its_filtered_rate() -> None:
+    s = _scenario(lead_s=0.2, lead_filter_s=0.005)
+    law = OffboardLaw(s, build_curve(s.trajectory), 0.5, 0.0)
+    assert law._lead(0.0, 0.0, 0.01) == (0.0, 0.0)  # the first sample has no rate
+    roll, pitch = law._lead(0.01, -0.02, 0.01)  # 1 rad/s and -2 rad/s, filter k = 2/3
+    assert roll == pytest.approx(0.01 + 0.2 * (2 / 3) * 1.0)
+    assert pitch == pytest.approx(-0.02 + 0.2 * (2 / 3) * -2.0)
+    off = OffboardLaw(_scenario(), build_curve(s.trajectory), 0.5, 0.0)
+    off._lead(0.0, 0.0, 0.01)
+    assert off._lead(0.01, -0.02, 0.01) == (0.01, -0.02)  # lead_s 0: unchanged
