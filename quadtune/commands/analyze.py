@@ -42,6 +42,7 @@ from quadtune.commands.flown import (
     tracking_mask,
     tracking_stats,
 )
+from quadtune.commands.tracked import Tracked, find_tracked
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError, LogError
 from quadtune.estimate.stats import MeanCI, mean_ci
@@ -368,7 +369,7 @@ def _mode_segments(
     """The errors per flight-mode interval; the last mode holds to the log's end, inclusive."""
     t = log.pos_ned_m.t_s
     segments = []
-    modes = seg.mode_intervals(log)
+    modes = seg.armed_mode_intervals(log)
     for k, iv in enumerate(modes):
         last = k == len(modes) - 1
 
@@ -417,7 +418,27 @@ def _config_yaml(cfg: Any) -> str:
 
 
 def _modes(log: FlightLog) -> list[tuple[str, float, float]]:
-    return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.mode_intervals(log)]
+    return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.armed_mode_intervals(log)]
+
+
+def _pair(series: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    return None if series is None or len(series) == 0 else (series.t_s, series.values)
+
+
+def _tracked(log: FlightLog, e: _Errors, c: _ConfigRef) -> Tracked | None:
+    """Where the reference runs along the config's curve (:mod:`quadtune.commands.tracked`)."""
+    from quadtune.core.movement import MovementField
+
+    field_ = MovementField(c.cfg.movement)
+
+    def v_ref_at(xy: np.ndarray) -> np.ndarray:
+        return np.asarray(field_.refs(xy[:, 0], xy[:, 1])[1], dtype=float)
+
+    return find_tracked(
+        log.pos_ned_m.t_s, log.pos_ned_m.values, e.kept, c.curve,
+        c.curve.trace_sign(c.cfg.movement.direction), v_ref_at, _pair(log.setpoint_pos_ned_m),
+        _pair(log.law_engaged), _pair(log.law_v_ref_m_s), log.parameter_changes,
+    )  # fmt: skip
 
 
 def _headline(
@@ -429,9 +450,10 @@ def _headline(
     flown = None
     if e.config is not None:
         c = e.config
+        tracked = _tracked(log, e, c)
         flown = flown_part(
             t, log.pos_ned_m.values, log.vel_ned_m_s.values, e.err, c.te, e.kept, modes,
-            c.curve, c.cfg, options.flown,
+            c.curve, c.cfg, options.flown, tracked,
         )  # fmt: skip
         if flown is not None and flown.direction.message:
             warnings.append(f"{log.path}: {flown.direction.message}")
@@ -439,10 +461,19 @@ def _headline(
             return flown.steady, flown
         if flown is not None:
             o, b = options.flown, flown.band_m
+            what = "the whole tracked part" if flown.tracked is not None else "the tracking modes"
             warnings.append(
                 f"{log.path}: the vehicle never stayed {o.hold_s:g} s within the band"
                 f" (cross-track {b[0]:.3g} m, altitude {b[1]:.3g} m) in {flown.mode};"
-                " the headline covers the tracking modes"
+                f" the headline covers {what}"
+            )
+            if flown.tracked is not None and flown.transient is not None:
+                tr = flown.transient
+                return Part("tracked", tr.t0_s, tr.t1_s, tr.tracking), flown
+        if flown is None or flown.tracked is None:
+            warnings.append(
+                f"{log.path}: no part of the flight runs along the curve at about v_ref"
+                " (setpoint or vehicle); the headline covers the tracking modes"
             )
     sel = e.kept & (tracking_mask(t, modes, True) if modes else True)
     if not sel.any():

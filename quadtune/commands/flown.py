@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadtune.commands.tracked import Stretch, Tracked
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, lap_progress_m
 from quadtune.core.movement import MovementField
@@ -39,6 +40,7 @@ __all__ = [
     "Guarantee",
     "Direction",
     "Flown",
+    "StretchPart",
     "tracking_stats",
     "tracking_mask",
     "flown_part",
@@ -181,8 +183,17 @@ class Direction:
 
 
 @dataclass(frozen=True)
+class StretchPart:
+    """A stretch of the tracked part and its errors (speed error against its own v_ref)."""
+
+    stretch: Stretch
+    tracking: TrackingStats
+
+
+@dataclass(frozen=True)
 class Flown:
-    """The tracking interval and its parts (config reference)."""
+    """The tracking interval and its parts (config reference); ``tracked`` is where the
+    reference ran along the curve (None: the interval is a mode's, as a fallback)."""
 
     mode: str
     interval_s: tuple[float, float]
@@ -195,6 +206,8 @@ class Flown:
     curve_length_m: float
     guarantee: Guarantee | None
     direction: Direction
+    tracked: Tracked | None = None
+    stretches: tuple[StretchPart, ...] = ()
 
 
 def tracking_mask(
@@ -382,8 +395,12 @@ def flown_part(
     curve: Curve,
     cfg: Scenario,
     opts: FlownOptions,
+    tracked: Tracked | None = None,
 ) -> Flown | None:
     """The tracking interval, its transient and steady parts, laps, guarantee and direction.
+
+    The interval is the ``tracked`` part's kept samples in tracking modes; without one, the
+    tracking-mode interval with the most samples near the curve.
 
     ``err`` is (N, 3): signed cross-track, unused, altitude error; ``te`` the config errors;
     ``modes`` the ``(mode, t0, t1)`` intervals (no modes logged: one interval over the log).
@@ -393,7 +410,10 @@ def flown_part(
         modes = [
             ("UNKNOWN", float(t_s[0]) if t_s.size else 0.0, float(t_s[-1]) if t_s.size else 0.0)
         ]
-    picked = _pick_interval(t_s, kept, _in_band(err, PICK_BAND_M, PICK_BAND_M), modes)
+    picked = _tracked_interval(t_s, kept, modes, tracked)
+    if picked is None:
+        tracked = None
+        picked = _pick_interval(t_s, kept, _in_band(err, PICK_BAND_M, PICK_BAND_M), modes)
     if picked is None:
         return None
     mode, t0, t1, sel = picked
@@ -420,8 +440,14 @@ def flown_part(
     exits = _count_exits(band, sel & (t_s >= ts0))
     laps: tuple[Lap, ...] = ()
     if closed_curve:
-        p = -prog_all if direction.flown == "reversed" else prog_all
+        p = prog_all
+        if tracked is not None and tracked.source == "setpoint" and tracked.progress_t_s.size:
+            p = np.interp(t_s[idx], tracked.progress_t_s, tracked.progress_m)
+        p = -p if direction.flown == "reversed" else p
         laps = _laps(t_s, idx, p, curve.length_m, err, speed, ts0)
+    stretches = ()
+    if tracked is not None:
+        stretches = _stretch_parts(tracked, t_s, sel, err, speed + v_ref)
     return Flown(
         mode=mode,
         interval_s=(t0, t1),
@@ -434,4 +460,45 @@ def flown_part(
         curve_length_m=curve.length_m,
         guarantee=_guarantee(t_s, sel, pos_ned_m, vel_ned_m_s, te, curve, cfg),
         direction=direction,
+        tracked=tracked,
+        stretches=stretches,
     )
+
+
+def _tracked_interval(
+    t_s: np.ndarray,
+    kept: np.ndarray,
+    modes: list[tuple[str, float, float]],
+    tracked: Tracked | None,
+) -> tuple[str, float, float, np.ndarray] | None:
+    """The tracked part's kept samples in tracking modes, named by the mode most of them are
+    in; None without a tracked part or samples in it."""
+    if tracked is None:
+        return None
+    inside = (t_s >= tracked.t0_s) & (t_s <= tracked.t1_s)
+    sel = kept & inside & tracking_mask(t_s, modes, True)
+    if not sel.any():
+        return None
+    counts: dict[str, int] = {}
+    for k, (mode, m0, m1) in enumerate(modes):
+        end = (t_s <= m1) if k == len(modes) - 1 else (t_s < m1)
+        counts[mode] = counts.get(mode, 0) + int(np.count_nonzero(sel & (t_s >= m0) & end))
+    mode = max(counts, key=lambda m: counts[m])
+    return mode, tracked.t0_s, tracked.t1_s, sel
+
+
+def _stretch_parts(
+    tracked: Tracked,
+    t_s: np.ndarray,
+    sel: np.ndarray,
+    err: np.ndarray,
+    tangential_m_s: np.ndarray,
+) -> tuple[StretchPart, ...]:
+    """Each stretch's errors; its speed error is the tangential speed - its own v_ref."""
+    out = []
+    last = len(tracked.stretches) - 1
+    for k, s in enumerate(tracked.stretches):
+        end = (t_s <= s.t1_s) if k == last else (t_s < s.t1_s)
+        m = sel & (t_s >= s.t0_s) & end
+        out.append(StretchPart(s, tracking_stats(err, tangential_m_s - s.v_ref_m_s, m)))
+    return tuple(out)

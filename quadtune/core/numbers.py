@@ -12,7 +12,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-__all__ = ["finite_or_none", "finite_list", "finite_tree", "json_safe"]
+__all__ = ["finite_or_none", "finite_list", "finite_tree", "json_safe", "fixed"]
 
 
 def finite_or_none(x: float | None) -> float | None:
@@ -21,6 +21,14 @@ def finite_or_none(x: float | None) -> float | None:
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def fixed(x: float | None, digits: int = 1, missing: str = "-") -> str:
+    """``x`` with ``digits`` decimals, never ``-0.0`` (a value that rounds to zero is ``0.0``);
+    ``missing`` for None, NaN and infinities."""
+    if x is None or not math.isfinite(float(x)):
+        return missing
+    return f"{round(float(x), digits) + 0.0:.{digits}f}"
 
 
 def finite_list(xs: Iterable[float] | ArrayLike) -> list[float | None]:

@@ -78,11 +78,11 @@ def _time_axes(ax: Any, r: AnalysisResult, labels: bool) -> None:
 def _shade_modes(ax: Any, r: AnalysisResult, labels: bool) -> None:
     """Shade the flight-mode intervals; one legend entry per mode name."""
     names: list[str] = []
-    for iv in seg.mode_intervals(r.log):
+    for iv in seg.armed_mode_intervals(r.log):
         if iv.label not in names:
             names.append(iv.label)
     seen: set[str] = set()
-    for iv in seg.mode_intervals(r.log):
+    for iv in seg.armed_mode_intervals(r.log):
         color = _PALETTE[names.index(iv.label) % len(_PALETTE)]
         label = iv.label if labels and iv.label not in seen else None
         seen.add(iv.label)

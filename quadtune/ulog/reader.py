@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -61,6 +62,7 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "hover_thrust_estimate",
     "vehicle_rates_setpoint",
     "actuator_motors",
+    "trajectory_law",
 )
 
 #: Samples further than this outside the bulk of the log are absurd [s] (at least).
@@ -108,6 +110,13 @@ class FlightLog:
     rates_sp_frd_rad_s: Series | None = None
     motors_norm: Series | None = None
     written_by: str | None = None  # "quadtune 0.1.0" for logs quadtune wrote (no PX4 version)
+    #: Samples PX4 itself flagged invalid (``valid == 0``), left out quietly: signal -> count.
+    invalid_ignored: Mapping[str, int] = field(default_factory=dict)
+    #: ``fly``'s own law topic: engaged (0/1) and v_ref [m/s] (None in other logs).
+    law_engaged: Series | None = None
+    law_v_ref_m_s: Series | None = None
+    #: Parameters changed during the log: (t_s, name, value), in time order.
+    parameter_changes: tuple[tuple[float, str, float], ...] = ()
 
     @property
     def sources(self) -> dict[str, str]:
@@ -136,6 +145,8 @@ _SIGNALS = (
     "hover_thrust_est",
     "rates_sp_frd_rad_s",
     "motors_norm",
+    "law_engaged",
+    "law_v_ref_m_s",
 )
 
 
@@ -309,6 +320,8 @@ class _Variant:
     fields: tuple[str, ...]
     transform: Callable[[np.ndarray, object], np.ndarray] | None = None
     label: str | None = None
+    #: A flag field whose 0 means PX4 itself marked the sample invalid (left out, counted).
+    valid_flag: str | None = None
 
 
 def _xyz(prefix: str) -> tuple[str, str, str]:
@@ -323,14 +336,6 @@ def _q_d_valid(values: np.ndarray, d: Any) -> np.ndarray:
     if "q_d_valid" in d.data:
         values = values.copy()
         values[d.data["q_d_valid"] == 0] = np.nan
-    return values
-
-
-def _valid_only(values: np.ndarray, d: Any) -> np.ndarray:
-    """NaN where the topic's ``valid`` flag is 0."""
-    if "valid" in d.data:
-        values = values.copy()
-        values[d.data["valid"] == 0] = np.nan
     return values
 
 
@@ -366,13 +371,15 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "arming_state": (_Variant("vehicle_status", ("arming_state",)),),
     "nav_state": (_Variant("vehicle_status", ("nav_state",)),),
     "landed": (_Variant("vehicle_land_detected", ("landed",)),),
-    "hover_thrust_est": (_Variant("hover_thrust_estimate", ("hover_thrust",), _valid_only),),
+    "hover_thrust_est": (_Variant("hover_thrust_estimate", ("hover_thrust",), valid_flag="valid"),),
     "rates_sp_frd_rad_s": (_Variant("vehicle_rates_setpoint", ("roll", "pitch", "yaw")),),
     "motors_norm": (_Variant("actuator_motors", tuple(f"control[{i}]" for i in range(4))),),
+    "law_engaged": (_Variant("trajectory_law", ("engaged",)),),
+    "law_v_ref_m_s": (_Variant("trajectory_law", ("v_ref_m_s",)),),
 }
 
 #: Signals kept as integer states rather than floats.
-_STATE_SIGNALS = frozenset({"arming_state", "nav_state", "landed", "pos_xy_valid"})
+_STATE_SIGNALS = frozenset({"arming_state", "nav_state", "landed", "pos_xy_valid", "law_engaged"})
 #: Signals whose variant must hold a finite value somewhere to be chosen.
 _NEEDS_FINITE = frozenset({"setpoint_pos_ned_m"})
 
@@ -389,12 +396,16 @@ def _fmt_fields(v: _Variant) -> str:
 
 
 def _signal(
-    name: str, datasets: Mapping[str, tuple], topics: Sequence[str], dropped: dict[str, int]
+    name: str,
+    datasets: Mapping[str, tuple],
+    topics: Sequence[str],
+    dropped: dict[str, int],
+    invalid: dict[str, int],
 ) -> Series | None:
     """The first variant of signal ``name`` the log holds, as a :class:`Series`.
 
-    Impossible samples (:func:`~quadtune.ulog.sanity.plausible`) are left out and counted in
-    ``dropped``.
+    Samples PX4 flagged invalid (the variant's ``valid_flag`` is 0) are left out and counted in
+    ``invalid``; impossible ones (:func:`~quadtune.ulog.sanity.plausible`) in ``dropped``.
     """
     for v in _VARIANTS[name]:
         if v.topic not in topics or v.topic not in datasets:
@@ -405,7 +416,13 @@ def _signal(
             continue
         if v.transform is not None:
             cols = v.transform(cols, d)
-        cols = cols[keep]
+        cols, keep = cols[keep], keep.copy()
+        if v.valid_flag is not None and v.valid_flag in d.data:
+            flagged = np.asarray(d.data[v.valid_flag])[keep] == 0
+            if flagged.any():
+                invalid[name] = int(np.count_nonzero(flagged))
+                cols = cols[~flagged]
+                keep[np.flatnonzero(keep)[flagged]] = False
         if name in _NEEDS_FINITE and not np.isfinite(cols).all(axis=1).any():
             continue
         ok = _position_ok(d, keep) if v.topic == POSITION_TOPIC else plausible(name, cols)
@@ -438,20 +455,24 @@ def _written_by(ulog: Any) -> str | None:
 
 
 def _version(ulog: Any) -> str | None:
-    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded.
+    """PX4 version string, e.g. ``v1.16.0``, or the git hash when no release is recorded (a dev
+    build, or one that says ``v0.0.0`` because its checkout had no release tag).
 
     None for a log quadtune wrote: its ``ver_sw`` is quadtune's version, not PX4's.
     """
     if _written_by(ulog) is not None:
         return None
+    sw = str(ulog.msg_info_dict.get("ver_sw") or "")
+    git = (
+        f"git {sw[:8]}"
+        if len(sw) >= 7 and all(c in "0123456789abcdef" for c in sw.lower())
+        else None
+    )
     with contextlib.suppress(Exception):
         v = ulog.get_version_info_str()
-        if v:
+        if v and not (git and str(v).startswith("v0.0.0")):  # a build without release tags
             return str(v)
-    sw = str(ulog.msg_info_dict.get("ver_sw") or "")
-    if len(sw) >= 7 and all(c in "0123456789abcdef" for c in sw.lower()):
-        return f"git {sw[:8]}"
-    return sw or None
+    return git or sw or None
 
 
 def load_flight(
@@ -487,7 +508,8 @@ def load_flight(
         if len(ids) > 1:
             warnings.append(f"{path}: {name} has instances {ids}; using {multi}")
     dropped: dict[str, int] = {}
-    signals = {name: _signal(name, datasets, topics, dropped) for name in _SIGNALS}
+    invalid: dict[str, int] = {}
+    signals = {name: _signal(name, datasets, topics, dropped, invalid) for name in _SIGNALS}
     warnings.extend(
         f"{path}: {name}: dropped {n} sample(s) with impossible values"
         for name, n in dropped.items()
@@ -512,8 +534,31 @@ def load_flight(
         corrupt=bool(ulog.file_corruption),
         warnings=tuple(warnings),
         written_by=_written_by(ulog),
+        invalid_ignored=invalid,
+        parameter_changes=_parameter_changes(ulog, start),
         **signals,  # the optional signals, by field name
     )
+
+
+#: ``fly``'s logged message for a parameter it applied: ``parameter NAME: OLD -> NEW ...``.
+_FLY_PARAM_MESSAGE = re.compile(r"^parameter (\S+): \S+ -> (\S+)")
+
+
+def _parameter_changes(ulog: Any, start_us: int) -> tuple[tuple[float, str, float], ...]:
+    """Parameters changed after the start: PX4's changed-parameter records and ``fly``'s logged
+    messages of the parameters it applied, as (t_s, name, value) in time order."""
+    out: list[tuple[float, str, float]] = []
+    for ts, name, value in getattr(ulog, "changed_parameters", ()) or ():
+        t = float(seconds_since(np.array([ts], dtype=np.uint64), start_us)[0])
+        if t > 0 and ulog.initial_parameters.get(name) != value:
+            out.append((t, str(name), float(value)))
+    for m in getattr(ulog, "logged_messages", ()) or ():
+        found = _FLY_PARAM_MESSAGE.match(str(getattr(m, "message", "")))
+        if found:
+            with contextlib.suppress(ValueError):
+                t = float(seconds_since(np.array([m.timestamp], dtype=np.uint64), start_us)[0])
+                out.append((t, found.group(1), float(found.group(2))))
+    return tuple(sorted(out))
 
 
 def _start_us(path: Path, data_list: list[Any], start_us: int, warnings: list[str]) -> int:

@@ -29,6 +29,7 @@ __all__ = [
     "armed_intervals",
     "airborne_intervals",
     "mode_intervals",
+    "armed_mode_intervals",
     "in_intervals",
     "intersect",
     "flight_mask",
@@ -159,6 +160,16 @@ def mode_intervals(log: FlightLog) -> list[Interval]:
         t1 = s.t_s[change[k + 1]] if k + 1 < change.size else max(log.duration_s, s.t_s[-1])
         out.append(Interval(float(s.t_s[i]), float(t1), nav_state_name(v[i])))
     return out
+
+
+def armed_mode_intervals(log: FlightLog) -> list[Interval]:
+    """:func:`mode_intervals` while armed, none of zero length: PX4 keeps publishing a
+    ``nav_state`` after disarming (OFFBOARD again after AUTO_LAND), which is not a flight mode
+    of the flight. Without ``vehicle_status.arming_state`` the mode intervals as logged."""
+    modes = mode_intervals(log)
+    if log.arming_state is None:
+        return modes
+    return [iv for iv in intersect(modes, armed_intervals(log)) if iv.t1_s > iv.t0_s]
 
 
 def intersect(a: Sequence[Interval], b: Sequence[Interval]) -> list[Interval]:
