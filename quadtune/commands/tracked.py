@@ -164,8 +164,9 @@ def _from_setpoint(
     return float(t[i0]), float(t[i1])
 
 
-#: A setpoint step shorter than this along the curve is the reference standing still [m].
-_STILL_M = 1e-4
+#: A setpoint step along the curve of no more than this is the reference standing still [m]
+#: (a held setpoint repeats the same float32 position exactly).
+_STILL_M = 0.0
 
 
 def _motion_edges(step: np.ndarray, i0: int, i1: int) -> tuple[int, int]:

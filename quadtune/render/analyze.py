@@ -22,7 +22,7 @@ from quadtune.commands.analyze import (
     ModeSegment,
     TrackingStats,
 )
-from quadtune.commands.flown import Guarantee, Lap, Part
+from quadtune.commands.flown import Guarantee, Lap, Part, StretchPart
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import finite_or_none
 from quadtune.ulog.segments import HoverCandidate
@@ -82,6 +82,17 @@ def _lap_json(lap: Lap) -> dict[str, Any]:
     }
 
 
+def _stretch_json(p: StretchPart) -> dict[str, Any]:
+    s = p.stretch
+    return {
+        "stretch": s.index,
+        "window_s": _nums((s.t0_s, s.t1_s)),
+        "v_ref_m_s": _num(s.v_ref_m_s),
+        "parameters": {k: _num(v) for k, v in s.parameters.items()},
+        **_tracking_json(p.tracking, True),
+    }
+
+
 def _fzv(d: Mapping[str, float], keys: str = "FZV") -> dict[str, float | None]:
     return {k: _num(d[k]) for k in keys if k in d}
 
@@ -113,10 +124,18 @@ def _flown_json(r: AnalysisResult) -> dict[str, Any]:
         "laps": [],
         "guarantee": None,
         "direction": None,
+        "tracked": None,
+        "stretches": [],
     }
     f = r.flown
     if f is None:
         return out
+    if f.tracked is not None:
+        out["tracked"] = {
+            "source": f.tracked.source,
+            "window_s": _nums((f.tracked.t0_s, f.tracked.t1_s)),
+        }
+        out["stretches"] = [_stretch_json(p) for p in f.stretches]
     d = f.direction
     out.update(
         tracking_interval={

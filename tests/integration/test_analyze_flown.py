@@ -54,8 +54,13 @@ def test_circle_flight_finds_its_laps_and_a_steady_headline(px4_circle, px4_circ
     assert doc["tracking_interval"]["mode"] == "OFFBOARD"
     assert doc["max_z_m"] > 0.5 > doc["steady"]["max_z_m"]
     assert doc["direction"]["flown"] == "as_configured"
-    # the transient part runs from the OFFBOARD switch to the steady start
-    assert doc["transient"]["window_s"] == [pytest.approx(6.0, abs=0.05), t0]
+    # the tracked part starts where the setpoint starts along the circle, not at OFFBOARD
+    assert doc["tracked"]["source"] == "setpoint"
+    assert doc["tracked"]["window_s"][0] == pytest.approx(lap_window[0], abs=0.15)
+    assert doc["laps"][0]["window_s"][0] == pytest.approx(lap_window[0], abs=0.5)
+    assert doc["transient"]["window_s"][0] == pytest.approx(lap_window[0], abs=0.15)
+    assert doc["headline"]["rms_xy_m"] == pytest.approx(by_hand["rms_xy_m"], rel=0.05)
+    assert [s["v_ref_m_s"] for s in doc["stretches"]] == [pytest.approx(0.3, abs=0.01)]
 
 
 def test_reversed_circle_flown_inside_is_reported(tmp_path) -> None:
