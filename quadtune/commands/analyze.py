@@ -161,6 +161,9 @@ class AnalysisResult:
     flown: Flown | None = None
     requested_window_s: tuple[float, float] | None = None
     config_yaml: str | None = None
+    #: A hover was asked for (no config, a --window or own hover thresholds): the rejected
+    #: hover candidates are worth showing.
+    hover_asked: bool = True
 
     @property
     def damaged(self) -> bool:
@@ -517,7 +520,15 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         flown=flown,
         requested_window_s=window,
         config_yaml=None if e.config is None else _config_yaml(e.config.cfg),
+        hover_asked=_hover_asked(options),
     )
+
+
+def _hover_asked(options: AnalyzeOptions) -> bool:
+    """No config (the log's own analysis, hovers included), a --window or hover thresholds of
+    one's own; not a trajectory analysis with the defaults."""
+    default = seg.HoverThresholds()
+    return options.config is None or options.window_s is not None or options.hover != default
 
 
 def analyze_log(

@@ -395,13 +395,10 @@ def _verify(
     opts: DesignOptions,
 ) -> dict[str, Any]:
     """Simulate the designed config; predicted against simulated numbers."""
-    from quadtune.sim.metrics import tracking
 
     sim, m = _fly(config, overrides, settings)
     t0 = m["steady_window_s"][0]
-    xt = tracking(sim).cross_track_m
-    band = max(opts.rules.settle_fraction * float(abs(xt[0])), opts.rules.tolerance_m)
-    settled = transient.settle_time(sim.log["t_s"], xt, band)
+    settled = m["settle_time_s"]  # simulate's measured settle time (core.transient), the same
     q = sim.log["q_ned_frd"][sim.log["t_s"] >= t0]
     tilt = np.degrees(np.arccos(np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1, 1)))
     sat = _steady_saturation(sim, t0)
@@ -422,7 +419,8 @@ def _verify(
         },
         "settle_time_s": {
             "predicted": result.settle_time_s,
-            "simulated": settled if math.isfinite(settled) else None,
+            "guaranteed": m["settle_time_guaranteed_s"],
+            "simulated": settled,
         },
         "tilt_limit_s": {"predicted": 0.0, "simulated": sat["tilt_limit_s"]},
         "motors_saturated_s": {"predicted": 0.0, "simulated": sat["motors_saturated_s"]},

@@ -45,28 +45,40 @@ def first_order(t_s: ArrayLike, v0: float, alpha: float) -> F64:
     return v0 * np.exp(-alpha * np.asarray(t_s, dtype=float))
 
 
-def settle_time(t_s: ArrayLike, x: ArrayLike, band: float) -> float:
-    """First time after which |x| stays within ``band`` (s); 0 if always inside, inf if never."""
+#: "Settled", the one definition of ``simulate``, ``design --verify`` and ``analyze``: |X| within
+#: max(SETTLE_FRACTION |X(0)|, SETTLE_FLOOR) ...
+SETTLE_FRACTION = 0.05
+#: ... (f units, m, m/s: the design's 2 cm tolerance; a floor below the steady error and the
+#: sensor noise would never be met, and the measured settle time would be the run's length) ...
+SETTLE_FLOOR = 0.02
+#: ... for at least SETTLE_HOLD_S, or to the end of the data [s].
+SETTLE_HOLD_S = 1.0
+
+
+def settle_time(t_s: ArrayLike, x: ArrayLike, band: float, hold_s: float = SETTLE_HOLD_S) -> float:
+    """First time from which |x| stays within ``band`` for ``hold_s`` or to the end of the data
+    (s); 0 if always inside, inf if never."""
     t = np.asarray(t_s, dtype=float)
     outside = np.abs(np.asarray(x, dtype=float)) > band
     if not outside.any():
         return 0.0
-    last = int(np.nonzero(outside)[0][-1])
-    return float(t[last + 1]) if last + 1 < len(t) else float("inf")
-
-
-SETTLE_FRACTION = 0.05  # a deviation has settled once it stays within 5 % of its initial value
-SETTLE_FLOOR = 0.005  # ... or within 0.005 (f units, m, m/s), whichever is larger
+    out_idx = np.flatnonzero(outside)
+    for i in np.flatnonzero(~outside & np.concatenate([[True], outside[:-1]])):
+        k = int(np.searchsorted(out_idx, i))
+        if k == out_idx.size or t[out_idx[k]] - t[i] >= hold_s:
+            return float(t[i])
+    return float("inf")
 
 
 def settle_band(x0: float) -> float:
-    """The settle band of a deviation starting at ``x0``: max(5 % of |x0|, 0.005)."""
+    """The settle band of a deviation starting at ``x0``: max(5 % of |x0|, SETTLE_FLOOR)."""
     return max(SETTLE_FRACTION * abs(x0), SETTLE_FLOOR)
 
 
 def settle_times(series: dict[str, np.ndarray]) -> dict[str, float]:
-    """Settle time (s) of F, Z and V (``series`` with ``t_s``) with :func:`settle_band`, and
-    their maximum under ``max``."""
+    """Settle time (s) of F, Z and V (``series`` with ``t_s``) with :func:`settle_band` and
+    SETTLE_HOLD_S, and their maximum under ``max``: "the measured settle time" wherever it is
+    reported."""
     t = series["t_s"]
     out = {k: settle_time(t, series[k], settle_band(float(series[k][0]))) for k in ("F", "Z", "V")}
     out["max"] = max(out.values())

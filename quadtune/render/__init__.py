@@ -36,4 +36,23 @@ def print_renderables(items: Iterable[RenderableType], min_width: int = PIPE_WID
         if isinstance(item, str):
             out.print(Text(item), soft_wrap=not out.is_terminal)
         else:
+            if not out.is_terminal:
+                _keep_headers(out, item)
             out.print(item)
+
+
+def _keep_headers(out: Console, item: RenderableType) -> None:
+    """Piped, a table's column names are never cut ("significa…"): each column is at least as
+    wide as its name, and the console widens to fit the table's narrowest layout."""
+    from rich.cells import cell_len
+    from rich.measure import Measurement
+    from rich.table import Table
+
+    if not isinstance(item, Table):
+        return
+    for col in item.columns:
+        name = col.header if isinstance(col.header, str) else str(col.header)
+        col.min_width = max(col.min_width or 0, max(map(cell_len, name.splitlines() or [""])))
+    need = Measurement.get(out, out.options.update(max_width=10_000), item).minimum
+    if need > out.width:
+        out.width = need

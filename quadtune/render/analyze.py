@@ -24,7 +24,7 @@ from quadtune.commands.analyze import (
 )
 from quadtune.commands.flown import Guarantee, Lap, Part, StretchPart
 from quadtune.core.frames import EULER_AXES
-from quadtune.core.numbers import finite_or_none
+from quadtune.core.numbers import finite_or_none, fixed
 from quadtune.ulog.segments import HoverCandidate
 
 __all__ = ["result_to_json", "render_text", "text_renderables", "TEXT_WIDTH"]
@@ -280,14 +280,13 @@ def _header(r: AnalysisResult, win: str) -> RenderableType:
         f"  {log.written_by or 'PX4 ' + (log.px4_version or '?')}, {log.duration_s:.1f} s\n"
         f"reference: {r.reference} ({r.reference_source or 'none'}), window {win} s,"
         f" {r.tracking.n_samples} samples kept\n"
-        f"flight (armed & airborne): "
-        + ", ".join(f"{i.t0_s:.1f}..{i.t1_s:.1f} s" for i in r.flight)
+        f"flight (armed & airborne): " + ", ".join(f"{_span(i.t0_s, i.t1_s)} s" for i in r.flight)
     )
     return head
 
 
-def _span(t0: float, t1: float) -> str:
-    return f"{t0:.1f}..{t1:.1f}"
+def _span(t0: float, t1: float, digits: int = 1) -> str:
+    return f"{fixed(t0, digits)}..{fixed(t1, digits)}"
 
 
 def _laps_table(r: AnalysisResult) -> RenderableType:
@@ -361,15 +360,46 @@ def _tracking_table(r: AnalysisResult, win: str) -> RenderableType:
 
     h = r.headline
     if h is not None:
-        name = "steady" if h.name == "steady" else "tracking modes"
+        name = h.name.replace("_", " ")
         t.add_row(*row(f"{name} (headline)", _span(h.t0_s, h.t1_s), h.tracking), style="bold")
     t.add_row(*row("all", win, r.tracking))
     f = r.flown
     if f is not None and f.transient is not None and f.steady is not None:
         tr = f.transient
-        t.add_row(*row("transient", _span(tr.t0_s, tr.t1_s), tr.tracking))
+        if tr.tracking.n_samples:
+            t.add_row(*row("transient", _span(tr.t0_s, tr.t1_s), tr.tracking))
     for s in r.segments:
-        t.add_row(*row(s.mode, f"{s.t0_s:.1f}..{s.t1_s:.1f}", s.tracking))
+        if s.tracking.n_samples:
+            t.add_row(*row(s.mode, _span(s.t0_s, s.t1_s), s.tracking))
+    return t
+
+
+def _params_text(params: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in params.items()) or "-"
+
+
+def _stretch_table(r: AnalysisResult) -> RenderableType:
+    from rich.markup import escape
+    from rich.table import Table
+
+    f = r.flown
+    assert f is not None and f.tracked is not None
+    title = (
+        f"Stretches of the tracked part ({f.tracked.source}"
+        f" {_span(f.tracked.t0_s, f.tracked.t1_s)} s) [m, m/s]; speed error against each v_ref"
+    )
+    t = Table(title=escape(title), title_justify="left")
+    cols = ("stretch", "t [s]", "v_ref", "n", "RMS cross", "RMS alt", "RMS speed", "parameters")
+    for col in cols:
+        left = col in ("stretch", "t [s]", "parameters")
+        t.add_column(escape(col), justify="left" if left else "right", no_wrap=col != "parameters")
+    for p in f.stretches:
+        s, st = p.stretch, p.tracking
+        t.add_row(
+            str(s.index), _span(s.t0_s, s.t1_s), _f(s.v_ref_m_s, 3), str(st.n_samples),
+            _f(st.rms_xy_m, 4), _f(st.rms_z_m, 4), _f(st.rms_speed_m_s, 4),
+            escape(_params_text(s.parameters)),
+        )  # fmt: skip
     return t
 
 
@@ -412,7 +442,7 @@ def _hover_table(r: AnalysisResult) -> RenderableType:
     for seg in r.hover:
         e = seg.static_error_deg
         cells = [f"{_f(c.mean)} ± {_f(c.half_width)}" for c in e] if e else ["-"] * 3
-        h.add_row(f"{seg.t0_s:.1f}..{seg.t1_s:.1f}", seg.source, str(seg.n_samples), *cells)
+        h.add_row(_span(seg.t0_s, seg.t1_s), seg.source, str(seg.n_samples), *cells)
     return h
 
 
@@ -421,13 +451,15 @@ def _candidates(r: AnalysisResult) -> list[RenderableType]:
     from rich.table import Table
     from rich.text import Text
 
+    if not r.hover_asked:
+        return []
     rejected = [c for c in r.candidates if not c.kept]
     if rejected:
         c = Table(title="Rejected hover candidates", title_justify="left")
         c.add_column(escape("t [s]"))
         c.add_column("why")
         for cand in rejected:
-            c.add_row(f"{cand.t0_s:.1f}..{cand.t1_s:.1f}", escape(cand.reason))
+            c.add_row(_span(cand.t0_s, cand.t1_s), escape(cand.reason))
         return [c]
     if not r.hover:
         return [Text("no hover candidate (armed, airborne and slow)")]
@@ -436,8 +468,10 @@ def _candidates(r: AnalysisResult) -> list[RenderableType]:
 
 def text_renderables(r: AnalysisResult) -> list[RenderableType]:
     """Rich renderables: a header, tracking, per-axis, attitude, hover and candidate tables."""
-    win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f}" if r.window_s else "-"
+    win = _span(*r.window_s, digits=2) if r.window_s else "-"
     out: list[RenderableType] = [_header(r, win), _tracking_table(r, win)]
+    if r.flown is not None and len(r.flown.stretches) > 1:
+        out.append(_stretch_table(r))
     if r.flown is not None and r.flown.laps:
         out.append(_laps_table(r))
     if r.flown is not None and r.flown.guarantee is not None:

@@ -1,9 +1,10 @@
 """The ``analyze --html`` report: one self-contained HTML document.
 
-A header (quadtune version, command line, PX4 version, the config, the log's MPC_*, MC_* and
-TRJ_* parameters), then real ``<table>`` elements: the headline, every mode segment and every
-lap in a section of its own, the guaranteed transient, attitude and hover; every plot as an
-embedded PNG under a heading taken from its title. No external links.
+It opens on the summary: the headline, the laps and the guaranteed transient, as real
+``<table>`` elements. Then the stretches, every mode segment with samples in a section of its
+own, attitude and hover, the warnings, every plot as an embedded PNG under a heading taken from
+its title, and last, collapsed, the run (quadtune version, command line, PX4 version), the config
+and the log's MPC_*, MC_* and TRJ_* parameters. No external links, no empty section.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from quadtune.commands.analyze import AnalysisResult
 from quadtune.commands.compare import Comparison
 from quadtune.commands.flown import TrackingStats
 from quadtune.core.frames import EULER_AXES
+from quadtune.core.numbers import fixed
 from quadtune.fileio import atomic_write_bytes
 
 __all__ = ["KEY_PARAM_PREFIXES", "report_html", "write_report"]
@@ -35,6 +37,7 @@ pre { background: #f6f6f6; padding: 1em; overflow-x: auto; font-size: 12px; }
 img { max-width: 100%; border: 1px solid #ddd; }
 .warn { color: #a15c00; }
 details { margin: 0.5em 0; }
+p.lead { font-size: 15px; }
 """
 
 _e = html.escape
@@ -63,14 +66,19 @@ def _table(
 _STAT_HEAD = ("part", "t [s]", "n", "RMS xy", "max xy", "mean xy", "RMS z", "max z", "RMS speed")
 
 
+def _span(t0: float, t1: float, digits: int = 2) -> str:
+    return f"{fixed(t0, digits)}..{fixed(t1, digits)}"
+
+
 def _stat_row(name: str, t0: float, t1: float, s: TrackingStats) -> list[str]:
     return [
-        name, f"{t0:.2f}..{t1:.2f}", str(s.n_samples), _f(s.rms_xy_m), _f(s.max_xy_m),
+        name, _span(t0, t1), str(s.n_samples), _f(s.rms_xy_m), _f(s.max_xy_m),
         _f(s.mean_xy_m), _f(s.rms_z_m), _f(s.max_z_m), _f(s.rms_speed_m_s),
     ]  # fmt: skip
 
 
-def _header(r: AnalysisResult, command_line: str) -> list[str]:
+def _run(r: AnalysisResult, command_line: str) -> list[str]:
+    """The run, the config and the log's key parameters, collapsed, for the end."""
     from quadtune import __version__
 
     log = r.log
@@ -82,24 +90,46 @@ def _header(r: AnalysisResult, command_line: str) -> list[str]:
         ("duration", f"{log.duration_s:.1f} s"),
         ("reference", f"{r.reference} ({r.reference_source or 'none'})"),
     ]
-    parts = [
-        "<header>",
-        f"<h1>quadtune analyze: {_e(log.path.name)}</h1>",
-        _table("Run", ("item", "value"), info, text=True),
+    info += [
+        (f"{name}: PX4 flagged invalid", f"{n} sample(s), left out")
+        for name, n in log.invalid_ignored.items()
     ]
-    params = sorted((k, v) for k, v in log.parameters.items() if k.startswith(KEY_PARAM_PREFIXES))
-    if params:
-        rows = [(k, f"{v:g}") for k, v in params]
-        parts.append(
-            _table("Key parameters of the log (MPC_*, MC_*, TRJ_*)", ("name", "value"), rows)
-        )
-    else:
-        parts.append("<p>The log holds no MPC_*, MC_* or TRJ_* parameter.</p>")
+    parts = [
+        "<section id='run'><h2>Run and parameters</h2>",
+        "<details><summary>Run</summary>",
+        _table("Run", ("item", "value"), info, text=True),
+        "</details>",
+    ]
     if r.config_yaml is not None:
         parts.append("<details><summary>Config (resolved)</summary>")
         parts.append(f"<pre>{_e(r.config_yaml)}</pre></details>")
-    parts.append("</header>")
+    params = sorted((k, v) for k, v in log.parameters.items() if k.startswith(KEY_PARAM_PREFIXES))
+    if params:
+        rows = [(k, f"{v:g}") for k, v in params]
+        parts.append(f"<details><summary>Key parameters of the log ({len(rows)})</summary>")
+        parts.append(
+            _table("Key parameters of the log (MPC_*, MC_*, TRJ_*)", ("name", "value"), rows)
+        )
+        parts.append("</details>")
+    else:
+        parts.append("<p>The log holds no MPC_*, MC_* or TRJ_* parameter.</p>")
+    parts.append("</section>")
     return parts
+
+
+def _lead(r: AnalysisResult) -> str:
+    """One sentence under the title: the log, PX4 and the headline's RMS."""
+    log = r.log
+    who = log.written_by or f"PX4 {log.px4_version or 'unknown'}"
+    text = f"{log.path.name}, {who}, {log.duration_s:.1f} s."
+    h = r.headline
+    if h is not None:
+        what = "cross-track" if r.reference == "config" else "horizontal"
+        text += (
+            f" Headline ({h.name.replace('_', ' ')}, {_span(h.t0_s, h.t1_s, 1)} s):"
+            f" RMS {what} {_f(h.tracking.rms_xy_m)} m, RMS vertical {_f(h.tracking.rms_z_m)} m."
+        )
+    return f"<p class='lead'>{_e(text)}</p>"
 
 
 def _summary(r: AnalysisResult) -> list[str]:
@@ -110,17 +140,21 @@ def _summary(r: AnalysisResult) -> list[str]:
     if r.window_s is not None:
         rows.append(_stat_row("all", r.window_s[0], r.window_s[1], r.tracking))
     f = r.flown
-    if f is not None and f.transient is not None:
+    if f is not None and f.transient is not None and f.steady is not None:
         tr = f.transient
-        rows.append(_stat_row("transient", tr.t0_s, tr.t1_s, tr.tracking))
+        if tr.tracking.n_samples:
+            rows.append(_stat_row("transient", tr.t0_s, tr.t1_s, tr.tracking))
     unit = (
         "cross-track (+ outside / left), altitude, speed" if r.reference == "config" else "x-y, z"
     )
-    return [
-        "<section><h2>Summary</h2>",
-        _table(f"Tracking error [m, m/s]: {unit}", _STAT_HEAD, rows),
-        "</section>",
-    ]
+    out = ["<section id='summary'><h2>Summary</h2>", _lead(r)]
+    if f is not None and f.tracked is not None:
+        t = f.tracked
+        out.append(
+            f"<p>Tracked part ({_e(t.source)}): {_span(t.t0_s, t.t1_s)} s in {_e(f.mode)}.</p>"
+        )
+    out.append(_table(f"Tracking error [m, m/s]: {unit}", _STAT_HEAD, rows))
+    return [*out, *_laps(r), *_guarantee(r), "</section>"]
 
 
 def _guarantee(r: AnalysisResult) -> list[str]:
@@ -136,26 +170,26 @@ def _guarantee(r: AnalysisResult) -> list[str]:
         f"{f.mode} from {g.t0_s:.2f} s; band {f.band_m[0]:.3g} m cross-track, {f.band_m[1]:.3g} m"
         f" altitude; {f.band_exits} exits after settling; direction flown: {f.direction.flown}"
     )
-    head = ("deviation", "X(0)", "settle [s]", "guaranteed settle [s]", "max gap")
-    return [
-        "<section><h2>Transient against the guarantee</h2>",
-        _table(cap, head, rows),
-        "</section>",
-    ]
+    head = ("deviation", "X(0)", "measured settle time [s]", "guaranteed [s]", "max gap")
+    return ["<h3>Transient against the guarantee</h3>", _table(cap, head, rows)]
 
 
 def _segments(r: AnalysisResult) -> list[str]:
+    used = [s for s in r.segments if s.tracking.n_samples or (s.attitude and s.attitude.n_samples)]
+    if not used:
+        return []
     out = ["<section><h2>Flight modes</h2>"]
-    for s in r.segments:
-        out.append(f"<section><h3>{_e(s.mode)} {s.t0_s:.1f}..{s.t1_s:.1f} s</h3>")
-        out.append(
-            _table(
-                f"{s.mode}: tracking error",
-                _STAT_HEAD,
-                [_stat_row(s.mode, s.t0_s, s.t1_s, s.tracking)],
+    for s in used:
+        out.append(f"<section><h3>{_e(s.mode)} {_span(s.t0_s, s.t1_s, 1)} s</h3>")
+        if s.tracking.n_samples:
+            out.append(
+                _table(
+                    f"{s.mode}: tracking error",
+                    _STAT_HEAD,
+                    [_stat_row(s.mode, s.t0_s, s.t1_s, s.tracking)],
+                )
             )
-        )
-        if s.attitude is not None:
+        if s.attitude is not None and s.attitude.n_samples:
             a = s.attitude
             rows = [
                 [ax, _f(a.mean_deg[k], 3), _f(a.rms_deg[k], 3), _f(a.max_deg[k], 3)]
@@ -177,22 +211,38 @@ def _laps(r: AnalysisResult) -> list[str]:
     f = r.flown
     if f is None or not f.laps:
         return []
-    out = [f"<section><h2>Laps ({sum(lap.complete for lap in f.laps)} complete)</h2>"]
+    rows = []
     for lap in f.laps:
         state = ("complete" if lap.complete else "partial") + (
             "" if lap.steady else ", starts in the transient"
         )
-        out.append(f"<section><h3>Lap {lap.index} ({state})</h3>")
-        out.append(
-            _table(
-                f"Lap {lap.index}",
-                _STAT_HEAD,
-                [_stat_row(f"lap {lap.index}", lap.t0_s, lap.t1_s, lap.tracking)],
-            )
-        )
-        out.append("</section>")
-    out.append("</section>")
-    return out
+        rows.append([*_stat_row(f"lap {lap.index}", lap.t0_s, lap.t1_s, lap.tracking), state])
+    n = sum(lap.complete for lap in f.laps)
+    return [
+        f"<h3>Laps ({n} complete)</h3>",
+        _table(f"Laps from the tracked part's start ({n} complete)", (*_STAT_HEAD, "lap"), rows),
+    ]
+
+
+def _stretches(r: AnalysisResult) -> list[str]:
+    f = r.flown
+    if f is None or len(f.stretches) < 2:
+        return []
+    rows = []
+    for p in f.stretches:
+        s = p.stretch
+        params = ", ".join(f"{k}={v:g}" for k, v in s.parameters.items()) or "-"
+        row = _stat_row(f"stretch {s.index}", s.t0_s, s.t1_s, p.tracking)
+        rows.append([*row, _f(s.v_ref_m_s, 3), params])
+    return [
+        "<section><h2>Stretches</h2>",
+        _table(
+            "One reference each: speed error against its own v_ref [m, m/s]",
+            (*_STAT_HEAD, "v_ref [m/s]", "parameters changed"),
+            rows,
+        ),
+        "</section>",
+    ]
 
 
 def _attitude_hover(r: AnalysisResult) -> list[str]:
@@ -205,7 +255,11 @@ def _attitude_hover(r: AnalysisResult) -> list[str]:
         ]
         out += [
             "<section><h2>Attitude</h2>",
-            _table("Setpoint - actual [deg], kept samples", ("axis", "mean", "RMS", "max"), rows),
+            _table(
+                "Attitude error E = actual - setpoint [deg], kept samples",
+                ("axis", "mean", "RMS", "max"),
+                rows,
+            ),
             "</section>",
         ]
     if r.hover:
@@ -213,7 +267,7 @@ def _attitude_hover(r: AnalysisResult) -> list[str]:
         for h in r.hover:
             e = h.static_error_deg
             cells = [f"{c.mean:.3f} ± {c.half_width:.3f}" for c in e] if e else ["-"] * 3
-            rows.append([f"{h.t0_s:.1f}..{h.t1_s:.1f}", h.source, str(h.n_samples), *cells])
+            rows.append([_span(h.t0_s, h.t1_s, 1), h.source, str(h.n_samples), *cells])
         out += [
             "<section><h2>Hover segments</h2>",
             _table(
@@ -271,20 +325,19 @@ def report_html(
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
-        *_header(r, command_line),
+        f"<header><h1>{_e(title)}</h1></header>",
         "<main>",
         *_summary(r),
-        *_guarantee(r),
-        *_laps(r),
+        *_stretches(r),
+        *_comparison(comparison),
         *_segments(r),
         *_attitude_hover(r),
-        *_comparison(comparison),
     ]
     if r.warnings:
         parts.append("<section><h2>Warnings</h2><ul>")
         parts += [f"<li class='warn'>{_e(w)}</li>" for w in r.warnings]
         parts.append("</ul></section>")
-    parts += [*_plots(pngs, titles), "</main></body></html>\n"]
+    parts += [*_plots(pngs, titles), *_run(r, command_line), "</main></body></html>\n"]
     return "\n".join(parts)
 
 

@@ -36,6 +36,9 @@ window.addEventListener('load', () => {
                                       && t.querySelector('td')).length,
     table_display: [...new Set(tables.map(t => getComputedStyle(t).display))],
     h2: [...document.querySelectorAll('h2')].map(h => h.textContent),
+    summary_top: document.getElementById('summary').getBoundingClientRect().top,
+    guarantee_bottom: [...document.querySelectorAll('#summary table')].pop()
+                        .getBoundingClientRect().bottom,
     height: document.body.scrollHeight,
   };
   const pre = document.createElement('pre');
@@ -86,11 +89,20 @@ def test_report_structure(report) -> None:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
         assert img["alt"] and "_" not in img["alt"]  # a title, not a file name
-    header = text.split("</header>", 1)[0]
-    for needle in (f">{__version__}<", "quadtune analyze", "v1.15", "MPC_XY_VEL_MAX", "k_f:"):
-        assert needle in header, needle
-    for h3 in ("Lap 1 (complete, starts in the transient)", "Lap 3 (complete)", "OFFBOARD 6.0"):
+    assert "quadtune analyze" in text.split("</header>", 1)[0]
+    # the run and the parameters come last, collapsed, after the plots
+    run = text.split("<section id='run'>", 1)[1]
+    assert text.index("<section id='run'>") > text.index("<h2>Plots</h2>")
+    for needle in (f">{__version__}<", "v1.15", "MPC_XY_VEL_MAX", "k_f:"):
+        assert needle in run, needle
+    assert run.count("<details>") == 3
+    for h3 in ("Laps (3 complete)", "Transient against the guarantee", "OFFBOARD 6.0"):
         assert f"<h3>{h3}" in text
+    assert "complete, starts in the transient" not in text  # the laps start on the trajectory
+    # one sign convention, labelled as the values are; no -0.0, no empty section
+    assert "Setpoint - actual" not in text and "E = actual - setpoint" in text
+    assert not re.search(r"[>( ]-0\.0+\b(?!\d)", text)
+    assert "<td>0</td><td>-</td>" not in text  # no 0-sample row
 
 
 def test_report_renders_in_headless_chromium(report, tmp_path) -> None:
@@ -105,7 +117,8 @@ def test_report_renders_in_headless_chromium(report, tmp_path) -> None:
         f"--user-data-dir={tmp_path / 'p'}",
     ]
     dom = subprocess.run(
-        [*common, "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+        [*common, "--window-size=1200,900", "--virtual-time-budget=10000", "--dump-dom",
+         page.as_uri()],
         capture_output=True, text=True, timeout=120, check=True,
     ).stdout  # fmt: skip
     found = re.search(r'<pre id="qt-check">(.*?)</pre>', dom, re.S)
@@ -114,11 +127,14 @@ def test_report_renders_in_headless_chromium(report, tmp_path) -> None:
     assert seen["images"] == 7 and seen["broken"] == []
     assert seen["tables"] == seen["tables_with_cells"] >= 10
     assert seen["table_display"] == ["table"]
-    assert seen["h2"][:3] == ["Summary", "Transient against the guarantee", "Laps (3 complete)"]
+    assert seen["h2"][0] == "Summary" and seen["h2"][-1] == "Run and parameters"
     assert "Plots" in seen["h2"] and seen["height"] > 3000
+    # the first screen (1200 x 900) is the summary: headline, laps and guarantee
+    assert seen["summary_top"] < 200 and seen["guarantee_bottom"] < 900, seen
     shot = tmp_path / "shot.png"
     subprocess.run(
-        [*common, "--window-size=1200,2000", f"--screenshot={shot}", report.as_uri()],
+        [*common, "--window-size=1200,900", f"--screenshot={shot}", report.as_uri()],
         capture_output=True, timeout=120, check=True,
     )  # fmt: skip
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+    shutil.copy(shot, report.parent / "first_screen.png")  # kept beside the report to look at
