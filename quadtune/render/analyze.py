@@ -195,6 +195,7 @@ def _log_json(r: AnalysisResult) -> dict[str, Any]:
         "truncated": log.truncated,
         "corrupt": log.corrupt,
         "sources": log.sources,
+        "invalid_samples_ignored": dict(log.invalid_ignored),
         "instances": {
             k: {"used": used, "available": list(ids)} for k, (used, ids) in log.instances.items()
         },

@@ -191,7 +191,8 @@ def test_json_schema(ulog_samples):
                 "warnings"):  # fmt: skip
         assert key in doc
     assert doc["schema"] == "quadtune.analyze/1"
-    assert [s["mode"] for s in doc["segments"]] == ["POSCTL", "OFFBOARD", "POSCTL"]
+    # armed in POSCTL; the POSCTL PX4 reports after disarming is no segment
+    assert [s["mode"] for s in doc["segments"]] == ["POSCTL", "OFFBOARD"]
     off = doc["segments"][1]
     assert off["n_samples"] == doc["n_samples"]  # every kept sample is in OFFBOARD
     assert off["axes"]["z"]["rms_m"] == pytest.approx(doc["axes"]["z"]["rms_m"], rel=1e-12)
