@@ -47,6 +47,7 @@ from quadtune.core import frames
 from quadtune.core.errors import ConfigError, LogError
 from quadtune.estimate.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
+from quadtune.ulog.battery import BatteryState, battery_state
 from quadtune.ulog.reader import FlightLog, load_flight
 
 __all__ = [
@@ -164,6 +165,7 @@ class AnalysisResult:
     #: A hover was asked for (no config, a --window or own hover thresholds): the rejected
     #: hover candidates are worth showing.
     hover_asked: bool = True
+    battery: BatteryState | None = None
 
     @property
     def damaged(self) -> bool:
@@ -497,6 +499,9 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
     att = _attitude_series(log, options.window_s)
     if att is None:
         warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
+    battery = battery_state(log, options.window_s)
+    if battery is not None and battery.problem:
+        warnings.append(f"{log.path}: {battery.problem}; the numbers may reflect it")
     hover, cands = _hover(log, att, options)
     headline, flown = _headline(log, e, options, warnings)
     t, kept, window = log.pos_ned_m.t_s, e.kept, options.window_s
@@ -521,6 +526,7 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         requested_window_s=window,
         config_yaml=None if e.config is None else _config_yaml(e.config.cfg),
         hover_asked=_hover_asked(options),
+        battery=battery,
     )
 
 

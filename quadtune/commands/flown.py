@@ -426,14 +426,18 @@ def flown_part(
     prog_all = lap_progress_m(arc, curve.length_m, closed_curve, sign)
     _, v_ref = MovementField(cfg.movement).refs(pos_ned_m[:, 0], pos_ned_m[:, 1])
     speed_flown = -(speed + v_ref) - v_ref  # tangential speed the other way round, minus v_ref
+    commanded = tracked is not None and tracked.source == "setpoint"
+    net = float(tracked.progress_m[-1]) if commanded and tracked.progress_m.size else None
     direction = _direction(
-        cfg.movement.direction, float(prog_all[-1]), curve.length_m, closed_curve, speed_flown[sel]
-    )
+        cfg.movement.direction, float(prog_all[-1]) if net is None else net, curve.length_m,
+        closed_curve, speed_flown[sel],
+    )  # fmt: skip
     i_steady = _steady_start(t_s, sel, band, opts.hold_s)
     idx = np.flatnonzero(sel)
     t_last = float(t_s[idx[-1]])
     ts0 = math.inf if i_steady is None else float(t_s[i_steady])
-    tr = Part("transient", t0, min(ts0, t_last), tracking_stats(err, speed, sel & (t_s < ts0)))
+    t_first = float(t_s[idx[0]])
+    tr = Part("transient", t_first, min(ts0, t_last), tracking_stats(err, speed, sel & (t_s < ts0)))
     steady = None
     if i_steady is not None:
         steady = Part("steady", ts0, t_last, tracking_stats(err, speed, sel & (t_s >= ts0)))
@@ -441,7 +445,7 @@ def flown_part(
     laps: tuple[Lap, ...] = ()
     if closed_curve:
         p = prog_all
-        if tracked is not None and tracked.source == "setpoint" and tracked.progress_t_s.size:
+        if commanded and tracked is not None and tracked.progress_t_s.size:
             p = np.interp(t_s[idx], tracked.progress_t_s, tracked.progress_m)
         p = -p if direction.flown == "reversed" else p
         laps = _laps(t_s, idx, p, curve.length_m, err, speed, ts0)

@@ -161,7 +161,8 @@ def _from_setpoint(
     if run is None:
         return None
     i0, i1 = _motion_edges(np.diff(progress) > _STILL_M, *run)
-    return float(t[i0]), float(t[i1])
+    # the first setpoint that has moved; the first of all when it never stood still
+    return float(t[i0 + 1 if i0 > 0 else 0]), float(t[i1])
 
 
 #: A setpoint step along the curve of no more than this is the reference standing still [m]
@@ -170,8 +171,8 @@ _STILL_M = 0.0
 
 
 def _motion_edges(step: np.ndarray, i0: int, i1: int) -> tuple[int, int]:
-    """A run's ends moved onto where the reference starts and stops moving: the last sample
-    before its first step along the curve and the sample after its last (``step[k]``: it
+    """A run's ends moved onto where the reference starts and stops moving: the sample its
+    first step along the curve leaves and the sample its last step reaches (``step[k]``: it
     moved from sample k to k + 1)."""
     while i0 > 0 and step[i0 - 1]:
         i0 -= 1

@@ -442,6 +442,18 @@ def _predicted_hover_thrust(
     return predicted
 
 
+def _check_battery(log: FlightLog, window: tuple[float, float]) -> None:
+    """A hover on a browning-out battery (0 V, or a critical warning) is no trim evidence."""
+    from quadtune.ulog.battery import battery_state
+
+    b = battery_state(log, window)
+    if b is not None and b.problem:
+        raise NoFlightError(
+            f"{log.path}: refusing the hover {window[0]:.2f}..{window[1]:.2f} s: {b.problem};"
+            " the thrust and torque of a failing supply are not the vehicle's trim"
+        )
+
+
 def run_trim(
     log_path: Path | str,
     config_path: Path | str | None = None,
@@ -470,6 +482,7 @@ def run_trim(
         )
     chosen, cands, window_source = pick_window(log, options)
     window = (chosen.t0_s, chosen.t1_s)
+    _check_battery(log, window)
 
     if log.q_att is None or len(log.q_att) == 0:
         raise MissingTopicError(f"{log_path}: topic 'vehicle_attitude' (q) is missing")

@@ -184,6 +184,20 @@ def _attitude_json(a: AttitudeStats | None) -> dict[str, Any] | None:
     }
 
 
+def _battery_json(r: AnalysisResult) -> dict[str, Any] | None:
+    b = r.battery
+    if b is None:
+        return None
+    return {
+        "n_samples": b.n_samples,
+        "min_v": _num(b.min_v),
+        "max_v": _num(b.max_v),
+        "n_brownout": b.n_brownout,
+        "worst_warning": b.worst_warning,
+        "problem": b.problem,
+    }
+
+
 def _log_json(r: AnalysisResult) -> dict[str, Any]:
     log = r.log
     return {
@@ -196,6 +210,7 @@ def _log_json(r: AnalysisResult) -> dict[str, Any]:
         "corrupt": log.corrupt,
         "sources": log.sources,
         "invalid_samples_ignored": dict(log.invalid_ignored),
+        "battery": _battery_json(r),
         "instances": {
             k: {"used": used, "available": list(ids)} for k, (used, ids) in log.instances.items()
         },

@@ -63,6 +63,7 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "vehicle_rates_setpoint",
     "actuator_motors",
     "trajectory_law",
+    "battery_status",
 )
 
 #: Samples further than this outside the bulk of the log are absurd [s] (at least).
@@ -115,6 +116,9 @@ class FlightLog:
     #: ``fly``'s own law topic: engaged (0/1) and v_ref [m/s] (None in other logs).
     law_engaged: Series | None = None
     law_v_ref_m_s: Series | None = None
+    #: ``battery_status`` voltage_v [V] and warning (a state).
+    battery_v: Series | None = None
+    battery_warning: Series | None = None
     #: Parameters changed during the log: (t_s, name, value), in time order.
     parameter_changes: tuple[tuple[float, str, float], ...] = ()
 
@@ -147,6 +151,8 @@ _SIGNALS = (
     "motors_norm",
     "law_engaged",
     "law_v_ref_m_s",
+    "battery_v",
+    "battery_warning",
 )
 
 
@@ -376,6 +382,8 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "motors_norm": (_Variant("actuator_motors", tuple(f"control[{i}]" for i in range(4))),),
     "law_engaged": (_Variant("trajectory_law", ("engaged",)),),
     "law_v_ref_m_s": (_Variant("trajectory_law", ("v_ref_m_s",)),),
+    "battery_v": (_Variant("battery_status", ("voltage_v",)),),
+    "battery_warning": (_Variant("battery_status", ("warning",)),),
 }
 
 #: Signals kept as integer states rather than floats.
