@@ -1,4 +1,5 @@
-"""``quadtune analyze`` over many logs: one pandas table, one row per log and per mode segment.
+"""``quadtune analyze`` over many logs: one pandas table, one row per log (per constant-reference
+stretch when a log has several) and per mode segment.
 
 Logs go through the project's executor (:func:`quadtune.parallel.map_chunks`): locally a private
 Dask cluster of single-threaded worker processes (pyulog's parsing holds the GIL, so threads
@@ -10,12 +11,13 @@ its error; the run goes on.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadtune.commands.analyze import AnalysisResult, AnalyzeOptions, TrackingStats, analyze_log
+from quadtune.commands.tracked import Stretch
 from quadtune.core.errors import LogError, QuadtuneError
 
 if TYPE_CHECKING:
@@ -39,6 +41,9 @@ COLUMNS = (
     "rms_speed_m_s",
     "max_speed_m_s",
     "laps",
+    "stretch",
+    "v_ref_m_s",
+    "parameters",
     "px4_version",
     "duration_s",
     "damaged",
@@ -73,6 +78,18 @@ def _stats_row(s: TrackingStats) -> dict[str, Any]:
     }
 
 
+def _params(params: Mapping[str, float]) -> str | None:
+    return " ".join(f"{k}={v:g}" for k, v in params.items()) or None
+
+
+def _stretch_row(head: dict[str, Any], s: Stretch, stats: TrackingStats) -> dict[str, Any]:
+    return {
+        **head, "segment": f"stretch {s.index}", "t0_s": s.t0_s, "t1_s": s.t1_s,
+        "stretch": s.index, "v_ref_m_s": s.v_ref_m_s, "parameters": _params(s.parameters),
+        **_stats_row(stats),
+    }  # fmt: skip
+
+
 def _result_rows(path: Path, r: AnalysisResult) -> list[dict[str, Any]]:
     common = {
         "file": str(path),
@@ -83,11 +100,18 @@ def _result_rows(path: Path, r: AnalysisResult) -> list[dict[str, Any]]:
     h = r.headline
     laps = sum(1 for lap in r.flown.laps if lap.complete) if r.flown is not None else 0
     head: dict[str, Any] = {**common, "is_segment": False, "laps": laps, "error": None}
-    if h is None:
+    stretches = r.flown.stretches if r.flown is not None else ()
+    if len(stretches) > 1:  # one row per constant-reference stretch
+        rows = [_stretch_row(head, p.stretch, p.tracking) for p in stretches]
+    elif h is None:
         head.update(segment=None, t0_s=math.nan, t1_s=math.nan, **_stats_row(r.tracking))
+        rows = [head]
     else:
         head.update(segment=h.name, t0_s=h.t0_s, t1_s=h.t1_s, **_stats_row(h.tracking))
-    rows = [head]
+        if stretches:
+            s = stretches[0].stretch
+            head.update(stretch=s.index, v_ref_m_s=s.v_ref_m_s, parameters=_params(s.parameters))
+        rows = [head]
     for s in r.segments:
         rows.append(
             {**common, "is_segment": True, "segment": s.mode, "t0_s": s.t0_s, "t1_s": s.t1_s,

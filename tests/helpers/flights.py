@@ -141,8 +141,11 @@ def write_synthetic_flight(
     return path
 
 
-def write_trim_hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: float = 20.0) -> Path:
-    """A steady PX4-v1.16-like hover (armed, airborne, still, 50 Hz), minus the ``omit`` topics.
+def write_trim_hover_log(
+    path: Path, omit: tuple[str, ...] = (), duration_s: float = 20.0, extra: tuple = ()
+) -> Path:
+    """A steady PX4-v1.16-like hover (armed, airborne, still, 50 Hz), minus the ``omit`` topics,
+    plus the ``extra`` ones (``TopicData``).
 
     The attitude reference is 0.01 rad above the actual pitch and the torque setpoint averages
     (0, 0.01, 0), so method A and method B both have a known answer.
@@ -185,7 +188,7 @@ def write_trim_hover_log(path: Path, omit: tuple[str, ...] = (), duration_s: flo
         topic("vehicle_status", {"timestamp": ts2, "arming_state": np.full(t2.size, 2, np.uint8)})
     )
     topics.append(topic("vehicle_land_detected", {"timestamp": ts2}))
-    topics = [t for t in topics if t.name not in omit]
+    topics = [t for t in topics if t.name not in omit] + list(extra)
     write_ulog(path, topics, start_timestamp_us=start, info={"sys_name": "PX4"})
     return path
 

@@ -1,0 +1,177 @@
+"""analyze on real stock-PX4 SIH circle flights with known commanded windows (tests/data/px4_sih):
+the tracked part from the setpoints, laps from the trajectory's start, a headline equal to the
+RMS over the commanded laps, one row per constant-reference stretch, and the log's own state
+(invalid estimator samples, nav_state after disarm, a browning-out battery)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from helpers.flights import write_trim_hover_log
+from helpers.samples import V115
+from typer.testing import CliRunner
+
+from quadtune.cli import app
+from quadtune.commands.analyze import AnalyzeOptions, analyze_log
+from quadtune.core.numbers import fixed
+from quadtune.render.analyze import render_text, result_to_json
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO / "tests" / "data" / "px4_sih"
+CIRCLE = REPO / "configs" / "thesis_circle.yaml"
+FLIGHTS = ("sih_circle_v0p3", "sih_circle_v1p5", "sih_circle_v0p3_to0p6")
+runner = CliRunner()
+
+
+def _sidecar(name: str) -> dict:
+    return json.loads((DATA / f"{name}.json").read_text(encoding="utf-8"))
+
+
+def _windows(name: str) -> dict[str, tuple[float, float]]:
+    return {w["name"]: (w["t0_s"], w["t1_s"]) for w in _sidecar(name)["windows"]}
+
+
+def _laps(name: str) -> list[tuple[float, float]]:
+    return [v for k, v in _windows(name).items() if k.startswith("lap")]
+
+
+def _options(name: str, **kw) -> AnalyzeOptions:
+    side = _sidecar(name)
+    overrides = (
+        f"movement.direction={side['direction']}",
+        f"movement.v_ref_m_s={side['v_ref_m_s']}",
+    )
+    return AnalyzeOptions(config=CIRCLE, overrides=overrides, **kw)
+
+
+@pytest.fixture(scope="module")
+def docs() -> dict[str, dict]:
+    return {n: result_to_json(analyze_log(DATA / f"{n}.ulg", _options(n))) for n in FLIGHTS}
+
+
+@pytest.mark.parametrize("name", FLIGHTS)
+def test_laps_start_at_the_commanded_start_and_the_headline_is_the_commanded_laps(
+    docs, name
+) -> None:
+    doc = docs[name]
+    commanded = _laps(name)
+    assert doc["tracked"]["source"] == "setpoint"
+    laps = doc["laps"]
+    assert len(laps) == len(commanded) and all(lap["complete"] for lap in laps)
+    for lap, (t0, _) in zip(laps, commanded, strict=True):
+        assert lap["window_s"][0] == pytest.approx(t0, abs=0.5)
+    window = (commanded[0][0], commanded[-1][1])
+    by_hand = result_to_json(analyze_log(DATA / f"{name}.ulg", _options(name, window_s=window)))
+    head = doc["headline"]
+    assert head["rms_xy_m"] == pytest.approx(by_hand["rms_xy_m"], rel=0.05)
+    assert head["rms_z_m"] == pytest.approx(by_hand["rms_z_m"], rel=0.05)
+    # take-off, transit, the holds and the landing are never in it
+    w = _windows(name)
+    h0, h1 = head["window_s"]
+    assert h0 >= w["hold_start"][1] - 0.05 and h1 <= w["hold_end"][0] + 0.05
+
+
+def test_the_fast_flight_never_settles_and_its_headline_is_inside_the_commanded_laps(docs):
+    name = "sih_circle_v1p5"
+    doc = docs[name]
+    commanded = _laps(name)
+    assert doc["steady"] is None and doc["headline"]["part"] == "tracked"
+    h0, h1 = doc["headline"]["window_s"]
+    assert commanded[0][0] <= h0 < h1 <= commanded[-1][1]
+    # the vehicle cuts across the circle: the direction is the commanded one, not "reversed"
+    assert doc["direction"]["flown"] == "as_configured"
+    assert any("the whole tracked part" in w for w in doc["warnings"])
+
+
+def test_a_speed_step_gives_one_stretch_per_speed(docs, tmp_path) -> None:
+    name = "sih_circle_v0p3_to0p6"
+    stretches = docs[name]["stretches"]
+    assert [s["v_ref_m_s"] for s in stretches] == [
+        pytest.approx(0.3, abs=0.01),
+        pytest.approx(0.6, abs=0.01),
+    ]
+    step = _windows(name)["lap3"][0]
+    assert stretches[1]["window_s"][0] == pytest.approx(step, abs=0.5)
+    # against its own v_ref the speed error of each stretch is small
+    assert all(s["rms_speed_m_s"] < 0.2 for s in stretches)
+    csv = tmp_path / "t.csv"
+    args = ["analyze", str(DATA / f"{name}.ulg"), str(DATA / "sih_circle_v0p3.ulg"), "-c"]
+    args += [str(CIRCLE), "--set", "movement.direction=cw", "--jobs", "1", "--csv", str(csv)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    table = pd.read_csv(csv)
+    heads = table[~table["is_segment"]]
+    assert list(heads["segment"]) == ["stretch 1", "stretch 2", "tracked"]
+    assert list(heads["v_ref_m_s"].round(2)) == [0.3, 0.6, 0.3]
+
+
+@pytest.mark.parametrize("name", FLIGHTS)
+def test_the_logs_own_state_is_taken_honestly(name) -> None:
+    r = analyze_log(DATA / f"{name}.ulg", _options(name))
+    # PX4 reads OFFBOARD again after AUTO_LAND and disarm: no segment, none of zero length
+    assert [s.mode for s in r.segments] == ["OFFBOARD", "AUTO_LAND"]
+    assert all(s.t1_s > s.t0_s for s in r.segments)
+    assert not any("impossible values" in w for w in r.warnings)
+    assert r.log.px4_version == "git a70a5583"  # a dev build, named by its git hash
+    assert r.battery is not None and r.battery.problem is None and r.battery.min_v > 10
+    text = render_text(r)
+    assert "Rejected hover candidates" not in text  # no hover was asked for
+    assert not re.search(r"-0\.0+(?![0-9])", text)  # no -0.0
+
+
+def test_invalid_estimator_samples_are_counted_not_warned(ulog_samples) -> None:
+    r = analyze_log(ulog_samples / V115)
+    assert not any("impossible values" in w for w in r.warnings)
+    assert r.log.invalid_ignored == {"hover_thrust_est": 19}
+    assert result_to_json(r)["log"]["invalid_samples_ignored"] == {"hover_thrust_est": 19}
+    assert np.isfinite(r.log.hover_thrust_est.values).all()
+
+
+def _battery(ts_us: np.ndarray, volts: np.ndarray):
+    from quadtune.ulog.writer import TopicData
+
+    fields = (("uint64_t", "timestamp"), ("float", "voltage_v"), ("uint8_t", "warning"))
+    cols = {
+        "timestamp": ts_us,
+        "voltage_v": volts.astype(np.float32),
+        "warning": np.zeros(ts_us.size, np.uint8),
+    }
+    return TopicData("battery_status", fields, cols)
+
+
+def test_a_battery_at_0_v_is_reported_and_trim_refuses_the_hover(tmp_path) -> None:
+    ts = (1_000_000 + np.arange(0, 20.0, 0.5) * 1e6).astype(np.uint64)
+    log = write_trim_hover_log(tmp_path / "brownout.ulg", extra=(_battery(ts, np.zeros(ts.size)),))
+    r = analyze_log(log)
+    assert r.battery is not None and r.battery.n_brownout == ts.size
+    assert any("0.5 V or less" in w for w in r.warnings)
+    res = runner.invoke(app, ["trim", str(log)])
+    assert res.exit_code == 7
+    (line,) = res.stderr.splitlines()
+    assert line.startswith("error:") and "refusing the hover" in line and "brownout" in line
+    ok = write_trim_hover_log(tmp_path / "ok.ulg", extra=(_battery(ts, np.full(ts.size, 16.0)),))
+    assert runner.invoke(app, ["trim", str(ok)]).exit_code == 0
+
+
+def test_fixed_never_writes_minus_zero() -> None:
+    assert fixed(-0.04) == "0.0" and fixed(-0.06) == "-0.1" and fixed(float("nan")) == "-"
+
+
+def test_piped_tables_keep_their_column_names(capsys) -> None:
+    from rich.table import Table
+
+    from quadtune.render import print_renderables
+
+    t = Table()
+    names = [f"significant column {i}" for i in range(12)]
+    for n in names:
+        t.add_column(n)
+    t.add_row(*map(str, range(12)))
+    print_renderables([t])
+    out = capsys.readouterr().out
+    assert all(n in out for n in names) and "…" not in out
