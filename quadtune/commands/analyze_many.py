@@ -109,8 +109,10 @@ def _result_rows(path: Path, r: AnalysisResult) -> list[dict[str, Any]]:
     else:
         head.update(segment=h.name, t0_s=h.t0_s, t1_s=h.t1_s, **_stats_row(h.tracking))
         if stretches:
-            s = stretches[0].stretch
-            head.update(stretch=s.index, v_ref_m_s=s.v_ref_m_s, parameters=_params(s.parameters))
+            one = stretches[0].stretch
+            head.update(
+                stretch=one.index, v_ref_m_s=one.v_ref_m_s, parameters=_params(one.parameters)
+            )
         rows = [head]
     for s in r.segments:
         rows.append(

@@ -427,7 +427,9 @@ def flown_part(
     _, v_ref = MovementField(cfg.movement).refs(pos_ned_m[:, 0], pos_ned_m[:, 1])
     speed_flown = -(speed + v_ref) - v_ref  # tangential speed the other way round, minus v_ref
     commanded = tracked is not None and tracked.source == "setpoint"
-    net = float(tracked.progress_m[-1]) if commanded and tracked.progress_m.size else None
+    net = None
+    if tracked is not None and commanded and tracked.progress_m.size:
+        net = float(tracked.progress_m[-1])
     direction = _direction(
         cfg.movement.direction, float(prog_all[-1]) if net is None else net, curve.length_m,
         closed_curve, speed_flown[sel],
@@ -449,7 +451,7 @@ def flown_part(
             p = np.interp(t_s[idx], tracked.progress_t_s, tracked.progress_m)
         p = -p if direction.flown == "reversed" else p
         laps = _laps(t_s, idx, p, curve.length_m, err, speed, ts0)
-    stretches = ()
+    stretches: tuple[StretchPart, ...] = ()
     if tracked is not None:
         stretches = _stretch_parts(tracked, t_s, sel, err, speed + v_ref)
     return Flown(
