@@ -121,26 +121,58 @@ def _direction_arrows(ax: Any, r: AnalysisResult, n: int = 8) -> None:
                     arrowprops={"arrowstyle": "-|>", "color": _FLOWN, "lw": 1.2})  # fmt: skip
 
 
-def _map_view(ax: Any, r: AnalysisResult, cmd: np.ndarray | None) -> None:
-    """Limits around the headline part and the commanded path (landing drift out of view)."""
-    tr = r.track
-    pts = [tr.pos_ned_m[_headline_mask(r), :2]]
+def _map_view(ax: Any, pos: np.ndarray, cmd: np.ndarray | None) -> None:
+    """Limits around the whole flown path (armed and airborne) and the commanded path, with a
+    margin so that the markers at the edge stay in frame."""
+    pts = [pos[np.isfinite(pos).all(axis=1), :2]]
     if cmd is not None:
         pts.append(cmd[np.isfinite(cmd).all(axis=1), :2])
     xy = np.vstack(pts) if any(p.size for p in pts) else np.zeros((0, 2))
     if not xy.size:
         return
     lo, hi = xy.min(axis=0), xy.max(axis=0)
-    pad = 0.1 * max(float(np.max(hi - lo)), 0.1)
+    pad = 0.08 * max(float(np.max(hi - lo)), 0.1)
     ax.set_xlim(lo[1] - pad, hi[1] + pad)
     ax.set_ylim(lo[0] - pad, hi[0] + pad)
 
 
+def _at(r: AnalysisResult, t_s: float) -> np.ndarray | None:
+    """The flown position (N, E) at the first kept sample at or after ``t_s``."""
+    tr = r.track
+    idx = np.flatnonzero(tr.kept & (tr.t_s >= t_s))
+    return None if not idx.size else tr.pos_ned_m[idx[0], :2]
+
+
+def _lap_marks(ax: Any, r: AnalysisResult) -> None:
+    """Where each lap starts (numbered) and where the steady part starts, on the map."""
+    f = r.flown
+    if f is None:
+        return
+    first = True
+    for lap in f.laps:
+        p = _at(r, lap.t0_s)
+        if p is None:
+            continue
+        ax.plot(p[1], p[0], "o", ms=5, mfc="white", mec="k", mew=1.0,
+                label="lap starts" if first else None, zorder=5)  # fmt: skip
+        # laps of a closed curve start at about the same place: their numbers side by side
+        ax.annotate(str(lap.index), xy=(p[1], p[0]), xytext=(5 + 8 * (lap.index - 1), 5),
+                    textcoords="offset points", fontsize=8)  # fmt: skip
+        first = False
+    if f.steady is not None:
+        p = _at(r, f.steady.t0_s)
+        if p is not None:
+            ax.plot(p[1], p[0], "*", ms=11, color="#e08b00", mec="k", mew=0.5,
+                    label=f"steady from {f.steady.t0_s:.1f} s", zorder=6)  # fmt: skip
+
+
 def path_figure(r: AnalysisResult) -> Figure:
     """Flown against commanded path: 3D and the XY (map) projection (thesis Figs. 6-7)."""
-    fig = _figure(12, 5.5)
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax2 = fig.add_subplot(1, 2, 2)
+    fig = _figure(12.5, 5.5)
+    fig.get_layout_engine().set(wspace=0.08)  # type: ignore[union-attr, call-arg]
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.0, 1.15))
+    ax3 = fig.add_subplot(grid[0], projection="3d")
+    ax2 = fig.add_subplot(grid[1])
     tr = r.track
     fly = seg.flight_mask(r.log, tr.t_s)
     pos = tr.pos_ned_m[fly]
@@ -152,12 +184,14 @@ def path_figure(r: AnalysisResult) -> Figure:
     ax3.plot(pos[:, 1], pos[:, 0], height_from_down(pos[:, 2]), color=_FLOWN, lw=1.0, label="flown")
     ax2.plot(pos[:, 1], pos[:, 0], color=_FLOWN, lw=1.0, label="flown")
     if pos.size:
-        ax2.plot(pos[0, 1], pos[0, 0], "^", color=_FLOWN, ms=6, label="take-off")
+        ax2.plot(pos[0, 1], pos[0, 0], "^", color=_FLOWN, ms=7, label="take-off", zorder=5,
+                 clip_on=False)  # fmt: skip
     _direction_arrows(ax2, r)
-    _map_view(ax2, r, cmd)
-    ax3.set_xlabel("east [m]")
-    ax3.set_ylabel("north [m]")
-    ax3.set_zlabel("height [m]")
+    _lap_marks(ax2, r)
+    _map_view(ax2, pos, cmd)
+    ax3.set_xlabel("east [m]", labelpad=6)
+    ax3.set_ylabel("north [m]", labelpad=6)
+    ax3.set_zlabel("height [m]", labelpad=2)
     ax3.set_title("3D, armed and airborne")
     ax2.set_xlabel("east [m]")
     ax2.set_ylabel("north [m]")

@@ -80,6 +80,11 @@ def test_the_circle_at_1p5_m_s_flies_within_2_cm_from_the_written_config(written
     assert v["within_tolerance"] and v["rms_xy_m"]["simulated"] == pytest.approx(m["rms_xy_m"])
     assert 1 / 1.5 < v["rms_xy_m"]["predicted"] / v["rms_xy_m"]["simulated"] < 1.5
     assert abs(v["peak_tilt_deg"]["predicted"] - v["peak_tilt_deg"]["simulated"]) < 1.0
+    # one measured settle time: simulate's number, finite and near the guaranteed one
+    settle = v["settle_time_s"]
+    assert settle["simulated"] == m["settle_time_s"]
+    assert settle["guaranteed"] == m["settle_time_guaranteed_s"]
+    assert settle["guaranteed"] <= settle["simulated"] < 2 * settle["guaranteed"]
 
 
 def test_the_shipped_fast_scenario_is_what_design_writes(written_1p5) -> None:

@@ -29,11 +29,11 @@ def test_overrides_are_listed_and_an_overwrite_is_said(tmp_path):
 def test_a_diverged_run_says_what_happened_and_writes_no_nan(tmp_path):
     res = simulate(
         "thesis_circle", "--out", tmp_path, "--no-plots", "--set", "initial.vel_ned_m_s=[30,0,0]"
-    )  # leaves the 50 m box at 2.1 s, before the steady window (3.7 s)
+    )  # leaves the 50 m box at 2.1 s, before the steady window (3.6 s)
     assert res.exit_code == 8
     out = res.stdout
     assert "DIVERGED" in out and "left the bounding box" in out
-    assert "never reached (from 3.7 s; the run stopped at 2.12 s)" in out
+    assert "never reached (from 3.6 s; the run stopped at 2.12 s)" in out
     assert "nan" not in out.lower() and "RMS cross-track" not in out
     text = (tmp_path / "metrics.json").read_text()
     m = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in metrics.json"))
