@@ -174,6 +174,11 @@ def test_time_plots_shade_modes_keep_the_window_and_legends_off_the_data(px4_cir
             if legend is not None:
                 box, inner = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
                 assert box.x0 >= inner.x1 - 1, f"{name}: legend over the data"
-    # the map view leaves the landing drift (to 1.7 m east, the circle ends at 1.0) out
+    # the map holds the whole path, the landing drift to 1.7 m east included, and the take-off
     ax_map = figs["path_3d_xy"].axes[1]
-    assert ax_map.get_xlim()[1] < 0.6 + 0.4 + 0.15
+    (x0, x1), (y0, y1) = ax_map.get_xlim(), ax_map.get_ylim()
+    assert x1 > 1.7 and x0 < 0.6 - 0.4
+    pos = r.track.pos_ned_m
+    assert x0 < pos[0, 1] < x1 and y0 < pos[0, 0] < y1
+    labels = ax_map.get_legend_handles_labels()[1]
+    assert "lap starts" in labels and any(lb.startswith("steady from") for lb in labels)

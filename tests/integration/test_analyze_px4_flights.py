@@ -175,3 +175,33 @@ def test_piped_tables_keep_their_column_names(capsys) -> None:
     print_renderables([t])
     out = capsys.readouterr().out
     assert all(n in out for n in names) and "…" not in out
+
+
+def test_flys_own_log_gives_the_tracked_part_and_a_stretch_per_gain_change(tmp_path) -> None:
+    """A fake flight whose k_f is changed in flight (``upload --component 191``): the tracked
+    part is fly's engagement, and the change starts a second stretch that names it."""
+    from quadtune.commands.fly import run_flight
+    from quadtune.commands.fly_flight import Flight, FlyOptions
+    from quadtune.config import load_config, scenario_to_yaml
+    from quadtune.mavlink import offboard as ob
+    from quadtune.mavlink.fake_offboard import FakeOffboardLink, FakePX4
+    from quadtune.mavlink.param_server import SetRequest
+    from quadtune.mavlink.params import REAL32, encode
+    from quadtune.ulog.fly_log import write_fly_ulog
+
+    s = load_config(CIRCLE)
+    link = FakeOffboardLink(FakePX4())
+    request = SetRequest(1, ob.MAV_COMP_ID_ONBOARD_COMPUTER, "TRJ_K_F", encode(3.0, REAL32), REAL32)
+    link.at(20.0, lambda lk: lk.server.handle(request, lk.now()))
+    fl = Flight(s, link, FlyOptions(takeoff_m=0.85, duration_s=25.0, land=True), "fake")
+    res = run_flight(fl)
+    path = tmp_path / "fly.ulg"
+    write_fly_ulog(path, fl.rec, fl.s, fl.curve, scenario_to_yaml(fl.s))
+    doc = result_to_json(analyze_log(path, AnalyzeOptions(config=CIRCLE)))
+    assert doc["tracked"]["source"] == "fly_events"
+    assert doc["tracked"]["window_s"][0] == pytest.approx(res.engaged_at_s, abs=0.05)
+    (change,) = res.param_changes
+    one, two = doc["stretches"]
+    assert one["parameters"] == {} and two["parameters"] == {"TRJ_K_F": pytest.approx(3.0)}
+    assert two["window_s"][0] == pytest.approx(change.t_s, abs=0.05)
+    assert one["v_ref_m_s"] == two["v_ref_m_s"] == pytest.approx(0.3)
