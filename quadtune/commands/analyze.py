@@ -42,7 +42,7 @@ from quadtune.commands.flown import (
     tracking_mask,
     tracking_stats,
 )
-from quadtune.commands.tracked import Tracked, find_tracked
+from quadtune.commands.tracked import Tracked, find_tracked, moving_setpoint
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError, LogError
 from quadtune.estimate.stats import MeanCI, mean_ci
@@ -483,8 +483,28 @@ def _headline(
     sel = e.kept & (tracking_mask(t, modes, True) if modes else True)
     if not sel.any():
         return None, flown
+    moving = _moving_part(log, e, sel)
+    if moving is not None:
+        return moving, flown
     stats = tracking_stats(e.err, e.speed, sel)
     return Part("tracking_modes", float(t[sel][0]), float(t[sel][-1]), stats), flown
+
+
+def _moving_part(log: FlightLog, e: _Errors, sel: np.ndarray) -> Part | None:
+    """PX4 reference: the part where the setpoint moves horizontally (no take-off, transit
+    shorter than the main run, holds or landing), in tracking modes; None without one."""
+    sp = log.setpoint_pos_ned_m
+    if e.config is not None or sp is None:
+        return None
+    span = moving_setpoint(sp.t_s, sp.values)
+    if span is None:
+        return None
+    t = log.pos_ned_m.t_s
+    part = sel & (t >= span[0]) & (t <= span[1])
+    if not part.any():
+        return None
+    stats = tracking_stats(e.err, e.speed, part)
+    return Part("tracked", float(t[part][0]), float(t[part][-1]), stats)
 
 
 def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:

@@ -35,6 +35,7 @@ __all__ = [
     "Stretch",
     "Tracked",
     "find_tracked",
+    "moving_setpoint",
     "runs_of",
 ]
 
@@ -50,6 +51,8 @@ SPEED_WINDOW_S = 1.0
 GAP_S = 1.0
 #: A tracked part lasts at least this [s].
 MIN_RUN_S = 2.0
+#: Without a curve, the setpoint moves when its horizontal speed is at least this [m/s].
+MIN_MOVING_M_S = 0.05
 #: A stretch ends where the reference speed leaves its own by this fraction, for SPEED_WINDOW_S.
 STRETCH_SPEED_CHANGE = 0.15
 
@@ -183,6 +186,24 @@ def _motion_edges(step: np.ndarray, i0: int, i1: int) -> tuple[int, int]:
     while i1 > i0 and not step[i1 - 1]:
         i1 -= 1
     return i0, i1
+
+
+def moving_setpoint(t_s: np.ndarray, sp_ned_m: np.ndarray) -> tuple[float, float] | None:
+    """Without a curve: the longest run (MIN_RUN_S, gaps under GAP_S joined) of the setpoint
+    moving horizontally at MIN_MOVING_M_S or more (median over SPEED_WINDOW_S), from its first
+    moved sample to its last; take-off and landing (vertical) and holds (still) are not in it."""
+    ok = np.isfinite(sp_ned_m[:, :2]).all(axis=1)
+    t, xy = t_s[ok], sp_ned_m[ok, :2]
+    if t.size < 3:
+        return None
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    speed = _rolling_median_speed(t, travelled)
+    with np.errstate(invalid="ignore"):
+        run = _longest(t, speed >= MIN_MOVING_M_S)
+    if run is None:
+        return None
+    i0, i1 = _motion_edges(np.diff(travelled) > _STILL_M, *run)
+    return float(t[i0 + 1 if i0 > 0 else 0]), float(t[i1])
 
 
 def _from_position(

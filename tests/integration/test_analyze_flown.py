@@ -81,13 +81,18 @@ def test_reversed_circle_flown_inside_is_reported(tmp_path) -> None:
     assert sum(lap["complete"] for lap in doc["laps"]) == 3
 
 
-def test_without_config_the_headline_is_the_tracking_modes(px4_circle) -> None:
+def test_without_config_the_headline_is_where_the_setpoint_moves(px4_circle) -> None:
+    """No curve: the headline is the setpoint's horizontal motion (the laps), not the OFFBOARD
+    hold before them nor the take-off and landing."""
     doc = result_to_json(analyze_log(px4_circle))
-    assert doc["headline"]["part"] == "tracking_modes"
+    assert doc["headline"]["part"] == "tracked"
+    t0, t1 = doc["headline"]["window_s"]
+    lap_window = circle_lap_window(3)
+    assert t0 == pytest.approx(lap_window[0], abs=0.15)
+    assert t1 == pytest.approx(lap_window[1], abs=0.15)
     modes = {s["mode"]: s for s in doc["segments"]}
     assert set(modes) == {"AUTO_TAKEOFF", "OFFBOARD", "AUTO_LAND"}
-    assert doc["headline"]["n_samples"] == modes["OFFBOARD"]["n_samples"]
-    assert doc["headline"]["rms_z_m"] == pytest.approx(modes["OFFBOARD"]["rms_z_m"])
+    assert doc["headline"]["n_samples"] < modes["OFFBOARD"]["n_samples"]
     assert doc["steady"] is None and doc["laps"] == []
 
 

@@ -63,7 +63,7 @@ def test_a_directory_gives_one_table_with_a_row_per_log_and_segment(flights, tmp
 def test_many_logs_text_table(flights) -> None:
     res = runner.invoke(app, ["analyze", str(flights / "a.ulg"), str(flights / "b.ulg")])
     assert res.exit_code == 0, res.output
-    assert "2 logs, 0 failed" in res.stdout and "a.ulg (tracking_modes)" in res.stdout
+    assert "2 logs, 0 failed" in res.stdout and "a.ulg (tracked)" in res.stdout
 
 
 def test_compare_prints_metric_deltas(flights, tmp_path) -> None:
