@@ -344,7 +344,7 @@ def _guarantee_table(r: AnalysisResult) -> RenderableType:
         f" (band {f.band_m[0]:.3g} / {f.band_m[1]:.3g} m, {f.band_exits} exits after settling)"
     )
     t = Table(title=escape(title), title_justify="left")
-    for col in ("deviation", "X(0)", "settle [s]", "guaranteed [s]", "max gap"):
+    for col in ("deviation", "X(0)", "measured settle [s]", "guaranteed [s]", "max gap"):
         t.add_column(escape(col), justify="right")
     names = {"F": "F = f(x, y)", "Z": "Z altitude [m]", "V": "V speed [m/s]"}
     for k in "FZV":
