@@ -7,7 +7,6 @@ reading and are deterministic (no timings, no absolute paths beyond what the use
 from __future__ import annotations
 
 import io
-import math
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -283,7 +282,7 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
 
 
 def _f(x: float | None, digits: int = 3) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+    return fixed(x, digits)
 
 
 def _header(r: AnalysisResult, win: str) -> RenderableType:

@@ -46,7 +46,7 @@ _e = html.escape
 def _f(x: float | int | None, digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
-    return str(x) if isinstance(x, int) else f"{x:.{digits}f}"
+    return str(x) if isinstance(x, int) else fixed(x, digits)
 
 
 def _table(
@@ -266,7 +266,7 @@ def _attitude_hover(r: AnalysisResult) -> list[str]:
         rows = []
         for h in r.hover:
             e = h.static_error_deg
-            cells = [f"{c.mean:.3f} ± {c.half_width:.3f}" for c in e] if e else ["-"] * 3
+            cells = [f"{_f(c.mean, 3)} ± {_f(c.half_width, 3)}" for c in e] if e else ["-"] * 3
             rows.append([_span(h.t0_s, h.t1_s, 1), h.source, str(h.n_samples), *cells])
         out += [
             "<section><h2>Hover segments</h2>",
