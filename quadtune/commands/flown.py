@@ -63,8 +63,10 @@ NOT_TRACKING = frozenset(
 )
 
 
-#: The tracking interval is picked by its samples within this distance of the reference [m].
+#: The tracking interval is picked by its samples within this distance of the reference [m] ...
 PICK_BAND_M = 0.25
+#: ... among the intervals with at least this share of the largest one's kept samples.
+PICK_MIN_SHARE = 0.25
 #: The automatic band: this many times the RMS error of the interval's second half ...
 AUTO_BAND_FACTOR = 3.0
 #: ... at least this [m] ...
@@ -247,18 +249,24 @@ def _bands(err: np.ndarray, sel: np.ndarray, opts: FlownOptions) -> tuple[float,
 def _pick_interval(
     t_s: np.ndarray, kept: np.ndarray, band: np.ndarray, modes: list[tuple[str, float, float]]
 ) -> tuple[str, float, float, np.ndarray] | None:
-    """The tracking-mode interval with the most kept in-band samples, and its kept mask."""
-    best = None
-    best_n = -1
+    """The tracking-mode interval with the most kept in-band samples among those holding at
+    least PICK_MIN_SHARE of the largest one's kept samples (a short hold beside a long, poorly
+    tracked flight is not picked), and its kept mask."""
+    found = []
     for k, (mode, t0, t1) in enumerate(modes):
         if mode in NOT_TRACKING:
             continue
         end = (t_s <= t1) if k == len(modes) - 1 else (t_s < t1)
         sel = kept & (t_s >= t0) & end
-        n = int(np.count_nonzero(sel & band))
-        if sel.any() and n > best_n:
-            best, best_n = (mode, t0, t1, sel), n
-    return best
+        if sel.any():
+            found.append((int(np.count_nonzero(sel)), int(np.count_nonzero(sel & band)), k))
+    if not found:
+        return None
+    largest = max(n for n, _, _ in found)
+    _, _, k = max((f for f in found if f[0] >= PICK_MIN_SHARE * largest), key=lambda f: f[1])
+    mode, t0, t1 = modes[k]
+    end = (t_s <= t1) if k == len(modes) - 1 else (t_s < t1)
+    return mode, t0, t1, kept & (t_s >= t0) & end
 
 
 def _steady_start(t_s: np.ndarray, sel: np.ndarray, band: np.ndarray, hold_s: float) -> int | None:

@@ -205,3 +205,15 @@ def test_flys_own_log_gives_the_tracked_part_and_a_stretch_per_gain_change(tmp_p
     assert one["parameters"] == {} and two["parameters"] == {"TRJ_K_F": pytest.approx(3.0)}
     assert two["window_s"][0] == pytest.approx(change.t_s, abs=0.05)
     assert one["v_ref_m_s"] == two["v_ref_m_s"] == pytest.approx(0.3)
+
+
+def test_a_short_hold_is_never_picked_over_a_long_poor_flight(tmp_path) -> None:
+    """Nothing runs along the curve (the flight is metres off it): the fallback interval is the
+    long OFFBOARD flight, not the 2 s AUTO_LOITER hold before it, and the warning says why."""
+    from helpers.flights import write_synthetic_flight
+
+    log = write_synthetic_flight(tmp_path / "poor.ulg", nav_states=((0.0, 4), (4.0, 14)))
+    doc = result_to_json(analyze_log(log, AnalyzeOptions(config=CIRCLE)))
+    assert doc["tracked"] is None
+    assert doc["tracking_interval"]["mode"] == "OFFBOARD"
+    assert any("no part of the flight runs along the curve" in w for w in doc["warnings"])
