@@ -20,13 +20,16 @@ changed parameters).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from quadtune.core.metrics import lap_progress_m
 from quadtune.core.trajectory import Curve
+
+#: The config's v_ref [m/s] at (N, 2) north-east positions.
+VRefAt = Callable[[np.ndarray], np.ndarray]
 
 __all__ = [
     "SETPOINT_ON_CURVE_M",
@@ -147,7 +150,7 @@ def _from_events(
 
 
 def _from_setpoint(
-    setpoint: tuple[np.ndarray, np.ndarray] | None, curve: Curve, sign: float, v_ref: object
+    setpoint: tuple[np.ndarray, np.ndarray] | None, curve: Curve, sign: float, v_ref: VRefAt
 ) -> tuple[float, float] | None:
     """The longest run of setpoints on the curve progressing at about v_ref."""
     if setpoint is None:
@@ -160,7 +163,7 @@ def _from_setpoint(
     progress = _progress(curve, xy, sign)
     speed = _rolling_median_speed(t, progress)
     on = curve.distance_m(xy) <= SETPOINT_ON_CURVE_M
-    run = _longest(t, on & _moving(speed, v_ref(xy)))  # type: ignore[operator]
+    run = _longest(t, on & _moving(speed, v_ref(xy)))
     if run is None:
         return None
     i0, i1 = _motion_edges(np.diff(progress) > _STILL_M, *run)
@@ -207,7 +210,7 @@ def moving_setpoint(t_s: np.ndarray, sp_ned_m: np.ndarray) -> tuple[float, float
 
 
 def _from_position(
-    t_s: np.ndarray, pos: np.ndarray, kept: np.ndarray, curve: Curve, sign: float, v_ref: object
+    t_s: np.ndarray, pos: np.ndarray, kept: np.ndarray, curve: Curve, sign: float, v_ref: VRefAt
 ) -> tuple[float, float] | None:
     idx = np.flatnonzero(kept)
     if idx.size < 3:
@@ -215,7 +218,7 @@ def _from_position(
     t, xy = t_s[idx], pos[idx, :2]
     speed = _rolling_median_speed(t, _progress(curve, xy, sign))
     on = curve.distance_m(xy) <= ON_CURVE_M
-    run = _longest(t, on & _moving(speed, v_ref(xy)))  # type: ignore[operator]
+    run = _longest(t, on & _moving(speed, v_ref(xy)))
     return None if run is None else (float(t[run[0]]), float(t[run[1]]))
 
 
@@ -251,8 +254,13 @@ def _stretches(
     changes: Sequence[tuple[float, str, float]],
     v_ref_cfg: float,
 ) -> tuple[Stretch, ...]:
-    breaks = set(_speed_breaks(speed_t_s, speed_m_s, t0, t1))
-    breaks |= {t for t, _, _ in changes if t0 < t < t1}
+    breaks = {t for t, _, _ in changes if t0 < t < t1}
+    last = t0
+    for t in _speed_breaks(speed_t_s, speed_m_s, t0, t1):
+        # a speed "stretch" shorter than MIN_RUN_S is the reference ramping, not a stretch
+        if t - last >= MIN_RUN_S and t1 - t >= MIN_RUN_S:
+            breaks.add(t)
+            last = t
     edges = [t0, *sorted(breaks), t1]
     out = []
     for k in range(len(edges) - 1):
@@ -270,7 +278,7 @@ def find_tracked(
     kept: np.ndarray,
     curve: Curve,
     sign: float,
-    v_ref_at: object,
+    v_ref_at: VRefAt,
     setpoint: tuple[np.ndarray, np.ndarray] | None,
     engaged: tuple[np.ndarray, np.ndarray] | None,
     law_v_ref: tuple[np.ndarray, np.ndarray] | None,
@@ -296,7 +304,7 @@ def find_tracked(
         st, sv = law_v_ref
     else:
         st, sv = pt, _rolling_median_speed(pt, pm)
-    v_cfg = float(np.nanmedian(v_ref_at(pos_ned_m[kept, :2]))) if kept.any() else math.nan  # type: ignore[operator]
+    v_cfg = float(np.nanmedian(v_ref_at(pos_ned_m[kept, :2]))) if kept.any() else math.nan
     return Tracked(source, t0, t1, _stretches(t0, t1, st, sv, changes, v_cfg), pt, pm)
 
 
