@@ -217,3 +217,32 @@ def test_a_short_hold_is_never_picked_over_a_long_poor_flight(tmp_path) -> None:
     assert doc["tracked"] is None
     assert doc["tracking_interval"]["mode"] == "OFFBOARD"
     assert any("no part of the flight runs along the curve" in w for w in doc["warnings"])
+
+
+def test_without_setpoints_the_tracked_part_is_the_on_curve_progress(tmp_path) -> None:
+    """No setpoint and no fly events: the vehicle's own progress along the curve at about v_ref
+    gives the tracked part (the synthetic circle's laps from 8 s)."""
+    from helpers.flights import circle_lap_window, write_px4_circle_flight
+
+    from quadtune.commands.tracked import find_tracked
+    from quadtune.config import load_config
+    from quadtune.core.movement import MovementField
+    from quadtune.core.trajectory import build_curve
+    from quadtune.ulog.reader import load_flight
+    from quadtune.ulog.segments import flight_mask
+
+    log = load_flight(write_px4_circle_flight(tmp_path / "c.ulg"))
+    cfg = load_config(CIRCLE)
+    curve = build_curve(cfg.trajectory, tuple(cfg.initial.pos_ned_m[:2]))
+    field = MovementField(cfg.movement)
+    t = log.pos_ned_m.t_s
+    found = find_tracked(
+        t, log.pos_ned_m.values, flight_mask(log, t), curve,
+        curve.trace_sign(cfg.movement.direction),
+        lambda xy: np.asarray(field.refs(xy[:, 0], xy[:, 1])[1], dtype=float),
+        None, None, None,
+    )  # fmt: skip
+    assert found is not None and found.source == "on_curve"
+    t0, t1 = circle_lap_window(3)
+    assert found.t0_s == pytest.approx(t0, abs=0.5) and found.t1_s == pytest.approx(t1, abs=0.5)
+    assert [s.v_ref_m_s for s in found.stretches] == [pytest.approx(0.3, abs=0.02)]
