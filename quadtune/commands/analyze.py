@@ -442,7 +442,7 @@ def _tracked(log: FlightLog, e: _Errors, c: _ConfigRef) -> Tracked | None:
     return find_tracked(
         log.pos_ned_m.t_s, log.pos_ned_m.values, e.kept, c.curve,
         c.curve.trace_sign(c.cfg.movement.direction), v_ref_at, _pair(log.setpoint_pos_ned_m),
-        _pair(log.law_engaged), _pair(log.law_v_ref_m_s), log.parameter_changes,
+        _pair(log.law_engaged), _pair(log.law_v_ref_m_s), log.parameter_changes, log.parameters,
     )  # fmt: skip
 
 

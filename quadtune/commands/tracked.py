@@ -62,7 +62,8 @@ STRETCH_SPEED_CHANGE = 0.15
 
 @dataclass(frozen=True)
 class Stretch:
-    """A part of the tracked part with one reference: speed [m/s] and parameter changes."""
+    """A part of the tracked part with one reference: its speed [m/s] and the parameters that
+    change in flight, at their values in this stretch (name -> value)."""
 
     index: int
     t0_s: float
@@ -253,6 +254,7 @@ def _stretches(
     speed_m_s: np.ndarray,
     changes: Sequence[tuple[float, str, float]],
     v_ref_cfg: float,
+    initial: Mapping[str, float],
 ) -> tuple[Stretch, ...]:
     breaks = {t for t, _, _ in changes if t0 < t < t1}
     last = t0
@@ -267,9 +269,24 @@ def _stretches(
         a, b = edges[k], edges[k + 1]
         sel = (speed_t_s >= a) & (speed_t_s < b) & np.isfinite(speed_m_s)
         v = float(np.median(speed_m_s[sel])) if sel.any() else v_ref_cfg
-        params = {name: value for t, name, value in changes if t <= a + 1e-9}
-        out.append(Stretch(k + 1, a, b, v, params))
+        out.append(Stretch(k + 1, a, b, v, _in_effect(a, t1, changes, initial)))
     return tuple(out)
+
+
+def _in_effect(
+    t_s: float,
+    t_end_s: float,
+    changes: Sequence[tuple[float, str, float]],
+    initial: Mapping[str, float],
+) -> dict[str, float]:
+    """The parameters changed by ``t_end_s``, at their values in effect at ``t_s`` (the log's
+    initial value before their first change)."""
+    names = sorted({name for t, name, _ in changes if t <= t_end_s})
+    out = {n: float(initial[n]) for n in names if n in initial}
+    for t, name, value in changes:
+        if t <= t_s + 1e-9:
+            out[name] = value
+    return {n: out[n] for n in names if n in out}
 
 
 def find_tracked(
@@ -283,11 +300,13 @@ def find_tracked(
     engaged: tuple[np.ndarray, np.ndarray] | None,
     law_v_ref: tuple[np.ndarray, np.ndarray] | None,
     changes: Sequence[tuple[float, str, float]] = (),
+    initial: Mapping[str, float] | None = None,
 ) -> Tracked | None:
     """The tracked part (module docstring); None when no source finds one.
 
     ``v_ref_at(xy)`` is the config's v_ref at (N, 2) positions; ``setpoint`` and ``engaged``,
-    ``law_v_ref`` are (t_s, values) pairs; ``changes`` the parameter changes (t_s, name, value).
+    ``law_v_ref`` are (t_s, values) pairs; ``changes`` the parameter changes (t_s, name, value)
+    and ``initial`` the log's parameters before them.
     """
     finders = (
         ("fly_events", lambda: _from_events(engaged)),
@@ -305,7 +324,9 @@ def find_tracked(
     else:
         st, sv = pt, _rolling_median_speed(pt, pm)
     v_cfg = float(np.nanmedian(v_ref_at(pos_ned_m[kept, :2]))) if kept.any() else math.nan
-    return Tracked(source, t0, t1, _stretches(t0, t1, st, sv, changes, v_cfg), pt, pm)
+    return Tracked(
+        source, t0, t1, _stretches(t0, t1, st, sv, changes, v_cfg, initial or {}), pt, pm
+    )
 
 
 def _reference_progress(

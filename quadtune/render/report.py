@@ -238,7 +238,7 @@ def _stretches(r: AnalysisResult) -> list[str]:
         "<section><h2>Stretches</h2>",
         _table(
             "One reference each: speed error against its own v_ref [m, m/s]",
-            (*_STAT_HEAD, "v_ref [m/s]", "parameters changed"),
+            (*_STAT_HEAD, "v_ref [m/s]", "parameters changed in flight (value here)"),
             rows,
         ),
         "</section>",

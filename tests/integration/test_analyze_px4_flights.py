@@ -202,7 +202,8 @@ def test_flys_own_log_gives_the_tracked_part_and_a_stretch_per_gain_change(tmp_p
     assert doc["tracked"]["window_s"][0] == pytest.approx(res.engaged_at_s, abs=0.05)
     (change,) = res.param_changes
     one, two = doc["stretches"]
-    assert one["parameters"] == {} and two["parameters"] == {"TRJ_K_F": pytest.approx(3.0)}
+    assert one["parameters"] == {"TRJ_K_F": pytest.approx(s.gains.k_f)}
+    assert two["parameters"] == {"TRJ_K_F": pytest.approx(3.0)}
     assert two["window_s"][0] == pytest.approx(change.t_s, abs=0.05)
     assert one["v_ref_m_s"] == two["v_ref_m_s"] == pytest.approx(0.3)
 
