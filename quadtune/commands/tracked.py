@@ -46,8 +46,9 @@ __all__ = [
 SETPOINT_ON_CURVE_M = 0.1
 #: The vehicle this close to the curve is on it (the ``on_curve`` source) [m].
 ON_CURVE_M = 0.25
-#: Progress along the curve counts at these multiples of v_ref (low, high).
-SPEED_RANGE = (0.25, 4.0)
+#: Progress along the curve counts at these multiples of v_ref (low, high): a hold or a transit
+#: across the curve does not progress along it; a flight faster than its config still does.
+SPEED_RANGE = (0.25, 10.0)
 #: Speeds are medians over this window [s].
 SPEED_WINDOW_S = 1.0
 #: Runs closer than this are one run [s].
@@ -136,8 +137,11 @@ def _progress(curve: Curve, xy: np.ndarray, sign: float) -> np.ndarray:
 
 
 def _moving(speed: np.ndarray, v_ref: np.ndarray) -> np.ndarray:
+    """Progressing along the curve at SPEED_RANGE times v_ref, either way round (a reference
+    run against the config's direction is still the trajectory; ``direction`` says so)."""
     with np.errstate(invalid="ignore"):
-        return (speed >= SPEED_RANGE[0] * v_ref) & (speed <= SPEED_RANGE[1] * v_ref)
+        v = np.abs(speed)
+        return (v >= SPEED_RANGE[0] * v_ref) & (v <= SPEED_RANGE[1] * v_ref)
 
 
 def _from_events(
@@ -167,7 +171,7 @@ def _from_setpoint(
     run = _longest(t, on & _moving(speed, v_ref(xy)))
     if run is None:
         return None
-    i0, i1 = _motion_edges(np.diff(progress) > _STILL_M, *run)
+    i0, i1 = _motion_edges(np.abs(np.diff(progress)) > _STILL_M, *run)
     # the first setpoint that has moved; the first of all when it never stood still
     return float(t[i0 + 1 if i0 > 0 else 0]), float(t[i1])
 
@@ -322,7 +326,7 @@ def find_tracked(
     if source == "fly_events" and law_v_ref is not None:
         st, sv = law_v_ref
     else:
-        st, sv = pt, _rolling_median_speed(pt, pm)
+        st, sv = pt, np.abs(_rolling_median_speed(pt, pm))
     v_cfg = float(np.nanmedian(v_ref_at(pos_ned_m[kept, :2]))) if kept.any() else math.nan
     return Tracked(
         source, t0, t1, _stretches(t0, t1, st, sv, changes, v_cfg, initial or {}), pt, pm

@@ -247,3 +247,16 @@ def test_without_setpoints_the_tracked_part_is_the_on_curve_progress(tmp_path) -
     t0, t1 = circle_lap_window(3)
     assert found.t0_s == pytest.approx(t0, abs=0.5) and found.t1_s == pytest.approx(t1, abs=0.5)
     assert [s.v_ref_m_s for s in found.stretches] == [pytest.approx(0.3, abs=0.02)]
+
+
+def test_a_config_of_the_other_direction_still_finds_the_laps() -> None:
+    """The shipped thesis circle is counter-clockwise, the flights clockwise: the same tracked
+    part and laps, the direction reported reversed with its fix, never the final hold."""
+    name = "sih_circle_v0p3"
+    doc = result_to_json(analyze_log(DATA / f"{name}.ulg", AnalyzeOptions(config=CIRCLE)))
+    assert doc["tracked"]["source"] == "setpoint" and doc["direction"]["flown"] == "reversed"
+    commanded = _laps(name)
+    assert [lap["window_s"][0] for lap in doc["laps"]] == [
+        pytest.approx(t0, abs=0.5) for t0, _ in commanded
+    ]
+    assert any("movement.direction: cw" in w for w in doc["warnings"])
