@@ -111,15 +111,20 @@ def _longest(t_s: np.ndarray, mask: np.ndarray) -> tuple[int, int] | None:
 
 
 def _rolling_median_speed(t_s: np.ndarray, progress_m: np.ndarray) -> np.ndarray:
-    """Speed along the curve [m/s]: the median of the sample-to-sample speeds over
-    SPEED_WINDOW_S around each sample (NaN with fewer than two samples)."""
+    """Speed along the curve [m/s] at each sample: the median, over SPEED_WINDOW_S around it,
+    of the speeds between successive *distinct* values (a setpoint logged twice as often as it
+    is sent repeats each value; those repeats are not stops). NaN with fewer than two."""
     n = t_s.size
     if n < 2:
         return np.full(n, np.nan)
-    dt = np.diff(t_s)
+    distinct = np.concatenate([[True], np.diff(progress_m) != 0])
+    td, pd = t_s[distinct], progress_m[distinct]
+    if td.size < 2:
+        return np.zeros(n)
+    dt = np.diff(td)
     with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(dt > 0, np.diff(progress_m) / dt, np.nan)
-    tm = 0.5 * (t_s[1:] + t_s[:-1])
+        v = np.where(dt > 0, np.diff(pd) / dt, np.nan)
+    tm = 0.5 * (td[1:] + td[:-1])
     lo = np.searchsorted(tm, t_s - SPEED_WINDOW_S / 2, side="left")
     hi = np.searchsorted(tm, t_s + SPEED_WINDOW_S / 2, side="right")
     out = np.full(n, np.nan)
