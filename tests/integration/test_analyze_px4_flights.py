@@ -260,3 +260,17 @@ def test_a_config_of_the_other_direction_still_finds_the_laps() -> None:
         pytest.approx(t0, abs=0.5) for t0, _ in commanded
     ]
     assert any("movement.direction: cw" in w for w in doc["warnings"])
+
+
+def test_a_setpoint_logged_twice_as_often_as_sent_still_moves() -> None:
+    """Logged at 50 Hz, sent at 25 Hz: every value twice. The repeats are not stops."""
+    from quadtune.commands.tracked import moving_setpoint
+
+    t = np.arange(0.0, 20.0, 0.02)
+    sent = np.floor(t / 0.04) * 0.04  # the value of the last setpoint sent
+    east = np.where((sent >= 5.0) & (sent <= 15.0), 0.3 * (sent - 5.0), 0.0)
+    east[sent > 15.0] = 3.0
+    sp = np.column_stack([np.zeros(t.size), east, np.full(t.size, -1.0)])
+    span = moving_setpoint(t, sp)
+    assert span is not None
+    assert span[0] == pytest.approx(5.04, abs=0.03) and span[1] == pytest.approx(15.0, abs=0.05)
