@@ -14,6 +14,11 @@ Two references:
   v_ref (:mod:`quadtune.core.metrics`); ``rms_xy_m``/``rms_z_m`` are the RMS of the first two
   over the kept samples (armed, airborne, finite, in the window).
 
+The headline is the steady part of the tracked part (:mod:`quadtune.commands.flown`,
+:mod:`quadtune.commands.tracked`), the whole tracked part when the vehicle never settles, and
+without a config the part where PX4's setpoint moves horizontally; the tracking modes only
+when there is none.
+
 Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.euler_from_quat`);
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is ``E`` = actual - setpoint, wrapped to (-pi, pi] (:func:`quadtune.core.frames.attitude_error_rad`,

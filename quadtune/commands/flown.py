@@ -4,14 +4,21 @@ Definitions (the README's "The flown part" gives them for users):
 
 - **Tracking modes** are every ``nav_state`` except take-off, landing and return
   (:data:`NOT_TRACKING`) and the modes without a position setpoint (MANUAL, STAB, ACRO).
-- **With a config**, the *tracking interval* is the tracking-mode interval holding the most
-  kept samples inside the band (|cross-track| <= ``band_xy_m`` and |altitude error| <=
-  ``band_z_m``). The *steady* part starts at the first kept sample of that interval from which
-  every kept sample for ``hold_s`` is inside the band, and runs to the interval's end; the
-  *transient* part is the interval before it.
+- **With a config**, the *tracking interval* is the tracked part's kept samples in tracking
+  modes (:mod:`quadtune.commands.tracked`: where the reference runs along the curve); without
+  a tracked part, the tracking-mode interval holding the most kept samples within
+  :data:`PICK_BAND_M` of the curve among those with :data:`PICK_MIN_SHARE` of the largest
+  one's samples. The *steady* part starts at the first kept sample of that interval from which
+  every kept sample for ``hold_s`` is inside the band (|cross-track| <= ``band_xy_m`` and
+  |altitude error| <= ``band_z_m``), and runs to the interval's end; the *transient* part is
+  the interval before it.
 - **Laps** (closed curves): the tracking interval split where the distance travelled along the
-  curve (:func:`quadtune.core.metrics.lap_progress_m`) from its first kept sample crosses a
-  multiple of the curve length; a lap is steady when it starts inside the steady part.
+  curve (:func:`quadtune.core.metrics.lap_progress_m`) crosses a multiple of the curve length:
+  the setpoint's from the tracked part's start (the commanded laps) with the ``setpoint``
+  source, else the vehicle's from its first kept sample; a lap is steady when it starts inside
+  the steady part.
+- **Stretches**: the tracked part's parts of one reference, each with its errors, the speed
+  error against its own v_ref.
 - **Guarantee**: the closed forms of F, Z, V (docs/control-law.md section 5) from the
   deviations at the tracking interval's first kept sample, with the config's gains, against the
   measured ones.
