@@ -2,7 +2,8 @@
 
 :func:`console` is the one place where the terminal is set up: when stdout is not a terminal
 (a pipe, a file, a test runner) the width is raised to at least ``min_width`` columns, so tables
-are not wrapped to the 80-column default.
+are not wrapped to the 80-column default, and further when a table's column names need it
+(a name is never cut).
 """
 
 from __future__ import annotations
