@@ -23,6 +23,22 @@ movement:
   yaw_mode: fixed
   yaw_deg: 0.0
 
+# Flown on PX4 SIH through fly (benchmarks/bench_fly_px4.py): PX4's attitude loop (MC_ROLL_P 4)
+# answers a tilt setpoint as a first-order lag of about 0.25 s; the tilt sent leads by lead_s
+# against it, the state is predicted lag_s ahead for what the lead leaves, and the horizontal
+# poles stay at 3/s, below the 1.1 Hz oscillation higher gains excite through that loop.
+gains:
+  k_f: 3.0
+  alpha_f: 3.0
+  k_z: 4.0
+  alpha_z: 4.0
+
+offboard:
+  lag_s: 0.15
+  lead_s: 0.2
+  ki_f: 0.5
+  drag_coeff_n_s_m: 1.0         # SIH_KDV: fed forward
+
 initial:
   pos_ned_m: [-0.65, 0.0, 0.0]  # on the ground, 0.2 m outside the circle
   euler_deg: [0.0, 0.0, 0.0]

@@ -14,6 +14,11 @@ Two references:
   v_ref (:mod:`quadtune.core.metrics`); ``rms_xy_m``/``rms_z_m`` are the RMS of the first two
   over the kept samples (armed, airborne, finite, in the window).
 
+The headline is the steady part of the tracked part (:mod:`quadtune.commands.flown`,
+:mod:`quadtune.commands.tracked`), the whole tracked part when the vehicle never settles, and
+without a config the part where PX4's setpoint moves horizontally; the tracking modes only
+when there is none.
+
 Attitude: Z-Y-X Euler angles of ``q_d`` and ``q`` (:func:`quadtune.core.frames.euler_from_quat`);
 at each ``vehicle_attitude`` sample the latest setpoint no older than 1 s is held, and the error
 is ``E`` = actual - setpoint, wrapped to (-pi, pi] (:func:`quadtune.core.frames.attitude_error_rad`,
@@ -42,10 +47,12 @@ from quadtune.commands.flown import (
     tracking_mask,
     tracking_stats,
 )
+from quadtune.commands.tracked import Tracked, find_tracked, moving_setpoint
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError, LogError
 from quadtune.estimate.stats import MeanCI, mean_ci
 from quadtune.ulog import segments as seg
+from quadtune.ulog.battery import BatteryState, battery_state
 from quadtune.ulog.reader import FlightLog, load_flight
 
 __all__ = [
@@ -160,6 +167,10 @@ class AnalysisResult:
     flown: Flown | None = None
     requested_window_s: tuple[float, float] | None = None
     config_yaml: str | None = None
+    #: A hover was asked for (no config, a --window or own hover thresholds): the rejected
+    #: hover candidates are worth showing.
+    hover_asked: bool = True
+    battery: BatteryState | None = None
 
     @property
     def damaged(self) -> bool:
@@ -368,7 +379,7 @@ def _mode_segments(
     """The errors per flight-mode interval; the last mode holds to the log's end, inclusive."""
     t = log.pos_ned_m.t_s
     segments = []
-    modes = seg.mode_intervals(log)
+    modes = seg.armed_mode_intervals(log)
     for k, iv in enumerate(modes):
         last = k == len(modes) - 1
 
@@ -417,7 +428,27 @@ def _config_yaml(cfg: Any) -> str:
 
 
 def _modes(log: FlightLog) -> list[tuple[str, float, float]]:
-    return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.mode_intervals(log)]
+    return [(iv.label, iv.t0_s, iv.t1_s) for iv in seg.armed_mode_intervals(log)]
+
+
+def _pair(series: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    return None if series is None or len(series) == 0 else (series.t_s, series.values)
+
+
+def _tracked(log: FlightLog, e: _Errors, c: _ConfigRef) -> Tracked | None:
+    """Where the reference runs along the config's curve (:mod:`quadtune.commands.tracked`)."""
+    from quadtune.core.movement import MovementField
+
+    field_ = MovementField(c.cfg.movement)
+
+    def v_ref_at(xy: np.ndarray) -> np.ndarray:
+        return np.asarray(field_.refs(xy[:, 0], xy[:, 1])[1], dtype=float)
+
+    return find_tracked(
+        log.pos_ned_m.t_s, log.pos_ned_m.values, e.kept, c.curve,
+        c.curve.trace_sign(c.cfg.movement.direction), v_ref_at, _pair(log.setpoint_pos_ned_m),
+        _pair(log.law_engaged), _pair(log.law_v_ref_m_s), log.parameter_changes, log.parameters,
+    )  # fmt: skip
 
 
 def _headline(
@@ -429,9 +460,10 @@ def _headline(
     flown = None
     if e.config is not None:
         c = e.config
+        tracked = _tracked(log, e, c)
         flown = flown_part(
             t, log.pos_ned_m.values, log.vel_ned_m_s.values, e.err, c.te, e.kept, modes,
-            c.curve, c.cfg, options.flown,
+            c.curve, c.cfg, options.flown, tracked,
         )  # fmt: skip
         if flown is not None and flown.direction.message:
             warnings.append(f"{log.path}: {flown.direction.message}")
@@ -439,16 +471,45 @@ def _headline(
             return flown.steady, flown
         if flown is not None:
             o, b = options.flown, flown.band_m
+            what = "the whole tracked part" if flown.tracked is not None else "the tracking modes"
             warnings.append(
                 f"{log.path}: the vehicle never stayed {o.hold_s:g} s within the band"
                 f" (cross-track {b[0]:.3g} m, altitude {b[1]:.3g} m) in {flown.mode};"
-                " the headline covers the tracking modes"
+                f" the headline covers {what}"
+            )
+            if flown.tracked is not None and flown.transient is not None:
+                tr = flown.transient
+                return Part("tracked", tr.t0_s, tr.t1_s, tr.tracking), flown
+        if flown is None or flown.tracked is None:
+            warnings.append(
+                f"{log.path}: no part of the flight runs along the curve at about v_ref"
+                " (setpoint or vehicle); the headline covers the tracking modes"
             )
     sel = e.kept & (tracking_mask(t, modes, True) if modes else True)
     if not sel.any():
         return None, flown
+    moving = _moving_part(log, e, sel)
+    if moving is not None:
+        return moving, flown
     stats = tracking_stats(e.err, e.speed, sel)
     return Part("tracking_modes", float(t[sel][0]), float(t[sel][-1]), stats), flown
+
+
+def _moving_part(log: FlightLog, e: _Errors, sel: np.ndarray) -> Part | None:
+    """PX4 reference: the part where the setpoint moves horizontally (no take-off, transit
+    shorter than the main run, holds or landing), in tracking modes; None without one."""
+    sp = log.setpoint_pos_ned_m
+    if e.config is not None or sp is None:
+        return None
+    span = moving_setpoint(sp.t_s, sp.values)
+    if span is None:
+        return None
+    t = log.pos_ned_m.t_s
+    part = sel & (t >= span[0]) & (t <= span[1])
+    if not part.any():
+        return None
+    stats = tracking_stats(e.err, e.speed, part)
+    return Part("tracked", float(t[part][0]), float(t[part][-1]), stats)
 
 
 def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> AnalysisResult:
@@ -463,6 +524,9 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
     att = _attitude_series(log, options.window_s)
     if att is None:
         warnings.append(f"{log.path}: no vehicle_attitude and attitude setpoint to compare")
+    battery = battery_state(log, options.window_s)
+    if battery is not None and battery.problem:
+        warnings.append(f"{log.path}: {battery.problem}; the numbers may reflect it")
     hover, cands = _hover(log, att, options)
     headline, flown = _headline(log, e, options, warnings)
     t, kept, window = log.pos_ned_m.t_s, e.kept, options.window_s
@@ -486,7 +550,16 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         flown=flown,
         requested_window_s=window,
         config_yaml=None if e.config is None else _config_yaml(e.config.cfg),
+        hover_asked=_hover_asked(options),
+        battery=battery,
     )
+
+
+def _hover_asked(options: AnalyzeOptions) -> bool:
+    """No config (the log's own analysis, hovers included), a --window or hover thresholds of
+    one's own; not a trajectory analysis with the defaults."""
+    default = seg.HoverThresholds()
+    return options.config is None or options.window_s is not None or options.hover != default
 
 
 def analyze_log(

@@ -4,14 +4,21 @@ Definitions (the README's "The flown part" gives them for users):
 
 - **Tracking modes** are every ``nav_state`` except take-off, landing and return
   (:data:`NOT_TRACKING`) and the modes without a position setpoint (MANUAL, STAB, ACRO).
-- **With a config**, the *tracking interval* is the tracking-mode interval holding the most
-  kept samples inside the band (|cross-track| <= ``band_xy_m`` and |altitude error| <=
-  ``band_z_m``). The *steady* part starts at the first kept sample of that interval from which
-  every kept sample for ``hold_s`` is inside the band, and runs to the interval's end; the
-  *transient* part is the interval before it.
+- **With a config**, the *tracking interval* is the tracked part's kept samples in tracking
+  modes (:mod:`quadtune.commands.tracked`: where the reference runs along the curve); without
+  a tracked part, the tracking-mode interval holding the most kept samples within
+  :data:`PICK_BAND_M` of the curve among those with :data:`PICK_MIN_SHARE` of the largest
+  one's samples. The *steady* part starts at the first kept sample of that interval from which
+  every kept sample for ``hold_s`` is inside the band (|cross-track| <= ``band_xy_m`` and
+  |altitude error| <= ``band_z_m``), and runs to the interval's end; the *transient* part is
+  the interval before it.
 - **Laps** (closed curves): the tracking interval split where the distance travelled along the
-  curve (:func:`quadtune.core.metrics.lap_progress_m`) from its first kept sample crosses a
-  multiple of the curve length; a lap is steady when it starts inside the steady part.
+  curve (:func:`quadtune.core.metrics.lap_progress_m`) crosses a multiple of the curve length:
+  the setpoint's from the tracked part's start (the commanded laps) with the ``setpoint``
+  source, else the vehicle's from its first kept sample; a lap is steady when it starts inside
+  the steady part.
+- **Stretches**: the tracked part's parts of one reference, each with its errors, the speed
+  error against its own v_ref.
 - **Guarantee**: the closed forms of F, Z, V (docs/control-law.md section 5) from the
   deviations at the tracking interval's first kept sample, with the config's gains, against the
   measured ones.
@@ -24,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadtune.commands.tracked import Stretch, Tracked
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, lap_progress_m
 from quadtune.core.movement import MovementField
@@ -39,6 +47,7 @@ __all__ = [
     "Guarantee",
     "Direction",
     "Flown",
+    "StretchPart",
     "tracking_stats",
     "tracking_mask",
     "flown_part",
@@ -61,8 +70,10 @@ NOT_TRACKING = frozenset(
 )
 
 
-#: The tracking interval is picked by its samples within this distance of the reference [m].
+#: The tracking interval is picked by its samples within this distance of the reference [m] ...
 PICK_BAND_M = 0.25
+#: ... among the intervals with at least this share of the largest one's kept samples.
+PICK_MIN_SHARE = 0.25
 #: The automatic band: this many times the RMS error of the interval's second half ...
 AUTO_BAND_FACTOR = 3.0
 #: ... at least this [m] ...
@@ -181,8 +192,17 @@ class Direction:
 
 
 @dataclass(frozen=True)
+class StretchPart:
+    """A stretch of the tracked part and its errors (speed error against its own v_ref)."""
+
+    stretch: Stretch
+    tracking: TrackingStats
+
+
+@dataclass(frozen=True)
 class Flown:
-    """The tracking interval and its parts (config reference)."""
+    """The tracking interval and its parts (config reference); ``tracked`` is where the
+    reference ran along the curve (None: the interval is a mode's, as a fallback)."""
 
     mode: str
     interval_s: tuple[float, float]
@@ -195,6 +215,8 @@ class Flown:
     curve_length_m: float
     guarantee: Guarantee | None
     direction: Direction
+    tracked: Tracked | None = None
+    stretches: tuple[StretchPart, ...] = ()
 
 
 def tracking_mask(
@@ -234,18 +256,24 @@ def _bands(err: np.ndarray, sel: np.ndarray, opts: FlownOptions) -> tuple[float,
 def _pick_interval(
     t_s: np.ndarray, kept: np.ndarray, band: np.ndarray, modes: list[tuple[str, float, float]]
 ) -> tuple[str, float, float, np.ndarray] | None:
-    """The tracking-mode interval with the most kept in-band samples, and its kept mask."""
-    best = None
-    best_n = -1
+    """The tracking-mode interval with the most kept in-band samples among those holding at
+    least PICK_MIN_SHARE of the largest one's kept samples (a short hold beside a long, poorly
+    tracked flight is not picked), and its kept mask."""
+    found = []
     for k, (mode, t0, t1) in enumerate(modes):
         if mode in NOT_TRACKING:
             continue
         end = (t_s <= t1) if k == len(modes) - 1 else (t_s < t1)
         sel = kept & (t_s >= t0) & end
-        n = int(np.count_nonzero(sel & band))
-        if sel.any() and n > best_n:
-            best, best_n = (mode, t0, t1, sel), n
-    return best
+        if sel.any():
+            found.append((int(np.count_nonzero(sel)), int(np.count_nonzero(sel & band)), k))
+    if not found:
+        return None
+    largest = max(n for n, _, _ in found)
+    _, _, k = max((f for f in found if f[0] >= PICK_MIN_SHARE * largest), key=lambda f: f[1])
+    mode, t0, t1 = modes[k]
+    end = (t_s <= t1) if k == len(modes) - 1 else (t_s < t1)
+    return mode, t0, t1, kept & (t_s >= t0) & end
 
 
 def _steady_start(t_s: np.ndarray, sel: np.ndarray, band: np.ndarray, hold_s: float) -> int | None:
@@ -382,8 +410,12 @@ def flown_part(
     curve: Curve,
     cfg: Scenario,
     opts: FlownOptions,
+    tracked: Tracked | None = None,
 ) -> Flown | None:
     """The tracking interval, its transient and steady parts, laps, guarantee and direction.
+
+    The interval is the ``tracked`` part's kept samples in tracking modes; without one, the
+    tracking-mode interval with the most samples near the curve.
 
     ``err`` is (N, 3): signed cross-track, unused, altitude error; ``te`` the config errors;
     ``modes`` the ``(mode, t0, t1)`` intervals (no modes logged: one interval over the log).
@@ -393,7 +425,10 @@ def flown_part(
         modes = [
             ("UNKNOWN", float(t_s[0]) if t_s.size else 0.0, float(t_s[-1]) if t_s.size else 0.0)
         ]
-    picked = _pick_interval(t_s, kept, _in_band(err, PICK_BAND_M, PICK_BAND_M), modes)
+    picked = _tracked_interval(t_s, kept, modes, tracked)
+    if picked is None:
+        tracked = None
+        picked = _pick_interval(t_s, kept, _in_band(err, PICK_BAND_M, PICK_BAND_M), modes)
     if picked is None:
         return None
     mode, t0, t1, sel = picked
@@ -406,22 +441,34 @@ def flown_part(
     prog_all = lap_progress_m(arc, curve.length_m, closed_curve, sign)
     _, v_ref = MovementField(cfg.movement).refs(pos_ned_m[:, 0], pos_ned_m[:, 1])
     speed_flown = -(speed + v_ref) - v_ref  # tangential speed the other way round, minus v_ref
+    commanded = tracked is not None and tracked.source == "setpoint"
+    net = None
+    if tracked is not None and commanded and tracked.progress_m.size:
+        net = float(tracked.progress_m[-1])
     direction = _direction(
-        cfg.movement.direction, float(prog_all[-1]), curve.length_m, closed_curve, speed_flown[sel]
-    )
+        cfg.movement.direction, float(prog_all[-1]) if net is None else net, curve.length_m,
+        closed_curve, speed_flown[sel],
+    )  # fmt: skip
     i_steady = _steady_start(t_s, sel, band, opts.hold_s)
     idx = np.flatnonzero(sel)
     t_last = float(t_s[idx[-1]])
     ts0 = math.inf if i_steady is None else float(t_s[i_steady])
-    tr = Part("transient", t0, min(ts0, t_last), tracking_stats(err, speed, sel & (t_s < ts0)))
+    t_first = float(t_s[idx[0]])
+    tr = Part("transient", t_first, min(ts0, t_last), tracking_stats(err, speed, sel & (t_s < ts0)))
     steady = None
     if i_steady is not None:
         steady = Part("steady", ts0, t_last, tracking_stats(err, speed, sel & (t_s >= ts0)))
     exits = _count_exits(band, sel & (t_s >= ts0))
     laps: tuple[Lap, ...] = ()
     if closed_curve:
-        p = -prog_all if direction.flown == "reversed" else prog_all
+        p = prog_all
+        if commanded and tracked is not None and tracked.progress_t_s.size:
+            p = np.interp(t_s[idx], tracked.progress_t_s, tracked.progress_m)
+        p = -p if direction.flown == "reversed" else p
         laps = _laps(t_s, idx, p, curve.length_m, err, speed, ts0)
+    stretches: tuple[StretchPart, ...] = ()
+    if tracked is not None:
+        stretches = _stretch_parts(tracked, t_s, sel, err, speed + v_ref)
     return Flown(
         mode=mode,
         interval_s=(t0, t1),
@@ -434,4 +481,45 @@ def flown_part(
         curve_length_m=curve.length_m,
         guarantee=_guarantee(t_s, sel, pos_ned_m, vel_ned_m_s, te, curve, cfg),
         direction=direction,
+        tracked=tracked,
+        stretches=stretches,
     )
+
+
+def _tracked_interval(
+    t_s: np.ndarray,
+    kept: np.ndarray,
+    modes: list[tuple[str, float, float]],
+    tracked: Tracked | None,
+) -> tuple[str, float, float, np.ndarray] | None:
+    """The tracked part's kept samples in tracking modes, named by the mode most of them are
+    in; None without a tracked part or samples in it."""
+    if tracked is None:
+        return None
+    inside = (t_s >= tracked.t0_s) & (t_s <= tracked.t1_s)
+    sel = kept & inside & tracking_mask(t_s, modes, True)
+    if not sel.any():
+        return None
+    counts: dict[str, int] = {}
+    for k, (mode, m0, m1) in enumerate(modes):
+        end = (t_s <= m1) if k == len(modes) - 1 else (t_s < m1)
+        counts[mode] = counts.get(mode, 0) + int(np.count_nonzero(sel & (t_s >= m0) & end))
+    mode = max(counts, key=lambda m: counts[m])
+    return mode, tracked.t0_s, tracked.t1_s, sel
+
+
+def _stretch_parts(
+    tracked: Tracked,
+    t_s: np.ndarray,
+    sel: np.ndarray,
+    err: np.ndarray,
+    tangential_m_s: np.ndarray,
+) -> tuple[StretchPart, ...]:
+    """Each stretch's errors; its speed error is the tangential speed - its own v_ref."""
+    out = []
+    last = len(tracked.stretches) - 1
+    for k, s in enumerate(tracked.stretches):
+        end = (t_s <= s.t1_s) if k == last else (t_s < s.t1_s)
+        m = sel & (t_s >= s.t0_s) & end
+        out.append(StretchPart(s, tracking_stats(err, tangential_m_s - s.v_ref_m_s, m)))
+    return tuple(out)

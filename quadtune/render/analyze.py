@@ -7,7 +7,6 @@ reading and are deterministic (no timings, no absolute paths beyond what the use
 from __future__ import annotations
 
 import io
-import math
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -22,9 +21,9 @@ from quadtune.commands.analyze import (
     ModeSegment,
     TrackingStats,
 )
-from quadtune.commands.flown import Guarantee, Lap, Part
+from quadtune.commands.flown import Guarantee, Lap, Part, StretchPart
 from quadtune.core.frames import EULER_AXES
-from quadtune.core.numbers import finite_or_none
+from quadtune.core.numbers import finite_or_none, fixed
 from quadtune.ulog.segments import HoverCandidate
 
 __all__ = ["result_to_json", "render_text", "text_renderables", "TEXT_WIDTH"]
@@ -82,6 +81,17 @@ def _lap_json(lap: Lap) -> dict[str, Any]:
     }
 
 
+def _stretch_json(p: StretchPart) -> dict[str, Any]:
+    s = p.stretch
+    return {
+        "stretch": s.index,
+        "window_s": _nums((s.t0_s, s.t1_s)),
+        "v_ref_m_s": _num(s.v_ref_m_s),
+        "parameters": {k: _num(v) for k, v in s.parameters.items()},
+        **_tracking_json(p.tracking, True),
+    }
+
+
 def _fzv(d: Mapping[str, float], keys: str = "FZV") -> dict[str, float | None]:
     return {k: _num(d[k]) for k in keys if k in d}
 
@@ -113,10 +123,18 @@ def _flown_json(r: AnalysisResult) -> dict[str, Any]:
         "laps": [],
         "guarantee": None,
         "direction": None,
+        "tracked": None,
+        "stretches": [],
     }
     f = r.flown
     if f is None:
         return out
+    if f.tracked is not None:
+        out["tracked"] = {
+            "source": f.tracked.source,
+            "window_s": _nums((f.tracked.t0_s, f.tracked.t1_s)),
+        }
+        out["stretches"] = [_stretch_json(p) for p in f.stretches]
     d = f.direction
     out.update(
         tracking_interval={
@@ -165,6 +183,20 @@ def _attitude_json(a: AttitudeStats | None) -> dict[str, Any] | None:
     }
 
 
+def _battery_json(r: AnalysisResult) -> dict[str, Any] | None:
+    b = r.battery
+    if b is None:
+        return None
+    return {
+        "n_samples": b.n_samples,
+        "min_v": _num(b.min_v),
+        "max_v": _num(b.max_v),
+        "n_brownout": b.n_brownout,
+        "worst_warning": b.worst_warning,
+        "problem": b.problem,
+    }
+
+
 def _log_json(r: AnalysisResult) -> dict[str, Any]:
     log = r.log
     return {
@@ -176,6 +208,8 @@ def _log_json(r: AnalysisResult) -> dict[str, Any]:
         "truncated": log.truncated,
         "corrupt": log.corrupt,
         "sources": log.sources,
+        "invalid_samples_ignored": dict(log.invalid_ignored),
+        "battery": _battery_json(r),
         "instances": {
             k: {"used": used, "available": list(ids)} for k, (used, ids) in log.instances.items()
         },
@@ -248,7 +282,7 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
 
 
 def _f(x: float | None, digits: int = 3) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+    return fixed(x, digits)
 
 
 def _header(r: AnalysisResult, win: str) -> RenderableType:
@@ -261,14 +295,13 @@ def _header(r: AnalysisResult, win: str) -> RenderableType:
         f"  {log.written_by or 'PX4 ' + (log.px4_version or '?')}, {log.duration_s:.1f} s\n"
         f"reference: {r.reference} ({r.reference_source or 'none'}), window {win} s,"
         f" {r.tracking.n_samples} samples kept\n"
-        f"flight (armed & airborne): "
-        + ", ".join(f"{i.t0_s:.1f}..{i.t1_s:.1f} s" for i in r.flight)
+        f"flight (armed & airborne): " + ", ".join(f"{_span(i.t0_s, i.t1_s)} s" for i in r.flight)
     )
     return head
 
 
-def _span(t0: float, t1: float) -> str:
-    return f"{t0:.1f}..{t1:.1f}"
+def _span(t0: float, t1: float, digits: int = 1) -> str:
+    return f"{fixed(t0, digits)}..{fixed(t1, digits)}"
 
 
 def _laps_table(r: AnalysisResult) -> RenderableType:
@@ -310,7 +343,7 @@ def _guarantee_table(r: AnalysisResult) -> RenderableType:
         f" (band {f.band_m[0]:.3g} / {f.band_m[1]:.3g} m, {f.band_exits} exits after settling)"
     )
     t = Table(title=escape(title), title_justify="left")
-    for col in ("deviation", "X(0)", "settle [s]", "guaranteed [s]", "max gap"):
+    for col in ("deviation", "X(0)", "measured settle [s]", "guaranteed [s]", "max gap"):
         t.add_column(escape(col), justify="right")
     names = {"F": "F = f(x, y)", "Z": "Z altitude [m]", "V": "V speed [m/s]"}
     for k in "FZV":
@@ -342,15 +375,46 @@ def _tracking_table(r: AnalysisResult, win: str) -> RenderableType:
 
     h = r.headline
     if h is not None:
-        name = "steady" if h.name == "steady" else "tracking modes"
+        name = h.name.replace("_", " ")
         t.add_row(*row(f"{name} (headline)", _span(h.t0_s, h.t1_s), h.tracking), style="bold")
     t.add_row(*row("all", win, r.tracking))
     f = r.flown
     if f is not None and f.transient is not None and f.steady is not None:
         tr = f.transient
-        t.add_row(*row("transient", _span(tr.t0_s, tr.t1_s), tr.tracking))
+        if tr.tracking.n_samples:
+            t.add_row(*row("transient", _span(tr.t0_s, tr.t1_s), tr.tracking))
     for s in r.segments:
-        t.add_row(*row(s.mode, f"{s.t0_s:.1f}..{s.t1_s:.1f}", s.tracking))
+        if s.tracking.n_samples:
+            t.add_row(*row(s.mode, _span(s.t0_s, s.t1_s), s.tracking))
+    return t
+
+
+def _params_text(params: Mapping[str, float]) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in params.items()) or "-"
+
+
+def _stretch_table(r: AnalysisResult) -> RenderableType:
+    from rich.markup import escape
+    from rich.table import Table
+
+    f = r.flown
+    assert f is not None and f.tracked is not None
+    title = (
+        f"Stretches of the tracked part ({f.tracked.source}"
+        f" {_span(f.tracked.t0_s, f.tracked.t1_s)} s) [m, m/s]; speed error against each v_ref"
+    )
+    t = Table(title=escape(title), title_justify="left")
+    cols = ("stretch", "t [s]", "v_ref", "n", "RMS cross", "RMS alt", "RMS speed", "parameters")
+    for col in cols:
+        left = col in ("stretch", "t [s]", "parameters")
+        t.add_column(escape(col), justify="left" if left else "right", no_wrap=col != "parameters")
+    for p in f.stretches:
+        s, st = p.stretch, p.tracking
+        t.add_row(
+            str(s.index), _span(s.t0_s, s.t1_s), _f(s.v_ref_m_s, 3), str(st.n_samples),
+            _f(st.rms_xy_m, 4), _f(st.rms_z_m, 4), _f(st.rms_speed_m_s, 4),
+            escape(_params_text(s.parameters)),
+        )  # fmt: skip
     return t
 
 
@@ -393,7 +457,7 @@ def _hover_table(r: AnalysisResult) -> RenderableType:
     for seg in r.hover:
         e = seg.static_error_deg
         cells = [f"{_f(c.mean)} ± {_f(c.half_width)}" for c in e] if e else ["-"] * 3
-        h.add_row(f"{seg.t0_s:.1f}..{seg.t1_s:.1f}", seg.source, str(seg.n_samples), *cells)
+        h.add_row(_span(seg.t0_s, seg.t1_s), seg.source, str(seg.n_samples), *cells)
     return h
 
 
@@ -402,13 +466,15 @@ def _candidates(r: AnalysisResult) -> list[RenderableType]:
     from rich.table import Table
     from rich.text import Text
 
+    if not r.hover_asked:
+        return []
     rejected = [c for c in r.candidates if not c.kept]
     if rejected:
         c = Table(title="Rejected hover candidates", title_justify="left")
         c.add_column(escape("t [s]"))
         c.add_column("why")
         for cand in rejected:
-            c.add_row(f"{cand.t0_s:.1f}..{cand.t1_s:.1f}", escape(cand.reason))
+            c.add_row(_span(cand.t0_s, cand.t1_s), escape(cand.reason))
         return [c]
     if not r.hover:
         return [Text("no hover candidate (armed, airborne and slow)")]
@@ -417,8 +483,10 @@ def _candidates(r: AnalysisResult) -> list[RenderableType]:
 
 def text_renderables(r: AnalysisResult) -> list[RenderableType]:
     """Rich renderables: a header, tracking, per-axis, attitude, hover and candidate tables."""
-    win = f"{r.window_s[0]:.2f}..{r.window_s[1]:.2f}" if r.window_s else "-"
+    win = _span(*r.window_s, digits=2) if r.window_s else "-"
     out: list[RenderableType] = [_header(r, win), _tracking_table(r, win)]
+    if r.flown is not None and len(r.flown.stretches) > 1:
+        out.append(_stretch_table(r))
     if r.flown is not None and r.flown.laps:
         out.append(_laps_table(r))
     if r.flown is not None and r.flown.guarantee is not None:

@@ -54,8 +54,13 @@ def test_circle_flight_finds_its_laps_and_a_steady_headline(px4_circle, px4_circ
     assert doc["tracking_interval"]["mode"] == "OFFBOARD"
     assert doc["max_z_m"] > 0.5 > doc["steady"]["max_z_m"]
     assert doc["direction"]["flown"] == "as_configured"
-    # the transient part runs from the OFFBOARD switch to the steady start
-    assert doc["transient"]["window_s"] == [pytest.approx(6.0, abs=0.05), t0]
+    # the tracked part starts where the setpoint starts along the circle, not at OFFBOARD
+    assert doc["tracked"]["source"] == "setpoint"
+    assert doc["tracked"]["window_s"][0] == pytest.approx(lap_window[0], abs=0.15)
+    assert doc["laps"][0]["window_s"][0] == pytest.approx(lap_window[0], abs=0.5)
+    assert doc["transient"]["window_s"][0] == pytest.approx(lap_window[0], abs=0.15)
+    assert doc["headline"]["rms_xy_m"] == pytest.approx(by_hand["rms_xy_m"], rel=0.05)
+    assert [s["v_ref_m_s"] for s in doc["stretches"]] == [pytest.approx(0.3, abs=0.01)]
 
 
 def test_reversed_circle_flown_inside_is_reported(tmp_path) -> None:
@@ -76,13 +81,18 @@ def test_reversed_circle_flown_inside_is_reported(tmp_path) -> None:
     assert sum(lap["complete"] for lap in doc["laps"]) == 3
 
 
-def test_without_config_the_headline_is_the_tracking_modes(px4_circle) -> None:
+def test_without_config_the_headline_is_where_the_setpoint_moves(px4_circle) -> None:
+    """No curve: the headline is the setpoint's horizontal motion (the laps), not the OFFBOARD
+    hold before them nor the take-off and landing."""
     doc = result_to_json(analyze_log(px4_circle))
-    assert doc["headline"]["part"] == "tracking_modes"
+    assert doc["headline"]["part"] == "tracked"
+    t0, t1 = doc["headline"]["window_s"]
+    lap_window = circle_lap_window(3)
+    assert t0 == pytest.approx(lap_window[0], abs=0.15)
+    assert t1 == pytest.approx(lap_window[1], abs=0.15)
     modes = {s["mode"]: s for s in doc["segments"]}
     assert set(modes) == {"AUTO_TAKEOFF", "OFFBOARD", "AUTO_LAND"}
-    assert doc["headline"]["n_samples"] == modes["OFFBOARD"]["n_samples"]
-    assert doc["headline"]["rms_z_m"] == pytest.approx(modes["OFFBOARD"]["rms_z_m"])
+    assert doc["headline"]["n_samples"] < modes["OFFBOARD"]["n_samples"]
     assert doc["steady"] is None and doc["laps"] == []
 
 
@@ -169,6 +179,11 @@ def test_time_plots_shade_modes_keep_the_window_and_legends_off_the_data(px4_cir
             if legend is not None:
                 box, inner = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
                 assert box.x0 >= inner.x1 - 1, f"{name}: legend over the data"
-    # the map view leaves the landing drift (to 1.7 m east, the circle ends at 1.0) out
+    # the map holds the whole path, the landing drift to 1.7 m east included, and the take-off
     ax_map = figs["path_3d_xy"].axes[1]
-    assert ax_map.get_xlim()[1] < 0.6 + 0.4 + 0.15
+    (x0, x1), (y0, y1) = ax_map.get_xlim(), ax_map.get_ylim()
+    assert x1 > 1.7 and x0 < 0.6 - 0.4
+    pos = r.track.pos_ned_m
+    assert x0 < pos[0, 1] < x1 and y0 < pos[0, 0] < y1
+    labels = ax_map.get_legend_handles_labels()[1]
+    assert "lap starts" in labels and any(lb.startswith("steady from") for lb in labels)
