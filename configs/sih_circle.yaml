@@ -39,8 +39,12 @@ sitl:
   rate_loop_hz: 250.0
   position_loop_hz: 50.0
   offboard_warmup_s: 1.0
-  px4:                          # PX4 v1.14 defaults; any PX4 parameter the sitl models
+  px4:                          # as PX4 SITL with SIH reports them; any parameter the sitl models
     MPC_THR_HOVER: 0.5
-    MC_ROLL_P: 6.5
-    MC_PITCH_P: 6.5
+    MC_ROLL_P: 4.0              # SIH airframe 10040 (not the generic 6.5)
+    MC_PITCH_P: 4.0
     COM_OF_LOSS_T: 1.0
+    COM_OBL_RC_ACT: 0           # off-board loss: POSCTL
+    COM_RC_IN_MODE: 1
+    SENS_EN_GPSSIM: 1
+    SYS_HITL: 0

@@ -272,18 +272,46 @@ def sitl(
         float | None, typer.Option(help="Stop after this many simulated seconds.")
     ] = None,
     set_: SetOpt = None,
+    instance: Annotated[
+        int,
+        typer.Option(
+            "-i",
+            "--instance",
+            min=0,
+            max=255,
+            help="PX4 SITL instance N: sends to 14540+N (off-board), 14550+N (GCS) and "
+            "19410+N (ground truth); binds 14580+N and 18570+N.",
+        ),
+    ] = 0,  # fmt: skip
+    offboard_port: Annotated[
+        int | None, typer.Option(help="Off-board link's remote port (run-sih's --offboard-port).")
+    ] = None,
+    gcs_port: Annotated[
+        int | None, typer.Option(help="GCS link's remote port (run-sih's --gcs-port).")
+    ] = None,
+    truth_port: Annotated[
+        int | None, typer.Option(help="Where SIH's ground truth goes (HIL_STATE_QUATERNION).")
+    ] = None,
     offboard_remote: Annotated[
-        str, typer.Option(help="Where the off-board link sends (fly: udpin:HOST:PORT).")
-    ] = "127.0.0.1:14540",
+        str | None, typer.Option(help="Where the off-board link sends, HOST:PORT.")
+    ] = None,
     offboard_local: Annotated[
-        str, typer.Option(help="The off-board link's own HOST:PORT (0: any free port).")
-    ] = "127.0.0.1:14580",
+        str | None, typer.Option(help="The off-board link's own HOST:PORT (0: any free port).")
+    ] = None,
     gcs_remote: Annotated[
-        str, typer.Option(help="Where the ground-station link sends.")
-    ] = "127.0.0.1:14550",
-    gcs_local: Annotated[
-        str, typer.Option(help="The GCS link's own HOST:PORT.")
-    ] = "127.0.0.1:18570",
+        str | None, typer.Option(help="Where the ground-station link sends, HOST:PORT.")
+    ] = None,
+    gcs_local: Annotated[str | None, typer.Option(help="The GCS link's own HOST:PORT.")] = None,
+    setup: Annotated[
+        str,
+        typer.Option(
+            help="run-sih (default EKF2: HOLD refused in flight) or stock (run-sih --stock)."
+        ),
+    ] = "run-sih",
+    estimator: Annotated[
+        str, typer.Option(help="ekf2 (SIH-like estimate error) or ideal (estimate = truth).")
+    ] = "ekf2",
+    seed: Annotated[int, typer.Option(help="Seed of the estimate's error.")] = 0,
     takeover_at: Annotated[
         float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")
     ] = None,
@@ -315,14 +343,24 @@ def sitl(
 
     from quadtune.commands import sitl as cmd
 
+    ports = cmd.instance_ports(
+        instance,
+        offboard_port=offboard_port,
+        gcs_port=gcs_port,
+        truth_port=truth_port,
+        offboard_local=offboard_local,
+        offboard_remote=offboard_remote,
+        gcs_local=gcs_local,
+        gcs_remote=gcs_remote,
+    )
     opts = cmd.SitlOptions(
         out_dir=out,
         speed=speed,
         duration_s=duration,
-        offboard_local=cmd.parse_address(offboard_local, "--offboard-local"),
-        offboard_remote=cmd.parse_address(offboard_remote, "--offboard-remote"),
-        gcs_local=cmd.parse_address(gcs_local, "--gcs-local"),
-        gcs_remote=cmd.parse_address(gcs_remote, "--gcs-remote"),
+        **ports,
+        setup=setup,
+        estimator=estimator,
+        seed=seed,
         takeover_at_s=takeover_at,
         drop_position_s=cmd.parse_window_list(drop_position or [], "--drop-position"),
         latency_s=latency_ms / 1000.0,

@@ -29,13 +29,15 @@ from quadtune.config import load_config, validate
 from quadtune.core.errors import ConfigError, LogError, SimulationDiverged
 from quadtune.core.params import Px4, Scenario
 from quadtune.fileio import make_out_dir
-from quadtune.mavlink import px4_modes
 from quadtune.mavlink import sitl_link as sl
 from quadtune.mavlink.param_server import ListRequest, ParamServer, decode_request
 from quadtune.mavlink.param_server import param_value_message as pv_message
 from quadtune.mavlink.params import INT32, REAL32
+from quadtune.px4 import modes as px4_modes
+from quadtune.px4 import rules
 from quadtune.resources import scenario_path
 from quadtune.sim.px4 import commander as cm
+from quadtune.sim.px4.estimator import MODELS as ESTIMATORS
 from quadtune.sim.px4.position import Setpoint
 from quadtune.sim.px4.vehicle import AttitudeTarget, Px4Vehicle
 
@@ -43,6 +45,15 @@ Address = tuple[str, int]
 OnEvent = Callable[[str], None]
 MAX_CATCH_UP_TICKS = 50  # ticks run back to back before the clock is allowed to slip
 POSITION_STREAMS = frozenset({sl.MSG_LOCAL_POSITION_NED, sl.MSG_ODOMETRY})
+#: PX4 SITL's ports for instance i: (its own off-board, off-board remote, own GCS, GCS remote,
+#: SIH truth remote) = base + i.
+PORT_BASES = (14580, 14540, 18570, 14550, 19410)
+SETUPS = {"run-sih": rules.RUN_SIH_DEFAULT, "stock": rules.RUN_SIH_STOCK}
+
+
+def instance_addresses(instance: int, host: str = "127.0.0.1") -> tuple[Address, ...]:
+    """PX4 SITL's addresses for ``-i instance``, in :data:`PORT_BASES` order."""
+    return tuple((host, base + instance) for base in PORT_BASES)
 
 
 @dataclass(frozen=True)
@@ -60,6 +71,18 @@ class SitlOptions:
     drop_position_s: tuple[tuple[float, float], ...] = ()
     latency_s: float = 0.0
     odometry_hz: float = 0.0
+    truth_remote: Address | None = ("127.0.0.1", 19410)  # None: no ground-truth stream
+    setup: str = "run-sih"  # which run-sih setup (SETUPS): what modes are available in flight
+    estimator: str = "ekf2"  # the estimate's error model (sim.px4.estimator.MODELS)
+    seed: int = 0
+
+    @classmethod
+    def for_instance(cls, instance: int, **kw: Any) -> SitlOptions:
+        """Options on PX4 SITL's ports for ``-i instance`` (``kw`` overrides any field)."""
+        off_l, off_r, gcs_l, gcs_r, truth = instance_addresses(instance)
+        ports = {"offboard_local": off_l, "offboard_remote": off_r, "gcs_local": gcs_l,
+                 "gcs_remote": gcs_r, "truth_remote": truth}  # fmt: skip
+        return cls(**{**ports, **kw})
 
     def check(self) -> None:
         if not 0.01 <= self.speed <= 100.0:
@@ -73,6 +96,12 @@ class SitlOptions:
                 raise ConfigError(f"--drop-position {t0:g}:{t1:g}: expected 0 <= T0 < T1")
         if self.odometry_hz < 0:
             raise ConfigError(f"--odometry-hz: expected >= 0, got {self.odometry_hz:g}")
+        if self.setup not in SETUPS:
+            raise ConfigError(f"--setup {self.setup!r}: expected one of {', '.join(SETUPS)}")
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError(
+                f"--estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -160,7 +189,8 @@ class _Sitl:
 
     def __init__(self, scenario: Scenario, opts: SitlOptions, say: OnEvent) -> None:
         self.s, self.opts, self.say = scenario, opts, say
-        self.v = Px4Vehicle(scenario)
+        self.v = Px4Vehicle(scenario, estimator=ESTIMATORS[opts.estimator],
+                            setup=SETUPS[opts.setup], seed=opts.seed)  # fmt: skip
         self.sysid = scenario.sitl.px4.MAV_SYS_ID
         self.changes: list[ParamChange] = []
         self._link_name = ""
@@ -181,6 +211,10 @@ class _Sitl:
             self.links.append(
                 sl.UdpEndpoint(name, local, remote, rates, self.sysid, 1, opts.latency_s)
             )
+        self.truth: sl.UdpEndpoint | None = None
+        if opts.truth_remote is not None:  # SIH's own sender: send-only, from any port
+            self.truth = sl.UdpEndpoint("truth", ("127.0.0.1", 0), opts.truth_remote,
+                                        sl.TRUTH_RATES_HZ, self.sysid, 1)  # fmt: skip
         self.list_link: sl.UdpEndpoint | None = None
         self.took_over = False
         self.failed: set[int] = set()  # injected FAILURE_UNITs (OFF)
@@ -190,6 +224,8 @@ class _Sitl:
     def close(self) -> None:
         for ep in self.links:
             ep.close()
+        if self.truth is not None:
+            self.truth.close()
 
     def _param_changed(self, name: str, old: float, new: float) -> None:
         change: dict[str, Any] = {name: new}
@@ -203,10 +239,13 @@ class _Sitl:
         v = self.v
         nav = v.cmd.nav_state
         mode = px4_modes.custom_mode_of(nav)
+        m = v.estimator.m
         return sl.Telemetry(
-            v.t_s, tuple(v.pos_ned_m), tuple(v.vel_ned_m_s), tuple(v.q_ned_frd),
+            v.t_s, tuple(v.est_pos_ned_m), tuple(v.est_vel_ned_m_s), tuple(v.q_ned_frd),
             tuple(v.omega_frd_rad_s), v.cmd.armed, mode, px4_modes.split_custom_mode(mode)[0],
             v.landed_state, sl.FAILURE_UNIT_SENSOR_GPS not in self.failed,
+            tuple(v.pos_ned_m), tuple(v.vel_ned_m_s),
+            (m.horiz_accuracy_m, m.vert_accuracy_m, m.vel_accuracy_m_s),
         )  # fmt: skip
 
     # --- one tick ----------------------------------------------------------------------------
@@ -223,6 +262,8 @@ class _Sitl:
             skip = skip | {sl.MSG_LOCAL_POSITION_NED}
         for ep in self.links:
             ep.send_due(tel, skip)
+        if self.truth is not None:
+            self.truth.send_due(tel)
         if self.list_link is not None:
             for pv in self.server.due(self.v.t_s):
                 self.list_link.mav.send(pv_message(pv))
@@ -245,7 +286,9 @@ class _Sitl:
             and t >= self.opts.takeover_at_s
         ):
             self.took_over = True
-            self.v.cmd.set_mode(t, cm.NAV_POSCTL, "RC switch (pilot takeover)")
+            cmd = self.v.cmd
+            cmd.setup = dataclasses.replace(cmd.setup, manual_control=True)  # the pilot's RC
+            cmd.set_mode(t, cm.NAV_POSCTL, "RC switch (pilot takeover)")
 
     def _handle(self, ep: sl.UdpEndpoint, msg: Any) -> None:
         self._link_name = ep.name
@@ -321,6 +364,9 @@ class _Sitl:
         if c.target_system not in (0, self.sysid) or c.target_component not in (0, 1):
             return
         result = self._run_command(ep, c)
+        if c.ack and result == sl.RESULT_TEMPORARILY_REJECTED and c.command == sl.CMD_DO_SET_MODE:
+            # PX4 accepts the mode command, then its mode manager finds the mode unavailable
+            ep.mav.command_ack_send(c.command, sl.RESULT_ACCEPTED, 0, 0, c.system, c.component)
         if c.ack:
             ep.mav.command_ack_send(c.command, result, 0, 0, c.system, c.component)
 
@@ -437,7 +483,9 @@ def run_sitl(
         from quadtune.commands.sitl_ulog import write_sitl_ulog
 
         try:
-            write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages)
+            m = sim.v.estimator.m
+            accuracy = (m.horiz_accuracy_m, m.vert_accuracy_m, m.vel_accuracy_m_s)
+            write_sitl_ulog(path, scenario, sim.v.record.columns(), params0, messages, accuracy)
         except OSError as exc:  # the directory was checked at the start; the disk may be full
             raise LogError(f"{path}: cannot write the ULog ({exc.strerror or exc})") from None
     links = {ep.name: {"local": list(ep.local), "remote": list(ep.remote), "sent": ep.sent,
@@ -460,6 +508,43 @@ def parse_window_list(items: Sequence[str], option: str) -> tuple[tuple[float, f
     return tuple(out)
 
 
+def instance_ports(
+    instance: int,
+    *,
+    offboard_port: int | None = None,
+    gcs_port: int | None = None,
+    truth_port: int | None = None,
+    offboard_local: str | None = None,
+    offboard_remote: str | None = None,
+    gcs_local: str | None = None,
+    gcs_remote: str | None = None,
+) -> dict[str, Address]:
+    """The link addresses of ``-i instance`` as PX4 SITL has them, with the CLI's overrides:
+    ``*_port`` replaces a remote port (as run-sih's options do), ``HOST:PORT`` strings a whole
+    address. SitlOptions field -> address."""
+    off_l, off_r, gcs_l, gcs_r, truth = instance_addresses(instance)
+    for port, option in ((offboard_port, "--offboard-port"), (gcs_port, "--gcs-port"),
+                         (truth_port, "--truth-port")):  # fmt: skip
+        if port is not None and not 1 <= port <= 65535:
+            raise ConfigError(f"{option} {port}: expected a port 1..65535")
+    out = {
+        "offboard_local": off_l,
+        "offboard_remote": (off_r[0], offboard_port) if offboard_port else off_r,
+        "gcs_local": gcs_l,
+        "gcs_remote": (gcs_r[0], gcs_port) if gcs_port else gcs_r,
+        "truth_remote": (truth[0], truth_port) if truth_port else truth,
+    }
+    for key, text, option in (
+        ("offboard_local", offboard_local, "--offboard-local"),
+        ("offboard_remote", offboard_remote, "--offboard-remote"),
+        ("gcs_local", gcs_local, "--gcs-local"),
+        ("gcs_remote", gcs_remote, "--gcs-remote"),
+    ):
+        if text is not None:
+            out[key] = parse_address(text, option)
+    return out
+
+
 def parse_address(text: str, option: str) -> Address:
     """``HOST:PORT`` (or just ``PORT``, on 127.0.0.1) to an address; ConfigError otherwise."""
     host, sep, port = text.rpartition(":")
@@ -472,4 +557,5 @@ def parse_address(text: str, option: str) -> Address:
     return (host if sep and host else "127.0.0.1", n)
 
 
-__all__ = ["SitlOptions", "SitlResult", "ParamChange", "run_sitl", "param_table"]
+__all__ = ["SitlOptions", "SitlResult", "ParamChange", "run_sitl", "param_table",
+           "instance_addresses"]  # fmt: skip

@@ -19,10 +19,11 @@ from quadtune.commands.sim_ulog import START_US, timestamps_us
 from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.params import Scenario
+from quadtune.px4.nav_state import ARMING_STATE_ARMED, ARMING_STATE_DISARMED
 from quadtune.ulog.px4_msgs import local_position, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
-ARMING_STANDBY, ARMING_ARMED = 1, 2
+ARMING_STANDBY, ARMING_ARMED = ARMING_STATE_DISARMED, ARMING_STATE_ARMED
 STATUS_EVERY = 10
 
 
@@ -60,7 +61,9 @@ def _status_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray, sysid: int) -
             "timestamp": sts,
             "arming_state": np.where(armed, ARMING_ARMED, ARMING_STANDBY).astype(np.uint8),
             "nav_state": nav,
-            "nav_state_user_intention": nav,
+            "nav_state_user_intention": cols["intended"][rows].astype(np.uint8)
+            if "intended" in cols
+            else nav,
             "nav_state_timestamp": sts,
             "armed_time": _first_time_us(sts, armed),
             "takeoff_time": _first_time_us(sts, armed & ~landed),
@@ -84,13 +87,18 @@ def _status_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray, sysid: int) -
     return [status, land]
 
 
-def _state_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[TopicData]:
-    """What the vehicle did: position, attitude, body rates, motors."""
+def _state_topics(
+    cols: Mapping[str, np.ndarray], ts: np.ndarray, accuracy_m: tuple[float, float, float]
+) -> list[TopicData]:
+    """What the vehicle did: the estimate (vehicle_local_position) and SIH's truth
+    (vehicle_local_position_groundtruth), attitude, body rates, motors."""
     n = len(ts)
     q, pos, vel, acc = cols["q"], cols["pos"], cols["vel"], cols["acc"]
     heading = frames.euler_from_quat(q)[:, 2] if n else np.zeros(0)
+    est_pos, est_vel = cols.get("est_pos", pos), cols.get("est_vel", vel)
     return [
-        local_position(ts, pos, vel, acc, heading),
+        local_position(ts, est_pos, est_vel, acc, heading, accuracy_m),
+        local_position(ts, pos, vel, acc, heading, name="vehicle_local_position_groundtruth"),
         topic("vehicle_attitude", {"timestamp": ts, "q": q}),
         topic("vehicle_angular_velocity", {"timestamp": ts, "xyz": cols["omega"]}),
         topic(
@@ -134,11 +142,16 @@ def _setpoint_topics(cols: Mapping[str, np.ndarray], ts: np.ndarray) -> list[Top
     ]
 
 
-def build_topics(cols: Mapping[str, np.ndarray], sysid: int = 1) -> list[TopicData]:
-    """The PX4 topics of a sitl flight record (:class:`~quadtune.sim.px4.record.FlightRecord`)."""
+def build_topics(
+    cols: Mapping[str, np.ndarray],
+    sysid: int = 1,
+    accuracy_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> list[TopicData]:
+    """The PX4 topics of a sitl flight record (:class:`~quadtune.sim.px4.record.FlightRecord`);
+    ``accuracy_m``: the estimator's (eph, epv, evh)."""
     ts = timestamps_us(cols["t_s"])
     return [
-        *_state_topics(cols, ts),
+        *_state_topics(cols, ts, accuracy_m),
         *_setpoint_topics(cols, ts),
         *_status_topics(cols, ts, sysid),
     ]
@@ -150,8 +163,10 @@ def write_sitl_ulog(
     cols: Mapping[str, np.ndarray],
     params: Mapping[str, int | float],
     messages: Sequence[tuple[float, int, str]],
+    accuracy_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> None:
-    """Write the flight at ``path`` atomically; ``messages`` are (t_s, level, text)."""
+    """Write the flight at ``path`` atomically; ``messages`` are (t_s, level, text);
+    ``accuracy_m`` the estimator's reported (eph, epv, evh)."""
     info: dict[str, str | int | float] = {
         "sys_name": "quadtune sitl",
         "ver_sw": __version__,
@@ -164,7 +179,7 @@ def write_sitl_ulog(
     logged += [(int(timestamps_us(np.array([t]))[0]), lvl, text) for t, lvl, text in messages]
     write_ulog(
         path,
-        build_topics(cols, int(params.get("MAV_SYS_ID", 1))),
+        build_topics(cols, int(params.get("MAV_SYS_ID", 1)), accuracy_m),
         start_timestamp_us=START_US,
         info=info,
         parameters=params,

@@ -256,15 +256,16 @@ def _ge0(default: float) -> float:
 
 @dataclass(frozen=True)
 class Px4:
-    """The PX4 parameters the sitl models, named and scaled as PX4 names them (v1.14 defaults).
+    """The PX4 parameters the sitl models, named and scaled as PX4 names them: the values PX4
+    SITL with SIH reports (PX4 defaults, airframe 10040's MC_ROLL_P/MC_PITCH_P 4.0, SYS_HITL 0).
 
     Angles and rates in degrees (``*_MAX`` deg/s, ``MPC_TILTMAX_AIR`` deg), as PX4 stores them;
     thrusts normalised 0..1; times in s; gains in PX4's units (``MC_*RATE_*`` per rad/s of error
     in normalised torque, ``MPC_*_ACC`` in m/s^2 per m/s).
     """
 
-    MC_ROLL_P: float = _pos(6.5)
-    MC_PITCH_P: float = _pos(6.5)
+    MC_ROLL_P: float = _pos(4.0)  # SIH airframe 10040 (PX4's generic default is 6.5)
+    MC_PITCH_P: float = _pos(4.0)
     MC_YAW_P: float = _pos(2.8)
     MC_YAW_WEIGHT: float = field(default=0.4, metadata={"ge": 0.0, "le": 1.0})
     MC_ROLLRATE_P: float = _ge0(0.15)
@@ -307,7 +308,10 @@ class Px4:
     LNDMC_TRIG_TIME: float = _pos(1.0)
     LNDMC_Z_VEL_MAX: float = _pos(0.5)
     MAV_SYS_ID: int = field(default=1, metadata={"ge": 1, "le": 250})
-    SYS_HITL: int = field(default=2, metadata={"ge": 0, "le": 2})  # 2: simulation in the loop
+    COM_OBL_RC_ACT: int = field(default=0, metadata={"ge": 0, "le": 7})  # 0: fail over to POSCTL
+    COM_RC_IN_MODE: int = field(default=1, metadata={"ge": 0, "le": 4})  # 1: MAVLink joystick only
+    SENS_EN_GPSSIM: int = field(default=1, metadata={"ge": 0, "le": 1})
+    SYS_HITL: int = field(default=0, metadata={"ge": -1, "le": 2})  # PX4 SITL with SIH reports 0
 
     def check(self) -> None:
         if not self.MPC_THR_MIN < self.MPC_THR_HOVER < self.MPC_THR_MAX:

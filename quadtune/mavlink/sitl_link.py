@@ -36,6 +36,12 @@ MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD = 1, 12
 
 MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_ATTITUDE_QUATERNION, MSG_LOCAL_POSITION_NED = 0, 1, 31, 32
 MSG_ESTIMATOR_STATUS, MSG_EXTENDED_SYS_STATE, MSG_ODOMETRY = 230, 245, 331
+MSG_HIL_STATE_QUATERNION = 115
+#: SIH's ground truth: HIL_STATE_QUATERNION at 25 Hz to 127.0.0.1:(19410 + instance).
+TRUTH_RATES_HZ = {MSG_HIL_STATE_QUATERNION: 25.0}
+#: SIH's home (SIH_LOC_LAT0, SIH_LOC_LON0 in degrees, SIH_LOC_H0 in m), the truth's origin.
+SIH_HOME = (47.397742, 8.545594, 489.4)
+EARTH_RADIUS_M = 6_371_000.0
 STREAMS = (
     MSG_HEARTBEAT,
     MSG_SYS_STATUS,
@@ -44,6 +50,7 @@ STREAMS = (
     MSG_ESTIMATOR_STATUS,
     MSG_EXTENDED_SYS_STATE,
     MSG_ODOMETRY,
+    MSG_HIL_STATE_QUATERNION,
 )
 #: PX4's "onboard" mode defaults (Hz) for the off-board link, and "normal" for the GCS link.
 ONBOARD_RATES_HZ = {0: 1.0, 1: 5.0, 31: 50.0, 32: 30.0, 230: 5.0, 245: 5.0, 331: 0.0}
@@ -62,7 +69,8 @@ CMD_INJECT_FAILURE = 420
 FAILURE_UNIT_SENSOR_GPS, FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL = 4, 105
 FAILURE_TYPE_OK, FAILURE_TYPE_OFF = 0, 1
 ARM_FORCE_MAGIC = 21196.0
-RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 2, 3, 4
+RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED = 0, 1, 2
+RESULT_UNSUPPORTED, RESULT_FAILED = 3, 4
 
 ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
 ATT_IGNORE_THRUST, ATT_IGNORE_ATTITUDE = 64, 128
@@ -189,6 +197,9 @@ class Telemetry:
     main_mode: int
     landed_state: int
     position_valid: bool = True
+    truth_pos_ned_m: tuple[float, float, float] | None = None  # None: the estimate is the truth
+    truth_vel_ned_m_s: tuple[float, float, float] | None = None
+    accuracy_m: tuple[float, float, float] = (0.1, 0.1, 0.1)  # horiz, vert position; velocity
 
     @property
     def time_boot_ms(self) -> int:
@@ -232,7 +243,10 @@ def _send_stream(mav: Any, msgid: int, tel: Telemetry) -> bool:
         mav.sys_status_send(sensors, sensors, sensors, 200, 16200, -1, 100, 0, 0, 0, 0, 0, 0)
     elif msgid == MSG_ESTIMATOR_STATUS:
         flags = ESTIMATOR_OK_FLAGS if tel.position_valid else ESTIMATOR_ATTITUDE_ONLY
-        mav.estimator_status_send(tel.time_usec, flags, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.01, 0.01)
+        eph, epv, _ev = tel.accuracy_m
+        mav.estimator_status_send(tel.time_usec, flags, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, eph, epv)
+    elif msgid == MSG_HIL_STATE_QUATERNION:
+        _send_truth(mav, tel)
     elif msgid == MSG_ODOMETRY:
         vb = frames.frd_from_ned_s(tel.q_ned_frd, tel.vel_ned_m_s)
         nan21 = [math.nan] * 21
@@ -243,6 +257,20 @@ def _send_stream(mav: Any, msgid: int, tel: Telemetry) -> bool:
     else:
         return False
     return True
+
+
+def _send_truth(mav: Any, tel: Telemetry) -> None:
+    """HIL_STATE_QUATERNION of the true state, as SIH sends it (lat/lon 1e-7 deg, alt mm, cm/s)."""
+    n, e, d = tel.truth_pos_ned_m or tel.pos_ned_m
+    vn, ve, vd = tel.truth_vel_ned_m_s or tel.vel_ned_m_s
+    lat0, lon0, h0 = SIH_HOME
+    lat = lat0 + math.degrees(n / EARTH_RADIUS_M)
+    lon = lon0 + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    p, q, r = tel.omega_frd_rad_s
+    mav.hil_state_quaternion_send(
+        tel.time_usec, list(tel.q_ned_frd), p, q, r, round(lat * 1e7), round(lon * 1e7),
+        round((h0 - d) * 1e3), round(vn * 100), round(ve * 100), round(vd * 100), 0, 0, 0, 0, 0,
+    )  # fmt: skip
 
 
 # --- one UDP link ----------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from quadtune.core.errors import LogError
+from quadtune.px4.nav_state import ARMING_STATE_ARMED, NAV_STATE_NAMES
 from quadtune.ulog.writer import ULOG_TYPES, TopicData, flat_names
 
 __all__ = ["PX4_TOPICS", "NAV_STATE_NAMES", "ARMING_STATE_ARMED", "topic", "local_position"]
@@ -166,43 +167,6 @@ PX4_TOPICS: dict[str, F] = {
     ),
 }
 
-#: ``vehicle_status.arming_state`` value meaning armed (the same in every PX4 version).
-ARMING_STATE_ARMED = 2
-
-#: ``vehicle_status.nav_state`` names (PX4 ``vehicle_status.msg``, NAVIGATION_STATE_*).
-NAV_STATE_NAMES: dict[int, str] = {
-    0: "MANUAL",
-    1: "ALTCTL",
-    2: "POSCTL",
-    3: "AUTO_MISSION",
-    4: "AUTO_LOITER",
-    5: "AUTO_RTL",
-    6: "POSITION_SLOW",
-    7: "FREE5",
-    8: "FREE4",
-    9: "FREE3",
-    10: "ACRO",
-    11: "FREE2",
-    12: "DESCEND",
-    13: "TERMINATION",
-    14: "OFFBOARD",
-    15: "STAB",
-    16: "FREE1",
-    17: "AUTO_TAKEOFF",
-    18: "AUTO_LAND",
-    19: "AUTO_FOLLOW_TARGET",
-    20: "AUTO_PRECLAND",
-    21: "ORBIT",
-    22: "AUTO_VTOL_TAKEOFF",
-    23: "EXTERNAL1",
-    24: "EXTERNAL2",
-    25: "EXTERNAL3",
-    26: "EXTERNAL4",
-    27: "EXTERNAL5",
-    28: "EXTERNAL6",
-    29: "EXTERNAL7",
-    30: "EXTERNAL8",
-}
 
 _NAN_TOPICS = frozenset({"trajectory_setpoint"})
 
@@ -260,13 +224,24 @@ def local_position(
     vel_ned_m_s: np.ndarray,
     acc_ned_m_s2: np.ndarray,
     heading_rad: np.ndarray,
+    accuracy_m: tuple[float, float, float] | None = None,
+    name: str = "vehicle_local_position",
 ) -> TopicData:
     """``vehicle_local_position`` with every validity flag set: NED position (m), velocity
-    (m/s), acceleration (m/s^2), each (N, 3), and heading (rad, N) at timestamps ``ts`` (us)."""
+    (m/s), acceleration (m/s^2), each (N, 3), and heading (rad, N) at timestamps ``ts`` (us).
+
+    ``accuracy_m``: (eph, epv, evh = evv) as the estimator reports them (zeros if None);
+    ``name``: ``vehicle_local_position_groundtruth`` for SIH's truth.
+    """
     ones = np.ones(len(ts), dtype=np.uint8)
+    eph, epv, ev = accuracy_m or (0.0, 0.0, 0.0)
     return topic(
-        "vehicle_local_position",
+        name,
         {
+            "eph": np.full(len(ts), eph, np.float32),
+            "epv": np.full(len(ts), epv, np.float32),
+            "evh": np.full(len(ts), ev, np.float32),
+            "evv": np.full(len(ts), ev, np.float32),
             "timestamp": ts,
             "xy_valid": ones,
             "z_valid": ones,

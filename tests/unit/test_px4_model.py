@@ -17,14 +17,25 @@ import pytest
 from quadtune.config import load_config
 from quadtune.core import frames
 from quadtune.core.params import Px4
+from quadtune.px4 import rules
 from quadtune.sim.px4 import commander as cm
 from quadtune.sim.px4.attitude import AttitudeControl
+from quadtune.sim.px4.estimator import IDEAL, SIH_EKF2, EstimatorModel
 from quadtune.sim.px4.position import PositionControl, Setpoint, limit_tilt
 from quadtune.sim.px4.vehicle import AttitudeTarget, Px4Vehicle
 
 
-def vehicle(*overrides: str) -> Px4Vehicle:
-    return Px4Vehicle(load_config("configs/sih_circle.yaml", overrides))
+def vehicle(
+    *overrides: str,
+    estimator: EstimatorModel = IDEAL,
+    setup: rules.Setup = rules.RUN_SIH_DEFAULT,
+    seed: int = 0,
+) -> Px4Vehicle:
+    """The stand-in's vehicle; the ideal estimate unless asked (these tests check the physics)."""
+    return Px4Vehicle(
+        load_config("configs/sih_circle.yaml", overrides), estimator=estimator, setup=setup,
+        seed=seed,
+    )  # fmt: skip
 
 
 def fly_to_hold(v: Px4Vehicle, height_m: float = 1.0, until_s: float = 4.0) -> None:
@@ -111,7 +122,7 @@ def test_position_control_hovers_and_limits_tilt():
     assert np.allclose(limit_tilt(np.array([0.0, 0.0, 1.0]), 0.1), [0, 0, 1])
 
 
-def test_offboard_needs_a_stream_and_falls_back_to_hold():
+def test_offboard_needs_a_stream_and_fails_over_to_posctl():
     v = vehicle()
     fly_to_hold(v)
     hold = Setpoint(v.pos_ned_m.copy(), np.zeros(3))
@@ -124,11 +135,62 @@ def test_offboard_needs_a_stream_and_falls_back_to_hold():
     run(v, 0.99)
     assert v.cmd.nav_state == cm.NAV_OFFBOARD
     run(v, 0.05)
-    assert v.cmd.nav_state == cm.NAV_AUTO_LOITER
+    assert v.cmd.nav_state == cm.NAV_POSCTL  # COM_OBL_RC_ACT 0, as PX4 SITL SIH fails over
+    assert v.cmd.intended == cm.NAV_OFFBOARD
     lost = [e for e in v.cmd.events if "lost" in e.text][0]
     assert lost.t_s - last == pytest.approx(v.p.COM_OF_LOSS_T, abs=2 * v.dt_s)
     assert v.cmd.arm(v.t_s, False, False, "test") == cm.DENIED  # in the air
     assert v.cmd.armed
+    run(v, 1.2, lambda v: v.set_position_target(hold))  # setpoints resume: PX4 goes back
+    assert v.cmd.nav_state == cm.NAV_OFFBOARD
+
+
+def test_modes_available_as_on_px4_sitl_sih():
+    v = vehicle()
+    assert v.cmd.nav_state == cm.NAV_AUTO_LOITER  # PX4 boots in HOLD
+    assert v.cmd.set_mode(v.t_s, cm.NAV_POSCTL, "test") == cm.ACCEPTED  # on the ground: any
+    fly_to_hold(v)
+    for nav in (cm.NAV_AUTO_LOITER, cm.NAV_POSCTL, cm.NAV_ALTCTL):
+        v.cmd.set_mode(v.t_s, cm.NAV_AUTO_LAND, "test")
+        assert v.cmd.set_mode(v.t_s, nav, "test") == cm.TEMPORARILY_REJECTED
+        assert v.cmd.nav_state == cm.NAV_AUTO_LAND
+    stock = vehicle(setup=rules.RUN_SIH_STOCK)
+    fly_to_hold(stock)
+    stock.cmd.set_mode(stock.t_s, cm.NAV_AUTO_LAND, "test")
+    assert stock.cmd.set_mode(stock.t_s, cm.NAV_AUTO_LOITER, "test") == cm.ACCEPTED
+    assert stock.cmd.set_mode(stock.t_s, cm.NAV_POSCTL, "test") == cm.TEMPORARILY_REJECTED
+
+
+def test_after_land_and_disarm_the_intended_mode_is_offboard_again():
+    v = vehicle()
+    sp = Setpoint(np.array([v.x[0], v.x[1], -1.0]), np.zeros(3))
+    run(v, 1.2, lambda v: v.set_position_target(sp))
+    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.ACCEPTED
+    assert v.cmd.arm(v.t_s, True, False, "test") == cm.ACCEPTED
+    run(v, 4.0, lambda v: v.set_position_target(sp))
+    assert not v.cmd.landed
+    assert v.cmd.set_mode(v.t_s, cm.NAV_AUTO_LAND, "test") == cm.ACCEPTED
+    run(v, 8.0)
+    assert not v.cmd.armed and v.cmd.nav_state == cm.NAV_OFFBOARD  # as PX4 reads it
+
+
+def test_estimate_wanders_like_ekf2_on_sih_and_is_seeded():
+    def hover_errors(seed: int) -> np.ndarray:
+        v = vehicle(estimator=SIH_EKF2, seed=seed)
+        fly_to_hold(v)
+        errs = []
+        for _ in range(int(30.0 / v.dt_s)):
+            v.tick()
+            errs.append(v.est_pos_ned_m - v.pos_ned_m)
+        return np.array(errs)
+
+    e = hover_errors(1)
+    assert np.array_equal(e, hover_errors(1))
+    assert not np.array_equal(e, hover_errors(2))
+    horiz_rms = float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2)))
+    # PX4 SITL SIH (default EKF2) in a hover: 0.14-0.17 m horizontal RMS against its truth
+    assert 0.07 < horiz_rms < 0.25
+    assert float(np.std(np.diff(e[:, 0]))) < 0.02  # a wander, not white noise
 
 
 def test_hover_thrust_mismatch_and_drag_appear_as_on_sih():
@@ -165,7 +227,8 @@ def test_land_and_disarm_by_itself():
     run(v, 8.0)
     assert v.cmd.landed and not v.cmd.armed and v.x[2] == 0.0
     texts = [e.text for e in v.cmd.events]
-    assert texts[-2:] == ["landing detected", "disarmed after landing"]
+    assert texts[-3:-1] == ["landing detected", "disarmed after landing"]
+    assert v.cmd.nav_state == cm.NAV_AUTO_LOITER  # the mode intended before AUTO_LAND
 
 
 def test_message_routing_between_links_is_px4s():

@@ -1,9 +1,15 @@
 """PX4's commander, reduced to what an off-board client meets: arming, modes and their rules.
 
-- Modes are PX4 ``nav_state`` values (:data:`MODES`). A mode change is refused (DENIED) when
-  its preconditions fail: OFFBOARD needs a setpoint stream that has lasted ``warmup_s`` with
-  gaps under :data:`STREAM_GAP_S` and is still fresh (PX4: a valid off-board signal).
-- In OFFBOARD, no setpoint for ``COM_OF_LOSS_T`` falls back to HOLD (AUTO_LOITER).
+- Modes are PX4 ``nav_state`` values (:data:`MODES`); the rules are :mod:`quadtune.px4.rules`.
+  OFFBOARD is refused (DENIED) without a setpoint stream that has lasted ``warmup_s`` with gaps
+  under :data:`STREAM_GAP_S` and is still fresh (PX4: a valid off-board signal). A mode the
+  vehicle cannot run in flight (HOLD without a global position, POSCTL without manual control;
+  :attr:`Commander.setup`) is TEMPORARILY_REJECTED (PX4 ACCEPTs the command first).
+- PX4 keeps the mode the user intended (:attr:`Commander.intended`) apart from the one it runs:
+  when armed in OFFBOARD, no setpoint for ``COM_OF_LOSS_T`` fails over to the mode
+  ``COM_OBL_RC_ACT`` names (POSCTL), and OFFBOARD resumes by itself when the stream is back.
+  On disarm a flight-only mode (AUTO_LAND) reverts to the mode intended before it.
+- Boots in AUTO_LOITER, as PX4 does.
 - Arming is refused in the air and in OFFBOARD without a stream; disarming in the air needs
   ``force``. After landing it disarms by itself after ``COM_DISARM_LAND``, and an armed vehicle
   that never took off after ``COM_DISARM_PRFLT`` (0 disables either).
@@ -20,17 +26,22 @@ import math
 from dataclasses import dataclass, field
 
 from quadtune.core.params import Px4
+from quadtune.px4 import rules
+from quadtune.px4.nav_state import (
+    NAV_ALTCTL,
+    NAV_AUTO_LAND,
+    NAV_AUTO_LOITER,
+    NAV_AUTO_TAKEOFF,
+    NAV_OFFBOARD,
+    NAV_POSCTL,
+    NAV_STATE_NAMES,
+)
 
-NAV_POSCTL, NAV_AUTO_LOITER, NAV_OFFBOARD, NAV_AUTO_TAKEOFF, NAV_AUTO_LAND = 2, 4, 14, 17, 18
-MODES = {
-    NAV_POSCTL: "POSCTL",
-    NAV_AUTO_LOITER: "AUTO_LOITER",
-    NAV_OFFBOARD: "OFFBOARD",
-    NAV_AUTO_TAKEOFF: "AUTO_TAKEOFF",
-    NAV_AUTO_LAND: "AUTO_LAND",
-}
+#: The modes the stand-in flies (PX4 nav_state -> name).
+MODES = {n: NAV_STATE_NAMES[n] for n in (NAV_ALTCTL, NAV_POSCTL, NAV_AUTO_LOITER, NAV_OFFBOARD,
+                                          NAV_AUTO_TAKEOFF, NAV_AUTO_LAND)}  # fmt: skip
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED = 0, 1, 2, 3  # MAV_RESULT numbering
-STREAM_GAP_S = 0.5  # a setpoint gap longer than this breaks the stream (PX4: ~2 Hz minimum)
+STREAM_GAP_S = rules.STREAM_GAP_S
 GROUND_HEIGHT_M = 0.05
 XY_VEL_LANDED_M_S = 1.5
 
@@ -49,9 +60,13 @@ class Commander:
     """Arming state, mode and the rules between them; times are simulated seconds."""
 
     p: Px4
-    warmup_s: float = 1.0
+    warmup_s: float = rules.OFFBOARD_WARMUP_S
+    setup: rules.Setup = rules.RUN_SIH_DEFAULT
     armed: bool = False
-    nav_state: int = NAV_POSCTL
+    nav_state: int = NAV_AUTO_LOITER
+    intended: int = NAV_AUTO_LOITER
+    intended_before: int = NAV_AUTO_LOITER
+    failsafe: bool = False
     landed: bool = True
     armed_at_s: float | None = None
     took_off: bool = False
@@ -73,10 +88,7 @@ class Commander:
         self.sp_last_s = t_s
 
     def stream_valid(self, t_s: float) -> bool:
-        return (
-            t_s - self.sp_last_s <= STREAM_GAP_S
-            and self.sp_last_s - self.sp_stream_start_s >= self.warmup_s
-        )
+        return rules.stream_valid(t_s, self.sp_last_s, self.sp_stream_start_s, self.warmup_s)
 
     # --- commands ----------------------------------------------------------------------------
 
@@ -88,10 +100,26 @@ class Commander:
         if nav_state == NAV_OFFBOARD and not self.stream_valid(t_s):
             self.say(t_s, f"OFFBOARD refused: no setpoint stream (from {source})", 4)
             return DENIED
-        if nav_state != self.nav_state:
-            self.say(t_s, f"mode {MODES[self.nav_state]} -> {MODES[nav_state]} (from {source})")
-            self.nav_state = nav_state
+        why = rules.mode_refusal(nav_state, self.landed, self.setup)
+        if why is not None:
+            self.say(t_s, f"switching to {MODES[nav_state]} is currently not available: {why} "
+                          f"(from {source})", 4)  # fmt: skip
+            return TEMPORARILY_REJECTED
+        if nav_state != self.intended:
+            self.intended_before, self.intended = self.intended, nav_state
+        self.failsafe = False
+        self._run_mode(t_s, nav_state, f"from {source}")
         return ACCEPTED
+
+    def enter(self, t_s: float, nav_state: int, why: str) -> None:
+        """A switch PX4 makes by itself (AUTO_TAKEOFF done -> AUTO_LOITER): no availability rule."""
+        self.intended_before, self.intended = self.intended, nav_state
+        self._run_mode(t_s, nav_state, why)
+
+    def _run_mode(self, t_s: float, nav_state: int, why: str) -> None:
+        if nav_state != self.nav_state:
+            self.say(t_s, f"mode {MODES[self.nav_state]} -> {MODES[nav_state]} ({why})")
+            self.nav_state = nav_state
 
     def arm(self, t_s: float, arm: bool, force: bool, source: str) -> int:
         if arm == self.armed:
@@ -115,6 +143,9 @@ class Commander:
     def _disarm(self, t_s: float, why: str) -> None:
         self.armed, self.armed_at_s = False, None
         self.say(t_s, why)
+        self.failsafe = False
+        self.intended = rules.intent_after_disarm(self.intended, self.intended_before)
+        self._run_mode(t_s, self.intended, "disarmed: the intended mode")
 
     # --- periodic rules ----------------------------------------------------------------------
 
@@ -122,9 +153,7 @@ class Commander:
                thrust_norm: float) -> None:  # fmt: skip
         """Land detection, off-board loss and automatic disarming at time ``t_s``."""
         self._detect_landing(t_s, height_m, vel_ned_m_s, thrust_norm)
-        if self.nav_state == NAV_OFFBOARD and t_s - self.sp_last_s > self.p.COM_OF_LOSS_T:
-            self.say(t_s, f"offboard setpoints lost for > {self.p.COM_OF_LOSS_T:g} s: HOLD", 4)
-            self.nav_state = NAV_AUTO_LOITER
+        self._offboard_failsafe(t_s)
         if not self.armed or self._landed_since is None:
             return
         landed_for = t_s - self._landed_since
@@ -133,6 +162,21 @@ class Commander:
             self._disarm(t_s, "disarmed after landing")
         elif not self.took_off and 0 < self.p.COM_DISARM_PRFLT <= armed_for:
             self._disarm(t_s, f"disarmed: no takeoff within {self.p.COM_DISARM_PRFLT:g} s")
+
+    def _offboard_failsafe(self, t_s: float) -> None:
+        """Off-board loss while armed: fail over; back to OFFBOARD once setpoints resume."""
+        if not self.armed or self.intended != NAV_OFFBOARD:
+            return
+        lost = rules.offboard_lost(t_s, self.sp_last_s, self.p.COM_OF_LOSS_T)
+        if self.nav_state == NAV_OFFBOARD and lost:
+            nav = rules.offboard_loss_failover(self.p.COM_OBL_RC_ACT)
+            self.failsafe = True
+            self.say(t_s, f"offboard setpoints lost for > {self.p.COM_OF_LOSS_T:g} s: "
+                          f"failsafe {NAV_STATE_NAMES.get(nav, nav)}", 4)  # fmt: skip
+            self._run_mode(t_s, nav if nav in MODES else NAV_AUTO_LAND, "failsafe")
+        elif self.failsafe and self.stream_valid(t_s):
+            self.failsafe = False
+            self._run_mode(t_s, NAV_OFFBOARD, "setpoints resumed")
 
     def _detect_landing(self, t_s: float, height_m: float, vel: tuple[float, float, float],
                         thrust_norm: float) -> None:  # fmt: skip

@@ -5,6 +5,9 @@ the commander's rules, the flight mode's setpoint (position loop every
 ``rate_loop_hz / position_loop_hz`` ticks), attitude and rate control, mixing, then the rigid
 body integrated in ``simulation.dt_s`` steps with a flat ground at down = 0.
 
+Estimate: PX4's controllers, its land detector's speeds and its telemetry see the estimate
+(:mod:`.estimator`, SIH-like EKF2 error by default), not the truth; the record keeps both.
+
 Thrust: a normalised collective ``t`` (PX4's thrust setpoint, the OFFBOARD attitude thrust)
 gives ``t * 4 * motor_max_thrust_n`` newtons, as SIH's linear motors do, so a vehicle whose real
 hover fraction differs from MPC_THR_HOVER shows the mismatch under OFFBOARD attitude control.
@@ -20,9 +23,11 @@ import numpy as np
 from quadtune.core import frames
 from quadtune.core.mixer import Mixer
 from quadtune.core.params import G_M_S2, Px4, Scenario
+from quadtune.px4 import rules
 from quadtune.sim.plant import RigidBody, VehicleState
 from quadtune.sim.px4 import commander as cm
 from quadtune.sim.px4.attitude import AttitudeControl, RateControl
+from quadtune.sim.px4.estimator import SIH_EKF2, Estimator, EstimatorModel
 from quadtune.sim.px4.position import PositionControl, Setpoint, attitude_from_thrust
 from quadtune.sim.px4.record import FlightRecord
 
@@ -49,7 +54,14 @@ def _lpf_alpha(cutoff_hz: float, dt_s: float) -> float:
 class Px4Vehicle:
     """A PX4-flown quadrotor; inputs are commands and setpoints, outputs its state and record."""
 
-    def __init__(self, scenario: Scenario, record_rate_hz: float | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        record_rate_hz: float | None = None,
+        estimator: EstimatorModel = SIH_EKF2,
+        setup: rules.Setup = rules.RUN_SIH_DEFAULT,
+        seed: int = 0,
+    ) -> None:
         self.scenario = s = scenario
         self.p = p = s.sitl.px4
         self.mixer = Mixer(s.vehicle)
@@ -57,8 +69,9 @@ class Px4Vehicle:
         self.att = AttitudeControl(p)
         self.rate = RateControl(p)
         self.pos_ctl = PositionControl(p)
-        self.cmd = cm.Commander(p, warmup_s=s.sitl.offboard_warmup_s)
+        self.cmd = cm.Commander(p, warmup_s=s.sitl.offboard_warmup_s, setup=setup)
         self.dt_s = 1.0 / s.sitl.rate_loop_hz
+        self.estimator = Estimator(estimator, self.dt_s, seed)
         self.substeps = max(1, round(self.dt_s / s.simulation.dt_s))
         self.h_s = self.dt_s / self.substeps
         self.pos_every = max(1, round(s.sitl.rate_loop_hz / s.sitl.position_loop_hz))
@@ -67,6 +80,8 @@ class Px4Vehicle:
         x0, y0 = s.initial.pos_ned_m[0], s.initial.pos_ned_m[1]
         start = VehicleState((x0, y0, 0.0), (0.0, 0.0, 0.0), tuple(q0), (0.0, 0.0, 0.0))
         self.x = self.body.initial(start)
+        self.est_pos_ned_m = self.x[0:3].copy()
+        self.est_vel_ned_m_s = self.x[3:6].copy()
         self.t_s = 0.0
         self.ticks = 0
         self.q_sp = q0.copy()
@@ -138,7 +153,8 @@ class Px4Vehicle:
         if not self.cmd.landed:
             self.cmd.say(self.t_s, f"takeoff refused: already flying (from {source})", 4)
             return cm.DENIED
-        self.hold_ned_m = np.array([self.pos_ned_m[0], self.pos_ned_m[1], -h])
+        est = self.est_pos_ned_m
+        self.hold_ned_m = np.array([est[0], est[1], est[2] - h])
         self._mode_seen = cm.NAV_AUTO_TAKEOFF  # keep this target rather than re-capture
         return self.cmd.set_mode(self.t_s, cm.NAV_AUTO_TAKEOFF, source)
 
@@ -157,7 +173,7 @@ class Px4Vehicle:
     def tick(self) -> None:
         """Advance by one rate-loop period."""
         height = -float(self.x[2])
-        self.cmd.update(self.t_s, height, tuple(self.x[3:6]), self.thrust_sp)
+        self.cmd.update(self.t_s, height, tuple(self.est_vel_ned_m_s), self.thrust_sp)
         if self.cmd.nav_state != self._mode_seen:
             self._enter_mode(self.cmd.nav_state)
         if self.ticks % self.pos_every == 0:
@@ -175,6 +191,9 @@ class Px4Vehicle:
             self.x = self.body.step(self.t_s, self.x, motors, self.h_s)
             self._ground()
         self._estimate()
+        self.estimator.step(self.cmd.landed)
+        self.est_pos_ned_m = self.estimator.position(self.x[0:3])
+        self.est_vel_ned_m_s = self.estimator.velocity(self.x[3:6])
         self.ticks += 1
         self.t_s = self.ticks * self.dt_s
         self.record.maybe_add(self)
@@ -182,7 +201,7 @@ class Px4Vehicle:
     def _enter_mode(self, nav: int) -> None:
         """Capture the hold point and heading when a mode starts."""
         if nav != cm.NAV_AUTO_TAKEOFF:
-            self.hold_ned_m = self.pos_ned_m.copy()
+            self.hold_ned_m = self.est_pos_ned_m.copy()
         self.yaw_sp = float(frames.euler_from_quat_s(*self.q_ned_frd)[2])
         self._mode_seen = nav
 
@@ -201,14 +220,15 @@ class Px4Vehicle:
             return Setpoint(
                 np.array([h[0], h[1], np.nan]), np.array([0.0, 0.0, self.p.MPC_LAND_SPEED])
             )
-        if nav == cm.NAV_AUTO_TAKEOFF and abs(self.x[2] - self.hold_ned_m[2]) < TAKEOFF_DONE_M:
-            self.cmd.set_mode(self.t_s, cm.NAV_AUTO_LOITER, "takeoff complete")
+        z_est = float(self.est_pos_ned_m[2])
+        if nav == cm.NAV_AUTO_TAKEOFF and abs(z_est - self.hold_ned_m[2]) < TAKEOFF_DONE_M:
+            self.cmd.enter(self.t_s, cm.NAV_AUTO_LOITER, "takeoff complete")
             self._mode_seen = cm.NAV_AUTO_LOITER  # hold at the takeoff height, not where it is
         return Setpoint(self.hold_ned_m.copy(), np.zeros(3))
 
     def _wants_takeoff(self, sp: Setpoint) -> bool:
         z_sp, vz_sp = float(sp.pos_ned_m[2]), float(sp.vel_ned_m_s[2])
-        up = math.isfinite(z_sp) and z_sp < float(self.x[2]) - WANT_TAKEOFF_M
+        up = math.isfinite(z_sp) and z_sp < float(self.est_pos_ned_m[2]) - WANT_TAKEOFF_M
         return up or (math.isfinite(vz_sp) and vz_sp < -WANT_TAKEOFF_M_S)
 
     def _outer_loop(self, dt_s: float) -> None:
@@ -228,7 +248,7 @@ class Px4Vehicle:
             else self.p.MPC_Z_VEL_MAX_UP
         )
         thr = self.pos_ctl.update(
-            self.pos_ned_m, self.vel_ned_m_s, self.acc_ned, sp, dt_s, up_max,
+            self.est_pos_ned_m, self.est_vel_ned_m_s, self.acc_ned, sp, dt_s, up_max,
             integrate=not self.cmd.landed,
         )  # fmt: skip
         self.q_sp, self.thrust_sp = attitude_from_thrust(thr, self.yaw_sp)
