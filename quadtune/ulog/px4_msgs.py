@@ -166,7 +166,8 @@ PX4_TOPICS: dict[str, F] = {
         ("float", "yawspeed"),
     ),
 }
-
+#: SIH's ground truth: the same message as vehicle_local_position (PX4 logs it under this name).
+PX4_TOPICS["vehicle_local_position_groundtruth"] = PX4_TOPICS["vehicle_local_position"]
 
 _NAN_TOPICS = frozenset({"trajectory_setpoint"})
 

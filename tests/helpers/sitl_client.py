@@ -71,8 +71,18 @@ class Client:
         )
         return int(self.latest["COMMAND_ACK"].result)
 
-    def set_mode(self, main: int, sub: int = 0) -> int:
-        return self.command(176, 1, main, sub)
+    def set_mode(self, main: int, sub: int = 0, follow_up_s: float = 0.3) -> int:
+        """DO_SET_MODE; the last COMMAND_ACK within ``follow_up_s`` of the first (PX4 ACCEPTs,
+        then sends TEMPORARILY_REJECTED when the mode is not available)."""
+        result = self.command(176, 1, main, sub)
+        first = self.latest["COMMAND_ACK"]
+        deadline = time.monotonic() + follow_up_s
+        while time.monotonic() < deadline:
+            self.pump(0.02)
+            ack = self.latest.get("COMMAND_ACK")
+            if ack is not None and ack is not first and ack.command == 176:
+                return int(ack.result)
+        return result
 
     def mode(self) -> tuple[int, int]:
         cm = self.latest["HEARTBEAT"].custom_mode

@@ -26,7 +26,7 @@ SPEED = 4.0
 SIH = ROOT / "configs" / "sih_circle.yaml"
 ARM, TAKEOFF, LAND, SET_INTERVAL = 400, 22, 21, 511
 POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
-ACCEPTED, DENIED = 0, 2
+ACCEPTED, TEMPORARILY_REJECTED, DENIED = 0, 1, 2
 
 
 def set_param(c, name: str, value: float) -> float:
@@ -78,12 +78,12 @@ def _engage(off) -> Streamer:
 
 
 def test_a_flight_through_every_mode_rule(sitl, tmp_path):
-    p = sitl()
+    p = sitl("--estimator", "ideal")  # the estimate is the truth: exact heights, trim
     off, gcs = p.offboard, p.gcs
     off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
     gcs.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat on the GCS link")
     hb = off.latest["HEARTBEAT"]
-    assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
+    assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (AUTO, LOITER), False)
     assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
     assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
     assert set_param(gcs, "MC_ROLL_P", 5.0) == 5.0  # accepted: applies at once
@@ -109,15 +109,21 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     stream.stop()
     off.pump()
     t_stop = sim_time_s(off)
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 10.0, "HOLD after offboard loss")
+    off.wait(lambda c: c.mode() == (POSCTL, 0), 10.0, "POSCTL after offboard loss")
     # COM_OF_LOSS_T = 1 s after the last setpoint; the client's clock is the newest telemetry
-    # (30-50 Hz) and HOLD shows in the next HEARTBEAT (10 Hz, as asked for above)
+    # (30-50 Hz) and POSCTL (COM_OBL_RC_ACT 0) shows in the next HEARTBEAT (10 Hz, as asked)
     assert 0.9 <= sim_time_s(off) - t_stop <= 1.6
+    lp = off.latest["LOCAL_POSITION_NED"]
+    stream = Streamer(lambda: hold_setpoint(off, lp.x, lp.y, lp.z), 0.01)
+    off.wait(lambda c: c.mode() == (OFFBOARD, 0), 5.0, "OFFBOARD again by itself, as PX4")
 
-    stream = _engage(off)  # once more, then the pilot takes over from the ground station
-    assert gcs.set_mode(POSCTL) == ACCEPTED
-    off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
+    # in flight, without RC, POSCTL and HOLD are not available (run-sih's default setup)
+    assert gcs.set_mode(POSCTL) == TEMPORARILY_REJECTED
+    assert gcs.set_mode(AUTO, LOITER) == TEMPORARILY_REJECTED
+    wait_sim(off, 0.5)
+    assert off.mode() == (OFFBOARD, 0)
     stream.stop()
+    off.wait(lambda c: c.mode() == (POSCTL, 0), 10.0, "POSCTL after offboard loss")
     wait_sim(off, 8.0)  # a hover long enough for trim's detector (5 s and more)
 
     assert off.command(LAND) == ACCEPTED
@@ -130,10 +136,10 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     texts = [e["text"] for e in doc["events"]]
     lost = next(e for e in doc["events"] if e["text"].startswith("offboard setpoints lost"))
     assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
-    assert "mode OFFBOARD -> POSCTL (from gcs link)" in texts
+    assert any(t.startswith("switching to POSCTL is currently not available") for t in texts)
     assert lost and "disarmed after landing" in texts
     changes = [(c["name"], c["old"], c["new"], c["link"]) for c in doc["param_changes"]]
-    assert changes == [("MC_ROLL_P", 6.5, 5.0, "gcs")]
+    assert changes == [("MC_ROLL_P", 4.0, 5.0, "gcs")]
 
     r = CliRunner().invoke(app, ["analyze", doc["ulog"], "--json"])
     assert r.exit_code == 0, r.output
