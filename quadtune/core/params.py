@@ -306,7 +306,7 @@ class Px4:
     COM_DISARM_LAND: float = _ge0(2.0)
     COM_DISARM_PRFLT: float = _ge0(10.0)
     LNDMC_TRIG_TIME: float = _pos(1.0)
-    LNDMC_Z_VEL_MAX: float = _pos(0.5)
+    LNDMC_Z_VEL_MAX: float = _pos(0.25)
     MAV_SYS_ID: int = field(default=1, metadata={"ge": 1, "le": 250})
     COM_OBL_RC_ACT: int = field(default=0, metadata={"ge": 0, "le": 7})  # 0: fail over to POSCTL
     COM_RC_IN_MODE: int = field(default=1, metadata={"ge": 0, "le": 4})  # 1: MAVLink joystick only

@@ -29,18 +29,18 @@ from quadtune.mavlink.params import (
     same_value,
     value_problem,
 )
+from quadtune.px4 import param_meta
 from quadtune.resources import default_param_map
 
 DEFAULT_MAP = default_param_map()
 _SEGMENT = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
-#: Published limits of stock PX4 parameters (PX4's parameter reference). PX4 does not enforce
-#: them when a value arrives over MAVLink, and the parameter protocol carries no min/max, so
-#: quadtune checks them itself, on top of the map's range, for uploads (a restore puts back
-#: values the vehicle held, and does not).
-PX4_LIMITS: dict[str, tuple[float, float]] = {
-    "MPC_THR_HOVER": (0.1, 0.8),
-}
+#: Limits of PX4 parameters beyond PX4's own metadata (:mod:`quadtune.px4.param_meta`, which
+#: gives every stock parameter's published min/max). PX4 does not enforce either when a value
+#: arrives over MAVLink, and the parameter protocol carries no min/max, so quadtune checks them
+#: itself, on top of the map's range, for uploads (a restore puts back values the vehicle held,
+#: and does not). Empty: the metadata has them all.
+PX4_LIMITS: dict[str, tuple[float, float]] = {}
 
 
 # --- the map -------------------------------------------------------------------------------------
@@ -206,10 +206,13 @@ def plan_from_config(
 
 
 def _limit_problem(name: str, value: Value) -> str | None:
-    lim = PX4_LIMITS.get(name)
+    lim = PX4_LIMITS.get(name) or param_meta.px4_range(name)
     if lim is None or lim[0] <= value <= lim[1]:
         return None
-    return f"{value:g} is outside PX4's published range {lim[0]:g}..{lim[1]:g}"
+    return (
+        f"{value:g} is outside PX4's published range {lim[0]:g}..{lim[1]:g} "
+        f"({param_meta.px4_version()})"
+    )
 
 
 def check_plan(planned: Sequence[Planned], where: str = "plan", limits: bool = True) -> None:

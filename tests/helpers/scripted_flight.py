@@ -229,14 +229,24 @@ def fly_script(
     return trace
 
 
-def error_stats(trace: FlightTrace, t_from: float | None = None,
-                t_to: float | None = None) -> dict[str, float]:  # fmt: skip
-    """Estimate minus truth over the pairs in [t_from, t_to]: per-axis mean and spread, and
-    the horizontal and vertical RMS of the error after its mean is removed (the wander and
-    noise; the mean is the frame offset)."""
-    sel = [(e, g) for t, e, g in trace.pairs
-           if (t_from is None or t >= t_from) and (t_to is None or t <= t_to)]  # fmt: skip
-    err = np.array([e - g for e, g in sel])
+def armed_window(trace: FlightTrace) -> tuple[float, float]:
+    """(first, last) time the heartbeat said armed."""
+    armed = [t for t, _m, _s, a in trace.modes if a]
+    return armed[0], armed[-1]
+
+
+def error_stats(trace: FlightTrace) -> dict[str, float]:
+    """Estimate minus truth while armed, after aligning the frames on the ground.
+
+    The truth's origin is its first sample and the estimate's frame is the autopilot's own, so
+    the mean error on the ground before arming (the frames' offset) is removed first. Then:
+    per-axis mean and spread, the horizontal and vertical RMS of the error (``*_total_rms_m``)
+    and of its deviation from its own mean (``horiz_rms_m``, ``vert_rms_m``: the wander).
+    """
+    t_arm, t_disarm = armed_window(trace)
+    ground = np.array([e - g for t, e, g in trace.pairs if t < t_arm])
+    offset = ground.mean(axis=0) if len(ground) else np.zeros(3)
+    err = np.array([e - g - offset for t, e, g in trace.pairs if t_arm <= t <= t_disarm])
     mean = err.mean(axis=0)
     dev = err - mean
     return {
@@ -250,4 +260,5 @@ def error_stats(trace: FlightTrace, t_from: float | None = None,
         "horiz_rms_m": float(np.sqrt(np.mean(dev[:, 0] ** 2 + dev[:, 1] ** 2))),
         "vert_rms_m": float(np.sqrt(np.mean(dev[:, 2] ** 2))),
         "horiz_total_rms_m": float(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))),
+        "vert_total_rms_m": float(np.sqrt(np.mean(err[:, 2] ** 2))),
     }
