@@ -184,49 +184,68 @@ class _Pilot:
         self.conn.close()
 
 
-def fly_script(
-    offboard_url: str,
-    truth_port: int,
-    height_m: float = 1.0,
-    hold_s: float = 6.0,
-    loss_s: float = 2.5,
-    watch_s: float = 3.0,
-) -> FlightTrace:
-    """Fly the scripted flight (see the module docstring); the trace."""
-    trace = FlightTrace()
-    truth = TruthListener(truth_port)
-    pilot = _Pilot(offboard_url, truth, trace)
-    try:
-        pilot.wait_for(lambda: trace.modes and truth.samples and trace.pairs, 60.0,
-                       "heartbeat, position and truth")  # fmt: skip
-        pilot.pump(3.0)  # settle the estimate on the ground (and record it)
-        start = pilot.pos.copy()
-        pilot.sp = start.copy()
-        pilot.pump(1.5)  # pre-stream before OFFBOARD
-        pilot.set_mode(*OFFBOARD)
-        pilot.wait_for(lambda: trace.modes[-1][1:3] == OFFBOARD, 5.0, "OFFBOARD")
-        pilot.command(400, 1.0)
-        pilot.wait_for(lambda: pilot.armed, 5.0, "armed")
-        pilot.sp = np.array([start[0], start[1], -height_m])
-        pilot.pump(hold_s + 3.0)  # climb and hold
-        if loss_s > 0:
-            sp, pilot.sp = pilot.sp, None
-            pilot.pump(loss_s)  # longer than COM_OF_LOSS_T: the failsafe
-            pilot.sp = sp
-            pilot.pump(3.0)  # setpoints again
-        n_acks = len(pilot.acks)
-        pilot.set_mode(*HOLD)
-        pilot.pump(1.5)
-        trace.hold_acks = [r for c, r in pilot.acks[n_acks:] if c == 176]
-        pilot.set_mode(*LAND)
-        pilot.wait_for(lambda: trace.modes[-1][1:3] == LAND, 5.0, "AUTO_LAND")
-        pilot.sp = None  # AUTO_LAND flies itself
-        pilot.wait_for(lambda: not pilot.armed, 40.0, "landed and disarmed")
-        pilot.pump(watch_s)
-    finally:
-        pilot.close()
-        truth.close()
-    return trace
+class ScriptedFlight:
+    """The flight's two sockets, bound at once (port 0: one the OS picks), then :meth:`fly`.
+
+    Binding before the peer starts means a stand-in can be told the ports without a race.
+    """
+
+    def __init__(self, offboard_port: int = 0, truth_port: int = 0) -> None:
+        self.trace = FlightTrace()
+        self.truth = TruthListener(truth_port)
+        self.pilot = _Pilot(f"udpin:127.0.0.1:{offboard_port}", self.truth, self.trace)
+
+    @property
+    def offboard_port(self) -> int:
+        return int(self.pilot.conn.port.getsockname()[1])
+
+    @property
+    def truth_port(self) -> int:
+        return int(self.truth.sock.getsockname()[1])
+
+    def fly(self, height_m: float = 1.0, hold_s: float = 6.0, loss_s: float = 2.5,
+            watch_s: float = 3.0) -> FlightTrace:  # fmt: skip
+        """Fly it (see the module docstring); the trace. Closes the sockets."""
+        pilot, trace, truth = self.pilot, self.trace, self.truth
+        try:
+            pilot.wait_for(lambda: trace.modes and truth.samples and trace.pairs, 60.0,
+                           "heartbeat, position and truth")  # fmt: skip
+            pilot.pump(3.0)  # settle the estimate on the ground (and record it)
+            start = pilot.pos.copy()
+            pilot.sp = start.copy()
+            pilot.pump(1.5)  # pre-stream before OFFBOARD
+            pilot.set_mode(*OFFBOARD)
+            pilot.wait_for(lambda: trace.modes[-1][1:3] == OFFBOARD, 5.0, "OFFBOARD")
+            pilot.command(400, 1.0)
+            pilot.wait_for(lambda: pilot.armed, 5.0, "armed")
+            pilot.sp = np.array([start[0], start[1], -height_m])
+            pilot.pump(hold_s + 3.0)  # climb and hold
+            if loss_s > 0:
+                sp, pilot.sp = pilot.sp, None
+                pilot.pump(loss_s)  # longer than COM_OF_LOSS_T: the failsafe
+                pilot.sp = sp
+                pilot.pump(3.0)  # setpoints again
+            n_acks = len(pilot.acks)
+            pilot.set_mode(*HOLD)
+            pilot.pump(1.5)
+            trace.hold_acks = [r for c, r in pilot.acks[n_acks:] if c == 176]
+            pilot.set_mode(*LAND)
+            pilot.wait_for(lambda: trace.modes[-1][1:3] == LAND, 5.0, "AUTO_LAND")
+            pilot.sp = None  # AUTO_LAND flies itself
+            pilot.wait_for(lambda: not pilot.armed, 40.0, "landed and disarmed")
+            pilot.pump(watch_s)
+        finally:
+            self.close()
+        return trace
+
+    def close(self) -> None:
+        self.pilot.close()
+        self.truth.close()
+
+
+def fly_script(offboard_url: str, truth_port: int, **kw: float) -> FlightTrace:
+    """The scripted flight against a peer sending to ``offboard_url`` (udpin:HOST:PORT)."""
+    return ScriptedFlight(int(offboard_url.rsplit(":", 1)[1]), truth_port).fly(**kw)
 
 
 def armed_window(trace: FlightTrace) -> tuple[float, float]:

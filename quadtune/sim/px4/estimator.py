@@ -1,16 +1,22 @@
 """EKF2's error, as PX4 SITL with SIH shows it: the estimate wanders around the truth.
 
-Measured on PX4 SITL (SIH, run-sih's default EKF2 with range-finder height, a70a5583931d), a
-scripted OFFBOARD take-off, 6 s hover at 1 m and AUTO_LAND, LOCAL_POSITION_NED against SIH's
-HIL_STATE_QUATERNION: in the air the horizontal error wanders about 0.1 m per axis over a few
-seconds (horizontal RMS 0.14-0.22 m over three flights), the vertical about 0.1 m; on the
-ground both stay near 0.02 m. ESTIMATOR_STATUS reports ``pos_horiz_accuracy`` 0.30 m and
-``pos_vert_accuracy`` about 0.16 m throughout the flight.
+Measured on PX4 SITL (SIH, run-sih's default EKF2 with range-finder height, a70a5583931d) in
+four scripted flights (tests/helpers/scripted_flight.py: OFFBOARD take-off to 1 m, hover,
+off-board loss and resumption, AUTO_LAND; about 20 s armed), LOCAL_POSITION_NED against SIH's
+HIL_STATE_QUATERNION, frames aligned on the ground before arming:
+- on the ground the error stays within about 0.02 m;
+- at take-off the horizontal estimate jumps to an offset of 0.13-0.24 m, which then holds for
+  the flight (horizontal RMS of the error while armed 0.157, 0.203, 0.249, 0.255 m);
+- around that offset it wanders: horizontal RMS 0.067-0.086 m, vertical 0.068-0.089 m;
+- ESTIMATOR_STATUS reports ``pos_horiz_accuracy`` 0.30 m and ``pos_vert_accuracy`` about
+  0.16 m throughout the flight.
 
-:class:`Estimator` models each axis's position error as a first-order Gauss-Markov process
-(standard deviation ``*_wander_m``, correlation time ``wander_tau_s``; the on-ground values
-while landed) plus white noise, and the velocity error as a faster Gauss-Markov process. It is
-seeded, so a run is reproducible; :data:`IDEAL` is an estimate equal to the truth.
+:class:`Estimator` models that as, per axis, a take-off offset (horizontal: ``takeoff_offset_m``
+in a random direction, vertical: normal with ``vert_offset_m``), reached with time constant
+``offset_tau_s`` after each take-off, plus a first-order Gauss-Markov wander (standard deviation
+``*_wander_m`` in the air, ``ground_wander_m`` landed; correlation time ``wander_tau_s``) and
+white noise; the velocity error is a faster Gauss-Markov process. It is seeded, so a run is
+reproducible; :data:`IDEAL` is an estimate equal to the truth.
 """
 
 from __future__ import annotations
@@ -25,11 +31,14 @@ import numpy as np
 class EstimatorModel:
     """Magnitudes of the estimate's error (m, m/s, s) and the accuracy it reports (m)."""
 
-    horiz_wander_m: float = 0.12
-    vert_wander_m: float = 0.08
-    ground_wander_m: float = 0.015
-    wander_tau_s: float = 3.0
-    pos_noise_m: float = 0.004
+    takeoff_offset_m: float = 0.20
+    vert_offset_m: float = 0.05
+    offset_tau_s: float = 1.0
+    horiz_wander_m: float = 0.055
+    vert_wander_m: float = 0.075
+    ground_wander_m: float = 0.012
+    wander_tau_s: float = 2.0
+    pos_noise_m: float = 0.003
     vel_wander_m_s: float = 0.03
     vel_tau_s: float = 0.3
     horiz_accuracy_m: float = 0.30  # ESTIMATOR_STATUS.pos_horiz_accuracy, eph
@@ -38,15 +47,20 @@ class EstimatorModel:
 
     @property
     def ideal(self) -> bool:
-        return self.horiz_wander_m == self.vert_wander_m == self.pos_noise_m == 0.0 and (
-            self.vel_wander_m_s == 0.0
-        )
+        return not any(
+            (self.takeoff_offset_m, self.vert_offset_m, self.horiz_wander_m, self.vert_wander_m,
+             self.ground_wander_m, self.pos_noise_m, self.vel_wander_m_s)
+        )  # fmt: skip
 
 
 #: run-sih's default EKF2 on SIH (the measurements above).
 SIH_EKF2 = EstimatorModel()
 #: The estimate is the truth (the stand-in before it had an estimator); reports 1 mm / 1 cm/s.
-IDEAL = EstimatorModel(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.001, 0.001, 0.01)
+IDEAL = EstimatorModel(
+    takeoff_offset_m=0.0, vert_offset_m=0.0, horiz_wander_m=0.0, vert_wander_m=0.0,
+    ground_wander_m=0.0, pos_noise_m=0.0, vel_wander_m_s=0.0, horiz_accuracy_m=0.001,
+    vert_accuracy_m=0.001, vel_accuracy_m_s=0.01,
+)  # fmt: skip
 MODELS = {"ekf2": SIH_EKF2, "ideal": IDEAL}
 
 
@@ -56,24 +70,43 @@ class Estimator:
     def __init__(self, model: EstimatorModel, dt_s: float, seed: int = 0) -> None:
         self.m, self.dt_s = model, dt_s
         self.rng = np.random.default_rng(seed)
-        self.pos_err = np.zeros(3)
+        self.offset = np.zeros(3)
+        self.offset_target = np.zeros(3)
+        self.wander = np.zeros(3)
         self.vel_err = np.zeros(3)
+        self._landed = True
+        self._a_off = 1.0 - math.exp(-dt_s / model.offset_tau_s)
         self._a_pos = math.exp(-dt_s / model.wander_tau_s)
         self._a_vel = math.exp(-dt_s / model.vel_tau_s)
+
+    @property
+    def pos_err(self) -> np.ndarray:
+        """The slowly varying part of the position error (offset + wander), NED m."""
+        return self.offset + self.wander
 
     def _sigma(self, landed: bool) -> np.ndarray:
         m = self.m
         if landed:
-            return np.full(3, min(m.ground_wander_m, m.horiz_wander_m, m.vert_wander_m))
+            return np.full(3, m.ground_wander_m)
         return np.array([m.horiz_wander_m, m.horiz_wander_m, m.vert_wander_m])
+
+    def _takeoff(self) -> None:
+        angle = self.rng.uniform(0.0, 2.0 * math.pi)
+        r = self.m.takeoff_offset_m
+        dz = self.m.vert_offset_m * self.rng.standard_normal()
+        self.offset_target = np.array([r * math.cos(angle), r * math.sin(angle), dz])
 
     def step(self, landed: bool) -> None:
         """Advance the error processes by one step (in the air or landed)."""
         if self.m.ideal:
             return
+        if self._landed and not landed:
+            self._takeoff()
+        self._landed = landed
+        self.offset += self._a_off * (self.offset_target - self.offset)
         a, b = self._a_pos, self._a_vel
         w = self.rng.standard_normal(6)
-        self.pos_err = a * self.pos_err + math.sqrt(1.0 - a * a) * self._sigma(landed) * w[:3]
+        self.wander = a * self.wander + math.sqrt(1.0 - a * a) * self._sigma(landed) * w[:3]
         self.vel_err = b * self.vel_err + math.sqrt(1.0 - b * b) * self.m.vel_wander_m_s * w[3:]
 
     def position(self, truth_ned_m: np.ndarray) -> np.ndarray:
