@@ -312,6 +312,9 @@ def sitl(
         str, typer.Option(help="ekf2 (SIH-like estimate error) or ideal (estimate = truth).")
     ] = "ekf2",
     seed: Annotated[int, typer.Option(help="Seed of the estimate's error.")] = 0,
+    manual_control: Annotated[
+        bool, typer.Option(help="An RC is present: POSCTL/ALTCTL are available in flight.")
+    ] = False,
     takeover_at: Annotated[
         float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")
     ] = None,
@@ -361,6 +364,7 @@ def sitl(
         setup=setup,
         estimator=estimator,
         seed=seed,
+        manual_control=manual_control,
         takeover_at_s=takeover_at,
         drop_position_s=cmd.parse_window_list(drop_position or [], "--drop-position"),
         latency_s=latency_ms / 1000.0,

@@ -75,6 +75,7 @@ class SitlOptions:
     setup: str = "run-sih"  # which run-sih setup (SETUPS): what modes are available in flight
     estimator: str = "ekf2"  # the estimate's error model (sim.px4.estimator.MODELS)
     seed: int = 0
+    manual_control: bool = False  # an RC is present: POSCTL/ALTCTL available in flight
 
     @classmethod
     def for_instance(cls, instance: int, **kw: Any) -> SitlOptions:
@@ -189,8 +190,9 @@ class _Sitl:
 
     def __init__(self, scenario: Scenario, opts: SitlOptions, say: OnEvent) -> None:
         self.s, self.opts, self.say = scenario, opts, say
-        self.v = Px4Vehicle(scenario, estimator=ESTIMATORS[opts.estimator],
-                            setup=SETUPS[opts.setup], seed=opts.seed)  # fmt: skip
+        setup = dataclasses.replace(SETUPS[opts.setup], manual_control=opts.manual_control)
+        self.v = Px4Vehicle(scenario, estimator=ESTIMATORS[opts.estimator], setup=setup,
+                            seed=opts.seed)  # fmt: skip
         self.sysid = scenario.sitl.px4.MAV_SYS_ID
         self.changes: list[ParamChange] = []
         self._link_name = ""

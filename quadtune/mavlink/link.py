@@ -1,7 +1,7 @@
 """Swappable MAVLink links: the few messages the parameter protocol needs, and two transports.
 
 :class:`Link` is the interface, in the spirit of httpx's ``MockTransport``. :class:`MavutilLink`
-speaks real MAVLink 2 through pymavlink; :class:`quadtune.mavlink.fake.FakeLink` talks to an
+speaks real MAVLink 2 through pymavlink; ``FakeLink`` (tests/helpers/fake_link.py) talks to an
 in-memory vehicle for fast unit tests.
 
 Parameter values travel as their raw 4 wire bytes (``raw``), never as a Python float: INT32

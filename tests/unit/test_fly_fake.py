@@ -10,13 +10,13 @@ import json
 from pathlib import Path
 
 import pytest
+from helpers.fake_px4 import FakeOffboardLink, FakePX4
 
 from quadtune.commands.fly import run_flight
 from quadtune.commands.fly_flight import Flight, FlyOptions
 from quadtune.config import load_config
 from quadtune.core.errors import FLY_EXIT_CODES, VehicleStateError
 from quadtune.mavlink import offboard as ob
-from quadtune.mavlink.fake_offboard import FakeOffboardLink, FakePX4
 from quadtune.mavlink.param_server import SetRequest
 from quadtune.mavlink.params import INT32, REAL32, encode
 

@@ -6,12 +6,12 @@ import math
 import struct
 
 import pytest
+from helpers.fake_link import FakeLink, FakeParam, FakeVehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadtune.core.errors import ConfigError, LinkTimeout
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
 from quadtune.mavlink.link import Heartbeat, ParamValue
 from quadtune.mavlink.params import (
     INT32,

@@ -6,11 +6,11 @@ import dataclasses
 import time
 
 import pytest
+from helpers.fake_link import FakeLink, FakeParam, FakeVehicle
 
 from quadtune.commands.upload import restore, upload_config
 from quadtune.core.errors import ConfigError, LinkTimeout, VehicleStateError
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
 from quadtune.mavlink.parammap import DEFAULT_MAP, load_param_map, plan_from_config, resolve_field
 from quadtune.mavlink.params import INT32, REAL32, decode, encode, same_value
 from quadtune.mavlink.upload import UploadOptions

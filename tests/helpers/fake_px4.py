@@ -1,8 +1,11 @@
 """An in-memory PX4 for unit tests of ``fly``: an :class:`OffboardLink` on a virtual clock.
 
-:class:`FakePX4` is a point-mass quadrotor behind PX4's rules: OFFBOARD is refused until
-setpoints have streamed for ``stream_needed_s``, an off-board loss longer than ``of_loss_s``
-falls back to HOLD, setpoints are ignored outside OFFBOARD, streams come at the requested
+:class:`FakePX4` is a point-mass quadrotor behind PX4's rules (:mod:`quadtune.px4.rules`, the
+same the stand-in follows): OFFBOARD is refused until setpoints have streamed for
+``stream_needed_s``; armed, an off-board loss longer than ``of_loss_s`` fails over to the mode
+COM_OBL_RC_ACT names (POSCTL) and OFFBOARD resumes by itself when setpoints do; a mode PX4 cannot
+run in flight under ``setup`` is ACCEPTED, then TEMPORARILY_REJECTED; setpoints are ignored
+outside OFFBOARD; streams come at the requested
 intervals (HEARTBEAT at 1 Hz unless ``heartbeat_settable``). Its attitude follows the command
 with a first-order lag ``att_lag_s`` (PX4's attitude loop), it has linear drag and a true hover
 thrust that differs from the advertised MPC_THR_HOVER. Faults: a pilot takeover at a time,
@@ -20,10 +23,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from quadtune.core.frames import euler_from_quat_s
-from quadtune.core.params import G_M_S2
+from quadtune.core.params import G_M_S2, Px4
 from quadtune.mavlink import offboard as ob
 from quadtune.mavlink.link import ParamValue
 from quadtune.mavlink.params import INT32, REAL32, encode
+from quadtune.px4 import modes, rules
+from quadtune.px4.nav_state import NAV_OFFBOARD
 
 Vec3 = tuple[float, float, float]
 
@@ -45,8 +50,10 @@ class FakePX4:
     )
     drag_n_s_m: float = 1.0
     att_lag_s: float = 0.25
-    of_loss_s: float = 1.0
-    stream_needed_s: float = 1.0
+    of_loss_s: float = Px4.COM_OF_LOSS_T
+    stream_needed_s: float = rules.OFFBOARD_WARMUP_S
+    obl_action: int = Px4.COM_OBL_RC_ACT
+    setup: rules.Setup = rules.RUN_SIH_STOCK  # HOLD granted in flight (run-sih --stock)
     heartbeat_settable: bool = True
     pos: Vec3 = (-0.65, 0.2, 0.0)
     mode: int = ob.px4_mode(ob.PX4_MAIN_POSCTL)
@@ -81,13 +88,15 @@ class FakePX4:
         self._sp_first: float | None = None
         self._sp_last = -math.inf
         self._hold: Vec3 = self.pos
+        self.intended = self.mode
+        self.failsafe = False
         self.out: deque[ob.Incoming] = deque()
 
     # --- what the adapter sends ---------------------------------------------------------------
 
     def on_setpoint(self, kind: str, value: Any) -> None:
         self.received.append((self.t, kind, self.mode))
-        if self.t - self._sp_last > 0.5:
+        if self.t - self._sp_last > rules.STREAM_GAP_S:
             self._sp_first = self.t
         self._sp_last = self.t
         self._sp = (kind, value)
@@ -103,9 +112,14 @@ class FakePX4:
                 self.intervals_s[msg_id] = interval_us / 1e6
         elif command == ob.CMD_DO_SET_MODE:
             mode = ob.px4_mode(int(params[1]), int(params[2]))
+            nav = modes.nav_state_of(int(params[1]), int(params[2]))
             if int(params[1]) == ob.PX4_MAIN_OFFBOARD and not self._offboard_ok():
                 result = 4  # MAV_RESULT_FAILED
+            elif nav is not None and rules.mode_refusal(nav, self.landed, self.setup):
+                self.out.append(ob.CommandAck(command, ob.MAV_RESULT_ACCEPTED))  # as PX4
+                result = 1  # MAV_RESULT_TEMPORARILY_REJECTED
             else:
+                self.intended, self.failsafe = mode, False
                 self._set_mode(mode, "command")
         elif command == ob.CMD_COMPONENT_ARM_DISARM:
             self.armed = params[0] > 0.5
@@ -115,12 +129,9 @@ class FakePX4:
         self.out.append(ob.CommandAck(command, result))
 
     def _offboard_ok(self) -> bool:
-        streaming = self._sp_first is not None and self.t - self._sp_last < 0.5
-        return (
-            not self.refuse_offboard
-            and streaming
-            and self.t - (self._sp_first or self.t) >= self.stream_needed_s
-        )
+        if self.refuse_offboard or self._sp_first is None:
+            return False
+        return rules.stream_valid(self.t, self._sp_last, self._sp_first, self.stream_needed_s)
 
     def _set_mode(self, mode: int, by: str) -> None:
         if mode != self.mode:
@@ -144,10 +155,23 @@ class FakePX4:
         if self.takeover_at_s is not None and self.t >= self.takeover_at_s:
             self.takeover_at_s = None
             self._set_mode(ob.px4_mode(ob.PX4_MAIN_POSCTL), "pilot")
-        if main == ob.PX4_MAIN_OFFBOARD and self.t - self._sp_last > self.of_loss_s:
-            self._set_mode(ob.px4_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER), "offboard loss")
+        self._offboard_failsafe(main)
         self._dynamics()
         self._emit()
+
+    def _offboard_failsafe(self, main: int) -> None:
+        """Armed and meant to be in OFFBOARD: fail over on a loss, back when setpoints resume."""
+        if not self.armed or self.intended != ob.px4_mode(ob.PX4_MAIN_OFFBOARD):
+            return
+        if main == ob.PX4_MAIN_OFFBOARD and rules.offboard_lost(
+            self.t, self._sp_last, self.of_loss_s
+        ):
+            nav = rules.offboard_loss_failover(self.obl_action)
+            self.failsafe = True
+            self._set_mode(modes.custom_mode_of(nav), "offboard loss")
+        elif self.failsafe and self._offboard_ok():
+            self.failsafe = False
+            self._set_mode(modes.custom_mode_of(NAV_OFFBOARD), "setpoints resumed")
 
     def _command(self) -> tuple[Vec3, float]:
         """Attitude (rad) and normalised thrust the active mode asks for."""
