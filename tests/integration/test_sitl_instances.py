@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -33,7 +34,7 @@ def test_two_stand_ins_run_side_by_side(tmp_path):
         opts = cmd.SitlOptions.for_instance(
             i, out_dir=tmp_path / str(i), duration_s=0.5, speed=5.0, estimator="ideal"
         )
-        results[i] = cmd.run_sitl("sih_circle", (), opts)
+        results[i] = cmd.run_sitl(Path("sih_circle"), (), opts)
 
     threads = [threading.Thread(target=run, args=(i,)) for i in INSTANCES]
     for t in threads:
