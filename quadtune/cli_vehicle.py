@@ -313,7 +313,10 @@ def sitl(
     ] = "ekf2",
     seed: Annotated[int, typer.Option(help="Seed of the estimate's error.")] = 0,
     manual_control: Annotated[
-        bool, typer.Option(help="An RC is present: POSCTL/ALTCTL are available in flight.")
+        bool,
+        typer.Option(
+            help="An RC is present (POSCTL/ALTCTL in flight if COM_RC_IN_MODE admits RC)."
+        ),
     ] = False,
     takeover_at: Annotated[
         float | None, typer.Option(help="Pilot takeover: switch to POSCTL at this time, s.")

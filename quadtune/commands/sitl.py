@@ -75,7 +75,7 @@ class SitlOptions:
     setup: str = "run-sih"  # which run-sih setup (SETUPS): what modes are available in flight
     estimator: str = "ekf2"  # the estimate's error model (sim.px4.estimator.MODELS)
     seed: int = 0
-    manual_control: bool = False  # an RC is present: POSCTL/ALTCTL available in flight
+    manual_control: bool = False  # an RC is present (counts where COM_RC_IN_MODE admits RC)
 
     @classmethod
     def for_instance(cls, instance: int, **kw: Any) -> SitlOptions:
@@ -288,9 +288,7 @@ class _Sitl:
             and t >= self.opts.takeover_at_s
         ):
             self.took_over = True
-            cmd = self.v.cmd
-            cmd.setup = dataclasses.replace(cmd.setup, manual_control=True)  # the pilot's RC
-            cmd.set_mode(t, cm.NAV_POSCTL, "RC switch (pilot takeover)")
+            self.v.cmd.enter(t, cm.NAV_POSCTL, "RC switch (pilot takeover)")  # a pilot
 
     def _handle(self, ep: sl.UdpEndpoint, msg: Any) -> None:
         self._link_name = ep.name
@@ -314,6 +312,9 @@ class _Sitl:
             return
         if sl.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL in self.failed:
             return  # the uplink is down: setpoints never reach the vehicle
+        if msg.get_type() == "MANUAL_CONTROL" and msg.target in (0, self.sysid):
+            self.v.cmd.note_manual_control(self.v.t_s)
+            return
         if isinstance(rec, sl.AttitudeTargetMsg) and rec.target_system in (0, self.sysid):
             self._note_setpoint(ep.name, "attitude")
             self._attitude_target(rec)

@@ -11,6 +11,9 @@ Measured on PX4 SITL (SIH) at a70a5583931d:
   POSCTL, ALTCTL and the manual modes need a manual-control source (RC or MANUAL_CONTROL, as
   ``COM_RC_IN_MODE`` allows). A refused DO_SET_MODE is ACCEPTED, then TEMPORARILY_REJECTED.
   On the ground every mode is accepted.
+- **Manual control** counts under ``COM_RC_IN_MODE`` (:func:`manual_control_present`): 0 RC
+  only, 1 MAVLink MANUAL_CONTROL only (PX4 SITL's value), 2 and 3 either, 4 none; a MAVLink
+  source is lost after :data:`MANUAL_CONTROL_TIMEOUT_S` without a message.
 - **Disarm:** a mode meant for flight only (AUTO_LAND, AUTO_TAKEOFF, AUTO_RTL) reverts to the
   mode intended before it, so after an AUTO_LAND from OFFBOARD ``nav_state`` reads OFFBOARD.
 """
@@ -22,6 +25,7 @@ from dataclasses import dataclass
 from quadtune.px4 import nav_state as ns
 
 STREAM_GAP_S = 0.5  # PX4 wants off-board setpoints at more than 2 Hz
+MANUAL_CONTROL_TIMEOUT_S = 0.5  # COM_RC_LOSS_T's default
 OFFBOARD_WARMUP_S = 1.0  # a stream this long before OFFBOARD is granted
 #: COM_OBL_RC_ACT -> the mode an off-board loss fails over to (PX4's parameter enum).
 OBL_ACTION_NAV = {
@@ -65,6 +69,18 @@ def mode_refusal(nav: int, landed: bool, setup: Setup) -> str | None:
     if nav in NEEDS_MANUAL_CONTROL and not setup.manual_control:
         return "no manual control input"
     return None
+
+
+def manual_control_present(com_rc_in_mode: int, rc: bool, mavlink: bool) -> bool:
+    """Whether PX4 has a manual-control source: an RC and/or a fresh MAVLink MANUAL_CONTROL
+    stream, as ``COM_RC_IN_MODE`` admits them."""
+    if com_rc_in_mode == 0:
+        return rc
+    if com_rc_in_mode == 1:
+        return mavlink
+    if com_rc_in_mode in (2, 3):
+        return rc or mavlink
+    return False
 
 
 def offboard_loss_failover(com_obl_rc_act: int) -> int:

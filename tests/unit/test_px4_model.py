@@ -161,6 +161,19 @@ def test_modes_available_as_on_px4_sitl_sih():
     assert stock.cmd.set_mode(stock.t_s, cm.NAV_POSCTL, "test") == cm.TEMPORARILY_REJECTED
 
 
+def test_posctl_in_flight_needs_manual_control_as_com_rc_in_mode_admits():
+    v = vehicle()
+    fly_to_hold(v)
+    v.cmd.note_manual_control(v.t_s)  # MAVLink MANUAL_CONTROL; COM_RC_IN_MODE 1 admits it
+    assert v.cmd.set_mode(v.t_s, cm.NAV_POSCTL, "test") == cm.ACCEPTED
+    run(v, 0.6)  # the stream stopped: lost after 0.5 s
+    v.cmd.set_mode(v.t_s, cm.NAV_AUTO_LAND, "test")
+    assert v.cmd.set_mode(v.t_s, cm.NAV_ALTCTL, "test") == cm.TEMPORARILY_REJECTED
+    rc = vehicle("sitl.px4.COM_RC_IN_MODE=0", setup=rules.Setup(manual_control=True))
+    fly_to_hold(rc)
+    assert rc.cmd.set_mode(rc.t_s, cm.NAV_POSCTL, "test") == cm.ACCEPTED
+
+
 def test_after_land_and_disarm_the_intended_mode_is_offboard_again():
     v = vehicle()
     sp = Setpoint(np.array([v.x[0], v.x[1], -1.0]), np.zeros(3))

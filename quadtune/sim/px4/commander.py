@@ -73,6 +73,7 @@ class Commander:
     events: list[Event] = field(default_factory=list)
     sp_last_s: float = -math.inf
     sp_stream_start_s: float = -math.inf
+    manual_last_s: float = -math.inf
     _maybe_landed_since: float | None = None
     _landed_since: float | None = None
 
@@ -90,6 +91,17 @@ class Commander:
     def stream_valid(self, t_s: float) -> bool:
         return rules.stream_valid(t_s, self.sp_last_s, self.sp_stream_start_s, self.warmup_s)
 
+    def note_manual_control(self, t_s: float) -> None:
+        """A MAVLink MANUAL_CONTROL arrived."""
+        self.manual_last_s = t_s
+
+    def _setup_now(self, t_s: float) -> rules.Setup:
+        """The setup with manual control as COM_RC_IN_MODE admits the sources present now."""
+        mavlink = t_s - self.manual_last_s <= rules.MANUAL_CONTROL_TIMEOUT_S
+        rc = self.setup.manual_control
+        present = rules.manual_control_present(self.p.COM_RC_IN_MODE, rc, mavlink)
+        return rules.Setup(self.setup.global_position, present)
+
     # --- commands ----------------------------------------------------------------------------
 
     def set_mode(self, t_s: float, nav_state: int, source: str) -> int:
@@ -100,7 +112,7 @@ class Commander:
         if nav_state == NAV_OFFBOARD and not self.stream_valid(t_s):
             self.say(t_s, f"OFFBOARD refused: no setpoint stream (from {source})", 4)
             return DENIED
-        why = rules.mode_refusal(nav_state, self.landed, self.setup)
+        why = rules.mode_refusal(nav_state, self.landed, self._setup_now(t_s))
         if why is not None:
             self.say(t_s, f"switching to {MODES[nav_state]} is currently not available: {why} "
                           f"(from {source})", 4)  # fmt: skip
