@@ -44,6 +44,7 @@ def installed(tmp_path_factory) -> Path:
     names = zipfile.ZipFile(wheel).namelist()
     assert "quadtune/scenarios/px4_params.yaml" in names
     assert "quadtune/scenarios/thesis_circle.yaml" in names
+    assert "quadtune/px4/px4_params.json" in names  # PX4's parameter metadata
     # pyproject lists the packages by hand (find cannot see configs/): none may be forgotten
     modules = {str(p.relative_to(ROOT)) for p in (ROOT / "quadtune").rglob("*.py")}
     assert modules - set(names) == set()
@@ -73,3 +74,10 @@ def test_wheel_exports_a_bundled_scenario_with_the_bundled_map(installed, tmp_pa
     assert values["TRJ_K_F"] == pytest.approx(2.06)  # configs/thesis_circle.yaml gains.k_f
     assert values["TRJ_DIR"] == 1.0  # movement.direction: ccw
     assert "quadtune/scenarios/thesis_circle.yaml" in out.read_text().splitlines()[0]
+
+
+@pytest.mark.slow
+def test_wheel_reads_px4s_parameter_metadata(installed, tmp_path) -> None:
+    code = "from quadtune.px4 import param_meta as m; print(m.px4_range('MPC_THR_HOVER'))"
+    res = _run(installed / "python", "-c", code, cwd=tmp_path)
+    assert res.stdout.strip() == "(0.1, 0.8)", res.stdout + res.stderr
