@@ -367,11 +367,10 @@ class _Sitl:
         if c.target_system not in (0, self.sysid) or c.target_component not in (0, 1):
             return
         result = self._run_command(ep, c)
-        if c.ack and result == sl.RESULT_TEMPORARILY_REJECTED and c.command == sl.CMD_DO_SET_MODE:
-            # PX4 accepts the mode command, then its mode manager finds the mode unavailable
+        if c.ack and c.command == sl.CMD_DO_SET_MODE:
+            # PX4 acks DO_SET_MODE twice: ACCEPTED at once, then the outcome of the switch
             ep.mav.command_ack_send(c.command, sl.RESULT_ACCEPTED, 0, 0, c.system, c.component)
-        if c.ack:
-            ep.mav.command_ack_send(c.command, result, 0, 0, c.system, c.component)
+        ep.mav.command_ack_send(c.command, result, 0, 0, c.system, c.component)  # SET_MODE too
 
     def _run_command(self, ep: sl.UdpEndpoint, c: sl.Command) -> int:
         v, t, p = self.v, self.v.t_s, c.params

@@ -93,7 +93,7 @@ class Command:
     component: int
     target_system: int
     target_component: int
-    ack: bool = True  # SET_MODE has no COMMAND_ACK
+    ack: bool = True  # False for SET_MODE: PX4 acks it once, a DO_SET_MODE twice
 
 
 @dataclass(frozen=True)

@@ -1,16 +1,18 @@
 """PX4 commander rules an off-board client meets, as pure functions of the vehicle's situation.
 
 Measured on PX4 SITL (SIH) at a70a5583931d:
-- **OFFBOARD** needs a setpoint stream: setpoints at more than 2 Hz (gaps under
+- **OFFBOARD** needs a setpoint stream when armed: setpoints at more than 2 Hz (gaps under
   :data:`STREAM_GAP_S`) for :data:`OFFBOARD_WARMUP_S` before the switch.
 - **Off-board loss:** no setpoint for ``COM_OF_LOSS_T`` in OFFBOARD is a failsafe to the mode
   ``COM_OBL_RC_ACT`` names (:func:`offboard_loss_failover`; 0, the default, is POSCTL). The
   intended mode stays OFFBOARD, so PX4 re-enters OFFBOARD by itself when setpoints resume.
-- **Availability in flight** (:func:`mode_refusal`): HOLD (AUTO_LOITER) and RTL need a valid
-  global position, which run-sih's default EKF2 (height from the range finder) does not have;
+- **Availability** (:func:`mode_refusal`), checked only when armed (disarmed, PX4 takes any
+  mode, OFFBOARD even without a stream): HOLD (AUTO_LOITER) and RTL need a valid global
+  position, which run-sih's default EKF2 (height from the range finder) does not have;
   POSCTL, ALTCTL and the manual modes need a manual-control source (RC or MANUAL_CONTROL, as
-  ``COM_RC_IN_MODE`` allows). A refused DO_SET_MODE is ACCEPTED, then TEMPORARILY_REJECTED.
-  On the ground every mode is accepted.
+  ``COM_RC_IN_MODE`` allows); OFFBOARD needs the stream. PX4 answers every DO_SET_MODE with
+  two COMMAND_ACKs: ACCEPTED, then the outcome (ACCEPTED, or TEMPORARILY_REJECTED for a mode
+  it cannot run now); a SET_MODE message gets one.
 - **Manual control** counts under ``COM_RC_IN_MODE`` (:func:`manual_control_present`): 0 RC
   only, 1 MAVLink MANUAL_CONTROL only (PX4 SITL's value), 2 and 3 either, 4 none; a MAVLink
   source is lost after :data:`MANUAL_CONTROL_TIMEOUT_S` without a message.
@@ -60,10 +62,13 @@ RUN_SIH_DEFAULT = Setup(global_position=False)
 RUN_SIH_STOCK = Setup(global_position=True)
 
 
-def mode_refusal(nav: int, landed: bool, setup: Setup) -> str | None:
-    """Why PX4 would not run ``nav`` now (its own wording where it has one), None if it would."""
-    if landed:
-        return None
+def mode_refusal(nav: int, armed: bool, setup: Setup, stream: bool = True) -> str | None:
+    """Why PX4 would not switch to ``nav`` now, None if it would (``stream``: a valid
+    off-board setpoint stream, see :func:`stream_valid`)."""
+    if not armed:
+        return None  # PX4: "always allow mode change while disarmed"
+    if nav == ns.NAV_OFFBOARD and not stream:
+        return "no offboard signal"
     if nav in NEEDS_GLOBAL_POSITION and not setup.global_position:
         return "no valid global position"
     if nav in NEEDS_MANUAL_CONTROL and not setup.manual_control:

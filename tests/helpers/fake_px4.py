@@ -1,10 +1,12 @@
 """An in-memory PX4 for unit tests of ``fly``: an :class:`OffboardLink` on a virtual clock.
 
 :class:`FakePX4` is a point-mass quadrotor behind PX4's rules (:mod:`quadtune.px4.rules`, the
-same the stand-in follows): OFFBOARD is refused until setpoints have streamed for
-``stream_needed_s``; armed, an off-board loss longer than ``of_loss_s`` fails over to the mode
-COM_OBL_RC_ACT names (POSCTL) and OFFBOARD resumes by itself when setpoints do; a mode PX4 cannot
-run in flight under ``setup`` is ACCEPTED, then TEMPORARILY_REJECTED; setpoints are ignored
+same the stand-in follows): disarmed it takes any mode; armed, a mode it cannot run under
+``setup`` (OFFBOARD before setpoints have streamed for ``stream_needed_s``, HOLD without a
+global position, POSCTL without manual control) is ACCEPTED, then TEMPORARILY_REJECTED (every
+DO_SET_MODE gets both acks, as from PX4); armed, an off-board loss longer than ``of_loss_s``
+fails over to the mode COM_OBL_RC_ACT names (POSCTL) and OFFBOARD resumes by itself when
+setpoints do; ``refuse_offboard`` makes OFFBOARD FAILED always; setpoints are ignored
 outside OFFBOARD; streams come at the requested
 intervals (HEARTBEAT at 1 Hz unless ``heartbeat_settable``). Its attitude follows the command
 with a first-order lag ``att_lag_s`` (PX4's attitude loop), it has linear drag and a true hover
@@ -113,10 +115,12 @@ class FakePX4:
         elif command == ob.CMD_DO_SET_MODE:
             mode = ob.px4_mode(int(params[1]), int(params[2]))
             nav = modes.nav_state_of(int(params[1]), int(params[2]))
-            if int(params[1]) == ob.PX4_MAIN_OFFBOARD and not self._offboard_ok():
+            self.out.append(ob.CommandAck(command, ob.MAV_RESULT_ACCEPTED))  # PX4 acks twice
+            if int(params[1]) == ob.PX4_MAIN_OFFBOARD and self.refuse_offboard:
                 result = 4  # MAV_RESULT_FAILED
-            elif nav is not None and rules.mode_refusal(nav, self.landed, self.setup):
-                self.out.append(ob.CommandAck(command, ob.MAV_RESULT_ACCEPTED))  # as PX4
+            elif nav is not None and rules.mode_refusal(
+                nav, self.armed, self.setup, self._offboard_ok()
+            ):
                 result = 1  # MAV_RESULT_TEMPORARILY_REJECTED
             else:
                 self.intended, self.failsafe = mode, False

@@ -38,6 +38,7 @@ class FlightTrace:
 
     modes: list[tuple[float, int, int, bool]] = field(default_factory=list)  # t, main, sub, armed
     hold_acks: list[int] = field(default_factory=list)
+    acks: list[tuple[int, int]] = field(default_factory=list)  # every (command, result)
     pairs: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
     accuracy: list[tuple[float, float, float]] = field(default_factory=list)  # t, horiz, vert
     notes: list[str] = field(default_factory=list)
@@ -152,6 +153,7 @@ class _Pilot:
             self.landed_state = int(m.landed_state)
         elif kind == "COMMAND_ACK":
             self.acks.append((int(m.command), int(m.result)))
+            self.trace.acks.append((int(m.command), int(m.result)))
         elif kind == "STATUSTEXT":
             self.trace.notes.append(f"{self.now():.2f} s: {m.text}")
 

@@ -62,7 +62,11 @@ def sitl(tmp_path):
 def _takeoff_and_hold(off) -> None:
     assert off.command(ARM, 1) == ACCEPTED
     assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 20.0, "HOLD after the takeoff")
+    off.wait(  # it boots in HOLD: wait for the climb too
+        lambda c: c.mode() == (AUTO, LOITER) and c.latest["LOCAL_POSITION_NED"].z < -0.8,
+        20.0,
+        "HOLD after the takeoff",
+    )
     z = off.latest["LOCAL_POSITION_NED"].z
     assert abs(z + 1.0) < 0.15  # 1 m up, within the takeoff's overshoot
     off.wait(lambda c: c.latest["EXTENDED_SYS_STATE"].landed_state == 2, 3.0, "in air")
@@ -104,7 +108,7 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert 1.3 < (sim_time_s(off) - t0) / (time.monotonic() - wall0) < 1.5 * SPEED
 
     _takeoff_and_hold(off)
-    assert off.set_mode(OFFBOARD) == DENIED  # no setpoints yet
+    assert off.set_mode(OFFBOARD) == TEMPORARILY_REJECTED  # armed, no setpoints yet
     stream = _engage(off)
     stream.stop()
     off.pump()
@@ -135,7 +139,10 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert code == 0 and doc["stop_reason"] == "interrupted" and doc["exit_code"] == 0
     texts = [e["text"] for e in doc["events"]]
     lost = next(e for e in doc["events"] if e["text"].startswith("offboard setpoints lost"))
-    assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
+    assert (
+        "switching to OFFBOARD is currently not available: no offboard signal "
+        "(from offboard link)" in texts
+    )
     assert any(t.startswith("switching to POSCTL is currently not available") for t in texts)
     assert lost and "disarmed after landing" in texts
     changes = [(c["name"], c["old"], c["new"], c["link"]) for c in doc["param_changes"]]

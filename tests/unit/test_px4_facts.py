@@ -52,11 +52,13 @@ def test_upload_range_checks_use_px4s_metadata_and_name_the_version():
 
 def test_mode_rules():
     d, s = rules.RUN_SIH_DEFAULT, rules.RUN_SIH_STOCK
-    assert rules.mode_refusal(nav_state.NAV_AUTO_LOITER, landed=False, setup=d)
-    assert rules.mode_refusal(nav_state.NAV_AUTO_LOITER, landed=False, setup=s) is None
-    assert rules.mode_refusal(nav_state.NAV_POSCTL, landed=False, setup=s)
-    assert rules.mode_refusal(nav_state.NAV_POSCTL, landed=True, setup=d) is None
-    assert rules.mode_refusal(nav_state.NAV_AUTO_LAND, landed=False, setup=d) is None
+    assert rules.mode_refusal(nav_state.NAV_AUTO_LOITER, armed=True, setup=d)
+    assert rules.mode_refusal(nav_state.NAV_AUTO_LOITER, armed=True, setup=s) is None
+    assert rules.mode_refusal(nav_state.NAV_POSCTL, armed=True, setup=s)
+    assert rules.mode_refusal(nav_state.NAV_POSCTL, armed=False, setup=d) is None
+    assert rules.mode_refusal(nav_state.NAV_AUTO_LAND, armed=True, setup=d) is None
+    assert rules.mode_refusal(nav_state.NAV_OFFBOARD, armed=True, setup=d, stream=False)
+    assert rules.mode_refusal(nav_state.NAV_OFFBOARD, armed=False, setup=d, stream=False) is None
     assert rules.offboard_loss_failover(0) == nav_state.NAV_POSCTL
     assert rules.intent_after_disarm(nav_state.NAV_AUTO_LAND, nav_state.NAV_OFFBOARD) == (
         nav_state.NAV_OFFBOARD

@@ -126,9 +126,9 @@ def test_offboard_needs_a_stream_and_fails_over_to_posctl():
     v = vehicle()
     fly_to_hold(v)
     hold = Setpoint(v.pos_ned_m.copy(), np.zeros(3))
-    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.DENIED
+    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.TEMPORARILY_REJECTED
     run(v, 0.9, lambda v: v.set_position_target(hold))
-    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.DENIED  # 0.9 s < warm-up
+    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.TEMPORARILY_REJECTED  # < 1 s
     run(v, 0.2, lambda v: v.set_position_target(hold))
     assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.ACCEPTED
     last = v.t_s
@@ -148,7 +148,10 @@ def test_offboard_needs_a_stream_and_fails_over_to_posctl():
 def test_modes_available_as_on_px4_sitl_sih():
     v = vehicle()
     assert v.cmd.nav_state == cm.NAV_AUTO_LOITER  # PX4 boots in HOLD
-    assert v.cmd.set_mode(v.t_s, cm.NAV_POSCTL, "test") == cm.ACCEPTED  # on the ground: any
+    assert v.cmd.set_mode(v.t_s, cm.NAV_POSCTL, "test") == cm.ACCEPTED  # disarmed: any
+    assert v.cmd.set_mode(v.t_s, cm.NAV_OFFBOARD, "test") == cm.ACCEPTED  # even unstreamed
+    assert v.cmd.arm(v.t_s, True, False, "test") == cm.DENIED  # but not armed so
+    assert v.cmd.set_mode(v.t_s, cm.NAV_AUTO_LOITER, "test") == cm.ACCEPTED
     fly_to_hold(v)
     for nav in (cm.NAV_AUTO_LOITER, cm.NAV_POSCTL, cm.NAV_ALTCTL):
         v.cmd.set_mode(v.t_s, cm.NAV_AUTO_LAND, "test")

@@ -1,10 +1,11 @@
 """PX4's commander, reduced to what an off-board client meets: arming, modes and their rules.
 
 - Modes are PX4 ``nav_state`` values (:data:`MODES`); the rules are :mod:`quadtune.px4.rules`.
-  OFFBOARD is refused (DENIED) without a setpoint stream that has lasted ``warmup_s`` with gaps
-  under :data:`STREAM_GAP_S` and is still fresh (PX4: a valid off-board signal). A mode the
-  vehicle cannot run in flight (HOLD without a global position, POSCTL without manual control;
-  :attr:`Commander.setup`) is TEMPORARILY_REJECTED (PX4 ACCEPTs the command first).
+  Disarmed, any mode is taken. Armed, a mode the vehicle cannot run is TEMPORARILY_REJECTED
+  (PX4 ACCEPTs the command first): OFFBOARD without a setpoint stream that has lasted
+  ``warmup_s`` with gaps under :data:`STREAM_GAP_S` and is still fresh (PX4: a valid off-board
+  signal), HOLD without a global position, POSCTL without manual control
+  (:attr:`Commander.setup`).
 - PX4 keeps the mode the user intended (:attr:`Commander.intended`) apart from the one it runs:
   when armed in OFFBOARD, no setpoint for ``COM_OF_LOSS_T`` fails over to the mode
   ``COM_OBL_RC_ACT`` names (POSCTL), and OFFBOARD resumes by itself when the stream is back.
@@ -109,10 +110,8 @@ class Commander:
         if nav_state not in MODES:
             self.say(t_s, f"mode {nav_state} not supported (from {source})", 4)
             return UNSUPPORTED
-        if nav_state == NAV_OFFBOARD and not self.stream_valid(t_s):
-            self.say(t_s, f"OFFBOARD refused: no setpoint stream (from {source})", 4)
-            return DENIED
-        why = rules.mode_refusal(nav_state, self.landed, self._setup_now(t_s))
+        setup = self._setup_now(t_s)
+        why = rules.mode_refusal(nav_state, self.armed, setup, self.stream_valid(t_s))
         if why is not None:
             self.say(t_s, f"switching to {MODES[nav_state]} is currently not available: {why} "
                           f"(from {source})", 4)  # fmt: skip
