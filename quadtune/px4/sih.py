@@ -21,5 +21,3 @@ SIH_MEASURED: dict[str, float | int] = {
     "COM_OF_LOSS_T": 1.0,
     "COM_OBL_RC_ACT": 0,
 }
-#: SIH's vehicle (not parameters of the flight stack's controllers): 1 kg, 4 x 5 N, drag.
-SIH_TRUE_HOVER_THRUST = 9.80665 / 20.0

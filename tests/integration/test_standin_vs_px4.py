@@ -5,11 +5,15 @@ loop): pre-stream, OFFBOARD, arm, position-setpoint climb to 1 m, hover, off-boa
 2.5 s (PX4 fails over to POSCTL) and resumption (PX4 re-enters OFFBOARD by itself), a HOLD
 request (refused in flight: ACCEPTED, then TEMPORARILY_REJECTED), AUTO_LAND, disarm (the mode
 reads OFFBOARD again). Compared:
-- the sequence of (mode, armed) in HEARTBEAT and the HOLD acks: must be equal;
+- the sequence of (mode, armed) in HEARTBEAT and every COMMAND_ACK (PX4 acks DO_SET_MODE
+  twice): must be equal;
 - estimate minus truth while armed (LOCAL_POSITION_NED against HIL_STATE_QUATERNION on the
   truth port, frames aligned on the ground): horizontal RMS and its wander within a factor
   1.5; vertical RMS within a factor 2 (PX4's own varies 0.068-0.136 m between flights);
 - both ULogs hold ``vehicle_local_position_groundtruth`` beside the estimate.
+With ``run-sih --stock`` against ``sitl --setup stock``, HOLD is granted in flight: the mode
+sequences and acks must be equal too (the stock EKF2's baro drift is not modelled, so its
+error is not compared).
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ def test_the_same_flight_on_px4_and_the_stand_in(px4_sitl, tmp_path):
 
     assert stand_in.mode_sequence() == real.mode_sequence()
     assert real.hold_acks == stand_in.hold_acks == [0, 1]  # ACCEPTED, TEMPORARILY_REJECTED
+    assert stand_in.acks == real.acks
 
     r, s = error_stats(real), error_stats(stand_in)
     shown = {k: (round(r[k], 3), round(s[k], 3)) for k in r}
@@ -71,3 +76,15 @@ def test_the_same_flight_on_px4_and_the_stand_in(px4_sitl, tmp_path):
 
     for log in (px4.flight_logs()[-1], ulogs[-1]):
         assert {"vehicle_local_position", "vehicle_local_position_groundtruth"} <= topics(log)
+
+
+def test_the_same_flight_on_stock_px4_and_the_stand_ins_stock_setup(px4_sitl, tmp_path):
+    px4 = px4_sitl(stock=True)
+    try:
+        real = fly_script(px4.offboard_url, px4.truth_port)
+    finally:
+        px4.stop()
+    stand_in, _ulogs = fly_stand_in(tmp_path / "standin", "--setup", "stock")
+    assert stand_in.mode_sequence() == real.mode_sequence()
+    assert real.hold_acks == stand_in.hold_acks == [0, 0]  # HOLD granted in flight
+    assert stand_in.acks == real.acks
