@@ -40,6 +40,7 @@ class FlightTrace:
     hold_acks: list[int] = field(default_factory=list)
     acks: list[tuple[int, int]] = field(default_factory=list)  # every (command, result)
     pairs: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
+    vel_pairs: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
     accuracy: list[tuple[float, float, float]] = field(default_factory=list)  # t, horiz, vert
     notes: list[str] = field(default_factory=list)
 
@@ -65,6 +66,7 @@ class TruthListener:
         self.mav.robust_parsing = True
         self.ref: tuple[float, float, float] | None = None
         self.samples: list[tuple[float, np.ndarray]] = []  # (wall time, NED m from the ref)
+        self.velocities: list[tuple[float, np.ndarray]] = []  # (wall time, NED m/s)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -86,11 +88,15 @@ class TruthListener:
         lat0, lon0, alt0 = self.ref
         n = math.radians(lat - lat0) * EARTH_RADIUS_M
         e = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
-        self.samples.append((time.monotonic(), np.array([n, e, -(alt - alt0)])))
+        now = time.monotonic()
+        self.samples.append((now, np.array([n, e, -(alt - alt0)])))
+        self.velocities.append((now, np.array([m.vx, m.vy, m.vz]) / 100.0))
 
-    def nearest(self, t: float, max_gap_s: float = 0.05) -> np.ndarray | None:
+    def nearest(
+        self, t: float, max_gap_s: float = 0.05, velocity: bool = False
+    ) -> np.ndarray | None:
         best = None
-        for ts, pos in reversed(self.samples[-10:]):
+        for ts, pos in reversed((self.velocities if velocity else self.samples)[-10:]):
             if abs(ts - t) <= max_gap_s and (best is None or abs(ts - t) < abs(best[0] - t)):
                 best = (ts, pos)
         return None if best is None else best[1]
@@ -146,6 +152,9 @@ class _Pilot:
             truth = self.truth.nearest(t)
             if truth is not None:
                 self.trace.pairs.append((self.now(), self.pos.copy(), truth))
+            truth_v = self.truth.nearest(t, velocity=True)
+            if truth_v is not None:
+                self.trace.vel_pairs.append((self.now(), np.array([m.vx, m.vy, m.vz]), truth_v))
         elif kind == "ESTIMATOR_STATUS":
             self.trace.accuracy.append((self.now(), float(m.pos_horiz_accuracy),
                                         float(m.pos_vert_accuracy)))  # fmt: skip
@@ -282,4 +291,16 @@ def error_stats(trace: FlightTrace) -> dict[str, float]:
         "vert_rms_m": float(np.sqrt(np.mean(dev[:, 2] ** 2))),
         "horiz_total_rms_m": float(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))),
         "vert_total_rms_m": float(np.sqrt(np.mean(err[:, 2] ** 2))),
+        **velocity_stats(trace, t_arm, t_disarm),
+    }
+
+
+def velocity_stats(trace: FlightTrace, t0: float, t1: float) -> dict[str, float]:
+    """RMS of the velocity estimate minus the truth in [t0, t1] (truth in cm/s, as sent)."""
+    err = np.array([e - g for t, e, g in trace.vel_pairs if t0 <= t <= t1])
+    if not len(err):
+        return {}
+    return {
+        "vel_horiz_rms_m_s": float(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2))),
+        "vel_vert_rms_m_s": float(np.sqrt(np.mean(err[:, 2] ** 2))),
     }

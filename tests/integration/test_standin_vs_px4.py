@@ -8,8 +8,9 @@ reads OFFBOARD again). Compared:
 - the sequence of (mode, armed) in HEARTBEAT and every COMMAND_ACK (PX4 acks DO_SET_MODE
   twice): must be equal;
 - estimate minus truth while armed (LOCAL_POSITION_NED against HIL_STATE_QUATERNION on the
-  truth port, frames aligned on the ground): horizontal RMS and its wander within a factor
-  1.5; vertical RMS within a factor 2 (PX4's own varies 0.068-0.136 m between flights);
+  truth port, frames aligned on the ground): horizontal RMS, its wander and the horizontal
+  velocity error's RMS within a factor 1.5; the vertical ones within a factor 2 (PX4's own
+  vertical RMS varies 0.068-0.136 m between flights);
 - both ULogs hold ``vehicle_local_position_groundtruth`` beside the estimate.
 With ``run-sih --stock`` against ``sitl --setup stock``, HOLD is granted in flight: the mode
 sequences and acks must be equal too (the stock EKF2's baro drift is not modelled, so its
@@ -70,8 +71,13 @@ def test_the_same_flight_on_px4_and_the_stand_in(px4_sitl, tmp_path):
     r, s = error_stats(real), error_stats(stand_in)
     shown = {k: (round(r[k], 3), round(s[k], 3)) for k in r}
     print("estimate - truth (PX4, stand-in):", shown)
-    for key, factor in (("horiz_total_rms_m", FACTOR), ("horiz_rms_m", FACTOR),
-                        ("vert_total_rms_m", FACTOR_VERTICAL)):  # fmt: skip
+    for key, factor in (
+        ("horiz_total_rms_m", FACTOR),
+        ("horiz_rms_m", FACTOR),
+        ("vert_total_rms_m", FACTOR_VERTICAL),
+        ("vel_horiz_rms_m_s", FACTOR),
+        ("vel_vert_rms_m_s", FACTOR_VERTICAL),
+    ):
         assert 1 / factor <= s[key] / r[key] <= factor, f"{key} (PX4, stand-in): {shown}"
 
     for log in (px4.flight_logs()[-1], ulogs[-1]):

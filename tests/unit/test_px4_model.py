@@ -204,8 +204,8 @@ def test_estimate_wanders_like_ekf2_on_sih_and_is_seeded():
     assert np.array_equal(e, hover_errors(1))
     assert not np.array_equal(e, hover_errors(2))
     horiz_rms = float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2)))
-    # PX4 SITL SIH (default EKF2) in a hover: 0.14-0.17 m horizontal RMS against its truth
-    assert 0.07 < horiz_rms < 0.25
+    # PX4 SITL SIH (default EKF2), armed: 0.15-0.26 m horizontal RMS against its truth
+    assert 0.1 < horiz_rms < 0.3  # the take-off offset (0.2 m) and the wander
     assert float(np.std(np.diff(e[:, 0]))) < 0.02  # a wander, not white noise
 
 

@@ -8,6 +8,9 @@ HIL_STATE_QUATERNION, frames aligned on the ground before arming:
 - at take-off the horizontal estimate jumps to an offset of 0.13-0.24 m, which then holds for
   the flight (horizontal RMS of the error while armed 0.157, 0.203, 0.249, 0.255 m);
 - around that offset it wanders: horizontal RMS 0.067-0.086 m, vertical 0.068-0.089 m;
+- the velocity estimate's error (LOCAL_POSITION_NED against the truth's cm/s): about 0.03 m/s
+  on the ground, 0.10 m/s horizontal RMS in a hover and 0.166-0.172 m/s over the whole flight
+  (0.099-0.103 m/s vertical; two flights), take-off and landing included;
 - ESTIMATOR_STATUS reports ``pos_horiz_accuracy`` 0.30 m and ``pos_vert_accuracy`` about
   0.16 m throughout the flight.
 
@@ -15,7 +18,9 @@ HIL_STATE_QUATERNION, frames aligned on the ground before arming:
 in a random direction, vertical: normal with ``vert_offset_m``), reached with time constant
 ``offset_tau_s`` after each take-off, plus a first-order Gauss-Markov wander (standard deviation
 ``*_wander_m`` in the air, ``ground_wander_m`` landed; correlation time ``wander_tau_s``) and
-white noise; the velocity error is a faster Gauss-Markov process. It is seeded, so a run is
+white noise; the velocity error is a faster Gauss-Markov process (``vel_wander_m_s`` per
+horizontal axis and ``vert_vel_wander_m_s`` in the air, ``ground_vel_m_s`` landed,
+``vel_tau_s``). It is seeded, so a run is
 reproducible; :data:`IDEAL` is an estimate equal to the truth.
 """
 
@@ -39,8 +44,10 @@ class EstimatorModel:
     ground_wander_m: float = 0.012
     wander_tau_s: float = 2.0
     pos_noise_m: float = 0.003
-    vel_wander_m_s: float = 0.03
-    vel_tau_s: float = 0.3
+    vel_wander_m_s: float = 0.115  # per horizontal axis
+    vert_vel_wander_m_s: float = 0.085
+    ground_vel_m_s: float = 0.02
+    vel_tau_s: float = 0.5
     horiz_accuracy_m: float = 0.30  # ESTIMATOR_STATUS.pos_horiz_accuracy, eph
     vert_accuracy_m: float = 0.16  # pos_vert_accuracy, epv
     vel_accuracy_m_s: float = 0.05  # evh, evv
@@ -49,7 +56,8 @@ class EstimatorModel:
     def ideal(self) -> bool:
         return not any(
             (self.takeoff_offset_m, self.vert_offset_m, self.horiz_wander_m, self.vert_wander_m,
-             self.ground_wander_m, self.pos_noise_m, self.vel_wander_m_s)
+             self.ground_wander_m, self.pos_noise_m, self.vel_wander_m_s, self.vert_vel_wander_m_s,
+             self.ground_vel_m_s)
         )  # fmt: skip
 
 
@@ -58,7 +66,9 @@ SIH_EKF2 = EstimatorModel()
 #: The estimate is the truth (the stand-in before it had an estimator); reports 1 mm / 1 cm/s.
 IDEAL = EstimatorModel(
     takeoff_offset_m=0.0, vert_offset_m=0.0, horiz_wander_m=0.0, vert_wander_m=0.0,
-    ground_wander_m=0.0, pos_noise_m=0.0, vel_wander_m_s=0.0, horiz_accuracy_m=0.001,
+    ground_wander_m=0.0, pos_noise_m=0.0, vel_wander_m_s=0.0, vert_vel_wander_m_s=0.0,
+    ground_vel_m_s=0.0,
+    horiz_accuracy_m=0.001,
     vert_accuracy_m=0.001, vel_accuracy_m_s=0.01,
 )  # fmt: skip
 MODELS = {"ekf2": SIH_EKF2, "ideal": IDEAL}
@@ -90,6 +100,12 @@ class Estimator:
             return np.full(3, m.ground_wander_m)
         return np.array([m.horiz_wander_m, m.horiz_wander_m, m.vert_wander_m])
 
+    def _vel_sigma(self, landed: bool) -> np.ndarray:
+        m = self.m
+        if landed:
+            return np.full(3, m.ground_vel_m_s)
+        return np.array([m.vel_wander_m_s, m.vel_wander_m_s, m.vert_vel_wander_m_s])
+
     def _takeoff(self) -> None:
         angle = self.rng.uniform(0.0, 2.0 * math.pi)
         r = self.m.takeoff_offset_m
@@ -107,7 +123,7 @@ class Estimator:
         a, b = self._a_pos, self._a_vel
         w = self.rng.standard_normal(6)
         self.wander = a * self.wander + math.sqrt(1.0 - a * a) * self._sigma(landed) * w[:3]
-        self.vel_err = b * self.vel_err + math.sqrt(1.0 - b * b) * self.m.vel_wander_m_s * w[3:]
+        self.vel_err = b * self.vel_err + math.sqrt(1.0 - b * b) * self._vel_sigma(landed) * w[3:]
 
     def position(self, truth_ned_m: np.ndarray) -> np.ndarray:
         """The estimated position for the true one (NED, m)."""
