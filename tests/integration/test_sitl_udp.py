@@ -193,6 +193,10 @@ def test_bad_options_are_one_error_line(tmp_path):
     assert r.exit_code == 2 and r.stderr.startswith("error: --speed")
     r = CliRunner().invoke(app, ["sitl", "sih_circle", "--drop-position", "5"])
     assert r.exit_code == 2 and "--drop-position" in r.stderr
+    for option, value in (("--setup", "indoor"), ("--estimator", "kalman"),
+                          ("--gcs-port", "70000")):  # fmt: skip
+        r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(tmp_path), option, value])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {option}"), r.stderr
     blocker = tmp_path / "file"
     blocker.write_text("")
     r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(blocker / "x")])
