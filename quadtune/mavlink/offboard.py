@@ -1,7 +1,7 @@
 """The off-board link: the MAVLink messages ``fly`` reads and sends, and a pymavlink transport.
 
 :class:`OffboardLink` is the interface the adapter uses; :class:`MavutilOffboardLink` speaks
-real MAVLink 2, and :mod:`quadtune.mavlink.fake_offboard` is an in-memory PX4 with a virtual
+real MAVLink 2, and the tests' ``helpers/fake_px4.py`` is an in-memory PX4 with a virtual
 clock for unit tests. Incoming messages are decoded into the small frozen records below (NED,
 FRD, SI); everything else is dropped, except parameter requests for our own component, which
 go to the attached parameter server.

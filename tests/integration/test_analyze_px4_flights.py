@@ -180,11 +180,12 @@ def test_piped_tables_keep_their_column_names(capsys) -> None:
 def test_flys_own_log_gives_the_tracked_part_and_a_stretch_per_gain_change(tmp_path) -> None:
     """A fake flight whose k_f is changed in flight (``upload --component 191``): the tracked
     part is fly's engagement, and the change starts a second stretch that names it."""
+    from helpers.fake_px4 import FakeOffboardLink, FakePX4
+
     from quadtune.commands.fly import run_flight
     from quadtune.commands.fly_flight import Flight, FlyOptions
     from quadtune.config import load_config, scenario_to_yaml
     from quadtune.mavlink import offboard as ob
-    from quadtune.mavlink.fake_offboard import FakeOffboardLink, FakePX4
     from quadtune.mavlink.param_server import SetRequest
     from quadtune.mavlink.params import REAL32, encode
     from quadtune.ulog.fly_log import write_fly_ulog

@@ -26,7 +26,7 @@ SPEED = 4.0
 SIH = ROOT / "configs" / "sih_circle.yaml"
 ARM, TAKEOFF, LAND, SET_INTERVAL = 400, 22, 21, 511
 POSCTL, AUTO, OFFBOARD, LOITER, LAND_SUB = 3, 4, 6, 3, 6
-ACCEPTED, DENIED = 0, 2
+ACCEPTED, TEMPORARILY_REJECTED, DENIED = 0, 1, 2
 
 
 def set_param(c, name: str, value: float) -> float:
@@ -62,7 +62,11 @@ def sitl(tmp_path):
 def _takeoff_and_hold(off) -> None:
     assert off.command(ARM, 1) == ACCEPTED
     assert off.command(TAKEOFF, 0, 0, 0, math.nan, 0, 0, 1.0) == ACCEPTED
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 20.0, "HOLD after the takeoff")
+    off.wait(  # it boots in HOLD: wait for the climb too
+        lambda c: c.mode() == (AUTO, LOITER) and c.latest["LOCAL_POSITION_NED"].z < -0.8,
+        20.0,
+        "HOLD after the takeoff",
+    )
     z = off.latest["LOCAL_POSITION_NED"].z
     assert abs(z + 1.0) < 0.15  # 1 m up, within the takeoff's overshoot
     off.wait(lambda c: c.latest["EXTENDED_SYS_STATE"].landed_state == 2, 3.0, "in air")
@@ -78,12 +82,12 @@ def _engage(off) -> Streamer:
 
 
 def test_a_flight_through_every_mode_rule(sitl, tmp_path):
-    p = sitl()
+    p = sitl("--estimator", "ideal")  # the estimate is the truth: exact heights, trim
     off, gcs = p.offboard, p.gcs
     off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")
     gcs.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat on the GCS link")
     hb = off.latest["HEARTBEAT"]
-    assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (POSCTL, 0), False)
+    assert (hb.type, hb.autopilot, off.mode(), off.armed()) == (2, 12, (AUTO, LOITER), False)
     assert read_param(off, "MPC_THR_HOVER") == pytest.approx(0.5)
     assert read_param(off, "COM_OF_LOSS_T") == pytest.approx(1.0)
     assert set_param(gcs, "MC_ROLL_P", 5.0) == 5.0  # accepted: applies at once
@@ -104,20 +108,26 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert 1.3 < (sim_time_s(off) - t0) / (time.monotonic() - wall0) < 1.5 * SPEED
 
     _takeoff_and_hold(off)
-    assert off.set_mode(OFFBOARD) == DENIED  # no setpoints yet
+    assert off.set_mode(OFFBOARD) == TEMPORARILY_REJECTED  # armed, no setpoints yet
     stream = _engage(off)
     stream.stop()
     off.pump()
     t_stop = sim_time_s(off)
-    off.wait(lambda c: c.mode() == (AUTO, LOITER), 10.0, "HOLD after offboard loss")
+    off.wait(lambda c: c.mode() == (POSCTL, 0), 10.0, "POSCTL after offboard loss")
     # COM_OF_LOSS_T = 1 s after the last setpoint; the client's clock is the newest telemetry
-    # (30-50 Hz) and HOLD shows in the next HEARTBEAT (10 Hz, as asked for above)
+    # (30-50 Hz) and POSCTL (COM_OBL_RC_ACT 0) shows in the next HEARTBEAT (10 Hz, as asked)
     assert 0.9 <= sim_time_s(off) - t_stop <= 1.6
+    lp = off.latest["LOCAL_POSITION_NED"]
+    stream = Streamer(lambda: hold_setpoint(off, lp.x, lp.y, lp.z), 0.01)
+    off.wait(lambda c: c.mode() == (OFFBOARD, 0), 5.0, "OFFBOARD again by itself, as PX4")
 
-    stream = _engage(off)  # once more, then the pilot takes over from the ground station
-    assert gcs.set_mode(POSCTL) == ACCEPTED
-    off.wait(lambda c: c.mode() == (POSCTL, 0), 3.0, "POSCTL after the GCS takeover")
+    # in flight, without RC, POSCTL and HOLD are not available (run-sih's default setup)
+    assert gcs.set_mode(POSCTL) == TEMPORARILY_REJECTED
+    assert gcs.set_mode(AUTO, LOITER) == TEMPORARILY_REJECTED
+    wait_sim(off, 0.5)
+    assert off.mode() == (OFFBOARD, 0)
     stream.stop()
+    off.wait(lambda c: c.mode() == (POSCTL, 0), 10.0, "POSCTL after offboard loss")
     wait_sim(off, 8.0)  # a hover long enough for trim's detector (5 s and more)
 
     assert off.command(LAND) == ACCEPTED
@@ -129,11 +139,14 @@ def test_a_flight_through_every_mode_rule(sitl, tmp_path):
     assert code == 0 and doc["stop_reason"] == "interrupted" and doc["exit_code"] == 0
     texts = [e["text"] for e in doc["events"]]
     lost = next(e for e in doc["events"] if e["text"].startswith("offboard setpoints lost"))
-    assert "OFFBOARD refused: no setpoint stream (from offboard link)" in texts
-    assert "mode OFFBOARD -> POSCTL (from gcs link)" in texts
+    assert (
+        "switching to OFFBOARD is currently not available: no offboard signal "
+        "(from offboard link)" in texts
+    )
+    assert any(t.startswith("switching to POSCTL is currently not available") for t in texts)
     assert lost and "disarmed after landing" in texts
     changes = [(c["name"], c["old"], c["new"], c["link"]) for c in doc["param_changes"]]
-    assert changes == [("MC_ROLL_P", 6.5, 5.0, "gcs")]
+    assert changes == [("MC_ROLL_P", 4.0, 5.0, "gcs")]
 
     r = CliRunner().invoke(app, ["analyze", doc["ulog"], "--json"])
     assert r.exit_code == 0, r.output
@@ -180,6 +193,10 @@ def test_bad_options_are_one_error_line(tmp_path):
     assert r.exit_code == 2 and r.stderr.startswith("error: --speed")
     r = CliRunner().invoke(app, ["sitl", "sih_circle", "--drop-position", "5"])
     assert r.exit_code == 2 and "--drop-position" in r.stderr
+    for option, value in (("--setup", "indoor"), ("--estimator", "kalman"),
+                          ("--gcs-port", "70000")):  # fmt: skip
+        r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(tmp_path), option, value])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {option}"), r.stderr
     blocker = tmp_path / "file"
     blocker.write_text("")
     r = CliRunner().invoke(app, ["sitl", "sih_circle", "--out", str(blocker / "x")])

@@ -7,12 +7,12 @@ import time
 from collections import Counter
 
 import pytest
+from helpers.fake_link import FakeLink, FakeParam, FakeVehicle
 from helpers.timing import scaled_s
 
 from quadtune.commands.upload import restore, upload_config
 from quadtune.core.errors import ConfigError, LinkTimeout, VehicleStateError
 from quadtune.mavlink import paramfile
-from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
 from quadtune.mavlink.parammap import DEFAULT_MAP, load_param_map, plan_from_config, resolve_field
 from quadtune.mavlink.params import INT32, REAL32, decode, encode, same_value
 from quadtune.mavlink.upload import UploadOptions

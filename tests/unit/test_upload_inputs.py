@@ -262,8 +262,9 @@ def _with_fake_vehicle(monkeypatch, hover_thrust_set: bool = False):
     """``upload --connect fake:`` through the CLI, against the in-memory vehicle."""
     import functools
 
+    from helpers.fake_link import FakeLink, FakeParam, FakeVehicle
+
     from quadtune.commands import upload as up
-    from quadtune.mavlink.fake import FakeLink, FakeParam, FakeVehicle
     from quadtune.mavlink.params import encode
 
     params = {
