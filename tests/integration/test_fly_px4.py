@@ -181,7 +181,7 @@ def test_live_gains_through_px4s_ground_station_link_then_a_land_from_there_ends
     up = _cli(
         "upload", str(CONFIG), "--connect", px4.gcs_url, "--component", "191",
         "--allow-armed", "--yes", "--backup", str(tmp_path / "live.params"),
-        "--set", "gains.k_f=3.0", "--set", "gains.alpha_f=3.0", "--json",
+        "--set", "gains.k_f=3.5", "--set", "gains.alpha_f=3.5", "--json",
     )  # fmt: skip
     assert up.returncode == 0, up.stderr
     assert json.loads(up.stdout)["target"]["component"] == 191
@@ -197,8 +197,8 @@ def test_live_gains_through_px4s_ground_station_link_then_a_land_from_there_ends
     assert doc["stop_reason"] == "mode_change" and doc["mode_at_stop"] == "AUTO_LAND"
     assert doc["on_stop"]["requests"] == [], doc["on_stop"]
     changed = {c["name"]: c["new"] for c in doc["param_changes"] if c["accepted"]}
-    assert changed.get("TRJ_K_F") == pytest.approx(3.0), doc["param_changes"]
-    assert doc["gains_at_stop"]["k_f"] == pytest.approx(3.0)
+    assert changed.get("TRJ_K_F") == pytest.approx(3.5), doc["param_changes"]
+    assert doc["gains_at_stop"]["k_f"] == pytest.approx(3.5)
     # PX4 lands by itself; its log closes at disarm
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline and len(px4.logs()) == 0:

@@ -31,6 +31,13 @@ from helpers.sitl_client import ROOT, SitlProcess
 from helpers.timing import scaled_s
 
 SPEED = 3.0
+# Stand-in A models a vehicle with an RC (POSCTL in flight), HOLD (a global position, as with
+# run-sih --stock) and an ideal estimate, so the law's own precision shows; stand-in B has HOLD
+# and PX4 SIH's estimate error. The default run-sih setup (HOLD refused, so AUTO_LAND) is flown
+# against real PX4 in test_fly_px4.py and compared with the stand-in in test_standin_vs_px4.py.
+STANDIN_A = ("--setup", "stock", "--estimator", "ideal", "--manual-control",
+             "--set", "sitl.px4.COM_RC_IN_MODE=0")  # fmt: skip  # RC admitted
+STANDIN_B = ("--setup", "stock")
 CONFIG = ROOT / "configs" / "sih_circle.yaml"
 SETTLE_SIM_S = 8.0  # "steady" for the law: from 8 s of simulated time after engagement
 TAKEOFF_SIM_S = 10.0  # arming, the climb to 0.85 m and 1 s settled, in simulated time
@@ -113,7 +120,7 @@ def _upload(serve: int, tmp: Path) -> tuple[int, Any]:
             sys.executable, "-m", "quadtune.cli", "upload", str(CONFIG),
             "--connect", f"udpout:127.0.0.1:{serve}", "--component", "191", "--allow-armed",
             "--yes", "--backup", str(tmp / "live.params"),
-            "--set", "gains.k_f=3.0", "--set", "gains.alpha_f=3.0", "--json",
+            "--set", "gains.k_f=3.5", "--set", "gains.alpha_f=3.5", "--json",
         ],
         cwd=ROOT, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
@@ -122,7 +129,9 @@ def _upload(serve: int, tmp: Path) -> tuple[int, Any]:
 
 def _sequence_a(tmp: Path, out: dict[str, Any]) -> None:
     """The law to 1 cm and its stream loss, the baseline, a live upload and the takeover."""
-    sitl = SitlProcess(tmp, "--speed", str(SPEED), "--drop-position", f"{DROP_S}:{DROP_END_S}")
+    sitl = SitlProcess(
+        tmp, "--speed", str(SPEED), "--drop-position", f"{DROP_S}:{DROP_END_S}", *STANDIN_A
+    )
     port = sitl.offboard_port
     sitl.offboard.close()  # fly binds the off-board port itself, as it would PX4's 14540
     try:
@@ -158,7 +167,7 @@ def _sequence_a(tmp: Path, out: dict[str, Any]) -> None:
 
 def _sequence_b(tmp: Path, out: dict[str, Any]) -> None:
     """Refusals, the fence, the pilot engaging, an invalid estimate and Ctrl-C."""
-    sitl = SitlProcess(tmp, "--speed", str(SPEED))
+    sitl = SitlProcess(tmp, "--speed", str(SPEED), *STANDIN_B)
     port, gcs = sitl.offboard_port, sitl.gcs
     sitl.offboard.close()
     try:
@@ -256,9 +265,9 @@ def test_upload_reaches_the_running_law_and_is_read_back(flights) -> None:  # ty
     assert up["verified"] is True and sorted(up["written"]) == ["TRJ_A_F", "TRJ_K_F"]
     _, live = flights["live"]
     changes = {c["name"]: c for c in live["param_changes"]}
-    assert changes["TRJ_K_F"]["accepted"] and changes["TRJ_K_F"]["new"] == pytest.approx(3.0)
-    assert live["gains_at_stop"]["k_f"] == pytest.approx(3.0)
-    assert live["gains_at_stop"]["alpha_f"] == pytest.approx(3.0)
+    assert changes["TRJ_K_F"]["accepted"] and changes["TRJ_K_F"]["new"] == pytest.approx(3.5)
+    assert live["gains_at_stop"]["k_f"] == pytest.approx(3.5)
+    assert live["gains_at_stop"]["alpha_f"] == pytest.approx(3.5)
 
 
 def test_pilot_takeover_from_the_gcs_port_is_noticed_within_one_heartbeat(flights) -> None:  # type: ignore[no-untyped-def]
@@ -325,7 +334,8 @@ def test_engage_failed_on_the_ground_and_when_the_setpoints_never_arrive(flights
     assert (code, refused["stop_reason"]) == (17, "engage_failed"), refused
     assert "OFFBOARD refused" in refused["stop_detail"] and refused["setpoints_sent"] > 50
     events = _sitl_events(flights, "sitl_b")
-    assert "OFFBOARD refused: no setpoint stream (from offboard link)" in events
+    refusal = "switching to OFFBOARD is currently not available: no offboard signal"
+    assert any(t.startswith(refusal) for t in events), events
     assert any(t.startswith("failure injected: setpoint uplink off") for t in events)
 
 
