@@ -210,3 +210,55 @@ def test_odometry_as_the_position_source_flies_and_its_failure_stops() -> None:
     rows = [r for r in fl.rec.law if r[-1] > 0]
     assert len(rows) > 300  # flew on ODOMETRY (LOCAL_POSITION_NED ignored)
     assert abs(rows[-1][23]) < 0.05  # F: still near the path when it stopped
+
+
+# --- the stop hand-over on PX4's default SIH setup (HOLD refused in flight) -------------------
+
+
+def _default_setup_px4(**kw):  # type: ignore[no-untyped-def]
+    from quadtune.px4 import rules
+
+    return FakePX4(setup=rules.RUN_SIH_DEFAULT, **kw)
+
+
+def test_hold_refused_in_flight_hands_over_to_auto_land_and_nothing_follows() -> None:
+    v = _default_setup_px4()
+    res, fl, _ = _fly(v, takeoff_m=0.85, duration_s=5.0)
+    assert res.stop_reason == "duration" and res.exit_code == 0
+    asked = [(r["mode"], r["granted"]) for r in res.on_stop["requests"]]
+    assert asked == [("AUTO_LOITER", False), ("AUTO_LAND", True)], res.on_stop
+    assert res.on_stop["granted"] == "AUTO_LAND" and res.hold_confirmed is False
+    last = res.on_stop["last_setpoint_t_s"]
+    assert _setpoints_after(v, fl.t0 + last + 1e-6) == []  # never streamed again
+
+
+def test_on_stop_land_asks_auto_land_at_once() -> None:
+    v = _default_setup_px4()
+    res, _, _ = _fly(v, takeoff_m=0.85, duration_s=3.0, on_stop="land")
+    assert [r["mode"] for r in res.on_stop["requests"]] == ["AUTO_LAND"]
+    assert res.on_stop["granted"] == "AUTO_LAND"
+
+
+def test_on_stop_none_stops_the_stream_and_asks_for_nothing() -> None:
+    v = _default_setup_px4()
+    res, fl, _ = _fly(v, takeoff_m=0.85, duration_s=3.0, on_stop="none")
+    assert res.on_stop["requests"] == [] and res.on_stop["granted"] is None
+    assert "failsafe" in res.on_stop["note"]
+    assert _setpoints_after(v, fl.t0 + res.stop_t_s + 1e-6) == []
+
+
+def test_a_stock_setup_keeps_hold() -> None:
+    v = FakePX4()  # HOLD granted (run-sih --stock, a vehicle with a global position)
+    res, _, _ = _fly(v, takeoff_m=0.85, duration_s=3.0)
+    assert [r["mode"] for r in res.on_stop["requests"]] == ["AUTO_LOITER"]
+    assert res.on_stop["granted"] == "AUTO_LOITER" and res.hold_confirmed is True
+
+
+def test_fly_reports_its_tracking_by_the_estimate() -> None:
+    v = FakePX4()
+    res, _, _ = _fly(v, takeoff_m=0.85, duration_s=25.0)
+    tr = res.tracking
+    assert tr["steady"]["window_s"][0] == pytest.approx(
+        tr["engaged"]["window_s"][0] + 10.0, abs=0.05
+    )
+    assert tr["steady"]["rms_xy_m"] < 0.01 and 0.95 < tr["steady"]["speed_frac_of_v_ref"] < 1.05
