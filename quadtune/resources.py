@@ -16,6 +16,8 @@ __all__ = ["bundled_dir", "bundled_scenarios", "default_param_map", "scenario_pa
 
 #: The parameter map's file name among the bundled files.
 PARAM_MAP_NAME = "px4_params.yaml"
+#: Every bundled parameter map (not scenarios): the default, and the one for a stock PX4.
+PARAM_MAP_NAMES = (PARAM_MAP_NAME, "px4_stock_params.yaml")
 
 
 def bundled_dir() -> Path:
@@ -34,7 +36,7 @@ def default_param_map() -> Path:
 
 def bundled_scenarios() -> list[str]:
     """Names of the bundled scenarios (file stems), sorted."""
-    return sorted(p.stem for p in bundled_dir().glob("*.yaml") if p.name != PARAM_MAP_NAME)
+    return sorted(p.stem for p in bundled_dir().glob("*.yaml") if p.name not in PARAM_MAP_NAMES)
 
 
 def scenario_path(arg: Path) -> Path:

@@ -43,7 +43,8 @@ def _circle_streamer(off, t_start: list[float]) -> Streamer:
 
 
 def test_sitl_circle_flight_laps_and_steady_headline(tmp_path) -> None:
-    p = SitlProcess(tmp_path, "--speed", f"{SPEED:g}")
+    # an ideal estimate: this checks the laps and the steady window, not the estimator's wander
+    p = SitlProcess(tmp_path, "--speed", f"{SPEED:g}", "--estimator", "ideal")
     try:
         off = p.offboard
         off.wait(lambda c: "HEARTBEAT" in c.latest, 10.0, "a heartbeat")

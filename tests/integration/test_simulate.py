@@ -18,6 +18,7 @@ from quadtune.core import expr
 from quadtune.core.errors import ConfigError, TrajectoryError
 from quadtune.core.metrics import rms, tracking_errors
 from quadtune.core.trajectory import build_curve
+from quadtune.resources import PARAM_MAP_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
@@ -163,7 +164,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_partial_log(tmp_path) -> 
 
 def test_all_shipped_scenarios_load() -> None:
     for path in sorted(CONFIGS.glob("*.yaml")):
-        if path.name == "px4_params.yaml":
+        if path.name in PARAM_MAP_NAMES:
             continue
         cfg = load_config(path)
         build_curve(cfg.trajectory, tuple(cfg.initial.pos_ned_m[:2]))

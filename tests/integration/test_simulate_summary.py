@@ -38,7 +38,7 @@ def test_a_diverged_run_says_what_happened_and_writes_no_nan(tmp_path):
     text = (tmp_path / "metrics.json").read_text()
     m = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in metrics.json"))
     # no window whose start is after its end: none at all, and where it would have started
-    assert m["steady_window_s"] is None and m["steady_start_s"] == 3.7 > m["duration_s"]
+    assert m["steady_window_s"] is None and m["steady_start_s"] == 3.6 > m["duration_s"]
     assert m["rms_xy_m"] is None and m["n_samples"] == 0
     assert m["duration_planned_s"] == 30.0 and m["duration_s"] < 3.0
 

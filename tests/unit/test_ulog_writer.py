@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,15 +126,22 @@ def test_pyulog_command_line_tools_read_it(flight_log, tool):
 
 
 def test_px4_field_lists_match_a_real_v116_log(ulog_samples):
-    """Names and types equal what PX4 v1.16 logged (order aside: the logger sorts by size)."""
+    """Names and types equal what PX4 v1.16 logged (order aside: the logger sorts by size);
+    SIH's ground-truth topics, which a real vehicle does not log, as PX4 SITL's SIH logs them
+    (tests/data/px4_sih, PX4 a70a5583931d)."""
     real = ULog(
         str(ulog_samples / "px4v1.16_real_quad_offboard_hover_gps_interference.ulg"),
         message_name_filter_list=[],
     )
+    sih = ULog(
+        str(Path(__file__).resolve().parents[1] / "data" / "px4_sih" / "sih_circle_v0p3.ulg"),
+        message_name_filter_list=[],
+    )
     for name, fields in PX4_TOPICS.items():
+        log = real if name in real.message_formats else sih
         logged = {
             (t if n == 0 else f"{t}[{n}]", f)
-            for t, n, f in real.message_formats[name].fields
+            for t, n, f in log.message_formats[name].fields
             if not f.startswith("_padding")
         }
         assert set(fields) == logged, name
