@@ -40,7 +40,8 @@ class PxLog:
     def __init__(self, path: Path) -> None:
         from pyulog import ULog
 
-        u = ULog(str(path), ["vehicle_status", "offboard_control_mode"])
+        u = ULog(str(path), ["vehicle_status", "offboard_control_mode", "trajectory_setpoint"])
+        self.start_s = u.start_timestamp / 1e6
         st = u.get_dataset("vehicle_status").data
         self.status_t_s = st["timestamp"] / 1e6
         self.nav = st["nav_state"].astype(int)
@@ -52,6 +53,18 @@ class PxLog:
             else None
         )
         self.setpoint_t_s = ocm["timestamp"] / 1e6 if ocm is not None else np.zeros(0)
+        ts = u.get_dataset("trajectory_setpoint").data
+        self.traj_t_s, self.traj_vx = ts["timestamp"] / 1e6, ts["velocity[0]"]
+
+    def nav_at(self, t_s: np.ndarray) -> np.ndarray:
+        i = np.clip(np.searchsorted(self.status_t_s, t_s, side="right") - 1, 0, len(self.nav) - 1)
+        return self.nav[i]
+
+    def first_velocity_setpoint_in_offboard_s(self) -> float:
+        """When position + velocity setpoints start in OFFBOARD (fly's take-off sends positions
+        only), in seconds since the log's start, as analyze counts time."""
+        m = np.isfinite(self.traj_vx) & (self.nav_at(self.traj_t_s) == OFFBOARD)
+        return float(self.traj_t_s[np.flatnonzero(m)[0]]) - self.start_s
 
     def first_change_from_offboard(self, after_s: float) -> tuple[float, int]:
         """(time, nav_state) of the first armed change out of OFFBOARD after ``after_s``."""
@@ -167,6 +180,17 @@ def test_stock_px4_baseline_flies_the_same_circle(px4_sitl, tmp_path):
     assert code == 0, fly.stderr()
     assert doc["baseline"] == "px4-position" and doc["landed"] is True
     assert doc["tracking"]["steady"]["rms_xy_m"] < 0.5, doc["tracking"]
+    px4.stop()
+    log = _flight_log(px4)
+    # analyze finds the flown trajectory in PX4's own log: from the first setpoint that moves
+    # along the circle, not the take-off (within 0.5 s, PX4 logs the setpoint at 5-50 Hz)
+    t0 = PxLog(log).first_velocity_setpoint_in_offboard_s()
+    res = _cli("analyze", str(log), "--config", str(CONFIG), "--json")
+    assert res.returncode == 0, res.stderr
+    an = json.loads(res.stdout)
+    assert an["tracked"]["source"] == "setpoint", an["tracked"]
+    assert abs(an["tracked"]["window_s"][0] - t0) < 0.5, (an["tracked"], t0)
+    assert an["headline"]["window_s"][0] >= an["tracked"]["window_s"][0] - 1e-6
 
 
 def test_live_gains_through_px4s_ground_station_link_then_a_land_from_there_ends_fly(
