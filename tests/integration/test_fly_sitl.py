@@ -145,7 +145,10 @@ def _sequence_a(tmp: Path, out: dict[str, Any]) -> None:
             60.0,
             "the position stream after the dropout",
         )
-        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", "4")
+        # --duration is the wall clock; on a starved machine the stand-in's simulated time runs
+        # slower than --speed, so the baseline gets longer to cover BASE_SETTLE_SIM_S and more
+        base_s = f"{scaled_s(4.0):.1f}"
+        f = Fly(port, tmp, "baseline", "--baseline", "px4-position", "--duration", base_s)
         out["baseline"] = f.result()
         serve = free_udp_port()
         f = Fly(port, tmp, "live", "--serve", f"udpin:127.0.0.1:{serve}", "--duration", "60")
@@ -248,6 +251,8 @@ def test_the_law_meets_1_cm_steady_and_beats_the_stock_px4_baseline(flights) -> 
     # TAKEOFF_SIM_S of simulated time
     law_settle = TAKEOFF_SIM_S + SETTLE_SIM_S
     law_doc = _analyze(ulog, "--window", _sim_window(segs, 0, DROP_S - 0.05, law_settle))
+    base_seg = [s for s in segs if s["mode"] == "OFFBOARD"][1]
+    assert base_seg["t1_s"] - base_seg["t0_s"] > BASE_SETTLE_SIM_S + 1.0, base_seg
     base_doc = _analyze(ulog, "--window", _sim_window(segs, 1, None, BASE_SETTLE_SIM_S))
     print(
         f"steady RMS cross-track: law {law_doc['rms_xy_m']:.4f} m, "
