@@ -482,7 +482,7 @@ def run_sitl(
             text = f"setpoint stream: {st.n} {st.kind} from the {st.link} link"
             messages.append((st.last_t_s, 6, f"{text}, {st.first_t_s:.3f}..{st.last_t_s:.3f} s"))
         messages.sort(key=lambda m: m[0])
-        from quadtune.commands.sitl_ulog import write_sitl_ulog
+        from quadtune.ulog.sitl_log import write_sitl_ulog
 
         try:
             m = sim.v.estimator.m

@@ -411,7 +411,7 @@ def write_results(table: Any, summary: Mapping[str, Any], out_dir: Path) -> tupl
 
 def rerun(spec: SweepSpec, row: int, out_dir: Path) -> Any:
     """Fly run ``row`` through the ``simulate`` path: its ULog and metrics.json in ``out_dir``."""
-    from quadtune.commands.simulate import simulate_scenario
+    from quadtune.sim_output import simulate_scenario
 
     runs = plan_runs(spec)
     if not 0 <= row < len(runs):

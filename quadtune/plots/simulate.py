@@ -38,8 +38,8 @@ from quadtune.core.movement import MovementField
 from quadtune.core.params import Trajectory
 
 if TYPE_CHECKING:
-    from quadtune.commands.simulate import SimulationOutput
     from quadtune.sim.run import SimResult
+    from quadtune.sim_output import SimulationOutput
 
 __all__ = [
     "path_3d_figure",

@@ -148,13 +148,13 @@ def test_a_path_error_no_check_caught_is_one_line(tmp_path, monkeypatch) -> None
     """An OSError naming a path that escapes a command (a file system failing mid-run)."""
     from typer.testing import CliRunner
 
+    from quadtune import sim_output
     from quadtune.cli import app
-    from quadtune.commands import simulate
 
     def full(*_a, **_k):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp_path / "o" / "x.ulg"))
 
-    monkeypatch.setattr(simulate, "atomic_write_text", full)
+    monkeypatch.setattr(sim_output, "atomic_write_text", full)
     out = tmp_path / "o"
     res = CliRunner().invoke(app, ["simulate", "thesis_circle", "--out", str(out), "--no-plots"])
     assert res.exit_code == 2, res.output

@@ -20,13 +20,12 @@ from quadtune.config import scenario_to_yaml
 from quadtune.core import frames
 from quadtune.core.movement import MovementField
 from quadtune.core.params import Scenario
+from quadtune.px4.nav_state import ARMING_STATE_ARMED, NAV_OFFBOARD
 from quadtune.sim.run import SimResult
 from quadtune.ulog.px4_msgs import local_position, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 
 START_US = 1_000_000
-NAV_OFFBOARD = 14
-ARMED = 2
 
 
 def mapped_params(scenario: Scenario) -> dict[str, int | float]:
@@ -72,7 +71,7 @@ def _status(result: SimResult, ts: np.ndarray) -> list[TopicData]:
         "vehicle_status",
         {
             "timestamp": slow,
-            "arming_state": np.full(m, ARMED, np.uint8),
+            "arming_state": np.full(m, ARMING_STATE_ARMED, np.uint8),
             "nav_state": np.full(m, NAV_OFFBOARD, np.uint8),
             "nav_state_user_intention": np.full(m, NAV_OFFBOARD, np.uint8),
             "armed_time": np.full(m, START_US, np.uint64),
