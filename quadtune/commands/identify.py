@@ -3,7 +3,7 @@
 One PX4 ULog, read by :func:`quadtune.ulog.reader.load_flight` (as ``trim`` and ``analyze``
 read it), gives:
 
-- **hover thrust**: ``trim``'s estimator (:func:`quadtune.commands.trim.hover_thrust_in_window`)
+- **hover thrust**: ``trim``'s estimator (:func:`quadtune.estimate.hover.hover_thrust_in_window`)
   over the longest steady hover that :func:`quadtune.ulog.segments.hover_candidates` finds,
   beside the log's ``MPC_THR_HOVER`` and PX4's own ``hover_thrust_estimate``;
 - **attitude lag** per axis: a first-order lag plus dead time fitted to
@@ -208,7 +208,7 @@ def _quat_on(series: Series, grid: np.ndarray, hold: bool) -> np.ndarray:
 
 
 def _hover(log: FlightLog, options: IdentifyOptions, warnings: list[str]) -> Estimate:
-    from quadtune.commands.trim import hover_thrust_in_window, px4_hover_thrust
+    from quadtune.estimate.hover import hover_thrust_in_window, px4_hover_thrust
 
     th = options.thresholds
     kept = [c for c in hover_candidates(log, th) if c.kept]

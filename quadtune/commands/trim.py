@@ -26,6 +26,7 @@ from quadtune.core.errors import ConfigError, MissingTopicError, NoFlightError
 from quadtune.core.frames import euler_from_quat
 from quadtune.core.params import Scenario
 from quadtune.estimate import trim as core_trim
+from quadtune.estimate.hover import hover_thrust_in_window, need_samples, px4_hover_thrust
 from quadtune.ulog.reader import FlightLog, load_flight
 from quadtune.ulog.segments import (
     HoverCandidate,
@@ -248,15 +249,6 @@ def pick_window(
     return best, cands, "detected"
 
 
-def _need(n: int, path: Path, what: str, window: tuple[float, float]) -> None:
-    """At least :data:`quadtune.estimate.stats.MIN_SAMPLES` samples of ``what`` in the window."""
-    if n < core_trim.MIN_SAMPLES:
-        raise NoFlightError(
-            f"{path}: {what}: expected at least {core_trim.MIN_SAMPLES} samples in the window"
-            f" {window[0]:.2f}-{window[1]:.2f} s, got {n}"
-        )
-
-
 def _trim_flown(log: FlightLog, scenario: Scenario) -> tuple[np.ndarray, str]:
     """The trim the flight had: the log's TRJ_TRIM_* parameters, else the config's."""
     names = trim_params()
@@ -306,7 +298,7 @@ def _method_a(
         )
     att_src = "?" if log.q_att is None else log.q_att.source
     sp_src = "?" if log.q_sp is None else log.q_sp.source
-    _need(int(ok.sum()), path, f"{att_src} with {sp_src}", window)
+    need_samples(int(ok.sum()), path, f"{att_src} with {sp_src}", window)
     err = core_trim.attitude_error_rad(q_att[ok], q_ref[ok])
     flown, flown_source = _trim_flown(log, scenario)
     t_ok = att_t[ok]
@@ -357,7 +349,7 @@ def _method_b(
             " window were left out"
         )
         vals = vals[finite]
-    _need(len(vals), path, sp.source, window)
+    need_samples(len(vals), path, sp.source, window)
     if scenario is None:
         warnings.append(
             f"{path}: no --config: offset_nm needs the vehicle's torque scale (arm, motors);"
@@ -374,46 +366,8 @@ def _method_b(
     )
 
 
-def hover_thrust_in_window(
-    log: FlightLog, window: tuple[float, float], warnings: list[str]
-) -> core_trim.MeanCI | None:
-    """``MPC_THR_HOVER`` over the window's thrust-setpoint samples, or None without them."""
-    th = log.thrust_sp_norm
-    if th is None or len(th) == 0:
-        warnings.append(f"{log.path}: no thrust setpoint in the log; hover_thrust not estimated")
-        return None
-    sel = in_window(th.t_s, window)
-    if log.q_att is None:  # run_trim checked it is there
-        raise MissingTopicError(f"{log.path}: topic 'vehicle_attitude' (q) is missing")
-    tilt = core_trim.tilt_factor(core_trim.hold(log.q_att.t_s, log.q_att.values, th.t_s[sel]))
-    ok = np.isfinite(tilt) & np.isfinite(th.values[sel])
-    if not ok.all():
-        warnings.append(
-            f"{log.path}: {th.source}: {int((~ok).sum())} thrust sample(s) in the window"
-            " without a finite value or attitude were left out"
-        )
-    _need(int(ok.sum()), log.path, th.source, window)
-    return core_trim.estimate_hover_thrust(th.values[sel][ok], tilt[ok])
-
-
-#: PX4's hover-thrust parameter, compared with the measured hover thrust.
-HOVER_PARAM = "MPC_THR_HOVER"
 #: The config's predicted hover thrust is "far" from the measured one beyond this ratio.
 HOVER_PREDICTION_RATIO = 1.25
-
-
-def px4_hover_thrust(
-    log: FlightLog, window: tuple[float, float]
-) -> tuple[float | None, float | None]:
-    """The log's ``MPC_THR_HOVER``, and PX4's mean valid hover-thrust estimate in the window."""
-    param = log.parameters.get(HOVER_PARAM)
-    est = None
-    s = log.hover_thrust_est
-    if s is not None and len(s):
-        v = np.asarray(s.values, dtype=float)[in_window(s.t_s, window)]
-        v = v[np.isfinite(v)]
-        est = float(v.mean()) if v.size else None
-    return (None if param is None else float(param)), est
 
 
 def _predicted_hover_thrust(
