@@ -53,7 +53,8 @@ def _serial(logs: list[Path], opts: Any) -> Any:
     """The baseline: every log in this process, in order, through the same row function."""
     import pandas as pd
 
-    from quadtune.commands.analyze_many import COLUMNS, log_rows
+    from quadtune.analysis.table import COLUMNS
+    from quadtune.commands.analyze import log_rows
 
     rows = [row for p in logs for row in log_rows(p, opts)]
     table = pd.DataFrame(rows, columns=list(COLUMNS))
@@ -68,7 +69,8 @@ def _pool(logs: list[Path], opts: Any, jobs: int) -> Any:
 
     import pandas as pd
 
-    from quadtune.commands.analyze_many import COLUMNS, log_rows
+    from quadtune.analysis.table import COLUMNS
+    from quadtune.commands.analyze import log_rows
 
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         per_log = list(pool.map(functools.partial(log_rows, options=opts), logs))
@@ -83,7 +85,7 @@ def _threads(logs: list[Path], opts: Any, jobs: int) -> Any:
 
     from distributed import LocalCluster
 
-    from quadtune.commands.analyze_many import analyze_many
+    from quadtune.commands.analyze import analyze_many
 
     with LocalCluster(
         n_workers=1,
@@ -105,8 +107,8 @@ def main() -> None:
     ap.add_argument("--no-alternatives", action="store_true")
     args = ap.parse_args()
 
-    from quadtune.commands.analyze import AnalyzeOptions
-    from quadtune.commands.analyze_many import analyze_many
+    from quadtune.analysis.result import AnalyzeOptions
+    from quadtune.commands.analyze import analyze_many
 
     opts = AnalyzeOptions(config=REPO / "configs" / "thesis_circle.yaml")
     with tempfile.TemporaryDirectory() as tmp:

@@ -598,8 +598,8 @@ def analyze(
       12  many logs: some could not be analysed
       21  many logs, --scheduler: the Dask cluster is unreachable or lost the work
     """
-    from quadtune.commands.analyze import AnalyzeOptions
-    from quadtune.commands.flown import FlownOptions
+    from quadtune.analysis.flown import FlownOptions
+    from quadtune.analysis.result import AnalyzeOptions
     from quadtune.ulog.segments import parse_window
 
     opts = AnalyzeOptions(

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 import typer
 
 if TYPE_CHECKING:
-    from quadtune.commands.analyze import AnalysisResult, AnalyzeOptions
-    from quadtune.commands.compare import Comparison
+    from quadtune.analysis.compare import Comparison
+    from quadtune.analysis.result import AnalysisResult, AnalyzeOptions
 
 __all__ = ["check_outputs", "review_fetcher", "analyze_one", "analyze_many"]
 
@@ -120,7 +120,7 @@ def analyze_many(
     local worker processes (``jobs``) or a Dask cluster (``scheduler``)."""
     import json
 
-    from quadtune.commands.analyze_many import analyze_many, expand_logs
+    from quadtune.commands.analyze import analyze_many, expand_logs
     from quadtune.core.errors import ConfigError
     from quadtune.render import analyze_many as render_many
     from quadtune.render import print_renderables

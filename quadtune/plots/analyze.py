@@ -1,6 +1,6 @@
 """Figures of an ``analyze`` result, after the thesis's Figs. 4-7.
 
-Every function takes an :class:`~quadtune.commands.analyze.AnalysisResult` and returns a
+Every function takes an :class:`~quadtune.analysis.result.AnalysisResult` and returns a
 :class:`matplotlib.figure.Figure` on the Agg canvas. Plots show heights positive up and the
 horizontal plane as a map (east to the right, north up); angles in degrees.
 """
@@ -17,8 +17,8 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from quadtune.commands.analyze import AnalysisResult  # noqa: E402
-from quadtune.commands.compare import Comparison  # noqa: E402
+from quadtune.analysis.compare import Comparison  # noqa: E402
+from quadtune.analysis.result import AnalysisResult  # noqa: E402
 from quadtune.core.frames import EULER_AXES, deg_from_rad, height_from_down  # noqa: E402
 from quadtune.ulog import segments as seg  # noqa: E402
 

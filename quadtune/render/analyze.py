@@ -13,15 +13,9 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from rich.console import RenderableType
 
-from quadtune.commands.analyze import (
-    SCHEMA,
-    AnalysisResult,
-    AttitudeStats,
-    HoverResult,
-    ModeSegment,
-    TrackingStats,
-)
-from quadtune.commands.flown import Guarantee, Lap, Part, StretchPart
+from quadtune.analysis.flown import Guarantee, Lap, Part, StretchPart, TrackingStats
+from quadtune.analysis.result import AnalysisResult, AttitudeStats, HoverResult, ModeSegment
+from quadtune.commands.analyze import SCHEMA
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import finite_or_none, fixed
 from quadtune.ulog.segments import HoverCandidate

@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from quadtune.commands.analyze_many import COLUMNS, ManyResult
+from quadtune.analysis.table import COLUMNS
+from quadtune.commands.analyze import ManyResult
 from quadtune.core.numbers import finite_or_none
 from quadtune.fileio import atomic_write_bytes
 

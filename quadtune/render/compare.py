@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-from quadtune.commands.compare import Comparison
+from quadtune.analysis.compare import Comparison
 from quadtune.core.numbers import finite_or_none
 
 if TYPE_CHECKING:

@@ -15,9 +15,9 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from quadtune.commands.analyze import AnalysisResult
-from quadtune.commands.compare import Comparison
-from quadtune.commands.flown import TrackingStats
+from quadtune.analysis.compare import Comparison
+from quadtune.analysis.flown import TrackingStats
+from quadtune.analysis.result import AnalysisResult
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import fixed
 from quadtune.fileio import atomic_write_bytes

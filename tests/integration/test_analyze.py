@@ -19,8 +19,9 @@ from hypothesis import strategies as st
 from pyulog import ULog
 from typer.testing import CliRunner
 
+from quadtune.analysis.result import AnalyzeOptions
 from quadtune.cli import app
-from quadtune.commands.analyze import AnalyzeOptions, analyze_log
+from quadtune.commands.analyze import analyze_log
 from quadtune.core.errors import (
     CorruptLogError,
     MissingTopicError,

@@ -13,8 +13,9 @@ from helpers.flights import circle_lap_window, write_px4_circle_flight
 from helpers.samples import V116
 from typer.testing import CliRunner
 
+from quadtune.analysis.result import AnalyzeOptions
 from quadtune.cli import app
-from quadtune.commands.analyze import AnalyzeOptions, analyze_log
+from quadtune.commands.analyze import analyze_log
 from quadtune.render.analyze import result_to_json
 
 REPO = Path(__file__).resolve().parents[2]

@@ -17,9 +17,9 @@ from helpers.flights import write_px4_circle_flight
 from helpers.samples import V18, V116
 from typer.testing import CliRunner
 
+from quadtune.analysis.result import AnalyzeOptions
 from quadtune.cli import app
-from quadtune.commands.analyze import AnalyzeOptions
-from quadtune.commands.analyze_many import analyze_many
+from quadtune.commands.analyze import analyze_many
 
 REPO = Path(__file__).resolve().parents[2]
 CIRCLE = REPO / "configs" / "thesis_circle.yaml"
@@ -85,7 +85,7 @@ def test_bad_options_are_one_error_before_any_log_is_read(fleet, extra, words) -
 
 
 def test_the_config_is_named_so_that_any_worker_can_read_it(monkeypatch) -> None:
-    from quadtune.commands.analyze_many import _for_workers
+    from quadtune.commands.analyze import _for_workers
 
     monkeypatch.chdir(REPO)
     relative = _for_workers(AnalyzeOptions(config=Path("configs/thesis_circle.yaml")))

@@ -16,8 +16,9 @@ from helpers.flights import write_trim_hover_log
 from helpers.samples import V115
 from typer.testing import CliRunner
 
+from quadtune.analysis.result import AnalyzeOptions
 from quadtune.cli import app
-from quadtune.commands.analyze import AnalyzeOptions, analyze_log
+from quadtune.commands.analyze import analyze_log
 from quadtune.core.numbers import fixed
 from quadtune.render.analyze import render_text, result_to_json
 
@@ -226,7 +227,7 @@ def test_without_setpoints_the_tracked_part_is_the_on_curve_progress(tmp_path) -
     gives the tracked part (the synthetic circle's laps from 8 s)."""
     from helpers.flights import circle_lap_window, write_px4_circle_flight
 
-    from quadtune.commands.tracked import find_tracked
+    from quadtune.analysis.tracked import find_tracked
     from quadtune.config import load_config
     from quadtune.core.movement import MovementField
     from quadtune.core.trajectory import build_curve
@@ -265,7 +266,7 @@ def test_a_config_of_the_other_direction_still_finds_the_laps() -> None:
 
 def test_a_setpoint_logged_twice_as_often_as_sent_still_moves() -> None:
     """Logged at 50 Hz, sent at 25 Hz: every value twice. The repeats are not stops."""
-    from quadtune.commands.tracked import moving_setpoint
+    from quadtune.analysis.tracked import moving_setpoint
 
     t = np.arange(0.0, 20.0, 0.02)
     sent = np.floor(t / 0.04) * 0.04  # the value of the last setpoint sent

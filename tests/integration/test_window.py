@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from helpers.samples import V116
 
-from quadtune.commands.analyze import AnalyzeOptions, analyze_flight
+from quadtune.analysis.flight import analyze_flight
+from quadtune.analysis.result import AnalyzeOptions
 from quadtune.commands.trim import TrimOptions, run_trim
 from quadtune.ulog.reader import load_flight
 

@@ -5,7 +5,7 @@ Definitions (the README's "The flown part" gives them for users):
 - **Tracking modes** are every ``nav_state`` except take-off, landing and return
   (:data:`NOT_TRACKING`) and the modes without a position setpoint (MANUAL, STAB, ACRO).
 - **With a config**, the *tracking interval* is the tracked part's kept samples in tracking
-  modes (:mod:`quadtune.commands.tracked`: where the reference runs along the curve); without
+  modes (:mod:`quadtune.analysis.tracked`: where the reference runs along the curve); without
   a tracked part, the tracking-mode interval holding the most kept samples within
   :data:`PICK_BAND_M` of the curve among those with :data:`PICK_MIN_SHARE` of the largest
   one's samples. The *steady* part starts at the first kept sample of that interval from which
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadtune.commands.tracked import Stretch, Tracked
+from quadtune.analysis.tracked import Stretch, Tracked
 from quadtune.core import transient
 from quadtune.core.metrics import TrackingErrors, lap_progress_m
 from quadtune.core.movement import MovementField
