@@ -41,10 +41,10 @@ def _free_port() -> int:
 
 def adapter(port: int, mode: str, n: int, out: mp.Queue) -> None:  # type: ignore[type-arg]
     """The child: ``fly``'s receive/step path (or the echo) on udpin:127.0.0.1:port."""
-    from quadtune.commands.fly_flight import Flight, FlyOptions
     from quadtune.config import load_config
     from quadtune.core.offboard import OffboardLaw
     from quadtune.mavlink import offboard as ob
+    from quadtune.offboard.flight import Flight, FlyOptions
 
     link = ob.MavutilOffboardLink(f"udpin:127.0.0.1:{port}")
     fl = Flight(load_config(CONFIG), link, FlyOptions())
@@ -54,9 +54,9 @@ def adapter(port: int, mode: str, n: int, out: mp.Queue) -> None:  # type: ignor
     lat: list[float] = []
     cpu: list[float] = []
     while len(lat) < n:
-        msg = fl.pump(1.0)
+        msg = fl.vehicle.pump(1.0)
         if isinstance(msg, ob.LocalPosition):
-            fl.pos = msg
+            fl.vehicle.pos = msg
             t0, c0 = time.perf_counter(), time.thread_time()
             if mode == "fly":
                 fl.step(engaged=True)

@@ -245,9 +245,9 @@ def fly(
     """
     import json
 
-    from quadtune.commands.fly import FlyOptions
     from quadtune.commands.fly import fly as run
     from quadtune.core.errors import ConfigError
+    from quadtune.offboard.flight import FlyOptions
     from quadtune.render.fly import fly_json, fly_text
 
     if baseline not in ("law", "px4-position"):

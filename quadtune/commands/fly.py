@@ -11,6 +11,9 @@ Safety rules: a mode change by anyone else ends the flight at once: nothing more
 OFFBOARD is never requested again. Every other stop switches the vehicle to HOLD
 (AUTO_LOITER) first. Each stop has a reason, a time and an exit code
 (:data:`quadtune.core.errors.FLY_EXIT_CODES`). The command never prints.
+
+The flight's state on the link, its parameters, setpoints and mode requests are
+:mod:`quadtune.offboard`'s; this module holds the phases and the stop.
 """
 
 from __future__ import annotations
@@ -18,45 +21,82 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
-from quadtune.commands.fly_flight import (
-    HANDOVER_CONFIRM_S,
-    Flight,
-    FlyOptions,
-    FlyResult,
-    ParamChange,
-    _Stop,
-    mode_name,
-    stop_signals,
-)
 from quadtune.core.errors import FLY_EXIT_CODES, ConfigError, VehicleStateError
 from quadtune.core.offboard import OffboardLaw
 from quadtune.core.params import Scenario
 from quadtune.mavlink import offboard as ob
+from quadtune.offboard import vehicle_params
+from quadtune.offboard.flight import Flight, FlyOptions
+from quadtune.offboard.modes import mode_name, mode_name_of
+from quadtune.offboard.param_service import ParamChange
+from quadtune.offboard.stop import FlightStop, stop_signals
 
-__all__ = ["FlyOptions", "FlyResult", "ParamChange", "fly", "run_flight"]
+__all__ = ["FlyResult", "fly", "run_flight"]
 
 LinkFactory = Callable[[str], ob.OffboardLink]
 LAND_WAIT_S = 60.0
+#: A hand-over mode must show in the heartbeat within this (s), else the next one is asked.
+HANDOVER_CONFIRM_S = 1.0
+
+
+@dataclass(frozen=True)
+class FlyResult:
+    """Everything the JSON document and the text summary show."""
+
+    url: str
+    stop_reason: str
+    stop_detail: str
+    exit_code: int
+    stop_t_s: float  # seconds since fly started
+    stop_unix_s: float  # wall clock when the stop was noticed
+    engaged_s: float
+    engaged_at_s: float | None
+    baseline: str
+    hover_thrust: float
+    hover_thrust_source: str
+    hover_thrust_estimate: float | None
+    lag_s: float | None
+    lag_source: str
+    gains_at_stop: dict[str, float]
+    simulator: bool
+    simulator_evidence: str
+    setpoints_sent: int
+    setpoint_rate_hz: float | None
+    position_source: str
+    position_rate_hz: float | None
+    latency_ms: dict[str, float]
+    mode_at_stop: str
+    hold_confirmed: bool | None
+    on_stop: dict[str, Any]
+    landed: bool | None
+    fence: dict[str, list[float]]
+    limits: dict[str, dict[str, Any]]
+    param_changes: tuple[ParamChange, ...]
+    events: tuple[tuple[float, str], ...]
+    ulog_path: str | None
+    tracking: dict[str, Any] = field(default_factory=dict)
 
 
 def _armed(fl: Flight) -> bool:
-    return fl.hb is not None and fl.hb.armed
+    return fl.vehicle.armed
 
 
 def _offboard(fl: Flight) -> bool:
-    return fl.hb is not None and fl.hb.main_mode == ob.PX4_MAIN_OFFBOARD
+    return fl.vehicle.hb is not None and fl.vehicle.hb.main_mode == ob.PX4_MAIN_OFFBOARD
 
 
 def _check_mode(fl: Flight, want: int, what: str) -> None:
     """Stop with ``mode_change`` if the vehicle is no longer in the mode we put it in."""
-    assert fl.hb is not None
-    if fl.hb.custom_mode != want:
-        raise _Stop(
+    assert fl.vehicle.hb is not None
+    if fl.vehicle.hb.custom_mode != want:
+        raise FlightStop(
             "mode_change",
-            f"vehicle switched to {mode_name(fl.hb)} {what} "
+            f"vehicle switched to {mode_name(fl.vehicle.hb)} {what} "
             "(pilot, ground station or PX4 failsafe)",
         )
 
@@ -81,19 +121,19 @@ def _arm(fl: Flight, stream: Callable[[], object], want: int) -> None:
         return check
 
     def answered() -> bool:
-        return _armed(fl) or fl.acks.get(ob.CMD_COMPONENT_ARM_DISARM, 0) not in (0, 5)
+        return _armed(fl) or fl.vehicle.acks.get(ob.CMD_COMPONENT_ARM_DISARM, 0) not in (0, 5)
 
     while fl.link.now() < end:
-        fl.acks.pop(ob.CMD_COMPONENT_ARM_DISARM, None)
+        fl.vehicle.acks.pop(ob.CMD_COMPONENT_ARM_DISARM, None)
         fl.link.send_command(ob.CMD_COMPONENT_ARM_DISARM, 1.0)
-        fl.wait(1.0, streaming(answered))
+        fl.vehicle.wait(1.0, streaming(answered))
         if _armed(fl):
             return
-        if ob.CMD_COMPONENT_ARM_DISARM in fl.acks:  # refused: give the checks a second
+        if ob.CMD_COMPONENT_ARM_DISARM in fl.vehicle.acks:  # refused: give the checks a second
             refusals += 1
-            if fl.wait(1.0, streaming(lambda: _armed(fl))):
+            if fl.vehicle.wait(1.0, streaming(lambda: _armed(fl))):
                 return
-    raise _Stop(
+    raise FlightStop(
         "engage_failed",
         f"takeoff: the vehicle did not arm within {ARM_TIMEOUT_S:g} s "
         f"({refusals} refusal(s); PX4's preflight checks say why on its console)",
@@ -116,53 +156,55 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
             f"--takeoff: the vehicle does not look like a simulator ({evidence}); "
             "add --i-know-this-is-real to take off a real vehicle"
         )
-    if not fl.wait(3.0, lambda: fl.pos is not None and fl.landed is not None):
-        raise _Stop("engage_failed", "takeoff: no LOCAL_POSITION_NED / EXTENDED_SYS_STATE")
-    assert fl.pos is not None and fl.hb is not None
-    if fl.hb.armed and not fl.landed:
+    if not fl.vehicle.wait(
+        3.0, lambda: fl.vehicle.pos is not None and fl.vehicle.landed is not None
+    ):
+        raise FlightStop("engage_failed", "takeoff: no LOCAL_POSITION_NED / EXTENDED_SYS_STATE")
+    assert fl.vehicle.pos is not None and fl.vehicle.hb is not None
+    if fl.vehicle.hb.armed and not fl.vehicle.landed:
         fl.event("takeoff skipped: already airborne")
         return
-    x, y, _ = fl.pos.pos_ned_m
+    x, y, _ = fl.vehicle.pos.pos_ned_m
     target = (x, y, -h)
-    sp = (target, None, fl._yaw())
+    sp = (target, None, fl.vehicle.yaw_rad())
 
     def stream(_msg: ob.Incoming | None = None) -> bool:
-        if fl.link.now() - fl.last_send >= 1.0 / 50.0:
-            fl._send(None, sp)
+        if fl.setpoints.due():
+            fl.setpoints.send(None, sp)
         return False
 
     fl.event(f"takeoff to {h:g} m: streaming position setpoints")
-    fl.wait(fl.s.offboard.pre_stream_s, stream)
+    fl.vehicle.wait(fl.s.offboard.pre_stream_s, stream)
     if not fl.set_mode(ob.PX4_MAIN_OFFBOARD, stream=stream, retry_refused=True):
-        raise _Stop("engage_failed", "takeoff: OFFBOARD refused")
-    want = fl.hb.custom_mode
+        raise FlightStop("engage_failed", "takeoff: OFFBOARD refused")
+    want = fl.vehicle.hb.custom_mode
     _arm(fl, stream, want)
     fl.event("armed, climbing in OFFBOARD")
     window: list[tuple[float, tuple[float, float, float], tuple[float, float, float]]] = []
-    last = [fl.pos_count]
+    last = [fl.vehicle.pos_count]
 
     def settled() -> bool:
         stream(None)
         _check_mode(fl, want, "during takeoff")
-        p = fl.pos
+        p = fl.vehicle.pos
         assert p is not None
-        if fl.pos_count != last[0]:
-            last[0] = fl.pos_count
+        if fl.vehicle.pos_count != last[0]:
+            last[0] = fl.vehicle.pos_count
             window.append((fl.link.now(), p.pos_ned_m, p.vel_ned_m_s))
         while window and window[-1][0] - window[0][0] > SETTLE_HOLD_S:
             window.pop(0)
         if not window or window[-1][0] - window[0][0] < 0.9 * SETTLE_HOLD_S:
             return False
-        return settle_check(window, target, *fl.accuracy_m).settled
+        return settle_check(window, target, *fl.vehicle.accuracy_m).settled
 
-    if not fl.wait(TAKEOFF_SETTLE_S, settled):
-        check = settle_check(window, target, *fl.accuracy_m)
-        raise _Stop(
+    if not fl.vehicle.wait(TAKEOFF_SETTLE_S, settled):
+        check = settle_check(window, target, *fl.vehicle.accuracy_m)
+        raise FlightStop(
             "engage_failed",
             f"takeoff: did not settle at {h:g} m within {TAKEOFF_SETTLE_S:g} s "
             f"({check.describe()})",
         )
-    check = settle_check(window, target, *fl.accuracy_m)
+    check = settle_check(window, target, *fl.vehicle.accuracy_m)
     fl.took_off = True
     fl.event(f"takeoff done: holding at {h:g} m in OFFBOARD ({check.describe()})")
 
@@ -170,45 +212,46 @@ def takeoff(fl: Flight, simulated: bool, evidence: str) -> None:
 def engage(fl: Flight) -> None:
     """Stream the law's setpoints, then request OFFBOARD (or wait for the pilot to select it)."""
     assert fl.law is not None
-    if not fl.wait(3.0, lambda: fl.pos is not None and fl.att is not None):
-        raise _Stop("engage_failed", "no LOCAL_POSITION_NED and ATTITUDE_QUATERNION stream")
-    assert fl.hb is not None
+    if not fl.vehicle.wait(3.0, lambda: fl.vehicle.pos is not None and fl.vehicle.att is not None):
+        raise FlightStop("engage_failed", "no LOCAL_POSITION_NED and ATTITUDE_QUATERNION stream")
+    assert fl.vehicle.hb is not None
     if fl.took_off:
         _engage_from_takeoff(fl)
         return
-    mode = fl.hb.custom_mode
+    mode = fl.vehicle.hb.custom_mode
     flying_modes = (
         ob.px4_mode(ob.PX4_MAIN_POSCTL),
         ob.px4_mode(ob.PX4_MAIN_AUTO, ob.PX4_SUB_LOITER),
     )
     if not fl.opts.wait_for_pilot and (
-        not fl.hb.armed or fl.landed is True or mode not in flying_modes
+        not fl.vehicle.hb.armed or fl.vehicle.landed is True or mode not in flying_modes
     ):
-        raise _Stop(
+        raise FlightStop(
             "engage_failed",
-            f"the vehicle must be flying in POSCTL or HOLD (it is {mode_name(fl.hb)}, "
-            f"armed={fl.hb.armed}, landed={fl.landed}); use --takeoff or --wait-for-pilot",
+            f"the vehicle must be flying in POSCTL or HOLD (it is {mode_name(fl.vehicle.hb)}, "
+            f"armed={fl.vehicle.hb.armed}, landed={fl.vehicle.landed}); "
+            "use --takeoff or --wait-for-pilot",
         )
-    assert fl.pos is not None
-    outside = fl.fence.breach(fl.pos.pos_ned_m)
+    assert fl.vehicle.pos is not None
+    outside = fl.fence.breach(fl.vehicle.pos.pos_ned_m)
     if outside is not None:
-        raise _Stop("fence", f"outside the fence before engagement: {outside}")
-    fl.law.engage(fl._yaw())
+        raise FlightStop("fence", f"outside the fence before engagement: {outside}")
+    fl.law.engage(fl.vehicle.yaw_rad())
 
     def stream(msg: ob.Incoming | None) -> None:
-        fl._check_signal()
+        fl.vehicle.check_signal()
         if isinstance(msg, ob.LocalPosition):
             fl.step(engaged=False)
         else:
-            fl.resend_if_due()
-        if fl.link.now() - fl.pos_t > fl.s.offboard.stream_timeout_s:
-            raise _Stop("stream_lost", "position stream lost before engagement")
+            fl.setpoints.resend_if_due()
+        if fl.link.now() - fl.vehicle.pos_t > fl.s.offboard.stream_timeout_s:
+            raise FlightStop("stream_lost", "position stream lost before engagement")
 
     fl.event(f"streaming setpoints for {fl.s.offboard.pre_stream_s:g} s before OFFBOARD")
     fl.step(engaged=False)  # the stream starts now, from the latest sample
     end = fl.link.now() + fl.s.offboard.pre_stream_s
     while fl.link.now() < end or fl.opts.wait_for_pilot:
-        stream(fl.pump(0.005))
+        stream(fl.vehicle.pump(0.005))
         if fl.opts.wait_for_pilot and _offboard(fl) and fl.link.now() >= end:
             break
         if not fl.opts.wait_for_pilot:
@@ -216,12 +259,12 @@ def engage(fl: Flight) -> None:
     if not fl.opts.wait_for_pilot and not fl.set_mode(
         ob.PX4_MAIN_OFFBOARD, stream=stream, retry_refused=True
     ):
-        raise _Stop(
+        raise FlightStop(
             "engage_failed",
             f"OFFBOARD refused or not confirmed within {fl.s.offboard.mode_confirm_s:g} s",
         )
     fl.law.reset()
-    fl.engaged_at = fl.link.now()
+    fl.mark_engaged()
     yaw_deg = fl.law.position.movement.yaw_deg
     fl.event(f"engaged: OFFBOARD, {fl.opts.baseline}, yaw held at {yaw_deg:.1f} deg")
 
@@ -229,15 +272,15 @@ def engage(fl: Flight) -> None:
 def _engage_from_takeoff(fl: Flight) -> None:
     """After our own take-off the vehicle is already in OFFBOARD on our position setpoints:
     the law's setpoints replace them in the same stream, with no mode change."""
-    assert fl.law is not None and fl.hb is not None and fl.pos is not None
+    assert fl.law is not None and fl.vehicle.hb is not None and fl.vehicle.pos is not None
     _check_mode(fl, ob.px4_mode(ob.PX4_MAIN_OFFBOARD), "after the takeoff")
-    outside = fl.fence.breach(fl.pos.pos_ned_m)
+    outside = fl.fence.breach(fl.vehicle.pos.pos_ned_m)
     if outside is not None:
-        raise _Stop("fence", f"outside the fence before engagement: {outside}")
-    fl.law.engage(fl._yaw())
+        raise FlightStop("fence", f"outside the fence before engagement: {outside}")
+    fl.law.engage(fl.vehicle.yaw_rad())
     fl.law.reset()
     fl.step(engaged=False)
-    fl.engaged_at = fl.link.now()
+    fl.mark_engaged()
     yaw_deg = fl.law.position.movement.yaw_deg
     fl.event(
         f"engaged: OFFBOARD since the takeoff, {fl.opts.baseline} setpoints, "
@@ -246,39 +289,41 @@ def _engage_from_takeoff(fl: Flight) -> None:
 
 
 def fly_engaged(fl: Flight) -> None:
-    """The engaged loop; leaves only by raising :class:`_Stop`."""
-    assert fl.law is not None and fl.hb is not None and fl.engaged_at is not None
+    """The engaged loop; leaves only by raising :class:`FlightStop`."""
+    assert fl.law is not None and fl.vehicle.hb is not None and fl.engaged_at is not None
     o = fl.s.offboard
-    want = fl.hb.custom_mode
+    want = fl.vehicle.hb.custom_mode
     duration = fl.opts.duration_s
     flying_law = fl.opts.baseline == "law"  # the baseline's limits are PX4's, not the law's
     while True:
-        msg = fl.pump(0.005)
+        msg = fl.vehicle.pump(0.005)
         now = fl.link.now()
-        fl._check_signal()
+        fl.vehicle.check_signal()
         _check_mode(fl, want, "while engaged")
-        if not fl.estimate_ok:
-            raise _Stop(
+        if not fl.vehicle.estimate_ok:
+            raise FlightStop(
                 "estimate_invalid",
-                f"the position estimate was flagged invalid ({fl.estimate_detail})",
+                f"the position estimate was flagged invalid ({fl.vehicle.estimate_detail})",
             )
         if isinstance(msg, ob.LocalPosition):
             fl.engaged_pos += 1
             breach = fl.fence.breach(msg.pos_ned_m)
             if breach is not None:
-                raise _Stop("fence", f"left the fence: {breach}")
+                raise FlightStop("fence", f"left the fence: {breach}")
             fl.step(engaged=True)
             fl.engaged_sent += 1
             held = fl.law.limit_held(msg.time_boot_ms / 1000.0) if flying_law else None
             if held is not None:
-                raise _Stop("limit", f"{held[0]} limit active for {held[1]:.2f} s")
-        elif fl.last_cmd is not None and now - fl.last_send >= 1.0 / 50.0:
-            fl.resend_if_due()
+                raise FlightStop("limit", f"{held[0]} limit active for {held[1]:.2f} s")
+        elif fl.setpoints.last_cmd is not None and now - fl.setpoints.last_send >= 1.0 / 50.0:
+            fl.setpoints.resend_if_due()
             fl.engaged_sent += 1
-        if now - fl.pos_t > o.stream_timeout_s:
-            raise _Stop("stream_lost", f"no position sample for {now - fl.pos_t:.3f} s")
+        if now - fl.vehicle.pos_t > o.stream_timeout_s:
+            raise FlightStop(
+                "stream_lost", f"no position sample for {now - fl.vehicle.pos_t:.3f} s"
+            )
         if duration is not None and now - fl.engaged_at >= duration:
-            raise _Stop("duration", f"--duration {duration:g} s over")
+            raise FlightStop("duration", f"--duration {duration:g} s over")
 
 
 #: What ``--on-stop`` asks PX4 for, in order, until one is granted.
@@ -289,7 +334,7 @@ HANDOVER_ORDER: dict[str, tuple[tuple[int, int], ...]] = {
 }
 
 
-def hand_over(fl: Flight, stop: _Stop) -> dict[str, object]:
+def hand_over(fl: Flight, stop: FlightStop) -> dict[str, object]:
     """Give the vehicle to a mode PX4 grants now; afterwards nothing is ever streamed again.
 
     A mode change by someone else gets nothing (the vehicle is theirs). Otherwise the modes of
@@ -303,30 +348,30 @@ def hand_over(fl: Flight, stop: _Stop) -> dict[str, object]:
     requests: list[dict[str, object]] = []
     report["requests"] = requests
     if stop.reason == "mode_change" or not _offboard(fl):
-        fl.stopped = True
-        report["granted"] = mode_name(fl.hb)
+        fl.setpoints.stopped = True
+        report["granted"] = mode_name(fl.vehicle.hb)
         report["note"] = "not in OFFBOARD at the stop: nothing sent"
         return report
     brake = None
-    if fl.pos is not None and stop.reason != "estimate_invalid":
-        brake = (fl.pos.pos_ned_m, (0.0, 0.0, 0.0), fl._yaw())
+    if fl.vehicle.pos is not None and stop.reason != "estimate_invalid":
+        brake = (fl.vehicle.pos.pos_ned_m, (0.0, 0.0, 0.0), fl.vehicle.yaw_rad())
 
     def stream(_msg: ob.Incoming | None) -> None:
-        if brake is not None and fl.link.now() - fl.last_send >= 1.0 / 50.0:
-            fl._send(None, brake)
+        if brake is not None and fl.setpoints.due():
+            fl.setpoints.send(None, brake)
 
     try:
         for main, sub in HANDOVER_ORDER[fl.opts.on_stop]:
             name = mode_name_of(main, sub)
             ok = fl.set_mode(main, sub, stream=stream, confirm_s=HANDOVER_CONFIRM_S)
-            requests.append({"mode": name, "granted": ok, "ack": fl.last_mode_ack})
+            requests.append({"mode": name, "granted": ok, "ack": fl.modes.last_ack})
             fl.event(f"hand-over: {name} {'granted' if ok else 'refused'}", 6 if ok else 4)
             if ok:
                 report["granted"] = name
                 break
     finally:
-        fl.stopped = True  # the last setpoint has gone out
-        report["last_setpoint_t_s"] = round(fl.last_send - fl.t0, 4)
+        fl.setpoints.stopped = True  # the last setpoint has gone out
+        report["last_setpoint_t_s"] = round(fl.setpoints.last_send - fl.t0, 4)
     if report["granted"] is None:
         report["note"] = (
             "no hand-over mode granted: PX4's off-board-loss failsafe decides after COM_OF_LOSS_T"
@@ -334,7 +379,7 @@ def hand_over(fl: Flight, stop: _Stop) -> dict[str, object]:
     return report
 
 
-def finish(fl: Flight, stop: _Stop) -> tuple[dict[str, object], bool | None]:
+def finish(fl: Flight, stop: FlightStop) -> tuple[dict[str, object], bool | None]:
     """After a stop: the hand-over, then landing with ``--land``. Never raises.
 
     A second SIGINT/SIGTERM during the landing wait cuts it short (the first one is the stop).
@@ -351,36 +396,29 @@ def finish(fl: Flight, stop: _Stop) -> tuple[dict[str, object], bool | None]:
             granted = "AUTO_LAND"
         if may_land and _armed(fl) and granted == "AUTO_LAND":
             fl.event("landing")
-            landed = fl.wait(LAND_WAIT_S, lambda: fl.landed is True and not _armed(fl))
+            landed = fl.vehicle.wait(
+                LAND_WAIT_S, lambda: fl.vehicle.landed is True and not _armed(fl)
+            )
             fl.event("landed and disarmed" if landed else "landing not finished")
-    except _Stop as again:
-        fl.stopped = True
+    except FlightStop as again:
+        fl.setpoints.stopped = True
         fl.event(f"stop handling cut short: {again.detail}", 4)
     except OSError as exc:
-        fl.stopped = True
+        fl.setpoints.stopped = True
         fl.event(f"stop handling failed: {exc}", 3)
     return report, landed
-
-
-def mode_name_of(main: int, sub: int = 0) -> str:
-    """PX4's name of a main/sub mode (AUTO_LOITER, AUTO_LAND, ...)."""
-    from quadtune.mavlink import px4_modes as pm
-    from quadtune.ulog.px4_msgs import NAV_STATE_NAMES
-
-    nav = pm.nav_state_of(main, sub)
-    return NAV_STATE_NAMES.get(nav, f"mode {main}/{sub}") if nav is not None else f"{main}/{sub}"
 
 
 def run_flight(fl: Flight) -> FlyResult:
     """Every phase on an open :class:`Flight`; the result of its stop."""
     simulated, evidence = False, "not checked"
     hover, source = math.nan, "not read"
-    stop: _Stop
+    stop: FlightStop
     try:
         fl.connect()
-        hover, source = fl.hover_thrust()
-        simulated, evidence = fl.simulator()
-        lag, fl.lag_source = fl.inner_lag()
+        hover, source = vehicle_params.hover_thrust(fl.vehicle, fl.s)
+        simulated, evidence = vehicle_params.simulator(fl.vehicle)
+        lag, fl.lag_source = vehicle_params.inner_lag(fl.vehicle, fl.s)
         fl.serve_params(hover)
         fl.law = OffboardLaw(fl.s, fl.curve, hover, lag)
         fl.event(f"hover thrust {hover:.3f} from {source}; simulator: {simulated} ({evidence})")
@@ -390,10 +428,10 @@ def run_flight(fl: Flight) -> FlyResult:
         engage(fl)
         fly_engaged(fl)
         raise AssertionError("the engaged loop returned")  # pragma: no cover
-    except _Stop as st:
+    except FlightStop as st:
         stop = st
     t_stop, unix_stop = fl.t(), time.time()
-    mode_at_stop = mode_name(fl.hb)
+    mode_at_stop = mode_name(fl.vehicle.hb)
     fl.event(f"stop: {stop.reason}: {stop.detail}", 6 if stop.reason == "duration" else 4)
     handover, landed = finish(fl, stop)
     return _result(
@@ -413,7 +451,7 @@ def run_flight(fl: Flight) -> FlyResult:
 
 def _result(
     fl: Flight,
-    stop: _Stop,
+    stop: FlightStop,
     t_stop: float,
     unix_stop: float,
     mode: str,
@@ -427,7 +465,7 @@ def _result(
     import numpy as np
 
     engaged_s = 0.0 if fl.engaged_at is None else max(0.0, t_stop - (fl.engaged_at - fl.t0))
-    lat = np.array(fl.latencies) * 1e3
+    lat = np.array(fl.setpoints.latencies) * 1e3
     latency = (
         {
             k: round(float(np.percentile(lat, q)), 4)
@@ -455,7 +493,7 @@ def _result(
         gains_at_stop={} if law is None else dict(vars(law.position.gains)),
         simulator=simulated,
         simulator_evidence=evidence,
-        setpoints_sent=fl.sent,
+        setpoints_sent=fl.setpoints.sent,
         setpoint_rate_hz=round(fl.engaged_sent / engaged_s, 2) if engaged_s > 0 else None,
         position_source=fl.s.offboard.position_source,
         position_rate_hz=round(fl.engaged_pos / engaged_s, 2) if engaged_s > 0 else None,
@@ -466,7 +504,7 @@ def _result(
         landed=landed,
         fence=fl.fence.as_dict(),
         limits={} if law is None else {k: c.as_dict() for k, c in law.position.limits.items()},
-        param_changes=tuple(fl.changes),
+        param_changes=tuple(fl.params.changes),
         events=tuple(fl.events),
         ulog_path=str(fl.opts.ulog_path) if fl.opts.ulog_path else None,
         tracking=flight_tracking(fl),
@@ -555,8 +593,8 @@ def fly(
             result = run_flight(fl)
         finally:
             link.close()
-            if fl.param_link is not None:
-                fl.param_link.close()
+            if fl.vehicle.param_link is not None:
+                fl.vehicle.param_link.close()
     write_fly_ulog(path, fl.rec, fl.s, fl.curve, scenario_to_yaml(fl.s))
     return result
 

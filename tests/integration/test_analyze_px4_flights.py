@@ -184,11 +184,11 @@ def test_flys_own_log_gives_the_tracked_part_and_a_stretch_per_gain_change(tmp_p
     from helpers.fake_px4 import FakeOffboardLink, FakePX4
 
     from quadtune.commands.fly import run_flight
-    from quadtune.commands.fly_flight import Flight, FlyOptions
     from quadtune.config import load_config, scenario_to_yaml
     from quadtune.mavlink import offboard as ob
     from quadtune.mavlink.param_server import SetRequest
     from quadtune.mavlink.params import REAL32, encode
+    from quadtune.offboard.flight import Flight, FlyOptions
     from quadtune.ulog.fly_log import write_fly_ulog
 
     s = load_config(CIRCLE)

@@ -13,12 +13,12 @@ import pytest
 from helpers.fake_px4 import FakeOffboardLink, FakePX4
 
 from quadtune.commands.fly import run_flight
-from quadtune.commands.fly_flight import Flight, FlyOptions
 from quadtune.config import load_config
 from quadtune.core.errors import FLY_EXIT_CODES, VehicleStateError
 from quadtune.mavlink import offboard as ob
 from quadtune.mavlink.param_server import SetRequest
 from quadtune.mavlink.params import INT32, REAL32, encode
+from quadtune.offboard.flight import Flight, FlyOptions
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "thesis_circle.yaml"
 AIRBORNE = dict(pos=(-0.65, 0.2, -0.85), armed=True)
@@ -183,7 +183,7 @@ def test_live_parameters_reach_the_law_and_out_of_range_is_refused() -> None:
     got = [(c.name, c.accepted) for c in res.param_changes]
     assert got == [("TRJ_K_F", True), ("TRJ_A_F", False), ("TRJ_DIR", True)]
     assert "above the maximum" in res.param_changes[1].reason
-    assert fl.server.get("TRJ_A_F") == pytest.approx(2.07)
+    assert fl.params.server.get("TRJ_A_F") == pytest.approx(2.07)
     logged = [text for _t, _l, text in fl.rec.messages if text.startswith("parameter")]
     assert len(logged) == 3
 
