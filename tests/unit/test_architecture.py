@@ -1,9 +1,10 @@
 """The package layout holds: no import cycle at all.
 
 ``lint-imports`` (a step of ``.ci/run`` and of ``.pre-commit-config.yaml``, not a test) checks
-the layers (cli -> render | plots -> commands -> sim | ulog | mavlink |
-parallel -> configedit -> config -> resources | fileio -> core) and that core imports none of
-the heavy libraries; it counts imports inside functions. The AST check below finds cycles
+the layers (cli -> render | plots -> commands -> analysis | offboard | sim_output -> estimate ->
+ulog -> sim | mavlink | parallel -> px4 -> configedit -> config -> resources | fileio -> core),
+that no command module imports another, and that core imports none of the heavy libraries; it
+counts imports inside functions. The AST check below finds cycles
 between any two quadtune modules, also counting imports inside functions and under
 ``TYPE_CHECKING``.
 """
