@@ -10,7 +10,8 @@ reads OFFBOARD again). Compared:
 - estimate minus truth while armed (LOCAL_POSITION_NED against HIL_STATE_QUATERNION on the
   truth port, frames aligned on the ground): horizontal RMS, its wander and the horizontal
   velocity error's RMS within a factor 1.5; the vertical ones within a factor 2 (PX4's own
-  vertical RMS varies 0.068-0.136 m between flights);
+  vertical RMS varies 0.068-0.156 m between flights, a factor 2.3, more on a loaded machine;
+  the stand-in's, about 0.09 m, sits in the middle);
 - both ULogs hold ``vehicle_local_position_groundtruth`` beside the estimate.
 With ``run-sih --stock`` against ``sitl --setup stock``, HOLD is granted in flight: the mode
 sequences and acks must be equal too (the stock EKF2's baro drift is not modelled, so its

@@ -11,6 +11,9 @@ HIL_STATE_QUATERNION, frames aligned on the ground before arming:
 - the velocity estimate's error (LOCAL_POSITION_NED against the truth's cm/s): about 0.03 m/s
   on the ground, 0.10 m/s horizontal RMS in a hover and 0.166-0.172 m/s over the whole flight
   (0.099-0.103 m/s vertical; two flights), take-off and landing included;
+- the vertical error's RMS while armed varies more between flights than the horizontal one:
+  0.068-0.156 m over later flights (the upper end on a loaded machine), so the vertical offset
+  and wander are set for about 0.09 m, the middle of that spread;
 - ESTIMATOR_STATUS reports ``pos_horiz_accuracy`` 0.30 m and ``pos_vert_accuracy`` about
   0.16 m throughout the flight.
 
@@ -37,10 +40,10 @@ class EstimatorModel:
     """Magnitudes of the estimate's error (m, m/s, s) and the accuracy it reports (m)."""
 
     takeoff_offset_m: float = 0.20
-    vert_offset_m: float = 0.05
+    vert_offset_m: float = 0.07
     offset_tau_s: float = 1.0
     horiz_wander_m: float = 0.055
-    vert_wander_m: float = 0.075
+    vert_wander_m: float = 0.10
     ground_wander_m: float = 0.012
     wander_tau_s: float = 2.0
     pos_noise_m: float = 0.003
