@@ -20,7 +20,7 @@ from quadtune.fileio import atomic_write_text
 if TYPE_CHECKING:
     from quadtune.sim.run import SimResult
 
-__all__ = ["SimulationOutput", "simulate_scenario", "write_json_atomic"]
+__all__ = ["SimulationOutput", "default_out_dir", "simulate_scenario", "write_json_atomic"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,11 @@ class SimulationOutput:
     sim: SimResult
     overrides: tuple[str, ...] = ()  # the --set overrides applied, as given
     overwritten: tuple[Path, ...] = ()  # files of an earlier run this one replaced
+
+
+def default_out_dir(config: Path) -> Path:
+    """logs/<config name>/"""
+    return Path("logs") / config.stem
 
 
 def simulate_scenario(

@@ -1,6 +1,6 @@
 """Two analysed flights side by side: their headline metrics and the deltas B - A.
 
-``quadtune analyze A --compare B`` shows them (:mod:`quadtune.commands.compare`).
+``quadtune analyze A --compare B`` shows them (:func:`compare_results`).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from quadtune.analysis.flown import TrackingStats
 from quadtune.analysis.result import AnalysisResult
 
-__all__ = ["METRICS", "DeltaRow", "Comparison", "headline_stats", "delta_rows"]
+__all__ = ["METRICS", "DeltaRow", "Comparison", "headline_stats", "delta_rows", "compare_results"]
 
 #: (key, label, TrackingStats attribute) of the compared metrics.
 METRICS = (
@@ -65,3 +65,10 @@ def delta_rows(a: TrackingStats, b: TrackingStats) -> tuple[DeltaRow, ...]:
         rel = (y - x) / x if math.isfinite(x) and x != 0 and not signed else math.nan
         rows.append(DeltaRow(key, label, x, y, y - x, rel))
     return tuple(rows)
+
+
+def compare_results(a: AnalysisResult, b: AnalysisResult) -> Comparison:
+    """Deltas of the headline metrics (steady part, or the tracking modes), B - A."""
+    pa, sa = headline_stats(a)
+    pb, sb = headline_stats(b)
+    return Comparison(a, b, pa, pb, delta_rows(sa, sb))

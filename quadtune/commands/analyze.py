@@ -14,15 +14,19 @@ on.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from quadtune.analysis.compare import Comparison, compare_results
 from quadtune.analysis.flight import analyze_flight
 from quadtune.analysis.result import AnalysisResult, AnalyzeOptions
 from quadtune.analysis.table import COLUMNS, result_rows
-from quadtune.core.errors import LogError, QuadtuneError
+from quadtune.core.errors import ConfigError, LogError, QuadtuneError
+from quadtune.fileio import check_writable
+from quadtune.ulog import review
 from quadtune.ulog.reader import load_flight
 
 if TYPE_CHECKING:
@@ -36,6 +40,10 @@ __all__ = [
     "log_rows",
     "analyze_many",
     "rows_chunk",
+    "AnalyzeRequest",
+    "OneLog",
+    "analyze_logs",
+    "fetch_log",
 ]
 
 SCHEMA = "quadtune.analyze/1"
@@ -138,3 +146,118 @@ def analyze_many(
     table["is_segment"] = table["is_segment"].astype(bool)
     failed = int(table["error"].notna().sum())
     return ManyResult(table=table, n_logs=len(logs), n_failed=failed)
+
+
+# --- the LOG arguments: one log (and --compare) or many ---------------------------------
+
+#: A progress display around a piece of work: a context giving its callback (or None).
+Bar = contextlib.AbstractContextManager[Any]
+
+
+@dataclass(frozen=True)
+class AnalyzeRequest:
+    """The logs to analyse, where the outputs go and where the work runs."""
+
+    logs: tuple[str, ...]
+    compare: str | None = None
+    out_dir: Path | None = None
+    html: Path | None = None
+    csv: Path | None = None
+    parquet: Path | None = None
+    jobs: int | None = None
+    scheduler: str | None = None
+    review_url: str | None = None
+    cache_dir: Path | None = None
+
+
+@dataclass(frozen=True)
+class OneLog:
+    """One log's analysis, and its comparison with ``--compare``'s log."""
+
+    path: Path  # the log analysed (a Flight Review log: its copy in the cache)
+    result: AnalysisResult
+    comparison: Comparison | None = None
+
+
+def _no_bar(*_args: object) -> Bar:
+    return contextlib.nullcontext(None)
+
+
+def check_outputs(request: AnalyzeRequest) -> None:
+    """Every output path is usable before any work (one error line otherwise)."""
+    if request.out_dir is not None:
+        check_writable(request.out_dir, "--out directory", ConfigError, directory=True)
+    for what, path in (
+        ("--html report", request.html),
+        ("--csv table", request.csv),
+        ("--parquet table", request.parquet),
+    ):
+        if path is not None:
+            check_writable(path, what, ConfigError)
+
+
+def fetch_log(
+    text: str,
+    review_url: str | None = None,
+    cache: Path | None = None,
+    download: Callable[[str], Bar] = _no_bar,
+) -> Path:
+    """A LOG argument as a local path: a Flight Review log is downloaded into the cache
+    (``download(log_id)``: its progress display)."""
+    if not review.is_review_ref(text):
+        return Path(text)
+    ref = review.parse_review_ref(text, review_url)
+    with download(ref.log_id) as bar:
+        return review.fetch_review_log(ref, review.cache_dir(cache), progress=bar)
+
+
+def analyze_logs(
+    request: AnalyzeRequest,
+    options: AnalyzeOptions,
+    *,
+    download: Callable[[str], Bar] = _no_bar,
+    logs_bar: Callable[[int], Bar] = _no_bar,
+) -> OneLog | ManyResult:
+    """One log's analysis (:class:`OneLog`) or the many-log table (:class:`ManyResult`).
+
+    ``download(log_id)`` and ``logs_bar(n_logs)`` are the progress displays of a Flight
+    Review download and of the many-log run.
+    """
+    check_outputs(request)
+
+    def fetch(text: str) -> Path:
+        return fetch_log(text, request.review_url, request.cache_dir, download)
+
+    paths = [fetch(x) for x in request.logs]
+    tables = request.csv is not None or request.parquet is not None
+    many = len(paths) > 1 or paths[0].is_dir() or tables
+    if many or request.scheduler is not None:
+        return _many(paths, options, request, logs_bar)
+    other = None if request.compare is None else fetch(request.compare)
+    result = analyze_log(paths[0], options)
+    if other is None:
+        return OneLog(paths[0], result)
+    return OneLog(paths[0], result, compare_results(result, analyze_log(other, options)))
+
+
+def _many(
+    paths: list[Path],
+    options: AnalyzeOptions,
+    request: AnalyzeRequest,
+    logs_bar: Callable[[int], Bar],
+) -> ManyResult:
+    """Many logs on local worker processes (``jobs``) or a Dask cluster (``scheduler``)."""
+    for option, value in (
+        ("--compare", request.compare),
+        ("--out", request.out_dir),
+        ("--html", request.html),
+    ):
+        if value is not None:
+            raise ConfigError(f"{option} {value}: takes one log, not many")
+    if request.jobs is not None and request.scheduler is not None:
+        raise ConfigError(f"--jobs {request.jobs}: local worker processes, not with --scheduler")
+    logs = expand_logs(paths)
+    with logs_bar(len(logs)) as bar:
+        return analyze_many(
+            logs, options, jobs=request.jobs, on_done=bar, scheduler=request.scheduler
+        )

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -262,10 +262,17 @@ def _refusal(regions: tuple[RegionEnvelope, ...]) -> tuple[str, str] | None:
 
 
 def run_design(
-    config: Path, overrides: Sequence[str] = (), opts: DesignOptions = DesignOptions()
+    config: Path,
+    overrides: Sequence[str] = (),
+    opts: DesignOptions = DesignOptions(),
+    before_compile: Callable[[], None] | None = None,
 ) -> DesignResult:
     """Design gains for ``config`` (see :class:`DesignOptions`); never raises for an
-    infeasible request: the result says so (``feasible``, ``refusal``)."""
+    infeasible request: the result says so (``feasible``, ``refusal``).
+
+    ``before_compile`` runs once the inputs are checked, before ``verify`` or ``optimize``
+    first simulates (the CLI's "compiling" note).
+    """
     config = scenario_path(Path(config))
     if opts.write_path is not None:
         _check_write_path(opts.write_path)
@@ -275,6 +282,8 @@ def run_design(
             f"{config}: controller.type: design tunes the structural law, expected 'structural', "
             f"got {scenario.controller.type!r}"
         )
+    if before_compile is not None and (opts.verify or opts.optimize):
+        before_compile()
     p_att, p_pos, settle, min_settle, refusal = _poles(scenario, opts)
     gains, ctx, regions, v_max, binding = _assess(config, scenario, opts, p_att, p_pos)
     optimized = None

@@ -575,6 +575,7 @@ def fly(
     from quadtune.resources import scenario_path
     from quadtune.ulog.fly_log import write_fly_ulog
 
+    _check_choices(opts)
     config = scenario_path(Path(config))
     scenario: Scenario = load_config(config, overrides=tuple(overrides))
     _check_options(opts, scenario)
@@ -597,6 +598,14 @@ def fly(
                 fl.vehicle.param_link.close()
     write_fly_ulog(path, fl.rec, fl.s, fl.curve, scenario_to_yaml(fl.s))
     return result
+
+
+def _check_choices(opts: FlyOptions) -> None:
+    """``--baseline`` and ``--on-stop`` are one of their words (before the config is read)."""
+    if opts.baseline not in ("law", "px4-position"):
+        raise ConfigError(f"--baseline: expected law or px4-position, got {opts.baseline!r}")
+    if opts.on_stop not in ("hold", "land", "none"):
+        raise ConfigError(f"--on-stop: expected hold, land or none, got {opts.on_stop!r}")
 
 
 def _check_options(opts: FlyOptions, s: Scenario) -> None:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.configedit import WriteSummary, write_values
+from quadtune.configedit import WriteSummary, check_config_writable, write_values
 from quadtune.core.errors import ConfigError, LogError, QuadtuneError
 from quadtune.core.frames import dcm_from_quat, euler_from_quat
 from quadtune.core.params import Scenario
@@ -41,6 +41,7 @@ from quadtune.estimate import drag as est_drag
 from quadtune.estimate import lag as est_lag
 from quadtune.estimate import step_response as est_step
 from quadtune.estimate import trim as est_trim
+from quadtune.fileio import check_writable
 from quadtune.ulog.reader import FlightLog, Series, load_flight
 from quadtune.ulog.segments import (
     HoverThresholds,
@@ -58,6 +59,8 @@ __all__ = [
     "identify_log",
     "store_model",
     "model_values",
+    "check_plot_dir",
+    "identify_and_store",
 ]
 
 AXES = ("roll", "pitch", "yaw")
@@ -674,3 +677,39 @@ def _comments(result: IdentifyResult, values: Mapping[str, float]) -> dict[str, 
         else:
             out[key] = base if window is None else f"{base} hover {window[0]:g}-{window[1]:g} s"
     return out
+
+
+def check_plot_dir(path: Path) -> Path:
+    """``--plot DIR`` must be a directory we may write (created if missing); before any work."""
+    path = Path(path)
+    check_writable(path, "--plot directory", ConfigError, directory=True)
+    return path
+
+
+def identify_and_store(
+    log_path: Path | str,
+    config_path: Path | str | None = None,
+    overrides: Sequence[str] = (),
+    options: IdentifyOptions | None = None,
+    *,
+    plot_dir: Path | None = None,
+    save_plots: Callable[[IdentifyResult, Path], Sequence[Path]] | None = None,
+    write_path: Path | str | None = None,
+    force: bool = False,
+) -> IdentifyResult:
+    """``identify``: the output paths checked before any work, the model identified (the
+    config to write doubles as the vehicle config), the plots saved (``save_plots(result,
+    plot_dir)``), then the write when the log has a flight (:func:`store_model`)."""
+    if plot_dir is not None:
+        check_plot_dir(plot_dir)
+    if write_path is not None:
+        check_config_writable(write_path, force=force)
+    vehicle_config = config_path if config_path is not None else write_path
+    result = identify_log(log_path, vehicle_config, overrides, options)
+    if plot_dir is not None:
+        if save_plots is None:
+            raise TypeError("identify_and_store: plot_dir without save_plots")
+        result = dataclasses.replace(result, plot_paths=tuple(save_plots(result, plot_dir)))
+    if write_path is not None and result.flying_s:
+        result = store_model(result, write_path, force=force)
+    return result

@@ -14,12 +14,7 @@ from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
 from quadtune.fileio import check_writable
 from quadtune.resources import scenario_path
-from quadtune.sim_output import SimulationOutput, simulate_scenario
-
-
-def default_out_dir(config: Path) -> Path:
-    """logs/<config name>/"""
-    return Path("logs") / config.stem
+from quadtune.sim_output import SimulationOutput, default_out_dir, simulate_scenario
 
 
 def run_simulation(

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -496,6 +497,25 @@ def run_sitl(
                       links, why, tuple(sim.streams))  # fmt: skip
 
 
+def run_sitl_until_signal(
+    config: Path,
+    overrides: Sequence[str] = (),
+    opts: SitlOptions = SitlOptions(),
+    on_event: OnEvent | None = None,
+) -> SitlResult:
+    """:func:`run_sitl` until SIGINT or SIGTERM (or ``opts.duration_s``): the signals stop
+    the run, which then writes its ULog; their handlers are restored after."""
+    stop = threading.Event()
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+    try:
+        return run_sitl(config, overrides, opts, stop, on_event)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def parse_window_list(items: Sequence[str], option: str) -> tuple[tuple[float, float], ...]:
     """``T0:T1`` strings (simulated seconds) to pairs; ConfigError naming ``option``."""
     out = []
@@ -559,5 +579,5 @@ def parse_address(text: str, option: str) -> Address:
     return (host if sep and host else "127.0.0.1", n)
 
 
-__all__ = ["SitlOptions", "SitlResult", "ParamChange", "run_sitl", "param_table",
-           "instance_addresses"]  # fmt: skip
+__all__ = ["SitlOptions", "SitlResult", "ParamChange", "run_sitl", "run_sitl_until_signal",
+           "param_table", "instance_addresses"]  # fmt: skip

@@ -25,6 +25,7 @@ from quadtune.config import build_scenario, field_type, parse_yaml, read_yaml, s
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Scenario
 from quadtune.fileio import make_out_dir
+from quadtune.resources import scenario_path
 
 SEED_KEY = "simulation.seed"
 SEED_MAX = 2**31 - 1
@@ -102,6 +103,28 @@ class SweepResult:
 
 
 # --- parsing the options ----------------------------------------------------------------
+
+
+def sweep_spec(
+    config: Path | str,
+    overrides: Sequence[str] = (),
+    grid: Sequence[str] = (),
+    vary: Sequence[str] = (),
+    draws: int = 1,
+    seed: int = 0,
+    metric: str = "rms_xy_m",
+) -> SweepSpec:
+    """The spec from the command line: a scenario (path or bundled name), the ``--grid`` and
+    ``--vary`` texts."""
+    return SweepSpec(
+        config=scenario_path(Path(config)),
+        overrides=tuple(overrides),
+        grid=tuple(parse_grid(g) for g in grid),
+        vary=tuple(parse_vary(v) for v in vary),
+        draws=draws,
+        seed=seed,
+        metric=metric,
+    )
 
 
 def parse_grid(text: str) -> GridAxis:
@@ -238,17 +261,22 @@ def sweep(
     workers: int | None = None,
     chunk_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    before_compile: Callable[[], None] | None = None,
 ) -> SweepResult:
     """Fly every run, build the table and summary; write them to ``out_dir`` if given.
 
     Locally (no ``scheduler``) the default is one in-process Dask worker: the batch engine
     already spreads each chunk over every core on threads (its compiled loop releases the GIL),
     so worker processes would only add their start-up and compete for the same cores.
+    ``before_compile`` runs first when the runs fly in this process (a cluster's workers
+    compile, or load, the engine in their own processes).
     """
     from quadtune.parallel import check_scheduler_url, map_chunks
 
     if scheduler is not None:
         check_scheduler_url(scheduler)
+    elif before_compile is not None:
+        before_compile()
     t0 = time.perf_counter()
     runs, scenarios = build_runs(spec)  # every run validated: a bad one leaves no directory
     if out_dir is not None:
@@ -409,10 +437,12 @@ def write_results(table: Any, summary: Mapping[str, Any], out_dir: Path) -> tupl
 # --- one row again, the normal way --------------------------------------------------------
 
 
-def rerun(spec: SweepSpec, row: int, out_dir: Path) -> Any:
-    """Fly run ``row`` through the ``simulate`` path: its ULog and metrics.json in ``out_dir``."""
-    from quadtune.sim_output import simulate_scenario
+def rerun(spec: SweepSpec, row: int, out: Path | None = None) -> Any:
+    """Fly run ``row`` through the ``simulate`` path: its ULog and metrics.json in
+    ``OUT/run_ROW`` (``out``: the sweep's ``--out``; by default logs/<config name>/sweep/)."""
+    from quadtune.sim_output import default_out_dir, simulate_scenario
 
+    out_dir = (out if out is not None else default_out_dir(spec.config) / "sweep") / f"run_{row}"
     runs = plan_runs(spec)
     if not 0 <= row < len(runs):
         raise ConfigError(f"--rerun {row}: expected a run index 0..{len(runs) - 1}")

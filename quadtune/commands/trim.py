@@ -14,19 +14,20 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-from quadtune.configedit import WriteSummary, write_trim
+from quadtune.configedit import WriteSummary, check_config_writable, write_trim
 from quadtune.core.errors import ConfigError, MissingTopicError, NoFlightError
 from quadtune.core.frames import euler_from_quat
 from quadtune.core.params import Scenario
 from quadtune.estimate import trim as core_trim
 from quadtune.estimate.hover import hover_thrust_in_window, need_samples, px4_hover_thrust
+from quadtune.fileio import check_writable
 from quadtune.ulog.reader import FlightLog, load_flight
 from quadtune.ulog.segments import (
     HoverCandidate,
@@ -44,6 +45,8 @@ __all__ = [
     "run_trim",
     "trim_log",
     "store_trim",
+    "trim_and_store",
+    "plot_file",
     "choose_method",
     "structural_marker",
 ]
@@ -541,3 +544,57 @@ def store_trim(
         torque = (x, y, z)
     written = write_trim(write_path, torque, hover, force=force)
     return dataclasses.replace(run, written=written, plot_path=plot_path)
+
+
+#: Image formats ``--plot`` writes, by file suffix.
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def plot_file(path: Path) -> Path:
+    """The file ``--plot PATH`` writes: PATH, with ``.png`` added when it has no suffix.
+
+    A suffix other than :data:`PLOT_FORMATS` or a missing directory is a :class:`ConfigError`
+    (checked before any work).
+    """
+    path = Path(path)
+    if not path.suffix:
+        path = path.with_name(path.name + ".png")
+    if path.suffix.lower().lstrip(".") not in PLOT_FORMATS:
+        raise ConfigError(f"--plot {path}: expected a .png, .pdf or .svg file, got {path.suffix!r}")
+    if not path.parent.is_dir():
+        raise ConfigError(f"--plot {path}: directory {path.parent} does not exist")
+    check_writable(path, "plot", ConfigError)  # a regular file, in a directory we may write
+    return path
+
+
+def trim_and_store(
+    log_path: Path | str,
+    config_path: Path | str | None = None,
+    overrides: Sequence[str] = (),
+    options: TrimOptions | None = None,
+    *,
+    compare_path: Path | str | None = None,
+    plot: Path | None = None,
+    save_plot: Callable[[TrimRun, Path], Path] | None = None,
+    write_path: Path | str | None = None,
+    force: bool = False,
+) -> TrimRun:
+    """``trim``: the output paths checked before any work, the estimate (:func:`trim_log`),
+    the plot saved (``save_plot(run, plot)``) before the config is touched, then the write
+    (:func:`store_trim`)."""
+    if compare_path is not None and plot is None:
+        raise ConfigError(f"--compare {compare_path} needs --plot FILE.png to draw the comparison")
+    if plot is not None:
+        plot = plot_file(plot)
+    if write_path is not None:
+        check_config_writable(write_path, force=force)
+    run = trim_log(
+        log_path, config_path, overrides, options, write_path=write_path, compare_path=compare_path
+    )
+    if plot is not None:
+        if save_plot is None:
+            raise TypeError("trim_and_store: plot without save_plot")
+        plot = save_plot(run, plot)
+    if write_path is not None:
+        return store_trim(run, write_path, plot, force=force)
+    return dataclasses.replace(run, plot_path=plot)

@@ -27,7 +27,14 @@ from quadtune.mavlink.upload import (
     run_plan,
 )
 
-__all__ = ["upload_config", "restore", "check_options", "UploadOptions", "UploadResult"]
+__all__ = [
+    "upload_config",
+    "restore",
+    "upload_or_restore",
+    "check_options",
+    "UploadOptions",
+    "UploadResult",
+]
 
 TIMEOUT_MIN_S, TIMEOUT_MAX_S = 0.05, 600.0
 
@@ -126,3 +133,37 @@ def restore(
     check_plan(planned, where=str(backup), limits=False)  # values the vehicle held before
     res = UploadResult(mode="restore", url=url, dry_run=opts.dry_run)
     return run_plan(url, planned, res, opts, backup, confirm, on_event, link_factory, "pre-restore")
+
+
+def upload_or_restore(
+    config: Path | str | None,
+    url: str | None,
+    *,
+    restore_path: Path | str | None = None,
+    map_path: Path | str | None = None,
+    overrides: Sequence[str] = (),
+    options: UploadOptions | None = None,
+    confirm: Confirm | None = None,
+    on_event: OnEvent | None = None,
+) -> UploadResult:
+    """``upload``: the config's values (:func:`upload_config`), or with ``restore_path`` a
+    ``.params`` backup (:func:`restore`); exactly one of them."""
+    if restore_path is not None:
+        if config is not None:
+            raise ConfigError(
+                f"give either CONFIG ({config}) or --restore ({restore_path}), not both"
+            )
+        if url is None:
+            raise ConfigError(f"--restore {restore_path} needs --connect URL")
+        return restore(restore_path, url, options=options, confirm=confirm, on_event=on_event)
+    if config is None:
+        raise ConfigError("upload needs CONFIG (a scenario YAML) or --restore BACKUP")
+    return upload_config(
+        config,
+        url,
+        map_path=map_path,
+        overrides=overrides,
+        options=options,
+        confirm=confirm,
+        on_event=on_event,
+    )

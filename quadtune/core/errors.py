@@ -11,13 +11,15 @@ describes it best, so callers may catch either::
     │   ├── NotAULogError                not a ULog at all
     │   ├── CorruptLogError              truncated or corrupted beyond use
     │   ├── MissingTopicError(KeyError)  a required topic is absent
-    │   └── NoFlightError                never armed, never airborne, no hover found
+    │   ├── NoFlightError                never armed, never airborne, no hover found
+    │   └── LogsFailed                   ``analyze`` of many logs: some could not be analysed
     ├── SimulationDiverged(RuntimeError) NaN, flip or left the bounding box
     ├── InfeasibleDesign(ValueError)     ``design``: the vehicle cannot fly what was asked
     ├── LinkError(OSError)               MAVLink transport or protocol failure
     │   ├── LinkTimeout(TimeoutError)    no answer within the timeout
     │   └── VehicleStateError            the vehicle refuses (armed, missing names, types)
-    └── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
+    ├── ClusterError(OSError)            the Dask scheduler is unreachable or lost its workers
+    └── Declined                         the answer at a prompt was no: nothing was done
 
 Each subclass carries an ``exit_code`` that the CLI returns. ``quadtune fly`` ends with a stop
 reason rather than an exception; :data:`FLY_EXIT_CODES` gives each its exit code.
@@ -99,6 +101,13 @@ class NoFlightError(LogError):
     exit_code = 7
 
 
+class LogsFailed(LogError):
+    """``analyze`` of many logs: some could not be analysed (the table's error column says
+    which and why)."""
+
+    exit_code = 12
+
+
 class SimulationDiverged(QuadtuneError, RuntimeError):
     """The simulation left its valid envelope (NaN, flip past 90 deg, bounding box).
 
@@ -141,6 +150,12 @@ class ClusterError(QuadtuneError, OSError):
     """The Dask scheduler cannot be reached, has no workers, or lost them mid-run."""
 
     exit_code = 21
+
+
+class Declined(QuadtuneError):
+    """The answer at a confirmation prompt was no: nothing was done."""
+
+    exit_code = 1
 
 
 #: ``fly`` stop reason -> exit code; the one table the CLI and the README use.

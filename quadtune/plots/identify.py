@@ -88,15 +88,6 @@ def step_figure(r: IdentifyResult) -> Figure:
     return fig
 
 
-def check_plot_dir(path: Path) -> Path:
-    """``--plot DIR`` must be a directory we may write (created if missing); before any work."""
-    from quadtune.fileio import check_writable
-
-    path = Path(path)
-    check_writable(path, "--plot directory", ConfigError, directory=True)
-    return path
-
-
 def save_identify_plots(r: IdentifyResult, out_dir: Path) -> list[Path]:
     """Write ``attitude_lag.png`` and ``rate_step_response.png`` into ``out_dir``."""
     from quadtune.plots.files import pngs, write_pngs

@@ -14,11 +14,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from quadtune.commands.trim import TrimResult, TrimRun
+from quadtune.commands.trim import TrimResult, TrimRun, plot_file
 from quadtune.core.errors import ConfigError
 from quadtune.core.frames import EULER_AXES, deg_from_rad, wrap_pi
 
-__all__ = ["trim_figure", "trim_comparison_figure", "save_trim_plot", "plot_path"]
+__all__ = ["trim_figure", "trim_comparison_figure", "save_trim_plot"]
 
 
 def _draw(axes: Sequence, result: TrimResult, title: str) -> None:
@@ -104,39 +104,16 @@ def trim_comparison_figure(before: TrimResult, after: TrimResult) -> Figure:
     return fig
 
 
-#: Image formats ``--plot`` writes, by file suffix.
-PLOT_FORMATS = ("png", "pdf", "svg")
-
-
-def plot_path(path: Path) -> Path:
-    """The file ``--plot PATH`` writes: PATH, with ``.png`` added when it has no suffix.
-
-    A suffix other than :data:`PLOT_FORMATS` or a missing directory is a :class:`ConfigError`
-    (checked before any work).
-    """
-    path = Path(path)
-    if not path.suffix:
-        path = path.with_name(path.name + ".png")
-    if path.suffix.lower().lstrip(".") not in PLOT_FORMATS:
-        raise ConfigError(f"--plot {path}: expected a .png, .pdf or .svg file, got {path.suffix!r}")
-    if not path.parent.is_dir():
-        raise ConfigError(f"--plot {path}: directory {path.parent} does not exist")
-    from quadtune.fileio import check_writable
-
-    check_writable(path, "plot", ConfigError)  # a regular file, in a directory we may write
-    return path
-
-
 def save_trim_plot(run: TrimRun, path: Path) -> Path:
     """Save ``run``'s plot (side by side with the earlier log under ``--compare``).
 
-    Returns the path written (:func:`plot_path`); the write is atomic.
+    Returns the path written (:func:`~quadtune.commands.trim.plot_file`); the write is atomic.
     """
     import io
 
     from quadtune.fileio import atomic_write_bytes
 
-    path = plot_path(path)
+    path = plot_file(path)
     if run.before is not None:
         fig = trim_comparison_figure(run.before, run.result)
     else:

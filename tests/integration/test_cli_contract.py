@@ -91,3 +91,59 @@ def test_piped_text_is_not_wrapped_at_80_columns(ulog_samples):
     cands = [ln for ln in lines if ln.startswith("  candidate ")]
     assert len(cands) == 4 and all("ended by" in ln for ln in cands)  # one line each
     assert max(len(ln) for ln in lines) > 100
+
+
+def _modules_after(argv: list[str]) -> set[str]:
+    """The modules loaded by ``quadtune ARGV`` in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom quadtune.cli import main\n"
+        f"sys.argv = ['quadtune', *{argv!r}]\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "print(' '.join(sorted(sys.modules)), file=sys.stderr)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=scaled_s(60.0)
+    )
+    assert out.returncode == 0, out.stderr
+    return set(out.stderr.split())
+
+
+HEAVY = {"numpy", "scipy", "numba", "pandas", "matplotlib", "pyulog", "pymavlink", "dask", "rich"}
+
+
+def test_help_imports_no_command_and_no_heavy_library():
+    loaded = _modules_after(["--help"])
+    assert not HEAVY & {m.split(".")[0] for m in loaded}
+    ours = {m for m in loaded if m.split(".")[0] == "quadtune"}
+    light = {"quadtune.cli.app", "quadtune.cli.progress", "quadtune.core.errors", "quadtune.fileio"}
+    light |= {"quadtune.sim.jitcache", "quadtune", "quadtune.cli", "quadtune.core", "quadtune.sim"}
+    assert ours <= light, ours - light
+
+
+def test_a_command_loads_its_own_module_alone():
+    loaded = _modules_after(["upload", "--help"])
+    commands = {m for m in loaded if m.startswith("quadtune.cli.")}
+    assert commands == {"quadtune.cli.app", "quadtune.cli.options", "quadtune.cli.progress",
+                        "quadtune.cli.upload"}  # fmt: skip
+
+
+def test_the_command_list_is_the_cli_modules():
+    from pathlib import Path
+
+    from quadtune.cli.app import COMMANDS
+
+    shared = {"__init__", "__main__", "app", "options", "progress"}
+    package = Path(__file__).resolve().parents[2] / "quadtune" / "cli"
+    modules = {p.stem for p in package.glob("*.py")} - shared
+    assert sorted(modules) == sorted(COMMANDS)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_the_command_list_shows_what_the_loaded_command_says(command):
+    from quadtune.cli.app import _listed, _load
+
+    assert _listed(command).get_short_help_str(80) == _load(command).get_short_help_str(80)
+    assert _listed(command).help == _load(command).help

@@ -5,8 +5,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from quadtune import cli_group
-from quadtune.cli import app
+from quadtune.cli import app, progress
 from quadtune.sim import jitcache
 
 NOTE = "note: compiling the simulator (first run on this machine, about 25 s)"
@@ -34,7 +33,7 @@ def cold(monkeypatch):
     compiled: list[int] = []
     monkeypatch.delitem(sys.modules, "quadtune.sim.loop", raising=False)
     monkeypatch.setattr(jitcache, "is_warm", lambda: False)
-    monkeypatch.setattr(cli_group, "_compile_engine", lambda: compiled.append(1))
+    monkeypatch.setattr(progress, "_compile_engine", lambda: compiled.append(1))
     return compiled
 
 

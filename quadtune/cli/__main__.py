@@ -1,0 +1,5 @@
+"""``python -m quadtune.cli``: the ``quadtune`` command."""
+
+from quadtune.cli.app import main
+
+main()
