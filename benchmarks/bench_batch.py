@@ -15,7 +15,7 @@ other work on a shared machine stretches the wall time.
 Baselines, measured in the same run on the same machine:
 
 - ``python loop``: K of the same runs flown in-process by the Python loop
-  (``simulate(compiled=False)`` plus the same metrics), scaled to N;
+  (``reference_loop.simulate_reference`` plus the same metrics), scaled to N;
 - ``simulate process``: one ``quadtune simulate bench_circle --no-plots`` process (a shell loop
   of such processes was the way to sweep before ``run_batch``), scaled to N.
 
@@ -108,14 +108,14 @@ def python_loop_s(k: int) -> float:
 
     from quadtune.config import load_config
     from quadtune.sim.metrics import compute_metrics
-    from quadtune.sim.run import simulate
+    from quadtune.sim.reference_loop import simulate_reference
 
     base = load_config(CONFIG)
-    simulate(base, compiled=False)  # warm-up (kernels of the plant, the curve's imports)
+    simulate_reference(base)  # warm-up (kernels of the plant, the curve's imports)
     t0 = time.perf_counter()
     for i in range(k):
         s = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, seed=i))
-        compute_metrics(simulate(s, compiled=False), s.controller.type)
+        compute_metrics(simulate_reference(s), s.controller.type)
     return (time.perf_counter() - t0) / k
 
 

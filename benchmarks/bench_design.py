@@ -27,7 +27,7 @@ from pathlib import Path
 from quadtune.commands.design import DesignOptions, design_settings, run_design
 from quadtune.config import load_config
 from quadtune.sim.metrics import compute_metrics
-from quadtune.sim.run import simulate
+from quadtune.sim.simulate import simulate
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "configs" / "thesis_circle.yaml"

@@ -4,7 +4,8 @@ Run: ``python benchmarks/bench_sim.py [--runs N] [--no-rotorpy-env] [--json]``.
 
 quadtune flies ``configs/bench_circle.yaml`` (rigid body, 500 Hz control, 20 s, perfect
 sensing); its time is ``sim_wall_s``, the simulation loop alone, in the compiled loop
-(``quadtune.sim.engine``, what ``simulate`` flies) and in the Python loop (the same flight,
+(``quadtune.sim.compiled_run``, what ``simulate`` flies) and in the Python reference loop
+(``quadtune.sim.reference_loop``, the same flight,
 interpreted; the baseline of the compiled loop's own ratio). The same scenario is also flown with
 ``controller.ref_derivatives=zero`` (the PD form of the attitude law) for reference.
 
@@ -76,13 +77,14 @@ def circle_rms_m(
 
 
 def run_quadtune(overrides: tuple[str, ...] = (), compiled: bool = True) -> dict[str, Any]:
-    """One quadtune run of the benchmark scenario (compiled loop, or the Python loop)."""
+    """One quadtune run of the benchmark scenario (compiled loop, or the Python reference loop)."""
     from quadtune.config import load_config
-    from quadtune.sim.run import simulate
+    from quadtune.sim.reference_loop import simulate_reference
+    from quadtune.sim.simulate import simulate
 
     scenario = load_config(CONFIG, overrides)
     _check_scenario(scenario)
-    result = simulate(scenario, compiled=compiled)
+    result = simulate(scenario) if compiled else simulate_reference(scenario)
     log = result.log
     tr = scenario.trajectory
     return {
@@ -120,7 +122,7 @@ def _check_scenario(s: Any) -> None:
 def profile_quadtune(top: int = 10) -> str:
     """cProfile of one run, the top entries by cumulative time, as text."""
     from quadtune.config import load_config
-    from quadtune.sim.run import simulate
+    from quadtune.sim.simulate import simulate
 
     scenario = load_config(CONFIG)
     prof = cProfile.Profile()

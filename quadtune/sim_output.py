@@ -18,7 +18,7 @@ from quadtune.core.params import Scenario
 from quadtune.fileio import atomic_write_text
 
 if TYPE_CHECKING:
-    from quadtune.sim.run import SimResult
+    from quadtune.sim.simulate import SimResult
 
 __all__ = ["SimulationOutput", "default_out_dir", "simulate_scenario", "write_json_atomic"]
 

@@ -109,7 +109,7 @@ def download_bar(enabled: bool, what: str) -> contextlib.AbstractContextManager[
 def warm_engine() -> None:
     """Before the compiled loop's first use: on a cold numba cache (:mod:`quadtune.sim.jitcache`)
     say so, with a spinner on a terminal, while it compiles; on a warm one, nothing."""
-    if "quadtune.sim.loop" in sys.modules or jitcache.is_warm():
+    if "quadtune.sim.compiled_loop" in sys.modules or jitcache.is_warm():
         return
     typer.echo(
         f"note: compiling the simulator (first run on this machine, about {jitcache.COMPILE_S} s)",
@@ -126,4 +126,4 @@ def warm_engine() -> None:
 
 def _compile_engine() -> None:
     """Import the compiled loop: numba compiles its signatures (or loads them from the cache)."""
-    import quadtune.sim.engine  # noqa: F401
+    import quadtune.sim.compiled_run  # noqa: F401

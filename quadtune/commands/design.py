@@ -389,7 +389,7 @@ def _steady_saturation(sim: Any, t0: float) -> dict[str, float]:
 
 def _fly(config: Path, overrides: Sequence[str], settings: dict[str, Any]) -> tuple[Any, dict]:
     from quadtune.sim.metrics import compute_metrics
-    from quadtune.sim.run import simulate
+    from quadtune.sim.simulate import simulate
 
     scenario = load_config(config, [*overrides, *_as_overrides(settings)])
     sim = simulate(scenario)

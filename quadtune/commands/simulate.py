@@ -47,7 +47,7 @@ def run_simulation(
 
 def check_run_size(scenario: Scenario, source: str) -> None:
     """A ConfigError with the estimate when the run is beyond the memory or time limit."""
-    from quadtune.sim.run import estimate_run
+    from quadtune.sim.simulate import estimate_run
 
     est = estimate_run(scenario)
     over = est.over_limits()

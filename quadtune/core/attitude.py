@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from quadtune.core.frames import wrap_pi_s
+from quadtune.core.lawparams import AttitudeGains
 from quadtune.core.params import Controller, Gains, Trim, Vehicle
 
 Vec3 = tuple[float, float, float]
@@ -88,8 +89,16 @@ class AttitudeController:
         self._ref_d, self._ref_dd = d, dd
 
     def gains(self) -> AttitudeGains:
-        """(k_roll, k_pitch, k_yaw, alpha_roll, alpha_pitch, alpha_yaw) for the law."""
-        return (*self.k, *self.alpha)
+        """The law's gains per axis."""
+        (k_roll, k_pitch, k_yaw), (a_roll, a_pitch, a_yaw) = self.k, self.alpha
+        return AttitudeGains(
+            k_roll=k_roll,
+            k_pitch=k_pitch,
+            k_yaw=k_yaw,
+            alpha_roll=a_roll,
+            alpha_pitch=a_pitch,
+            alpha_yaw=a_yaw,
+        )
 
     def _compute(self) -> Vec3:
         ux, uy, uz, e_roll, e_pitch, e_yaw = attitude_torque(
@@ -104,9 +113,6 @@ class AttitudeController:
         )
         self.last_error_rad = (e_roll, e_pitch, e_yaw)
         return ux, uy, uz
-
-
-AttitudeGains = tuple[float, float, float, float, float, float]
 
 
 def filter_ref_derivatives(
@@ -152,7 +158,8 @@ def attitude_torque(
     e_roll = roll - ref[0]
     e_pitch = pitch - ref[1]
     e_yaw = wrap_pi_s(yaw - ref[2])
-    k0, k1, k2, a0, a1, a2 = gains
+    k0, k1, k2 = gains.k_roll, gains.k_pitch, gains.k_yaw
+    a0, a1, a2 = gains.alpha_roll, gains.alpha_pitch, gains.alpha_yaw
     acc_roll = ref_dd[0] - (k0 + a0) * (d_roll - ref_d[0]) - k0 * a0 * e_roll
     acc_pitch = ref_dd[1] - (k1 + a1) * (d_pitch - ref_d[1]) - k1 * a1 * e_pitch
     acc_yaw = ref_dd[2] - (k2 + a2) * (d_yaw - ref_d[2]) - k2 * a2 * e_yaw

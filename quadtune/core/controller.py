@@ -17,6 +17,7 @@ from typing import Protocol
 from quadtune.core import se3
 from quadtune.core.attitude import AttitudeController
 from quadtune.core.frames import euler_from_quat_s
+from quadtune.core.lawparams import VehicleLimits
 from quadtune.core.limits import LimitCounter
 from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.position import PositionController
@@ -127,9 +128,14 @@ class Se3Controller:
     def angular_update(self, q_ned_frd: Quat, omega_frd_rad_s: Vec3) -> None:
         self._q, self._omega = q_ned_frd, omega_frd_rad_s
 
-    def limits_tuple(self) -> tuple[float, float, float, float]:
-        """(mass, min_vertical_n, tan_tilt_max, max_thrust_n) for :func:`se3.force_command`."""
-        return (self.m, self.min_vertical_n, self.tan_tilt, self.max_thrust_n)
+    def vehicle_limits(self) -> VehicleLimits:
+        """The mass and limits of :func:`se3.force_command`."""
+        return VehicleLimits(
+            mass_kg=self.m,
+            min_vertical_n=self.min_vertical_n,
+            tan_tilt_max=self.tan_tilt,
+            max_thrust_n=self.max_thrust_n,
+        )
 
     def get_controls(self) -> tuple[float, float, float, float]:
         x, y = self._pos[0], self._pos[1]
@@ -143,7 +149,7 @@ class Se3Controller:
             math.radians(self.movement.yaw_deg),
         )  # fmt: skip
         a_vec, vertical, tilt, over = se3.force_command(
-            self._pos, self._vel, x_d, v_d, a_d, self.kx, self.kv, self.limits_tuple()
+            self._pos, self._vel, x_d, v_d, a_d, self.kx, self.kv, self.vehicle_limits()
         )
         t, dt = self._t_s, self.dt_s
         self.limits["vertical"].record(vertical, t, dt)

@@ -21,6 +21,7 @@ from typing import NamedTuple, cast
 
 from quadtune.core import refderiv
 from quadtune.core.errors import TrajectoryError
+from quadtune.core.lawparams import LawGains, LawRefs, PositionLaw, VehicleLimits, YawMode
 from quadtune.core.limits import LimitCounter
 from quadtune.core.movement import MovementField
 from quadtune.core.params import G_M_S2, Controller, Gains, Movement, Vehicle
@@ -81,7 +82,7 @@ class PositionController:
         self.movement = movement
         self.field = MovementField(movement)
         self.sigma = self.curve.sigma(movement.direction)
-        self._yaw_fixed = math.radians(movement.yaw_deg)
+        self.yaw_fixed_rad = math.radians(movement.yaw_deg)
         self._out = None
 
     def set_algorithm_params(self, gains: Gains, controller: Controller) -> None:
@@ -113,21 +114,18 @@ class PositionController:
 
     def law_arguments(
         self,
-    ) -> tuple[
-        refderiv.Derivs4, refderiv.Refs, refderiv.LawGains, refderiv.LawVehicle, refderiv.Yaw
-    ]:
+    ) -> tuple[refderiv.Derivs4, LawRefs, LawGains, VehicleLimits, YawMode]:
         """The arguments :mod:`quadtune.core.refderiv` takes for the latest update:
         (4th-order derivatives of f, refs, gains, vehicle, yaw)."""
         x, y, _ = self._pos
-        g = self.gains
         z_ref, v_ref = self.field.refs_s(x, y)
         a_lat = self.a_lat_max if self.movement.adaptive_speed else 0.0
         return (
             cast(refderiv.Derivs4, self.curve.derivatives4_s(x, y)),
-            (z_ref, v_ref, self.sigma, a_lat),
-            (g.k_f, g.alpha_f, g.alpha_v, g.k_z, g.alpha_z),
-            (self.mass_kg, self.tan_tilt_max, self.min_vertical_n, self.max_thrust_n),
-            (self.movement.yaw_mode == "tangent", self._yaw_fixed),
+            LawRefs(z_ref, v_ref, self.sigma, a_lat),
+            self.law_gains(),
+            self.attitude_limits(),
+            self.yaw_mode(),
         )
 
     def reference_derivatives(
@@ -164,15 +162,34 @@ class PositionController:
             self._out = self._compute()
         return self._out
 
-    def law(self) -> PositionLaw:
-        """The gains and options of :func:`structural_accel`, as one tuple."""
+    def law_gains(self) -> LawGains:
+        """The law's gains, from the scenario's ``gains``."""
         g = self.gains
-        adaptive = 1.0 if self.movement.adaptive_speed else 0.0
-        return (g.k_f, g.alpha_f, g.k_z, g.alpha_z, g.alpha_v, self.sigma, adaptive, self.a_lat_max)
+        return LawGains(
+            k_f=g.k_f, alpha_f=g.alpha_f, alpha_v=g.alpha_v, k_z=g.k_z, alpha_z=g.alpha_z
+        )
 
-    def attitude_limits(self) -> AttitudeLimits:
-        """The limits of :func:`attitude_from_accel`, as one tuple."""
-        return (self.mass_kg, self.min_vertical_n, self.tan_tilt_max, self.max_thrust_n)
+    def law(self) -> PositionLaw:
+        """The gains and options of :func:`structural_accel`."""
+        return PositionLaw(
+            gains=self.law_gains(),
+            sigma=self.sigma,
+            adaptive_speed=self.movement.adaptive_speed,
+            a_lat_max_m_s2=self.a_lat_max,
+        )
+
+    def attitude_limits(self) -> VehicleLimits:
+        """The mass and limits of :func:`attitude_from_accel`."""
+        return VehicleLimits(
+            mass_kg=self.mass_kg,
+            min_vertical_n=self.min_vertical_n,
+            tan_tilt_max=self.tan_tilt_max,
+            max_thrust_n=self.max_thrust_n,
+        )
+
+    def yaw_mode(self) -> YawMode:
+        """The yaw reference: along the tangent, or fixed at :attr:`yaw_fixed_rad`."""
+        return YawMode(tangent=self.movement.yaw_mode == "tangent", fixed_rad=self.yaw_fixed_rad)
 
     def _compute(self) -> PositionOutput:
         x, y, d = self._pos
@@ -191,7 +208,7 @@ class PositionController:
         )
         ex, ey, ez = self._extra_ned_m_s2
         ax, ay, ad = ax + ex, ay + ey, ad + ez
-        yaw = self._yaw_fixed if self.movement.yaw_mode == "fixed" else math.atan2(ty, tx)
+        yaw = self.yaw_fixed_rad if self.movement.yaw_mode == "fixed" else math.atan2(ty, tx)
         thrust, roll, pitch, vertical, tilt, over = attitude_from_accel(
             ax, ay, ad, yaw, self.attitude_limits()
         )
@@ -215,10 +232,6 @@ class PositionController:
             (tx, ty),
             vertical or tilt or over,
         )
-
-
-PositionLaw = tuple[float, float, float, float, float, float, float, float]
-AttitudeLimits = tuple[float, float, float, float]
 
 
 def gradient_usable(gn: float) -> bool:
@@ -258,7 +271,9 @@ def structural_accel(
     |grad f| > 0, the references there; ``law`` from :meth:`PositionController.law`. Returns
     (a_n, a_e, a_d, tangent_n, tangent_e, F', Z, tangential speed, v_ref after adaptation).
     """
-    k_f, alpha_f, k_z, alpha_z, alpha_v, s, adaptive, a_lat_max = law
+    g = law.gains
+    k_f, alpha_f, alpha_v, k_z, alpha_z = g.k_f, g.alpha_f, g.alpha_v, g.k_z, g.alpha_z
+    s = law.sigma
     nx, ny = fx / gn, fy / gn
     tx, ty = -s * ny, s * nx
     f_dot = fx * vx + fy * vy
@@ -268,10 +283,10 @@ def structural_accel(
     nh = nx * hvx + ny * hvy
     dnx, dny = (hvx - nx * nh) / gn, (hvy - ny * nh) / gn
     dtx, dty = -s * dny, s * dnx
-    if adaptive != 0.0:
+    if law.adaptive_speed:
         kappa = abs(level_curvature(fx, fy, fxx, fxy, fyy))
         if kappa > 0.0:
-            v_ref = min(v_ref, math.sqrt(a_lat_max / kappa))
+            v_ref = min(v_ref, math.sqrt(law.a_lat_max_m_s2 / kappa))
     speed_t = tx * vx + ty * vy
     tan_a = -alpha_v * (speed_t - v_ref) - (vx * dtx + vy * dty)  # (2)
     ax = nx * grad_a / gn + tx * tan_a
@@ -283,14 +298,15 @@ def structural_accel(
 
 
 def attitude_from_accel(
-    ax: float, ay: float, ad: float, yaw: float, lim: AttitudeLimits
+    ax: float, ay: float, ad: float, yaw: float, lim: VehicleLimits
 ) -> tuple[float, float, float, bool, bool, bool]:
     """Thrust (N) and roll/pitch (rad) for a commanded NED acceleration (m/s^2), with limits.
 
     ``lim`` from :meth:`PositionController.attitude_limits`. Returns (thrust, roll, pitch, and
     whether the vertical floor, the tilt cap and the thrust cap were active). Plain float code.
     """
-    m, min_vertical_n, tan_tilt_max, max_thrust_n = lim
+    m, min_vertical_n = lim.mass_kg, lim.min_vertical_n
+    tan_tilt_max, max_thrust_n = lim.tan_tilt_max, lim.max_thrust_n
     t_n, t_e, t_d = m * ax, m * ay, m * (ad - G_M_S2)
     vertical = -t_d < min_vertical_n
     if vertical:

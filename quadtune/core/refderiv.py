@@ -21,14 +21,18 @@ extraction (``t = m (a - g e3)``, ``w = -t/|t|``, ``roll = asin(s_psi w_n - c_ps
 derivatives at ``p(t)`` needs the partial derivatives of ``f`` up to fourth order
 (:meth:`quadtune.core.trajectory.Curve.derivatives4_s`, exact, from :mod:`quadtune.core.expr`).
 
-Every function here takes and returns floats and tuples of floats and calls only ``math`` and
-functions of this module, so the module compiles with numba as it is (jit each function, callees
+Every function here takes and returns floats, tuples of floats and the named parameter sets of
+:mod:`quadtune.core.lawparams` (read by field name only, so the compiled loop's records with
+the same fields do as well), and calls only ``math`` and functions of this module, so the
+module compiles with numba as it is (jit each function, callees
 first: :data:`SCALAR_FUNCTIONS` lists them in that order). Units: SI (m, s, rad, N), NED, height up.
 """
 
 from __future__ import annotations
 
 import math
+
+from quadtune.core.lawparams import LawGains, LawRefs, VehicleLimits, YawMode
 
 Jet = tuple[float, float, float]
 #: f and its partial derivatives up to 4th order, in this order:
@@ -37,10 +41,6 @@ Derivs4 = tuple[
     float, float, float, float, float, float, float, float,
     float, float, float, float, float, float, float,
 ]  # fmt: skip
-Refs = tuple[float, float, float, float]  # z_ref_m, v_ref_m_s, sigma, a_lat_max_m_s2 (0: off)
-LawGains = tuple[float, float, float, float, float]  # k_f, alpha_f, alpha_v, k_z, alpha_z
-LawVehicle = tuple[float, float, float, float]  # mass, tan(tilt_max), min vertical N, max thrust N
-Yaw = tuple[bool, float]  # yaw along the tangent?, fixed yaw (rad)
 G_M_S2 = 9.80665  # as core.params (kept literal: a compiled copy needs no other module)
 
 
@@ -124,17 +124,17 @@ def horizontal_accel_jets(
     py: Jet,
     vx: Jet,
     vy: Jet,
-    refs: Refs,
-    k_f: float,
-    alpha_f: float,
-    alpha_v: float,
+    refs: LawRefs,
+    gains: LawGains,
 ) -> tuple[Jet, Jet, Jet, Jet]:
     """Jets of the commanded (north, east) acceleration (m/s^2), equations (1) and (2) of
     docs/control-law.md section 3, and of the unit tangent (tx, ty) (for yaw along the path).
 
     refs: (z_ref_m, v_ref_m_s, sigma, a_lat_max_m_s2); a_lat_max > 0 adapts the speed to the
-    curvature of the level curve, ``min(v_ref, sqrt(a_lat_max / kappa))``, as the law does."""
-    _, v_ref, sigma, a_lat_max = refs
+    curvature of the level curve, ``min(v_ref, sqrt(a_lat_max / kappa))``, as the law does;
+    gains: the law's (k_f, alpha_f and alpha_v are used here)."""
+    v_ref, sigma, a_lat_max = refs.v_ref_m_s, refs.sigma, refs.a_lat_max_m_s2
+    k_f, alpha_f, alpha_v = gains.k_f, gains.alpha_f, gains.alpha_v
     f, fx, fy, fxx, fxy, fyy = curve_jets(d, px, py)
     gn = j_sqrt(j_add(j_mul(fx, fx), j_mul(fy, fy)))
     nx, ny = j_div(fx, gn), j_div(fy, gn)
@@ -211,21 +211,20 @@ def law_jets(
     vx: Jet,
     vy: Jet,
     h_dot: Jet,
-    refs: Refs,
+    refs: LawRefs,
     gains: LawGains,
-    vehicle: LawVehicle,
+    vehicle: VehicleLimits,
 ) -> tuple[Jet, Jet, Jet, Jet, Jet, Jet]:
     """One pass of the law in jets.
 
-    refs: (z_ref_m, v_ref_m_s, sigma, a_lat_max_m_s2) as :func:`horizontal_accel_jets`;
-    gains: (k_f, alpha_f, alpha_v, k_z, alpha_z);
-    vehicle: (mass_kg, tan_tilt_max, min_vertical_n, max_thrust_n).
+    refs as :func:`horizontal_accel_jets`; gains: the law's; vehicle: its mass and limits.
     Returns the jets of the applied acceleration (north, east, down; m/s^2) and of
     (t_n, t_e, t_d) thrust (N)."""
-    k_f, alpha_f, alpha_v, k_z, alpha_z = gains
-    mass, tan_tilt, min_vert, max_thrust = vehicle
-    ax, ay, _, _ = horizontal_accel_jets(d, px, py, vx, vy, refs, k_f, alpha_f, alpha_v)
-    z_err = (height[0] - refs[0], height[1], height[2])
+    k_z, alpha_z = gains.k_z, gains.alpha_z
+    mass, tan_tilt = vehicle.mass_kg, vehicle.tan_tilt_max
+    min_vert, max_thrust = vehicle.min_vertical_n, vehicle.max_thrust_n
+    ax, ay, _, _ = horizontal_accel_jets(d, px, py, vx, vy, refs, gains)
+    z_err = (height[0] - refs.z_ref_m, height[1], height[2])
     a_up = j_sub(j_scale(-(alpha_z + k_z), h_dot), j_scale(alpha_z * k_z, z_err))
     t_n, t_e, t_d, _ = thrust_jets(
         ax, ay, j_scale(-1.0, a_up), mass, tan_tilt, min_vert, max_thrust
@@ -257,9 +256,9 @@ def commanded_motion(
     d: Derivs4,
     pos_ned_m: tuple[float, float, float],
     vel_ned_m_s: tuple[float, float, float],
-    refs: Refs,
+    refs: LawRefs,
     gains: LawGains,
-    vehicle: LawVehicle,
+    vehicle: VehicleLimits,
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """Acceleration (m/s^2) and jerk (m/s^3), NED, of the motion that flies the law exactly:
     the applied (limited) commanded acceleration and its derivative along itself."""
@@ -325,9 +324,9 @@ def thrust_rate(
     pos_ned_m: tuple[float, float, float],
     vel_ned_m_s: tuple[float, float, float],
     acc_ned_m_s2: tuple[float, float, float],
-    refs: Refs,
+    refs: LawRefs,
     gains: LawGains,
-    vehicle: LawVehicle,
+    vehicle: VehicleLimits,
 ) -> float:
     """d/dt of the commanded thrust (N/s, after the thrust cap) along a motion with this
     acceleration (it needs the acceleration only, not the jerk)."""
@@ -345,16 +344,16 @@ def reference_angle_derivatives(
     vel_ned_m_s: tuple[float, float, float],
     acc_ned_m_s2: tuple[float, float, float],
     jerk_ned_m_s3: tuple[float, float, float],
-    refs: Refs,
+    refs: LawRefs,
     gains: LawGains,
-    vehicle: LawVehicle,
-    yaw: Yaw,
+    vehicle: VehicleLimits,
+    yaw: YawMode,
 ) -> tuple[float, float, float, float, float, float]:
     """(roll', pitch', yaw', roll'', pitch'', yaw'') of the references, rad/s and rad/s^2,
     along a motion with this acceleration and jerk (NED).
 
     d: f and its partials up to 4th order at (north, east) of ``pos_ned_m``; refs, gains and
-    vehicle as :func:`law_jets`; yaw: (along the tangent?, fixed yaw in rad). The motion comes
+    vehicle as :func:`law_jets`; yaw: along the tangent or fixed. The motion comes
     from :func:`commanded_motion` (the law flown exactly) or :func:`thrust_motion` (the
     vehicle's attitude, rates and thrust).
     """
@@ -362,9 +361,9 @@ def reference_angle_derivatives(
     out = law_jets(d, px, py, h, vx, vy, hd, refs, gains, vehicle)
     t_n, t_e, t_d = out[3], out[4], out[5]
     u = j_sqrt(j_add(j_add(j_mul(t_n, t_n), j_mul(t_e, t_e)), j_mul(t_d, t_d)))
-    along, yaw_fixed = yaw
-    if along:
-        _, _, tx, ty = horizontal_accel_jets(d, px, py, vx, vy, refs, gains[0], gains[1], gains[2])
+    yaw_fixed = yaw.fixed_rad
+    if yaw.tangent:
+        _, _, tx, ty = horizontal_accel_jets(d, px, py, vx, vy, refs, gains)
         yaw_j = j_atan2(ty, tx)
         s_yaw, c_yaw = ty, tx
     else:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 from quadtune.core.frames import euler_from_quat_s, quat_from_dcm_s
+from quadtune.core.lawparams import VehicleLimits
 from quadtune.core.params import G_M_S2
 from quadtune.core.trajectory import level_curvature
 
@@ -63,12 +64,13 @@ def force_command(
     a_d: Vec3,
     kx: Vec3,
     kv: Vec3,
-    lim: tuple[float, float, float, float],
+    lim: VehicleLimits,
 ) -> tuple[Vec3, bool, bool, bool]:
     """The force command (N, NED) and whether the vertical floor, the tilt cap and the thrust
-    cap were active. ``kx``, ``kv``: gains times mass (N/m, N s/m); ``lim``: (mass,
-    min_vertical_n, tan_tilt_max, max_thrust_n)."""
-    m, min_vertical_n, tan_tilt, max_thrust_n = lim
+    cap were active. ``kx``, ``kv``: gains times mass (N/m, N s/m); ``lim``: the mass and
+    limits."""
+    m, min_vertical_n = lim.mass_kg, lim.min_vertical_n
+    tan_tilt, max_thrust_n = lim.tan_tilt_max, lim.max_thrust_n
     a0 = -kx[0] * (pos[0] - x_d[0]) - kv[0] * (vel[0] - v_d[0]) - m * G_M_S2 * 0.0
     a1 = -kx[1] * (pos[1] - x_d[1]) - kv[1] * (vel[1] - v_d[1]) - m * G_M_S2 * 0.0
     a2 = -kx[2] * (pos[2] - x_d[2]) - kv[2] * (vel[2] - v_d[2]) - m * G_M_S2 * 1.0

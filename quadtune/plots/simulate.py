@@ -38,7 +38,7 @@ from quadtune.core.movement import MovementField
 from quadtune.core.params import Trajectory
 
 if TYPE_CHECKING:
-    from quadtune.sim.run import SimResult
+    from quadtune.sim.simulate import SimResult
     from quadtune.sim_output import SimulationOutput
 
 __all__ = [

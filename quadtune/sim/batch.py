@@ -41,9 +41,9 @@ class BatchRun:
 def run_batch(scenarios: Sequence[Scenario], *, threads: int | None = None) -> list[BatchRun]:
     """Fly every scenario (no files written), in order, results independent of batch composition.
 
-    The flights run in the compiled loop (:mod:`quadtune.sim.engine`, which releases the GIL) on
-    ``threads`` worker threads (None: one per available core); scenarios it does not cover fly
-    the Python loop. Curves are traced once per trajectory and start point.
+    The flights run in the compiled loop (:mod:`quadtune.sim.compiled_run`, which releases the
+    GIL) on ``threads`` worker threads (None: one per available core); the ``ideal`` model flies
+    its own loop. Curves are traced once per trajectory and start point.
     """
     n = threads if threads is not None else len(os.sched_getaffinity(0))
     if n <= 1 or len(scenarios) <= 1:
@@ -54,14 +54,14 @@ def run_batch(scenarios: Sequence[Scenario], *, threads: int | None = None) -> l
 
 @lru_cache(maxsize=64)
 def _curve(trajectory: Trajectory, start_ne_m: tuple[float, float]) -> Curve:
-    from quadtune.sim.engine import nearest_on_polyline
+    from quadtune.sim.polyline import nearest_on_polyline
 
     return build_curve(trajectory, start_ne_m, polyline_search=nearest_on_polyline)
 
 
 def _run_one(scenario: Scenario) -> BatchRun:
     from quadtune.sim.metrics import compute_metrics
-    from quadtune.sim.run import simulate
+    from quadtune.sim.simulate import simulate
 
     t0 = time.perf_counter()
     try:

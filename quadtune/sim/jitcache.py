@@ -1,8 +1,9 @@
 """numba's on-disk cache of the compiled loop: where it lives, whether it is warm, warming it.
 
-Importing :mod:`quadtune.sim.loop` compiles the loop (its kernels have explicit signatures), or
-loads it from the cache in under a second. The cache sits beside the package, in
-``quadtune/sim/__pycache__`` (``loop.*.nbi``/``.nbc`` and ``kernels.*``), or under
+Importing :mod:`quadtune.sim.compiled_loop` compiles the loop (its kernels have explicit
+signatures), or loads it from the cache in under a second. The cache sits beside the package, in
+``quadtune/sim/__pycache__`` (``compiled_loop.*.nbi``/``.nbc``, ``plant_kernels.*`` and
+``polyline.*``), or under
 ``NUMBA_CACHE_DIR`` when that is set (or in numba's per-user cache when the package directory
 is read-only). Deleting those files clears it. numba keys a cached kernel on its own file
 alone, so :func:`drop_stale` drops the cached kernels whenever a compiled-in source changed.
@@ -23,6 +24,7 @@ SOURCES = tuple(
     f"{m}.py"
     for m in (
         "core/frames",
+        "core/lawparams",
         "core/movement",
         "core/limits",
         "core/position",
@@ -31,14 +33,14 @@ SOURCES = tuple(
         "core/refderiv",
         "core/se3",
         "core/trajectory",
-        "sim/kernels",
-        "sim/layout",
+        "sim/plant_kernels",
+        "sim/compiled_records",
     )
 )
 #: About how long the first compile takes on a 2-core machine (s), for the note that says so.
 COMPILE_S = 25
-_STAMP = CACHE_DIR / "loop.sources.sha256"
-_CACHED = ("loop.*.nb[ic]", "kernels.*.nb[ic]")
+_STAMP = CACHE_DIR / "compiled_loop.sources.sha256"
+_CACHED = ("compiled_loop.*.nb[ic]", "plant_kernels.*.nb[ic]", "polyline.*.nb[ic]")
 
 
 def cache_location() -> Path:
@@ -72,8 +74,8 @@ def _indexes() -> list[Path]:
     when it is set)."""
     env = os.environ.get("NUMBA_CACHE_DIR")
     if env:
-        return list(Path(env).rglob("loop.*.nbi")) if Path(env).is_dir() else []
-    return list(CACHE_DIR.glob("loop.*.nbi"))
+        return list(Path(env).rglob("compiled_loop.*.nbi")) if Path(env).is_dir() else []
+    return list(CACHE_DIR.glob("compiled_loop.*.nbi"))
 
 
 def is_warm() -> bool:
@@ -85,5 +87,5 @@ def is_warm() -> bool:
             return False
     except OSError:
         pass  # a read-only install: the stamp cannot be checked, the index decides
-    loop_mtime = (PACKAGE / "sim" / "loop.py").stat().st_mtime
+    loop_mtime = (PACKAGE / "sim" / "compiled_loop.py").stat().st_mtime
     return any(f.stat().st_mtime >= loop_mtime for f in _indexes())

@@ -22,7 +22,7 @@ from quadtune.core.params import G_M_S2, Scenario
 from quadtune.core.trajectory import Curve
 from quadtune.core.transient import SETTLE_FLOOR, SETTLE_FRACTION, settle_times
 from quadtune.sim.plant import true_mass_kg
-from quadtune.sim.run import SimResult, simulate
+from quadtune.sim.simulate import SimResult, simulate
 
 __all__ = ["SETTLE_FLOOR", "SETTLE_FRACTION", "settle_times", "compute_metrics", "guaranteed"]
 

@@ -22,7 +22,7 @@ import numpy as np
 from quadtune.core import frames
 from quadtune.core.mixer import ROTOR_CCW, com_torque_frd_nm, rotor_positions_frd_m
 from quadtune.core.params import G_M_S2, Scenario
-from quadtune.sim import kernels
+from quadtune.sim import plant_kernels as kernels
 
 Vec3 = tuple[float, float, float]
 
@@ -79,8 +79,8 @@ def rk4_step(
 class RigidBody:
     """Quaternion rigid body with four lagged, saturating motors (NED/FRD).
 
-    The equations are in :func:`quadtune.sim.kernels.rigid_rhs` (compiled by numba); this class
-    holds the parameters and converts states at the boundary.
+    The equations are in :func:`quadtune.sim.plant_kernels.rigid_rhs` (compiled by numba);
+    this class holds the parameters and converts states at the boundary.
     """
 
     def __init__(self, scenario: Scenario) -> None:

@@ -21,7 +21,7 @@ from quadtune.core import frames
 from quadtune.core.movement import MovementField
 from quadtune.core.params import Scenario
 from quadtune.px4.nav_state import ARMING_STATE_ARMED, NAV_OFFBOARD
-from quadtune.sim.run import SimResult
+from quadtune.sim.simulate import SimResult
 from quadtune.ulog.px4_msgs import local_position, topic
 from quadtune.ulog.writer import TopicData, write_ulog
 

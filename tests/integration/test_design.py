@@ -21,7 +21,7 @@ from quadtune.commands.design import DesignOptions, run_design, settle_pole
 from quadtune.config import load_config
 from quadtune.core import transient
 from quadtune.sim.metrics import compute_metrics
-from quadtune.sim.run import simulate
+from quadtune.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "configs" / "thesis_circle.yaml"

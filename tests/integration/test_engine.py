@@ -1,4 +1,5 @@
-"""The compiled closed loop flies the same flights as the Python loop, and batches of runs.
+"""The compiled closed loop flies the same flights as the Python reference loop, and batches
+of runs.
 
 Tolerance: the two loops run the same operations in the same order (core's scalar functions,
 compiled or interpreted). They differ only where numba's math differs from CPython's in the
@@ -20,10 +21,12 @@ from quadtune.core import expr
 from quadtune.core.errors import ConfigError
 from quadtune.core.trajectory import _nearest_on_polyline, build_curve
 from quadtune.resources import bundled_dir, bundled_scenarios
-from quadtune.sim import engine
+from quadtune.sim import compiled_run, polyline
 from quadtune.sim.batch import run_batch
+from quadtune.sim.ideal_loop import fly_ideal
 from quadtune.sim.metrics import compute_metrics
-from quadtune.sim.run import simulate
+from quadtune.sim.reference_loop import simulate_reference
+from quadtune.sim.simulate import fly_with, simulate
 
 TOL = 1e-9
 GUSTS = [
@@ -35,8 +38,8 @@ GUSTS = [
 
 def _both(name: str, overrides: list[str]) -> tuple:
     s = load_config(bundled_dir() / f"{name}.yaml", overrides)
-    assert engine.supported(s)
-    return simulate(s, compiled=False), simulate(s, compiled=True)
+    assert compiled_run.supported(s)
+    return simulate_reference(s), simulate(s)
 
 
 def _assert_same_flight(a, b) -> None:  # type: ignore[no-untyped-def]
@@ -142,15 +145,17 @@ def test_compiled_loop_covers_noise_delay_gusts_saturation_and_divergence(
         assert b.motor_saturation["steps"] > 0 and b.limits["tilt"]["steps"] > 0
 
 
-def test_the_ideal_model_flies_the_python_loop() -> None:
+def test_the_ideal_model_flies_its_own_loop() -> None:
     s = load_config(
         bundled_dir() / "thesis_circle.yaml", ["simulation.model=ideal", "simulation.duration_s=1"]
     )
-    assert not engine.supported(s)
-    auto, python = simulate(s), simulate(s, compiled=False)
-    np.testing.assert_array_equal(auto.log["pos_ned_m"], python.log["pos_ned_m"])
+    assert not compiled_run.supported(s)
+    auto, ideal = simulate(s), fly_with(s, fly_ideal)
+    np.testing.assert_array_equal(auto.log["pos_ned_m"], ideal.log["pos_ned_m"])
     with pytest.raises(ConfigError, match="compiled loop"):
-        simulate(s, compiled=True)
+        fly_with(s, compiled_run.fly_scenario)
+    with pytest.raises(ConfigError, match="reference loop"):
+        simulate_reference(s)
 
 
 def test_a_point_where_grad_f_vanishes_stops_both_loops_alike() -> None:
@@ -158,9 +163,9 @@ def test_a_point_where_grad_f_vanishes_stops_both_loops_alike() -> None:
         bundled_dir() / "expression_offset_circle.yaml",
         ["initial.pos_ned_m=[-0.65,0.6,-0.5]", "simulation.duration_s=1"],
     )
-    for compiled in (False, True):
+    for fly in (simulate_reference, simulate):
         with pytest.raises(ConfigError, match="grad f = 0"):
-            simulate(s, compiled=compiled)
+            fly(s)
 
 
 FORMULAS = [
@@ -187,7 +192,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
     # the formula's constants live in c, not in the text (sign() is written with 0.0 and 1.0)
     assert set(re.findall(r"\d+\.\d+", source)) <= {"0.0", "1.0"}
 
-    compiled, c = engine.compiled_tape(nodes)
+    compiled, c = compiled_run.compiled_tape(nodes)
     np.testing.assert_array_equal(c, consts)
     out = np.zeros(6)
     rng = np.random.default_rng(3)
@@ -199,7 +204,7 @@ def test_generated_tape_equals_the_interpreted_tape(formula: str) -> None:
 def test_formulas_differing_only_in_numbers_share_one_compiled_tape() -> None:
     def tape(radius: float):  # type: ignore[no-untyped-def]
         s = load_config(bundled_dir() / "bench_circle.yaml", [f"trajectory.radius_m={radius}"])
-        return engine.compiled_tape(build_curve(s.trajectory).nodes)
+        return compiled_run.compiled_tape(build_curve(s.trajectory).nodes)
 
     (fa, ca), (fb, cb) = tape(0.4), tape(0.7)
     assert fa is fb and not np.array_equal(ca, cb)
@@ -212,7 +217,7 @@ def test_compiled_polyline_search_gives_the_numpy_feet_bit_for_bit() -> None:
     near = poly[rng.integers(0, len(poly), 100)] + rng.normal(0, 0.02, (100, 2))
     pts = np.vstack([near, rng.uniform(-4, 4, (100, 2))])
     np.testing.assert_array_equal(
-        engine.nearest_on_polyline(poly, pts), _nearest_on_polyline(poly, pts)
+        polyline.nearest_on_polyline(poly, pts), _nearest_on_polyline(poly, pts)
     )
 
 

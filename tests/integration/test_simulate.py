@@ -258,7 +258,7 @@ def _walk(node):  # type: ignore[no-untyped-def]
 
 def test_runs_are_reproducible_with_the_seed_and_noise_matters() -> None:
     from quadtune.sim.metrics import compute_metrics
-    from quadtune.sim.run import simulate
+    from quadtune.sim.simulate import simulate
 
     gusty = [
         "simulation.duration_s=6",

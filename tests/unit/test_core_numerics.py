@@ -16,7 +16,7 @@ from quadtune.core.mixer import Mixer, effectiveness
 from quadtune.core.params import Trajectory, Vehicle
 from quadtune.core.trajectory import build_curve
 from quadtune.sim.metrics import deviations, guaranteed
-from quadtune.sim.run import simulate
+from quadtune.sim.simulate import simulate
 
 angles = st.floats(-math.pi + 1e-3, math.pi - 1e-3)
 pitches = st.floats(-1.5, 1.5)

@@ -16,7 +16,7 @@ from helpers.timing import hang_guard
 from quadtune.config import MAX_YAML_DEPTH, MAX_YAML_VALUES, build_scenario, load_config
 from quadtune.core.errors import ConfigError
 from quadtune.core.trajectory import Curve
-from quadtune.sim.run import MAX_RUN_MEMORY_BYTES, MAX_RUN_WALL_S, estimate_run
+from quadtune.sim.simulate import MAX_RUN_MEMORY_BYTES, MAX_RUN_WALL_S, estimate_run
 
 
 @pytest.fixture(autouse=True)

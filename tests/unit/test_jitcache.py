@@ -16,12 +16,12 @@ def test_an_empty_cache_dir_is_cold_and_the_loop_sources_are_known(tmp_path, mon
     assert not jitcache.is_warm() and jitcache.cache_location() == tmp_path
     assert all((jitcache.PACKAGE / s).is_file() for s in jitcache.SOURCES)
     (tmp_path / "x").mkdir()
-    (tmp_path / "x" / "loop.fly_kernel-199.py311.nbi").write_bytes(b"")  # newer than loop.py
+    (tmp_path / "x" / "compiled_loop.fly_kernel-199.py311.nbi").write_bytes(b"")  # newer than it
     assert jitcache.is_warm() == (jitcache.sources_digest() == _stamp())
 
 
 def _stamp() -> str:
-    p = jitcache.CACHE_DIR / "loop.sources.sha256"
+    p = jitcache.CACHE_DIR / "compiled_loop.sources.sha256"
     return p.read_text() if p.is_file() else ""
 
 
@@ -31,7 +31,7 @@ def cold(monkeypatch):
     import sys
 
     compiled: list[int] = []
-    monkeypatch.delitem(sys.modules, "quadtune.sim.loop", raising=False)
+    monkeypatch.delitem(sys.modules, "quadtune.sim.compiled_loop", raising=False)
     monkeypatch.setattr(jitcache, "is_warm", lambda: False)
     monkeypatch.setattr(progress, "_compile_engine", lambda: compiled.append(1))
     return compiled

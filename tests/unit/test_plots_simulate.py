@@ -8,7 +8,7 @@ import pytest
 from quadtune.config import build_scenario
 from quadtune.core import frames, transient
 from quadtune.plots import simulate as plots
-from quadtune.sim.run import simulate
+from quadtune.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from quadtune.core import refderiv
 from quadtune.core.params import G_M_S2
 from quadtune.core.position import PositionController
 from quadtune.core.trajectory import build_curve
-from quadtune.sim.run import simulate
+from quadtune.sim.simulate import simulate
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "thesis_circle.yaml"
 H_S = 1e-3
