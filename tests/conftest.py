@@ -180,6 +180,7 @@ SLOW_MODULES = frozenset(
         "test_analyze_sitl.py",  # a sitl stand-in flown for laps
         "test_design.py",  # verification flights
         "test_engine.py",  # the compiled loop against the Python loop, every scenario
+        "test_gain_swap.py",  # swapped gains flown in both loops
         "test_fly_fake.py",  # whole flights against the in-memory PX4
         "test_fly_sitl.py",  # twelve flights through two sitl stand-ins
         "test_fuzz.py",  # hundreds of mutated logs and configs in a limited child
