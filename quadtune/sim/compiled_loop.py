@@ -80,8 +80,8 @@ def _records(dtype: np.dtype) -> Any:
 
 _FLY_SIG = types.void(
     _records(PARAMS),  # one record: the flight's parameters
-    _A1,  # body: rigid-body parameters (wind updated in place)
-    _A1,  # thesis-model parameters
+    _records(plant_kernels.RIGID_BODY),  # one record: the rigid body (wind updated in place)
+    _records(plant_kernels.THESIS_BODY),  # one record: the thesis model
     types.FunctionType(TAPE_SIG),
     _A1,  # tape constants
     types.FunctionType(TAPE_SIG),  # the 4th-order tape (analytic reference derivatives)
@@ -428,7 +428,7 @@ def _gust(p: Any, body: np.ndarray, kicks: np.ndarray, st: Any) -> None:
     gust = st.gust_ned_m_s
     for j in range(3):
         gust[j] = gust[j] * p.gust_decay + kicks[k, j]
-        body[plant_kernels.P_WIND + j] = p.wind_mean_ned_m_s[j] + gust[j]
+        body[0].wind_ned_m_s[j] = p.wind_mean_ned_m_s[j] + gust[j]
     st.gust_k += 1
 
 
@@ -483,7 +483,7 @@ def _advance(
     for j in range(4):
         v = st.cmd[j]
         cmd[j] = 0.0 if v < 0.0 else (f if v > f else v)
-    plant_kernels.rigid_rk4_into(x, cmd, body, p.dt_s, work)
+    plant_kernels.rigid_rk4_into(x, cmd, body[0], p.dt_s, work)
 
 
 @njit(_FLY_SIG, **_JIT)

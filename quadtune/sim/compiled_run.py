@@ -46,6 +46,7 @@ from quadtune.sim.compiled_records import (
 from quadtune.sim.loop_result import LoopResult, divergence_reason, every_steps
 from quadtune.sim.noise import Noise, draw_noise
 from quadtune.sim.plant import RigidBody, ThesisModel, VehicleState
+from quadtune.sim.plant_kernels import RIGID_BODY, THESIS_BODY
 
 __all__ = ["Flight", "compiled_tape", "fly", "fly_scenario", "supported"]
 
@@ -169,8 +170,9 @@ def fly(
 ) -> Flight:
     """Fly one scenario in the compiled loop from the plant state x0 and motor thrusts cmd0."""
     params = _params(s, ctrl, mix, n_steps, ctrl_every)
-    body = RigidBody(s).params.copy() if s.simulation.model != "thesis" else np.zeros(1)
-    tp = ThesisModel(s).params if s.simulation.model == "thesis" else np.zeros(1)
+    thesis = s.simulation.model == "thesis"
+    body = RigidBody(s).params.copy() if not thesis else np.zeros(1, RIGID_BODY)
+    tp = ThesisModel(s).params if thesis else np.zeros(1, THESIS_BODY)
     tape, tc = compiled_tape(curve.nodes)
     tape4, tc4 = (tape, tc)
     if s.controller.ref_derivatives == "analytic":

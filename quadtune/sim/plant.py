@@ -90,18 +90,17 @@ class RigidBody:
         km = [v.moment_coeff_m if ccw else -v.moment_coeff_m for ccw in ROTOR_CCW]
         self.com = scenario.disturbances.com_offset_frd_m
         wind = scenario.disturbances.wind
-        p = np.zeros(kernels.P_SIZE)
-        p[kernels.P_M] = true_mass_kg(scenario)
-        p[kernels.P_IXX : kernels.P_IZZ + 1] = v.inertia_kg_m2
-        p[kernels.P_TAU] = v.motor_time_constant_s
-        p[kernels.P_RX : kernels.P_RX + 4] = pos[:, 0]
-        p[kernels.P_RY : kernels.P_RY + 4] = pos[:, 1]
-        p[kernels.P_KM : kernels.P_KM + 4] = km
-        p[kernels.P_COM : kernels.P_COM + 3] = self.com
-        p[kernels.P_DRAG] = wind.drag_coeff_n_s_m
-        p[kernels.P_WIND : kernels.P_WIND + 3] = wind.mean_ned_m_s
-        p[kernels.P_G] = G_M_S2
-        self.params = p
+        p = np.zeros(1, kernels.RIGID_BODY)
+        p["mass_kg"] = true_mass_kg(scenario)
+        p["inertia_kg_m2"] = v.inertia_kg_m2
+        p["motor_tau_s"] = v.motor_time_constant_s
+        p["rotor_x_frd_m"], p["rotor_y_frd_m"] = pos[:, 0], pos[:, 1]
+        p["yaw_moment_m"] = km
+        p["com_offset_frd_m"] = self.com
+        p["drag_n_s_m"] = wind.drag_coeff_n_s_m
+        p["wind_ned_m_s"] = wind.mean_ned_m_s
+        p["g_m_s2"] = G_M_S2
+        self.params = p  # one RIGID_BODY record
         self._cmd = np.zeros(4)
         kernels.warm_up()
 
@@ -123,7 +122,7 @@ class RigidBody:
 
     def set_wind(self, wind_ned_m_s: Sequence[float] | np.ndarray) -> None:
         """The air's velocity (NED, m/s) the drag acts against, until the next call."""
-        self.params[kernels.P_WIND : kernels.P_WIND + 3] = wind_ned_m_s
+        self.params["wind_ned_m_s"] = wind_ned_m_s
 
     def step(self, t: float, x: np.ndarray, motor_cmd_n: Sequence[float], h: float) -> np.ndarray:
         """Advance by h with the commands (N, clipped to [0, F_max]) held."""
@@ -148,11 +147,9 @@ class ThesisModel:
         self.ixx, self.iyy, self.izz = v.inertia_kg_m2
         com = scenario.disturbances.com_offset_frd_m
         self.com_frd = com
-        p = np.zeros(kernels.T_SIZE)
-        p[kernels.T_M] = self.m
-        p[kernels.T_IXX : kernels.T_IZZ + 1] = v.inertia_kg_m2
-        p[kernels.T_G] = G_M_S2
-        self.params = p
+        p = np.zeros(1, kernels.THESIS_BODY)
+        p["mass_kg"], p["inertia_kg_m2"], p["g_m_s2"] = self.m, v.inertia_kg_m2, G_M_S2
+        self.params = p  # one THESIS_BODY record
         self.u = np.zeros(4)  # u_x, u_y, u_z (FLU) and thrust, zero-order hold
 
     def initial(self, s: VehicleState) -> np.ndarray:
