@@ -4,7 +4,8 @@ Each is a NamedTuple, read by field name everywhere (never unpacked by position)
 gains cannot trade places unnoticed. The per-step functions of :mod:`quadtune.core.position`,
 :mod:`quadtune.core.refderiv`, :mod:`quadtune.core.attitude` and :mod:`quadtune.core.se3`
 read only the fields; the compiled loop hands them numpy records with the same field names
-(:mod:`quadtune.sim.records`), the Python side these tuples. Units: SI (m, s, rad, N, kg).
+(:mod:`quadtune.sim.compiled_records`), the Python side these tuples. Units: SI (m, s, rad,
+N, kg).
 """
 
 from __future__ import annotations

@@ -176,9 +176,9 @@ def test_run_beyond_the_limits_is_refused_before_it_starts(tmp_path, monkeypatch
     )
     assert "GiB of memory" in lines[-1] and "--no-limits" in lines[-1]
     assert not out.exists()
-    import quadtune.sim.simulate as run
+    import quadtune.sim.simulate as sim_simulate
 
-    monkeypatch.setattr(run, "MAX_RUN_WALL_S", 1e-3)  # a 0.3 s run is now "too long"
+    monkeypatch.setattr(sim_simulate, "MAX_RUN_WALL_S", 1e-3)  # a 0.3 s run is now "too long"
     sets = ("--set", "simulation.duration_s=0.3", "--json", "--no-plots")
     lines = _ok(_run("simulate", "thesis_circle", "--out", str(out), *sets), 2)
     assert "s of computing" in lines[-1] and not out.exists()
