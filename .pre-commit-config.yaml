@@ -28,3 +28,9 @@ repos:
         language: system
         pass_filenames: false
         types: [python]
+      - id: mkdocs
+        name: mkdocs build --strict (the manual)
+        entry: mkdocs build --strict --quiet
+        language: system
+        pass_filenames: false
+        files: ^(docs/|mkdocs\.yml$|README\.md$)

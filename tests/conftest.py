@@ -168,7 +168,7 @@ def pytest_runtest_makereport(item, call):
         report.longrepr = f"QUADTUNE_REQUIRE_SHARED=1 but skipped: {reason}"
 
 
-# --- tiers: ``pytest -m "not slow"`` is the fast inner loop (README "Tests and benchmarks") -------
+# --- tiers: ``pytest -m "not slow"`` is the fast inner loop (docs/testing.md) -------
 
 #: Modules whose every test is slow: real peers over UDP, subprocess fleets, Dask clusters,
 #: whole simulated flights or compiled-engine sweeps, headless Chromium, the wheel build.

@@ -1,6 +1,6 @@
 """The flown part of a flight: tracking modes, transient and steady parts, laps, the guarantee.
 
-Definitions (the README's "The flown part" gives them for users):
+Definitions (docs/commands/analyze.md, "The flown part", gives them for users):
 
 - **Tracking modes** are every ``nav_state`` except take-off, landing and return
   (:data:`NOT_TRACKING`) and the modes without a position setpoint (MANUAL, STAB, ACRO).

@@ -15,7 +15,7 @@ from quadtune.analysis.tracked import Stretch
 
 __all__ = ["COLUMNS", "result_rows"]
 
-#: The table's columns, in order (README: "Many logs").
+#: The table's columns, in order (docs/commands/analyze.md: "Many logs").
 COLUMNS = (
     "file",
     "is_segment",

@@ -1,6 +1,7 @@
 """The tracked part of a flight: where the reference runs along the curve, and its stretches.
 
-The tracked part is taken from the first source that has one (the README's "The flown part"):
+The tracked part is taken from the first source that has one (docs/commands/analyze.md, "The
+flown part"):
 
 - ``fly_events``: ``fly``'s own ``trajectory_law.engaged`` (a log ``fly`` wrote);
 - ``setpoint``: PX4's position setpoint within :data:`SETPOINT_ON_CURVE_M` of the curve and

@@ -3,7 +3,7 @@
 The rules and budgets are :mod:`quadtune.core.design`'s; here scipy finds the roots (the settle
 time's pole from the closed form, the largest feasible speed of every region), the simulator
 verifies the result (``verify``), and ``scipy.optimize`` refines the poles over a short simulated
-flight within the budgets (``optimize``). The README's "design" section defines every key.
+flight within the budgets (``optimize``). docs/commands/design.md defines every key.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ class RegionEnvelope:
 
 @dataclass(frozen=True)
 class DesignResult:
-    """Everything ``design`` reports (see the README for each key)."""
+    """Everything ``design`` reports (docs/commands/design.md defines each key)."""
 
     config: Path
     feasible: bool

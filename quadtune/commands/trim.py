@@ -2,7 +2,7 @@
 
 The log is read by :func:`quadtune.ulog.reader.load_flight` and the hover found by
 :func:`quadtune.ulog.segments.hover_candidates` (the same code ``analyze`` uses); the estimators
-are in :mod:`quadtune.estimate.trim`. The README defines every number reported.
+are in :mod:`quadtune.estimate.trim`. docs/commands/trim.md defines every number reported.
 
 Method choice (``method=None``): **A** when a config is given and the log was flown by the
 structural law (its parameters hold ``TRJ_K_ROLL``, which ``upload`` and ``simulate`` set), or when

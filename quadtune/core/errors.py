@@ -158,7 +158,7 @@ class Declined(QuadtuneError):
     exit_code = 1
 
 
-#: ``fly`` stop reason -> exit code; the one table the CLI and the README use.
+#: ``fly`` stop reason -> exit code; the one table the CLI and the docs use.
 FLY_EXIT_CODES: dict[str, int] = {
     "duration": 0,  # --duration is over (the normal end)
     "mode_change": 12,  # someone else (pilot, ground station, PX4 failsafe) left OFFBOARD

@@ -251,7 +251,7 @@ def _candidate_json(c: HoverCandidate) -> dict[str, Any]:
 
 
 def result_to_json(r: AnalysisResult) -> dict[str, Any]:
-    """The ``analyze --json`` document (schema ``quadtune.analyze/1``, see the README)."""
+    """The ``analyze --json`` document (``quadtune.analyze/1``, see docs/commands/analyze.md)."""
     config = r.reference == "config"
     return {
         "schema": SCHEMA,

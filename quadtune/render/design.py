@@ -1,4 +1,4 @@
-"""``quadtune design`` as JSON and terminal text (the README's "design" section: every key)."""
+"""``quadtune design`` as JSON and terminal text (docs/commands/design.md: every key)."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ __all__ = ["sitl_json", "summary_line"]
 
 
 def sitl_json(res: SitlResult) -> dict[str, Any]:
-    """The ``quadtune sitl --json`` document (see the README)."""
+    """The ``quadtune sitl --json`` document (see docs/commands/sitl.md)."""
     return {
         "ulog": str(res.ulog_path),
         "stop_reason": res.stop_reason,

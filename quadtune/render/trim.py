@@ -71,7 +71,7 @@ def _offset_json(r: TrimResult) -> dict[str, Any]:
 
 
 def result_json(r: TrimResult) -> dict[str, Any]:
-    """The estimate's part of ``quadtune trim --json`` (schema in the README), NaN as null."""
+    """The estimate's part of ``quadtune trim --json`` (docs/commands/trim.md), NaN as null."""
     ht = r.hover_thrust
     doc: dict[str, Any] = {
         "log": str(r.log_path),

@@ -13,7 +13,7 @@ __all__ = ["upload_json", "format_changes", "format_summary"]
 
 
 def upload_json(res: UploadResult) -> dict[str, Any]:
-    """The ``quadtune upload --json`` document (see the README)."""
+    """The ``quadtune upload --json`` document (see docs/commands/upload.md)."""
     return {
         "mode": res.mode,
         "url": res.url,

@@ -2,7 +2,7 @@
 
 Every tracking metric is computed from the logged ``vehicle_local_position`` samples as stored
 (float32, read back as float64), so ``quadtune analyze --config`` on the written ULog over the
-same window reproduces them exactly. Definitions are in the README ("Metrics").
+same window reproduces them exactly. Definitions are in docs/commands/simulate.md ("Metrics").
 """
 
 from __future__ import annotations

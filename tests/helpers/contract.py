@@ -1,4 +1,4 @@
-"""The promise every command keeps for any input, as one checker (README "Reliability").
+"""The promise every command keeps for any input, as one checker (docs/concepts/reliability.md).
 
 - the exit code is a documented one;
 - stderr is only ``note:`` and ``warning:`` lines, then on failure exactly one ``error:``
@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-#: Exit codes of the README's tables: 0 ok, 1 generic/cancelled, 2 config, 3-7 logs, 8 diverged.
+#: Exit codes of docs/commands/: 0 ok, 1 generic/cancelled, 2 config, 3-7 logs, 8 diverged.
 DOCUMENTED = frozenset(range(0, 12))
 _EXCEPTION_NAME = re.compile(
     r"\b[A-Z]\w*(Error|Exception)\b|Errno|Traceback|\bwarnings?\.warn|RuntimeWarning"

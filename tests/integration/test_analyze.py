@@ -36,7 +36,7 @@ GOLDEN = REPO / "tests" / "golden"
 
 
 def _recompute_px4_rms(path: Path) -> tuple[float, float, int]:
-    """The README definition of rms_xy_m, written again from pyulog alone, as a reader would."""
+    """rms_xy_m as docs/commands/analyze.md defines it, from pyulog alone, as a reader would."""
     u = ULog(str(path))
     start = u.start_timestamp
 

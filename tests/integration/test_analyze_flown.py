@@ -20,7 +20,7 @@ from quadtune.render.analyze import result_to_json
 
 REPO = Path(__file__).resolve().parents[2]
 CIRCLE = REPO / "configs" / "thesis_circle.yaml"
-README = (REPO / "README.md").read_text(encoding="utf-8")
+ANALYZE_PAGE = (REPO / "docs" / "commands" / "analyze.md").read_text(encoding="utf-8")
 runner = CliRunner()
 
 
@@ -136,8 +136,8 @@ def test_real_logs_keep_take_off_and_return_out_of_the_headline(ulog_samples) ->
     assert cfg["headline"] is not None
 
 
-def test_every_new_json_key_is_defined_in_the_readme(px4_circle_doc) -> None:
-    section = README.split("## `quadtune analyze`", 1)[1].split("\n## ", 1)[0]
+def test_every_new_json_key_is_defined_on_the_analyze_page(px4_circle_doc) -> None:
+    section = ANALYZE_PAGE
     doc = px4_circle_doc
     keys = set(doc) | set(doc["steady"]) | set(doc["laps"][0]) | set(doc["guarantee"])
     keys |= set(doc["tracking_interval"]) | set(doc["direction"]) | set(doc["headline"])

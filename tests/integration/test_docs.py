@@ -1,4 +1,8 @@
-"""The public face: every command has help and is documented; every metric key is defined."""
+"""The public face: every command has help and a docs page; every metric and JSON key is defined.
+
+The manual is the mkdocs site in docs/ (``mkdocs build --strict`` is a step of .ci/run); the
+README is its front door. The CLI reference and the JSON schemas are generated, and checked in.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +16,29 @@ from typer.testing import CliRunner
 from quadtune.cli import app
 
 ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 runner = CliRunner()
+
+
+def _doc(page: str) -> str:
+    return (DOCS / page).read_text(encoding="utf-8")
+
+
+def _section(page: str, heading: str) -> str:
+    """One ``## heading`` section of a docs page, up to the next ``## ``."""
+    return _doc(page).split(f"\n## {heading}", 1)[1].split("\n## ", 1)[0]
+
+
+def _tool(name: str):  # type: ignore[no-untyped-def]
+    """A script of tools/ as a module (tools/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def _commands() -> list[str]:
@@ -32,11 +57,55 @@ def test_the_command_list_comes_from_the_app() -> None:
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_every_command_has_help_and_a_readme_section(command: str) -> None:
+def test_every_command_has_help_a_docs_page_and_a_readme_link(command: str) -> None:
     res = runner.invoke(app, [command, "--help"])
     assert res.exit_code == 0
     assert len(res.output.strip()) > 100
-    assert f"quadtune {command}" in README
+    page = DOCS / "commands" / f"{command}.md"
+    assert _doc(f"commands/{command}.md").startswith(f"# `quadtune {command}`"), page
+    assert f"[`quadtune {command}`](docs/commands/{command}.md)" in README
+    assert f"commands/{command}.md" in (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
+
+
+def test_the_readme_is_a_front_door_of_at_most_250_lines() -> None:
+    assert len(README.splitlines()) <= 250
+
+
+def test_the_cli_reference_is_generated_from_the_app() -> None:
+    gen = _tool("gen_cli_reference")
+    page = DOCS / "reference" / "cli.md"
+    assert page.read_text(encoding="utf-8") == gen.render(), (
+        "docs/reference/cli.md is stale: run python tools/gen_cli_reference.py"
+    )
+    for command in COMMANDS:
+        assert f"## `quadtune {command}`" in gen.render()
+
+
+def test_the_json_schemas_are_generated_from_the_result_dataclasses() -> None:
+    gen = _tool("gen_schemas")
+    files = gen.render_all()
+    checked_in = {p.name: p.read_text(encoding="utf-8") for p in (DOCS / "schemas").glob("*.json")}
+    assert checked_in == files, "docs/schemas is stale: run python tools/gen_schemas.py"
+    for name, text in files.items():
+        doc = json.loads(text)
+        assert doc["$schema"].startswith("https://json-schema.org/") and doc["properties"], name
+        assert f"(../schemas/{name})" in _doc("reference/schemas.md"), name
+
+
+def test_the_architecture_page_follows_the_package_tree() -> None:
+    """Every package and top-level module is named on the page; every path named exists."""
+    page = _doc("architecture.md")
+    pkg = ROOT / "quadtune"
+    units = [f"quadtune/{p.name}/" for p in pkg.iterdir() if (p / "__init__.py").is_file()]
+    units += [f"quadtune/{p.name}" for p in pkg.glob("*.py") if p.name != "__init__.py"]
+    assert [u for u in units if f"`{u}`" not in page] == []
+    named = re.findall(r"`(quadtune/[\w/.]+)`", page) + re.findall(r"`(tests/[\w/.]+)`", page)
+    assert named and [n for n in named if not (ROOT / n).exists()] == []
+    layers = re.findall(r"`(quadtune\.\w+)`", page)
+    pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    layer_contract = pyproject.split("[[tool.importlinter.contracts]]")[1]
+    in_contract = set(re.findall(r"quadtune\.\w+", layer_contract))
+    assert in_contract and in_contract <= set(layers)
 
 
 def test_readme_quick_start_makes_a_venv_then_two_commands_and_ci_runs_the_last() -> None:
@@ -64,7 +133,7 @@ def test_files_the_readme_examples_leave_behind_are_ignored(tmp_path) -> None:
     assert sorted(out.stdout.split()) == sorted(names)
 
 
-def test_every_metrics_json_key_is_defined_in_the_readme(tmp_path) -> None:
+def test_every_metrics_json_key_is_defined_on_the_simulate_page(tmp_path) -> None:
     res = runner.invoke(
         app,
         [
@@ -80,17 +149,17 @@ def test_every_metrics_json_key_is_defined_in_the_readme(tmp_path) -> None:
     )
     assert res.exit_code == 0, res.output
     metrics = json.loads(res.stdout)
-    metrics_section = README.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    metrics_section = _section("commands/simulate.md", "Metrics")
     undocumented = [k for k in metrics if f"`{k}" not in metrics_section]
     assert undocumented == []
 
 
-def test_every_config_section_and_key_is_in_the_readme() -> None:
+def test_every_config_section_and_key_is_on_the_configuration_page() -> None:
     import dataclasses
 
     from quadtune.core.params import Scenario
 
-    config_section = README.split("## Configuration", 1)[1].split("\n## ", 1)[0]
+    config_section = _doc("concepts/configuration.md")
     missing = []
     for f in dataclasses.fields(Scenario):
         section = getattr(Scenario(), f.name)
@@ -102,11 +171,11 @@ def test_every_config_section_and_key_is_in_the_readme() -> None:
     assert missing == []
 
 
-def test_every_design_json_key_is_defined_in_the_readme() -> None:
+def test_every_design_json_key_is_defined_on_the_design_page() -> None:
     res = runner.invoke(app, ["design", str(ROOT / "configs" / "thesis_circle.yaml"), "--json"])
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
-    section = README.split("## `quadtune design`", 1)[1].split("\n## ", 1)[0]
+    section = _doc("commands/design.md")
     keys = set(doc) | set(doc["predicted"]) | set(doc["regions"][0]) | set(doc["controller"])
     keys |= set(doc["regions"][0]["budgets"]) | set(doc["regions"][0]["budgets"]["tilt"])
     keys |= set(doc["pole_limits_1_s"])
@@ -118,7 +187,8 @@ def test_control_law_references_point_at_existing_sections() -> None:
     doc = (ROOT / "docs" / "control-law.md").read_text(encoding="utf-8")
     sections = {int(n) for n in re.findall(r"^## (\d+)\. ", doc, flags=re.M)}
     assert sections == set(range(1, 10))
-    texts = [README] + [p.read_text(encoding="utf-8") for p in (ROOT / "quadtune").rglob("*.py")]
+    texts = [README] + [p.read_text(encoding="utf-8") for p in DOCS.rglob("*.md")]
+    texts += [p.read_text(encoding="utf-8") for p in (ROOT / "quadtune").rglob("*.py")]
     refs = {int(n) for t in texts for n in re.findall(r"control-law\.md section (\d+)", t)}
     assert refs and refs <= sections
     assert not any("design section" in t for t in texts)

@@ -191,8 +191,8 @@ def test_help_names_every_option():
 def test_every_json_key_is_documented(trim_hover_log, tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("{}\n")
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
-    docs = readme.split("## `quadtune trim`", 1)[1].split("\n## ", 1)[0]
+    page = Path(__file__).resolve().parents[2] / "docs" / "commands" / "trim.md"
+    docs = page.read_text(encoding="utf-8")
     for method in ("A", "B"):
         doc = json.loads(
             trim(trim_hover_log(), "--config", cfg, "--method", method, "--json").stdout
