@@ -48,6 +48,7 @@ nav:
   - Reference:
       - CLI reference: reference/cli.md
       - JSON schemas: reference/schemas.md
+      - Modules: reference/modules.md
   - Benchmarks: benchmarks.md
   - Tests: testing.md
   - Architecture: architecture.md

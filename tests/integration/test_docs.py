@@ -92,6 +92,13 @@ def test_the_json_schemas_are_generated_from_the_result_dataclasses() -> None:
         assert f"(../schemas/{name})" in _doc("reference/schemas.md"), name
 
 
+def test_the_module_index_is_generated_from_the_tree_and_the_contracts() -> None:
+    gen = _tool("gen_module_index")
+    assert _doc("reference/modules.md") == gen.render(), (
+        "docs/reference/modules.md is stale: run python tools/gen_module_index.py"
+    )
+
+
 def test_the_architecture_page_follows_the_package_tree() -> None:
     """Every package and top-level module is named on the page; every path named exists."""
     page = _doc("architecture.md")
