@@ -88,8 +88,8 @@ def test_every_fly_json_key_is_on_the_fly_page() -> None:
     from helpers.fake_px4 import FakeOffboardLink, FakePX4
 
     from quadtune.commands.fly import run_flight
-    from quadtune.offboard.flight import Flight, FlyOptions
     from quadtune.config import load_config
+    from quadtune.offboard.flight import Flight, FlyOptions
     from quadtune.render.fly import fly_json
 
     s = load_config(ROOT / "configs" / "thesis_circle.yaml")
