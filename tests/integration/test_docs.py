@@ -108,10 +108,10 @@ def test_the_architecture_page_follows_the_package_tree() -> None:
     assert [u for u in units if f"`{u}`" not in page] == []
     named = re.findall(r"`(quadtune/[\w/.]+)`", page) + re.findall(r"`(tests/[\w/.]+)`", page)
     assert named and [n for n in named if not (ROOT / n).exists()] == []
-    layers = re.findall(r"`(quadtune\.\w+)`", page)
+    layers = re.findall(r"`(quadtune(?:\.\w+)+)`", page)
     pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     layer_contract = pyproject.split("[[tool.importlinter.contracts]]")[1]
-    in_contract = set(re.findall(r"quadtune\.\w+", layer_contract))
+    in_contract = set(re.findall(r"quadtune(?:\.\w+)+", layer_contract))
     assert in_contract and in_contract <= set(layers)
 
 
