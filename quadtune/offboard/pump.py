@@ -113,7 +113,7 @@ class LinkPump:
             # a bad sample while engaged stops the flight, so nothing is forgiven there
             if not msg.valid and self.estimate_ok:
                 self.estimate_detail = f"ESTIMATOR_STATUS flags {msg.flags:#x}"
-            self.estimate_ok = msg.valid or (self.engaged and not self.estimate_ok)
+            self.estimate_ok = msg.valid and (self.estimate_ok or not self.engaged)
             self.accuracy_m = (msg.pos_horiz_accuracy_m, msg.pos_vert_accuracy_m)
         elif isinstance(msg, ob.CommandAck):
             self.acks[msg.command] = msg.result

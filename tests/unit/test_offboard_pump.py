@@ -56,6 +56,11 @@ def test_a_bad_estimator_status_is_forgiven_on_the_ground_and_counts_once_engage
     p.engaged = True
     v.estimate_bad_at_s = v.t
     assert p.wait(0.5, lambda: not p.estimate_ok)
+    p.wait(0.5)  # more bad samples while engaged: still bad
+    assert not p.estimate_ok
+    v.estimate_bad_at_s = None
+    p.wait(0.5)  # and a good one afterwards forgives nothing while engaged
+    assert not p.estimate_ok
 
 
 def test_acks_and_parameter_values_are_kept_and_hooks_run_after_each_message() -> None:
