@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from quadtune.core.errors import LinkError
-from quadtune.mavlink import px4_modes as pm
 from quadtune.mavlink.link import ParamValue, _raw_param_value
+from quadtune.px4 import modes as pm
 
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
 MAV_TYPE_ONBOARD_CONTROLLER = 18
@@ -48,7 +48,7 @@ MSG_ODOMETRY = 331
 MSG_CURRENT_MODE = 436  # PX4 sends it when vehicle_status changes; its HEARTBEAT is fixed at 1 Hz
 MAV_FRAME_BODY_FRD = 12
 
-# PX4 custom modes (quadtune.mavlink.px4_modes): (main << 16) | (sub << 24)
+# PX4 custom modes (quadtune.px4.modes): (main << 16) | (sub << 24)
 PX4_MAIN_POSCTL = pm.MAIN_POSCTL
 PX4_MAIN_AUTO = pm.MAIN_AUTO
 PX4_MAIN_OFFBOARD = pm.MAIN_OFFBOARD

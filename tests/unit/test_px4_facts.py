@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from quadtune.core.params import Px4
-from quadtune.mavlink import parammap, px4_modes
+from quadtune.mavlink import parammap
 from quadtune.mavlink.params import REAL32
 from quadtune.px4 import modes, nav_state, param_meta, rules, sih
 from quadtune.ulog import px4_msgs
@@ -16,8 +16,6 @@ from quadtune.ulog import px4_msgs
 def test_old_import_names_are_the_new_ones():
     assert px4_msgs.NAV_STATE_NAMES is nav_state.NAV_STATE_NAMES
     assert px4_msgs.ARMING_STATE_ARMED == nav_state.ARMING_STATE_ARMED
-    assert px4_modes.custom_mode is modes.custom_mode
-    assert px4_modes.NAV_STATE_BY_MODE is modes.NAV_STATE_BY_MODE
 
 
 def test_mode_numbers_are_pymavlinks():

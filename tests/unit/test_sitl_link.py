@@ -6,8 +6,8 @@ import math
 
 from pymavlink.dialects.v20 import common
 
-from quadtune.mavlink import px4_modes
 from quadtune.mavlink import sitl_link as sl
+from quadtune.px4 import modes as px4_modes
 
 
 class _Sink:
