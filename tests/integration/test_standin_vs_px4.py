@@ -8,10 +8,11 @@ reads OFFBOARD again). Compared:
 - the sequence of (mode, armed) in HEARTBEAT and every COMMAND_ACK (PX4 acks DO_SET_MODE
   twice): must be equal;
 - estimate minus truth while armed (LOCAL_POSITION_NED against HIL_STATE_QUATERNION on the
-  truth port, frames aligned on the ground): horizontal RMS, its wander and the horizontal
-  velocity error's RMS within a factor 1.5; the vertical ones within a factor 2 (PX4's own
-  vertical RMS varies 0.068-0.156 m between flights, a factor 2.3, more on a loaded machine;
-  the stand-in's, about 0.09 m, sits in the middle);
+  truth port, frames aligned on the ground): the horizontal wander and the horizontal
+  velocity error's RMS within a factor 1.5, the horizontal total (mostly the take-off offset,
+  random per flight) of each within PX4's measured spread; the vertical ones within a
+  factor 2 (PX4's own vertical RMS varies 0.068-0.156 m between flights, a factor 2.3, more
+  on a loaded machine; the stand-in's, about 0.09 m, sits in the middle);
 - both ULogs hold ``vehicle_local_position_groundtruth`` beside the estimate.
 With ``run-sih --stock`` against ``sitl --setup stock``, HOLD is granted in flight: the mode
 sequences and acks must be equal too (the stock EKF2's baro drift is not modelled, so its
@@ -31,6 +32,10 @@ from helpers.scripted_flight import ScriptedFlight, error_stats, fly_script
 pytestmark = [pytest.mark.px4, pytest.mark.slow]
 FACTOR = 1.5
 FACTOR_VERTICAL = 2.0
+#: The horizontal RMS of estimate - truth while armed is mostly the offset the estimate jumps to
+#: at take-off, which PX4 draws anew on each flight (0.085-0.255 m measured over flights): one
+#: PX4 flight against one stand-in flight is compared by that spread, not by a factor.
+TAKEOFF_SPREAD_M = (0.05, 0.30)
 
 
 def fly_stand_in(tmp_path, *args: str):
@@ -73,13 +78,16 @@ def test_the_same_flight_on_px4_and_the_stand_in(px4_sitl, tmp_path):
     shown = {k: (round(r[k], 3), round(s[k], 3)) for k in r}
     print("estimate - truth (PX4, stand-in):", shown)
     for key, factor in (
-        ("horiz_total_rms_m", FACTOR),
         ("horiz_rms_m", FACTOR),
-        ("vert_total_rms_m", FACTOR_VERTICAL),
         ("vel_horiz_rms_m_s", FACTOR),
+        ("vert_total_rms_m", FACTOR_VERTICAL),
         ("vel_vert_rms_m_s", FACTOR_VERTICAL),
     ):
         assert 1 / factor <= s[key] / r[key] <= factor, f"{key} (PX4, stand-in): {shown}"
+    # the total horizontal error is mostly the take-off offset, drawn anew on each flight
+    lo, hi = TAKEOFF_SPREAD_M
+    for name, stats in (("PX4", r), ("stand-in", s)):
+        assert lo <= stats["horiz_total_rms_m"] <= hi, f"{name} horiz_total_rms_m: {shown}"
 
     for log in (px4.flight_logs()[-1], ulogs[-1]):
         assert {"vehicle_local_position", "vehicle_local_position_groundtruth"} <= topics(log)
