@@ -16,6 +16,11 @@ and what :class:`OffboardLaw` adds around :class:`~quadtune.core.position.Positi
   thrust is a constant vertical force, which integral action on ``Z`` (``ki_z``) cancels; the
   in-flight estimate is ``hover_thrust * (1 + a_int_up / g)``.
 - **Cross-track bias.** Integral action on ``F`` (``ki_f``) removes what prediction leaves.
+- **Velocity.** An estimator's velocity need not be the derivative of its own position: on PX4
+  SIH, EKF2's velocity is 0.05-0.1 m/s off the slope of its position between 0.05 and 0.5 Hz,
+  and the law's damping turns that into a position error. With ``velocity_blend_s`` > 0 the law
+  flies a complementary blend (:class:`VelocityBlend`): the position's slope below ``1 / (2 pi
+  velocity_blend_s)`` Hz, the estimator's velocity above.
 - **Yaw** is held at the heading the vehicle has when the law engages.
 
 Integrals stop while a limit is active (anti-windup) and each acceleration term is bounded.
@@ -222,6 +227,40 @@ class OffboardCommand(NamedTuple):
     accel_int_ned_m_s2: Vec3  # integral and feed-forward terms added to the command
 
 
+class VelocityBlend:
+    """Complementary velocity (NED, m/s): the estimate's velocity plus a correction ``b``
+    low-passed with time constant ``tau_s`` towards the slope of the estimate's position,
+    ``b += dt / (tau_s + dt) (dp/dt - v - b)``. At low frequency the result is ``dp/dt``, at
+    high frequency ``v``; ``tau_s = 0`` returns ``v`` unchanged. A sample no later than the last
+    one (a repeat) leaves ``b`` as it is."""
+
+    def __init__(self, tau_s: float) -> None:
+        self.tau_s = tau_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev: tuple[float, Vec3] | None = None
+        self.correction_m_s: Vec3 = (0.0, 0.0, 0.0)
+
+    def __call__(self, t_s: float, pos_ned_m: Vec3, vel_ned_m_s: Vec3) -> Vec3:
+        if self.tau_s <= 0.0:
+            return vel_ned_m_s
+        prev = self._prev
+        if prev is None or t_s > prev[0]:
+            self._prev = (t_s, pos_ned_m)
+        if prev is not None and t_s > prev[0]:
+            dt = t_s - prev[0]
+            k = dt / (self.tau_s + dt)
+            self.correction_m_s = tuple(  # type: ignore[assignment]
+                b + k * ((p - p0) / dt - v - b)
+                for b, p, p0, v in zip(
+                    self.correction_m_s, pos_ned_m, prev[1], vel_ned_m_s, strict=True
+                )
+            )
+        b = self.correction_m_s
+        return (vel_ned_m_s[0] + b[0], vel_ned_m_s[1] + b[1], vel_ned_m_s[2] + b[2])
+
+
 class OffboardLaw:
     """The position law with prediction, drag feed-forward and integral action (see module)."""
 
@@ -238,6 +277,7 @@ class OffboardLaw:
         self.limit_stop_s = s.offboard.limit_stop_s
         self.lag_s = s.offboard.lag_s if s.offboard.lag_s is not None else (lag_s or 0.0)
         self._since: dict[str, float | None] = {"tilt": None, "thrust": None}
+        self.velocity = VelocityBlend(s.offboard.velocity_blend_s)
         self.reset()
 
     def reset(self) -> None:
@@ -251,6 +291,7 @@ class OffboardLaw:
         self._last_t: float | None = None
         self._tilt_prev: tuple[float, float] | None = None
         self._tilt_rate = (0.0, 0.0)
+        self.velocity.reset()
 
     def engage(self, yaw_rad: float) -> None:
         """Hold ``yaw_rad`` (the heading at engagement) and start the integrals from zero."""
@@ -285,6 +326,7 @@ class OffboardLaw:
         """The setpoint for a position sample at ``t_s`` (s, any monotonic clock)."""
         dt = 0.0 if self._last_t is None else min(max(t_s - self._last_t, 0.0), 0.1)
         self._last_t = t_s
+        vel_ned_m_s = self.velocity(t_s, pos_ned_m, vel_ned_m_s)
         pc = self.position
         x, y, _ = pos_ned_m
         omega = turn_rate_rad_s(self.curve, pc.sigma, x, y, vel_ned_m_s[0], vel_ned_m_s[1])
