@@ -38,6 +38,8 @@ offboard:
   lead_s: 0.2
   ki_f: 0.5
   drag_coeff_n_s_m: 1.0         # SIH_KDV: fed forward
+  attitude_time_constant_s: 0.170  # PX4's tilt response (identify, tests/data/px4_sih/
+  attitude_dead_time_s: 0.087       # sih_excite_short.ulg: roll and pitch means)
   velocity_blend_s: 0.5         # EKF2's velocity is 0.05-0.1 m/s off its position's slope below
                                 # 0.5 Hz: the law flies the slope below 0.3 Hz (0.076 -> 0.033 m
                                 # estimate RMS at 0.3 m/s)

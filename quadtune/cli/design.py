@@ -42,6 +42,20 @@ def design(
         bool,
         typer.Option("--optimize", help="Refine the poles over short simulated flights (scipy)."),
     ] = False,
+    offboard: Annotated[
+        bool,
+        typer.Option(
+            "--offboard",
+            help="Design for fly through PX4: the path loop's phase margin through PX4's attitude "
+            "loop and the estimate's floor (also when offboard.attitude_time_constant_s is set).",
+        ),
+    ] = False,
+    estimator: Annotated[
+        str,
+        typer.Option(
+            help="The floor's estimate error: ekf2 (PX4 SIH's, as the stand-in flies it) or ideal."
+        ),
+    ] = "ekf2",
     set_: SetOpt = None,
 ) -> None:
     """Gains and limits from a settle time and a speed; the speed envelope of the curve.
@@ -59,6 +73,8 @@ def design(
         verify=verify,
         optimize=optimize,
         write_path=write,
+        offboard=offboard,
+        estimator=estimator,
     )
     result = run_design(config, tuple(set_ or ()), opts, before_compile=warm_engine)
     if json_out:

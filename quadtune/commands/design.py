@@ -20,6 +20,7 @@ import numpy as np
 from quadtune.config import load_config
 from quadtune.configedit import WriteSummary, write_values
 from quadtune.core import design as D
+from quadtune.core import offboard_loop as OL
 from quadtune.core import transient
 from quadtune.core.errors import ConfigError
 from quadtune.core.params import Gains, Scenario
@@ -42,6 +43,8 @@ class DesignOptions:
     optimize_evaluations: int = 16  # simulated flights the refinement may spend
     write_path: Path | None = None
     rules: D.DesignRules = D.DesignRules()
+    offboard: bool = False  # design for fly (also when offboard.attitude_time_constant_s is set)
+    estimator: str = "ekf2"  # the estimator error model of the floor (sim/px4/estimator.MODELS)
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,32 @@ class DesignResult:
     verify: dict[str, Any] | None = None
     optimize: dict[str, Any] | None = None
     written: WriteSummary | None = None
+    offboard: OffboardDesign | None = None
+
+
+@dataclass(frozen=True)
+class OffboardDesign:
+    """The path loop as fly flies it through PX4 (:mod:`quadtune.core.offboard_loop`): the
+    inner loop and fly's compensation it was designed with, its margins at the chosen pole and
+    at the config's own ``gains.k_f``, and the estimate's floor there."""
+
+    inner: OL.InnerLoop
+    inner_source: str
+    compensation: OL.Compensation
+    fastest_pole_1_s: float  # the fastest double pole with rules.phase_margin_deg
+    margins: OL.Margins  # at the designed pole
+    config_pole_1_s: float  # the config's k_f (as flown)
+    config_margins: OL.Margins
+    estimator: str
+    estimate_floor_m: float  # at the designed pole (RMS across the path, by the estimate)
+    config_estimate_floor_m: float
+    law_error_m: float  # the law's own steady error at v_ref (the tracking budget's lag part)
+    estimator_offset_m: float  # the estimator's offset from the truth, which the truth adds
+
+    @property
+    def floor_set_by(self) -> str:
+        """``estimate`` when the estimator's error is larger than the law's own, else ``law``."""
+        return "estimate" if self.estimate_floor_m > self.law_error_m else "law"
 
 
 def settle_pole(settle_time_s: float, fraction: float) -> float:
@@ -183,19 +212,28 @@ def design_scenario(config: Path, overrides: Sequence[str], opts: DesignOptions)
 
 
 def _poles(
-    scenario: Scenario, opts: DesignOptions
+    scenario: Scenario, opts: DesignOptions, p_pos_offboard: float | None = None
 ) -> tuple[float, float, float, float, str | None]:
-    """(attitude pole, position pole, settle time, min settle time, refusal or None)."""
+    """(attitude pole, position pole, settle time, min settle time, refusal or None).
+
+    Flown through PX4 (``p_pos_offboard``), the position pole is bounded by the path loop's
+    phase margin through PX4's attitude loop instead of the time-scale separation."""
     rules = opts.rules
     _, p_att = D.pole_limits(scenario, rules).binding()
-    p_pos_max = p_att / rules.separation
+    p_pos_max = p_att / rules.separation if p_pos_offboard is None else p_pos_offboard
     x = settle_pole(1.0, rules.settle_fraction)  # p t is what the closed form fixes
+    if not p_pos_max > 0.0:
+        return p_att, 0.0, math.inf, math.inf, (
+            f"no position pole keeps a {rules.phase_margin_deg:g} deg phase margin through "
+            "PX4's attitude loop with fly's lead and prediction (offboard.*)"
+        )
     min_settle = x / p_pos_max
     settle = min_settle if opts.settle_time_s is None else opts.settle_time_s
     refusal = None
     if settle < min_settle * (1 - 1e-9):
         refusal = (
-            f"--settle-time {settle:g} s is faster than the time-scale separation allows: "
+            f"--settle-time {settle:g} s is faster than the "
+            f"{'time-scale separation' if p_pos_offboard is None else 'phase margin'} allows: "
             f"the smallest feasible settle time is {min_settle:.3f} s"
         )
     p_pos = min(x / settle, p_pos_max)
@@ -274,6 +312,7 @@ def run_design(
     first simulates (the CLI's "compiling" note).
     """
     config = scenario_path(Path(config))
+    _check_estimator(opts.estimator)
     if opts.write_path is not None:
         _check_write_path(opts.write_path)
     scenario = design_scenario(config, overrides, opts)
@@ -284,7 +323,9 @@ def run_design(
         )
     if before_compile is not None and (opts.verify or opts.optimize):
         before_compile()
-    p_att, p_pos, settle, min_settle, refusal = _poles(scenario, opts)
+    off = _offboard_inputs(scenario, opts)
+    p_off = None if off is None else OL.fastest_pole(*off[:2], opts.rules.phase_margin_deg, 50.0)
+    p_att, p_pos, settle, min_settle, refusal = _poles(scenario, opts, p_off)
     gains, ctx, regions, v_max, binding = _assess(config, scenario, opts, p_att, p_pos)
     optimized = None
     if opts.optimize and refusal is None and _refusal(regions) is None:
@@ -316,8 +357,64 @@ def run_design(
         torque_noise_std_nm=D.torque_noise_std_nm(scenario, gains),
         predicted=_predicted(ctx, gains, regions, settle),
         optimize=optimized,
+        offboard=None if off is None else _offboard(off, opts, p_pos, scenario, regions),
     )
     return _finish(result, config, overrides, opts)
+
+
+def _check_estimator(name: str) -> None:
+    from quadtune.sim.px4.estimator import MODELS
+
+    if name not in MODELS:
+        raise ConfigError(f"--estimator {name!r}: expected one of {', '.join(MODELS)}")
+
+
+def _offboard_inputs(
+    scenario: Scenario, opts: DesignOptions
+) -> tuple[OL.InnerLoop, OL.Compensation, str] | None:
+    """PX4's attitude loop and fly's compensation, when the design is for fly (else None)."""
+    o = scenario.offboard
+    if not opts.offboard and o.attitude_time_constant_s is None:
+        return None
+    px4 = scenario.sitl.px4
+    if o.attitude_time_constant_s is not None:
+        tau, source = o.attitude_time_constant_s, "offboard.attitude_time_constant_s"
+    else:
+        tau = 2.0 / (px4.MC_ROLL_P + px4.MC_PITCH_P)
+        source = "1 / MC_ROLL_P, MC_PITCH_P of sitl.px4"
+    inner = OL.InnerLoop(tau, o.attitude_dead_time_s + D.position_delay_s(scenario))
+    lag = o.lag_s if o.lag_s is not None else tau  # fly's own default: 1 / MC_ROLL_P
+    comp = OL.Compensation(o.lead_s, o.lead_filter_s, lag, o.ki_f, o.velocity_blend_s)
+    return inner, comp, source
+
+
+def _offboard(
+    off: tuple[OL.InnerLoop, OL.Compensation, str],
+    opts: DesignOptions,
+    p_pos: float,
+    scenario: Scenario,
+    regions: tuple[RegionEnvelope, ...],
+) -> OffboardDesign:
+    from quadtune.sim.px4.estimator import MODELS
+
+    inner, comp, source = off
+    m = MODELS[opts.estimator]
+    err = OL.EstimatorError(m.horiz_wander_m, m.wander_tau_s, m.vel_wander_m_s, m.vel_tau_s)
+    p_cfg = scenario.gains.k_f
+    return OffboardDesign(
+        inner=inner,
+        inner_source=source,
+        compensation=comp,
+        fastest_pole_1_s=OL.fastest_pole(inner, comp, opts.rules.phase_margin_deg, 50.0),
+        margins=OL.margins(p_pos, inner, comp),
+        config_pole_1_s=p_cfg,
+        config_margins=OL.margins(p_cfg, inner, comp),
+        estimator=opts.estimator,
+        estimate_floor_m=OL.estimate_floor_m(p_pos, inner, comp, err),
+        config_estimate_floor_m=OL.estimate_floor_m(p_cfg, inner, comp, err),
+        law_error_m=max(r.budgets["tracking"].value for r in regions),
+        estimator_offset_m=m.takeoff_offset_m,
+    )
 
 
 def _finish(

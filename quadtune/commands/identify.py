@@ -36,7 +36,7 @@ import numpy as np
 from quadtune.configedit import WriteSummary, check_config_writable, write_values
 from quadtune.core.errors import ConfigError, LogError, QuadtuneError
 from quadtune.core.frames import dcm_from_quat, euler_from_quat
-from quadtune.core.params import Scenario
+from quadtune.core.params import Offboard, Scenario
 from quadtune.estimate import drag as est_drag
 from quadtune.estimate import lag as est_lag
 from quadtune.estimate import step_response as est_step
@@ -606,6 +606,9 @@ def _all_null(
 #: The config keys ``--write`` may set (:func:`model_values`).
 WRITE_KEYS = (
     "trim.hover_thrust",
+    "offboard.attitude_time_constant_s",
+    "offboard.attitude_dead_time_s",
+    "offboard.lead_s",
     "offboard.lag_s",
     "offboard.drag_coeff_n_s_m",
     "disturbances.wind.drag_coeff_n_s_m",
@@ -614,27 +617,48 @@ WRITE_KEYS = (
     "sitl.px4.MC_PITCH_P",
     "sitl.px4.MC_YAW_P",
 )
-DECIMALS = {"trim.hover_thrust": 4, "offboard.lag_s": 4, "vehicle.motor_time_constant_s": 4}
+DECIMALS = {
+    "trim.hover_thrust": 4,
+    "offboard.attitude_time_constant_s": 4,
+    "offboard.attitude_dead_time_s": 4,
+    "offboard.lead_s": 4,
+    "offboard.lag_s": 4,
+    "vehicle.motor_time_constant_s": 4,
+}
 #: PX4's attitude gains: the stand-in (``sitl.px4``) flies the log's own values, so its
 #: attitude loop has the lag the vehicle showed.
 ATTITUDE_GAINS = ("MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P")
 
 
-def model_values(result: IdentifyResult) -> dict[str, float]:
+def model_values(
+    result: IdentifyResult, lead_filter_s: float = Offboard().lead_filter_s
+) -> dict[str, float]:
     """The config values the result gives (a key is absent when its estimate is None).
 
-    ``offboard.lag_s`` is the roll and pitch lags' mean (the law predicts the horizontal
-    motion, which the tilt axes make); the drag goes to both the vehicle's drag (the simulator
-    and ``sitl`` fly it) and ``fly``'s feed-forward; with a lag, the log's own attitude gains
-    (``MC_ROLL_P``, ``MC_PITCH_P``, ``MC_YAW_P``) go to ``sitl.px4``, the stand-in's inner loop.
+    The tilt axes (roll and pitch, which make the horizontal motion the law predicts) give
+    PX4's attitude response as the means of their fitted time constant ``T`` and dead time
+    ``d`` (``offboard.attitude_time_constant_s``, ``attitude_dead_time_s``: design's model of
+    the inner loop), and fly's compensation of it: the tilt lead cancels the first-order part,
+    ``lead_s = T - lead_filter_s`` (the lead's derivative low-pass adds ``lead_filter_s`` back),
+    and the state is predicted over what the lead cannot cancel, ``lag_s = d + lead_filter_s``;
+    the two add up to the identified lag ``T + d``, counted once. The drag goes to both the
+    vehicle's drag (the simulator and ``sitl`` fly it) and ``fly``'s feed-forward; with a lag,
+    the log's own attitude gains (``MC_ROLL_P``, ``MC_PITCH_P``, ``MC_YAW_P``) go to
+    ``sitl.px4``, the stand-in's inner loop.
     """
     out: dict[str, float] = {}
     if result.hover_thrust.value is not None:
         out["trim.hover_thrust"] = result.hover_thrust.value
-    tilt = [result.attitude_lag[a].value for a in ("roll", "pitch")]
-    known = [v for v in tilt if v is not None]
+    tilt = [result.attitude_lag[a] for a in ("roll", "pitch")]
+    known = [e for e in tilt if e.value is not None]
     if known:
-        out["offboard.lag_s"] = float(np.mean(known))
+        tau = float(np.mean([e.detail["time_constant_s"] for e in known]))
+        dead = float(np.mean([e.detail["dead_time_s"] for e in known]))
+        lead = max(tau - lead_filter_s, 0.0)
+        out["offboard.attitude_time_constant_s"] = tau
+        out["offboard.attitude_dead_time_s"] = dead
+        out["offboard.lead_s"] = lead
+        out["offboard.lag_s"] = tau + dead - lead
     if result.drag.value is not None:
         out["offboard.drag_coeff_n_s_m"] = result.drag.value
         out["disturbances.wind.drag_coeff_n_s_m"] = result.drag.value
@@ -657,8 +681,11 @@ def provenance(result: IdentifyResult) -> str:
 def store_model(
     result: IdentifyResult, write_path: Path | str, *, force: bool = False
 ) -> IdentifyResult:
-    """Write :func:`model_values` into ``write_path`` (backup, comments kept), each commented."""
-    values = model_values(result)
+    """Write :func:`model_values` into ``write_path`` (backup, comments kept), each commented;
+    the lead/prediction split uses that config's own ``offboard.lead_filter_s``."""
+    from quadtune.config import load_config
+
+    values = model_values(result, load_config(Path(write_path)).offboard.lead_filter_s)
     if not values:
         raise LogError(f"{result.log_path}: nothing identified, nothing to --write")
     summary = write_values(

@@ -6,9 +6,11 @@ The design rules (every factor is a field of :class:`DesignRules`):
   ``alpha = k`` closed form) are as fast as the hardware allows: ``p_att <= 1 / (motor_factor
   tau_motor)`` and ``p_att <= control_rate / rate_factor`` (also the attitude sensor's rate).
   The position loop is slower by ``separation``: its poles ``p_pos <= p_att / separation``.
-  With ``offboard.lag_s`` set (the vehicle's own attitude loop, e.g. identified from its log
-  by ``quadtune identify``) that inner loop bounds the attitude pole too: ``p_att <= 1 /
-  lag_s``, so the position loop stays ``separation`` times slower than the real inner loop.
+  With PX4's attitude response known (``offboard.attitude_time_constant_s`` plus
+  ``attitude_dead_time_s``, identified from its log by ``quadtune identify``; else
+  ``offboard.lag_s`` when set) that inner loop bounds the attitude pole too: ``p_att <= 1 /
+  lag``. Flown through PX4 (``quadtune fly``), the position pole is bounded instead by the path
+  loop's phase margin through that loop (:mod:`quadtune.core.offboard_loop`, the caller).
 - **Position and speed gains from a settle time S.** ``k_f = alpha_f = k_z = alpha_z = x / S``
   where ``(1 + x) e^{-x} = settle_fraction`` (the ``alpha = k`` closed form from rest, solved by
   the caller), and ``alpha_v = ln(1 / settle_fraction) / S``.
@@ -60,6 +62,7 @@ class DesignRules:
     torque_margin: float = 0.5  # half the motor headroom for the references and noise
     noise_sigmas: float = 3.0
     tolerance_m: float = 0.02  # predicted steady cross-track error allowed (m)
+    phase_margin_deg: float = 30.0  # flown through PX4: the path loop keeps this phase margin
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ class PoleLimits:
     motors_1_s: float
     control_rate_1_s: float
     attitude_sensor_1_s: float
-    inner_loop_1_s: float = math.inf  # 1 / offboard.lag_s (inf without one)
+    inner_loop_1_s: float = math.inf  # 1 / PX4's attitude lag (inf without one)
 
     def binding(self) -> tuple[str, float]:
         """(name, value) of the smallest bound."""
@@ -85,7 +88,7 @@ class PoleLimits:
 
 def pole_limits(scenario: Scenario, rules: DesignRules) -> PoleLimits:
     """Attitude pole bounds from the motor time constant, control rate, attitude sensor and
-    the inner loop's lag (``offboard.lag_s``, when set)."""
+    the inner loop's lag (PX4's identified attitude response, else ``offboard.lag_s``)."""
     tau = scenario.vehicle.motor_time_constant_s
     motors = 1.0 / (rules.motor_factor * tau) if tau > 0 else math.inf
     control = scenario.simulation.control_rate_hz / rules.rate_factor
@@ -93,7 +96,10 @@ def pole_limits(scenario: Scenario, rules: DesignRules) -> PoleLimits:
     sensor = att.rate_hz / rules.rate_factor
     if att.delay_s > 0:
         sensor = min(sensor, 1.0 / (rules.motor_factor * att.delay_s))
-    lag = scenario.offboard.lag_s
+    o = scenario.offboard
+    lag = o.lag_s
+    if o.attitude_time_constant_s is not None:  # PX4's measured response (identify)
+        lag = o.attitude_time_constant_s + o.attitude_dead_time_s
     inner = 1.0 / lag if lag is not None and lag > 0 else math.inf
     return PoleLimits(motors, control, sensor, inner)
 

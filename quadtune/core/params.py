@@ -367,6 +367,11 @@ class Offboard:
     # the law's velocity: the slope of the position estimate below 1 / (2 pi velocity_blend_s)
     # Hz, the estimator's velocity above (s; 0: the estimator's velocity as it is)
     velocity_blend_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 10.0})
+    # PX4's attitude response to the tilt fly sends, as a first-order lag plus dead time (s;
+    # `quadtune identify` measures both): design's model of the inner loop (null: 1 / MC_ROLL_P
+    # of sitl.px4, no dead time); design for fly when set
+    attitude_time_constant_s: float | None = field(default=None, metadata={"gt": 0.0, "le": 2.0})
+    attitude_dead_time_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0})
     integral_limit_m_s2: float = _pos(2.0)
     position_rate_hz: float = field(default=100.0, metadata={"ge": 50.0, "le": 1000.0})
     attitude_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})

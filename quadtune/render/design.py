@@ -9,8 +9,9 @@ from typing import Any
 from rich.console import RenderableType
 from rich.table import Table
 
-from quadtune.commands.design import DesignResult, RegionEnvelope
-from quadtune.core.design import Budget
+from quadtune.commands.design import DesignResult, OffboardDesign, RegionEnvelope
+from quadtune.core.design import Budget, DesignRules
+from quadtune.core.offboard_loop import Margins
 from quadtune.core.numbers import finite_or_none
 
 
@@ -61,6 +62,7 @@ def design_json(r: DesignResult) -> dict[str, Any]:
         "predicted": r.predicted,
         "verify": r.verify,
         "optimize": r.optimize,
+        "offboard": None if r.offboard is None else offboard_json(r.offboard),
         "written": None
         if r.written is None
         else {
@@ -71,6 +73,67 @@ def design_json(r: DesignResult) -> dict[str, Any]:
     }
 
 
+def _margins_json(m: Margins) -> dict[str, Any]:
+    return {
+        "stable": m.stable,
+        "phase_margin_deg": finite_or_none(m.phase_margin_deg),
+        "crossover_hz": m.crossover_hz,
+        "peak_sensitivity": finite_or_none(m.peak_sensitivity),
+        "peak_hz": m.peak_hz,
+    }
+
+
+def offboard_json(o: OffboardDesign) -> dict[str, Any]:
+    """The ``offboard`` object: the loop through PX4 fly was designed for."""
+    c = o.compensation
+    return {
+        "attitude_time_constant_s": o.inner.time_constant_s,
+        "dead_time_s": o.inner.dead_time_s,
+        "attitude_source": o.inner_source,
+        "lead_s": c.lead_s,
+        "lead_filter_s": c.lead_filter_s,
+        "lag_s": c.lag_s,
+        "ki_f": c.ki_f,
+        "velocity_blend_s": c.velocity_blend_s,
+        "fastest_pole_1_s": o.fastest_pole_1_s,
+        "margins": _margins_json(o.margins),
+        "config_pole_1_s": o.config_pole_1_s,
+        "config_margins": _margins_json(o.config_margins),
+        "estimator": o.estimator,
+        "estimate_floor_m": finite_or_none(o.estimate_floor_m),
+        "config_estimate_floor_m": finite_or_none(o.config_estimate_floor_m),
+        "law_error_m": o.law_error_m,
+        "estimator_offset_m": o.estimator_offset_m,
+        "floor_set_by": o.floor_set_by,
+    }
+
+
+def _offboard_lines(r: DesignResult) -> list[str]:
+    o = r.offboard
+    if o is None:
+        return []
+    c, m, mc = o.compensation, o.margins, o.config_margins
+    return [
+        f"flown through PX4 (fly): attitude loop {o.inner.time_constant_s:.3g} s + dead time "
+        f"{o.inner.dead_time_s:.3g} s ({o.inner_source}, with the position's age); lead "
+        f"{c.lead_s:g} s, prediction {c.lag_s:g} s, ki_f {c.ki_f:g}, velocity blend "
+        f"{c.velocity_blend_s:g} s",
+        f"path loop at {r.position_pole_1_s:.3g}/s: phase margin {m.phase_margin_deg:.0f} deg, "
+        f"crossover {m.crossover_hz:.2f} Hz, sensitivity peak {m.peak_sensitivity:.2f} at "
+        f"{m.peak_hz:.2f} Hz; at the config's k_f {o.config_pole_1_s:.3g}/s: "
+        + (
+            f"{mc.phase_margin_deg:.0f} deg, peak {mc.peak_sensitivity:.2f} at {mc.peak_hz:.2f} Hz"
+            if mc.stable
+            else f"unstable (it would ring at about {mc.peak_hz:.2f} Hz)"
+        ),
+        f"floor: the {o.estimator} estimate's own error leaves {o.estimate_floor_m:.3f} m RMS "
+        f"across the path by the estimate ({o.config_estimate_floor_m:.3f} m at the config's "
+        f"k_f), the law's own steady error is {o.law_error_m:.2g} m: the {o.floor_set_by}, not "
+        f"the {'law' if o.floor_set_by == 'estimate' else 'estimate'}, sets the floor; the truth "
+        f"adds the estimator's offset (about {o.estimator_offset_m:g} m)",
+    ]
+
+
 def _reasons(r: DesignResult) -> list[str]:
     lim = r.pole_limits
     name, value = lim.binding()
@@ -79,15 +142,20 @@ def _reasons(r: DesignResult) -> list[str]:
         f"({value:.3g}/s; motors {lim.motors_1_s:.3g}, control rate {lim.control_rate_1_s:.3g}, "
         f"attitude sensor {lim.attitude_sensor_1_s:.3g}"
         + (
-            f", inner loop 1 / offboard.lag_s {lim.inner_loop_1_s:.3g})"
+            f", inner loop 1 / PX4's attitude lag {lim.inner_loop_1_s:.3g})"
             if math.isfinite(lim.inner_loop_1_s)
             else ")"
         ),
         f"position poles k = alpha = {r.position_pole_1_s:.3g}/s: settle time "
-        f"{r.settle_time_s:.3g} s (fastest allowed {r.min_settle_time_s:.3g} s by the time-scale "
-        "separation)",
+        f"{r.settle_time_s:.3g} s (fastest allowed {r.min_settle_time_s:.3g} s by the "
+        + (
+            "time-scale separation)"
+            if r.offboard is None
+            else f"path loop's {DesignRules().phase_margin_deg:g} deg phase margin through PX4)"
+        ),
         f"ref_derivatives: analytic; position_delay_s {r.position_delay_s:.3g} s "
         "(the position sensor's delay plus half its period)",
+        *_offboard_lines(r),
     ]
 
 

@@ -136,12 +136,18 @@ def test_write_puts_the_model_into_the_config_with_provenance_and_a_backup(tmp_p
     assert res.exit_code == 0, res.stderr
     s = load_config(cfg)
     assert s.trim.hover_thrust == pytest.approx(0.490, rel=0.02)
-    assert s.offboard.lag_s == pytest.approx(0.25, rel=0.25)
-    assert s.offboard.drag_coeff_n_s_m == s.disturbances.wind.drag_coeff_n_s_m
+    off = s.offboard
+    # PX4's tilt response T + d (about 1 / MC_ROLL_P = 0.25 s), counted once: the lead takes
+    # T - lead_filter_s of it, the prediction the rest
+    total = off.attitude_time_constant_s + off.attitude_dead_time_s
+    assert total == pytest.approx(0.25, rel=0.25)
+    assert off.lead_s == pytest.approx(off.attitude_time_constant_s - off.lead_filter_s, abs=1e-4)
+    assert off.lead_s + off.lag_s == pytest.approx(total, abs=2e-4)
+    assert off.drag_coeff_n_s_m == s.disturbances.wind.drag_coeff_n_s_m
     assert s.vehicle.motor_time_constant_s == pytest.approx(0.05, rel=0.25)
     assert (s.sitl.px4.MC_ROLL_P, s.sitl.px4.MC_PITCH_P) == (4.0, 4.0)  # the log's, not 6.5
     text = cfg.read_text()
-    assert text.count(f"# identified from {EXCITE.name}") == 5
+    assert text.count(f"# identified from {EXCITE.name}") == 8
     assert len(list(tmp_path.glob("sih.yaml.*.bak"))) == 1
     assert "next: quadtune design" in res.stdout
 

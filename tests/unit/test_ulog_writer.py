@@ -117,8 +117,11 @@ def test_stream_is_ordered_by_timestamp(flight_log):
 @pytest.mark.parametrize("tool", ["ulog_info", "ulog_params"])
 def test_pyulog_command_line_tools_read_it(flight_log, tool):
     path, _ = flight_log
-    exe = shutil.which(tool)
-    cmd = [exe, str(path)] if exe else [sys.executable, "-m", f"pyulog.{tool[5:]}", str(path)]
+    # the console script beside this interpreter (an unactivated venv), else on PATH
+    beside = Path(sys.executable).parent / tool
+    exe = str(beside) if beside.is_file() else shutil.which(tool)
+    assert exe is not None, f"pyulog's {tool} is not installed beside {sys.executable}"
+    cmd = [exe, str(path)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=scaled_s(60.0))
     assert out.returncode == 0, out.stderr
     expected = "MC_ROLLRATE_P" if tool == "ulog_params" else "vehicle_local_position"
