@@ -223,9 +223,15 @@ def _poles(
     p_pos_max = p_att / rules.separation if p_pos_offboard is None else p_pos_offboard
     x = settle_pole(1.0, rules.settle_fraction)  # p t is what the closed form fixes
     if not p_pos_max > 0.0:
-        return p_att, 0.0, math.inf, math.inf, (
-            f"no position pole keeps a {rules.phase_margin_deg:g} deg phase margin through "
-            "PX4's attitude loop with fly's lead and prediction (offboard.*)"
+        return (
+            p_att,
+            0.0,
+            math.inf,
+            math.inf,
+            (
+                f"no position pole keeps a {rules.phase_margin_deg:g} deg phase margin through "
+                "PX4's attitude loop with fly's lead and prediction (offboard.*)"
+            ),
         )
     min_settle = x / p_pos_max
     settle = min_settle if opts.settle_time_s is None else opts.settle_time_s

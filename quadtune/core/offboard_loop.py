@@ -104,9 +104,7 @@ def _gains(p: float, comp: Compensation, s: C128) -> tuple[C128, C128]:
     return np.asarray(k_x), np.asarray(k_x * comp.lag_s + 2.0 * p)
 
 
-def open_loop(
-    p: float, inner: InnerLoop, comp: Compensation, omega: F64 = OMEGA_RAD_S
-) -> C128:
+def open_loop(p: float, inner: InnerLoop, comp: Compensation, omega: F64 = OMEGA_RAD_S) -> C128:
     """``L(j omega) = G (K_x + K_v s) / s^2`` for the double pole ``p`` (1/s)."""
     s = _s(omega)
     k_x, k_v = _gains(p, comp, s)
@@ -186,9 +184,7 @@ def _gm_density(std: float, tau: float, omega: F64) -> F64:
     return np.asarray(2.0 * std * std * tau / (1.0 + (omega * tau) ** 2))
 
 
-def estimate_floor_m(
-    p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError
-) -> float:
+def estimate_floor_m(p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError) -> float:
     """RMS (m) of the estimate's cross-track error from the estimator's own error (module
     docstring); inf when the loop is unstable."""
     if not _stable(p, inner, comp):

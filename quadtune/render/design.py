@@ -11,8 +11,8 @@ from rich.table import Table
 
 from quadtune.commands.design import DesignResult, OffboardDesign, RegionEnvelope
 from quadtune.core.design import Budget, DesignRules
-from quadtune.core.offboard_loop import Margins
 from quadtune.core.numbers import finite_or_none
+from quadtune.core.offboard_loop import Margins
 
 
 def _budget_json(b: Budget) -> dict[str, Any]:

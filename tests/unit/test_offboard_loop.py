@@ -48,7 +48,8 @@ def test_dead_time_costs_its_phase_at_crossover() -> None:
     base = OL.margins(p, OL.InnerLoop(1e-3, 0.0), OL.Compensation())
     late = OL.margins(p, OL.InnerLoop(1e-3, d), OL.Compensation())
     wc = 2 * math.pi * base.crossover_hz
-    assert late.phase_margin_deg == pytest.approx(base.phase_margin_deg - math.degrees(wc * d), abs=0.3)
+    lost_deg = math.degrees(wc * d)
+    assert late.phase_margin_deg == pytest.approx(base.phase_margin_deg - lost_deg, abs=0.3)
 
 
 def test_the_roots_and_the_frequency_response_agree_on_stability() -> None:
