@@ -616,6 +616,7 @@ WRITE_KEYS = (
     "sitl.px4.MC_ROLL_P",
     "sitl.px4.MC_PITCH_P",
     "sitl.px4.MC_YAW_P",
+    "sitl.attitude_delay_s",
 )
 DECIMALS = {
     "trim.hover_thrust": 4,
@@ -624,6 +625,7 @@ DECIMALS = {
     "offboard.lead_s": 4,
     "offboard.lag_s": 4,
     "vehicle.motor_time_constant_s": 4,
+    "sitl.attitude_delay_s": 4,
 }
 #: PX4's attitude gains: the stand-in (``sitl.px4``) flies the log's own values, so its
 #: attitude loop has the lag the vehicle showed.
@@ -667,6 +669,11 @@ def model_values(
     if known:
         for name, value in result.attitude_gains.items():
             out[f"sitl.px4.{name}"] = value
+        gains = [result.attitude_gains.get(n) for n in ("MC_ROLL_P", "MC_PITCH_P")]
+        p_known = [g for g in gains if g]
+        if p_known:  # the stand-in's P loop is 1 / P; the rest of PX4's phase is a delay
+            t_model = len(p_known) / sum(p_known)
+            out["sitl.attitude_delay_s"] = est_lag.matching_delay_s(tau, dead, t_model)
     return {k: round(v, DECIMALS.get(k, 3)) + 0.0 for k, v in out.items()}
 
 

@@ -341,6 +341,9 @@ class Sitl:
     rate_loop_hz: float = _pos(250.0)  # attitude and rate controllers, as PX4's gyro loop
     position_loop_hz: float = _pos(50.0)  # position/velocity controller, as the estimate rate
     offboard_warmup_s: float = _ge0(1.0)  # setpoints must stream this long before OFFBOARD
+    # an off-board attitude setpoint reaches the attitude loop this much later (s): PX4's dead
+    # time beyond what the modelled loops have (identify --write fits it to the vehicle's)
+    attitude_delay_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 0.5})
 
 
 @dataclass(frozen=True)

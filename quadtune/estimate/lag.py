@@ -35,6 +35,7 @@ F64 = NDArray[np.float64]
 __all__ = [
     "LagFit",
     "fit_lag",
+    "matching_delay_s",
     "model_time_lag_s",
     "simulate_lag",
     "sine_time_lag_s",
@@ -196,6 +197,25 @@ def model_time_lag_s(time_constant_s: float, dead_time_s: float, freq_hz: float)
     """The delay of a sinusoid of ``freq_hz`` through the model: ``(atan(w T) + w d) / w``."""
     w = 2 * math.pi * freq_hz
     return (math.atan(w * time_constant_s) + w * dead_time_s) / w
+
+
+#: The band a stand-in's delay is matched over (Hz): where the position loop's crossover lies.
+MATCH_BAND_HZ = (0.5, 2.0)
+
+
+def matching_delay_s(
+    time_constant_s: float,
+    dead_time_s: float,
+    model_time_constant_s: float,
+    band_hz: tuple[float, float] = MATCH_BAND_HZ,
+) -> float:
+    """The dead time ``delta`` (s, >= 0) that gives a first-order loop of time constant
+    ``model_time_constant_s`` the phase of the fitted ``(T, d)`` across ``band_hz``, in least
+    squares over 50 frequencies: ``atan(w T_m) + w delta ~ atan(w T) + w d``, linear in
+    ``delta``: ``delta = sum w (atan(w T) + w d - atan(w T_m)) / sum w^2``."""
+    w = 2 * np.pi * np.linspace(band_hz[0], band_hz[1], 50)
+    gap = np.arctan(w * time_constant_s) + w * dead_time_s - np.arctan(w * model_time_constant_s)
+    return max(float(np.sum(w * gap) / np.sum(w * w)), 0.0)
 
 
 def _sine_phase(t_s: F64, x: F64, w: float) -> tuple[float, float]:

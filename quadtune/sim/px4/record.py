@@ -37,7 +37,7 @@ class FlightRecord:
             (
                 v.t_s, v.x[0:3].copy(), v.x[3:6].copy(), v.est_pos_ned_m.copy(),
                 v.est_vel_ned_m_s.copy(), v.acc_ned.copy(), v.x[6:10].copy(),
-                v.x[10:13].copy(), np.array(v.q_sp, dtype=float), v.rate_sp.copy(),
+                v.x[10:13].copy(), np.array(v.logged_q_sp, dtype=float), v.rate_sp.copy(),
                 v.torque_norm.copy(), v.motors_n / v.mixer.f_max_n, sp.pos_ned_m.copy(),
                 sp.vel_ned_m_s.copy(), v.thrust_sp, sp.yaw_rad, v.cmd.nav_state,
                 int(v.cmd.armed), int(v.cmd.landed), v.cmd.intended,

@@ -16,6 +16,7 @@ hover fraction differs from MPC_THR_HOVER shows the mismatch under OFFBOARD atti
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,9 @@ class Px4Vehicle:
         self.traj_sp = Setpoint()
         self.offboard_pos: Setpoint | None = None
         self.offboard_att: AttitudeTarget | None = None
+        # attitude targets on their way to the attitude loop: (time due, target)
+        self._att_queue: deque[tuple[float, AttitudeTarget]] = deque()
+        self._att_delay_s = s.sitl.attitude_delay_s
         self._mode_seen = -1
         self._omega_prev = np.zeros(3)
         self._ang_acc = np.zeros(3)
@@ -161,12 +165,32 @@ class Px4Vehicle:
     def set_position_target(self, sp: Setpoint) -> None:
         """An OFFBOARD trajectory setpoint (SET_POSITION_TARGET_LOCAL_NED)."""
         self.offboard_pos, self.offboard_att = sp, None
+        self._att_queue.clear()
         self.cmd.note_setpoint(self.t_s)
 
     def set_attitude_target(self, target: AttitudeTarget) -> None:
-        """An OFFBOARD attitude or rate setpoint (SET_ATTITUDE_TARGET)."""
-        self.offboard_att, self.offboard_pos = target, None
+        """An OFFBOARD attitude or rate setpoint (SET_ATTITUDE_TARGET); it reaches the
+        attitude loop ``sitl.attitude_delay_s`` later (the commander counts it at once)."""
+        self.offboard_pos = None
+        if self._att_delay_s > 0.0:
+            self._att_queue.append((self.t_s + self._att_delay_s, target))
+        else:
+            self.offboard_att = target
         self.cmd.note_setpoint(self.t_s)
+
+    @property
+    def logged_q_sp(self) -> np.ndarray:
+        """The attitude setpoint as PX4 logs it (vehicle_attitude_setpoint): an off-board
+        target on arrival, before ``sitl.attitude_delay_s``; otherwise the one flown."""
+        for _, target in reversed(self._att_queue):
+            if target.q_ned_frd is not None and self.cmd.nav_state == cm.NAV_OFFBOARD:
+                return np.asarray(target.q_ned_frd, dtype=float)
+        return np.asarray(self.q_sp, dtype=float)
+
+    def _due_attitude(self) -> None:
+        q = self._att_queue
+        while q and q[0][0] <= self.t_s + 1e-9:
+            self.offboard_att = q.popleft()[1]
 
     # --- the loop ----------------------------------------------------------------------------
 
@@ -255,6 +279,7 @@ class Px4Vehicle:
 
     def _inner_loop(self) -> None:
         yawspeed = math.nan
+        self._due_attitude()
         att = self.offboard_att if self.cmd.nav_state == cm.NAV_OFFBOARD else None
         if att is not None:
             if att.thrust_norm is not None:
