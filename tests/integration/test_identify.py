@@ -146,8 +146,10 @@ def test_write_puts_the_model_into_the_config_with_provenance_and_a_backup(tmp_p
     assert off.drag_coeff_n_s_m == s.disturbances.wind.drag_coeff_n_s_m
     assert s.vehicle.motor_time_constant_s == pytest.approx(0.05, rel=0.25)
     assert (s.sitl.px4.MC_ROLL_P, s.sitl.px4.MC_PITCH_P) == (4.0, 4.0)  # the log's, not 6.5
+    # the stand-in's 1 / MC_ROLL_P loop gets the rest of PX4's phase as a delay
+    assert 0.0 < s.sitl.attitude_delay_s < total
     text = cfg.read_text()
-    assert text.count(f"# identified from {EXCITE.name}") == 8
+    assert text.count(f"# identified from {EXCITE.name}") == 9
     assert len(list(tmp_path.glob("sih.yaml.*.bak"))) == 1
     assert "next: quadtune design" in res.stdout
 
