@@ -30,7 +30,7 @@ JSON_KEYS = {
     "config", "feasible", "refusal", "max_speed_m_s", "binding_constraint", "gains",
     "controller", "settle_time_s", "min_settle_time_s", "attitude_pole_1_s",
     "position_pole_1_s", "pole_limits_1_s", "torque_noise_std_nm", "regions", "predicted",
-    "verify", "optimize", "written",
+    "verify", "optimize", "offboard", "written",
 }  # fmt: skip
 
 
@@ -197,3 +197,33 @@ def test_optimize_refines_within_the_bounds_and_keeps_the_budgets() -> None:
     assert r.attitude_pole_1_s <= r.pole_limits.binding()[1] + 1e-9
     assert r.position_pole_1_s <= r.attitude_pole_1_s / 3 + 1e-9
     assert r.feasible and all(b.ratio <= 1 for b in r.regions[0].budgets.values())
+
+
+def test_for_fly_the_pole_keeps_the_phase_margin_and_the_estimate_sets_the_floor() -> None:
+    """sih_circle has PX4's identified tilt response, so design is for fly: the pole is the
+    fastest with 30 deg of phase margin through PX4's loop, below the config's own 3/s (16 deg),
+    and the EKF2 model's floor, not the law's own error, is what is left."""
+    code, doc = design("sih_circle")
+    assert code == 0
+    off = doc["offboard"]
+    assert off["attitude_source"] == "offboard.attitude_time_constant_s"
+    assert doc["position_pole_1_s"] == pytest.approx(off["fastest_pole_1_s"])
+    assert doc["gains"]["k_f"] == pytest.approx(doc["position_pole_1_s"], abs=1e-3)
+    assert off["margins"]["phase_margin_deg"] >= 30.0
+    assert off["config_pole_1_s"] == 3.0
+    assert 0.0 < off["config_margins"]["phase_margin_deg"] < 30.0
+    assert off["floor_set_by"] == "estimate"
+    assert off["estimate_floor_m"] > 100 * off["law_error_m"]
+    _, ideal = design("sih_circle", "--estimator", "ideal")
+    assert ideal["offboard"]["estimate_floor_m"] == 0.0
+    assert ideal["offboard"]["floor_set_by"] == "law"
+
+
+def test_the_simulator_design_is_not_for_fly_unless_asked() -> None:
+    _, doc = design("thesis_circle")
+    assert doc["offboard"] is None
+    _, asked = design("thesis_circle", "--offboard")
+    assert asked["offboard"]["attitude_source"].startswith("1 / MC_ROLL_P")
+    # PX4's 0.25 s attitude loop, with no lead, is a slower inner loop than the simulator's
+    assert asked["position_pole_1_s"] < doc["position_pole_1_s"]
+    assert asked["offboard"]["margins"]["phase_margin_deg"] >= 30.0
