@@ -24,9 +24,7 @@ from quadtune.core.movement import MovementField
 from quadtune.core.params import Scenario
 from quadtune.core.trajectory import Curve
 from quadtune.ulog.px4_msgs import topic
-from quadtune.ulog.writer import TopicData, write_ulog
-
-START_US = 1_000_000
+from quadtune.ulog.writer import START_US, TopicData, write_ulog
 
 LAW_FIELDS = (
     "f",

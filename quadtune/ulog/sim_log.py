@@ -23,9 +23,7 @@ from quadtune.core.params import Scenario
 from quadtune.px4.nav_state import ARMING_STATE_ARMED, NAV_OFFBOARD
 from quadtune.sim.simulate import SimResult
 from quadtune.ulog.px4_msgs import local_position, topic
-from quadtune.ulog.writer import TopicData, write_ulog
-
-START_US = 1_000_000
+from quadtune.ulog.writer import START_US, TopicData, write_ulog
 
 
 def mapped_params(scenario: Scenario) -> dict[str, int | float]:

@@ -20,8 +20,8 @@ from quadtune.core import frames
 from quadtune.core.params import Scenario
 from quadtune.px4.nav_state import ARMING_STATE_ARMED, ARMING_STATE_DISARMED
 from quadtune.ulog.px4_msgs import local_position, topic
-from quadtune.ulog.sim_log import START_US, timestamps_us
-from quadtune.ulog.writer import TopicData, write_ulog
+from quadtune.ulog.sim_log import timestamps_us
+from quadtune.ulog.writer import START_US, TopicData, write_ulog
 
 ARMING_STANDBY, ARMING_ARMED = ARMING_STATE_DISARMED, ARMING_STATE_ARMED
 STATUS_EVERY = 10

@@ -32,6 +32,9 @@ from quadtune.fileio import atomic_open
 __all__ = ["TopicData", "write_ulog", "ULOG_TYPES", "flat_names"]
 
 _MAGIC = b"ULog\x01\x12\x35"
+#: The first timestamp (us) of the logs quadtune writes (simulate, fly): a log time t_s is
+#: ``START_US + round(t_s * 1e6)``.
+START_US = 1_000_000
 _FILE_VERSION = 1
 
 #: ULog scalar type -> numpy little-endian dtype string.
