@@ -11,8 +11,15 @@ ULog with pyulog and numpy, independently of quadtune's analyze:
 - ``est_rms_m``: RMS over the steady window of | |p_xy - c| - r | with p from
   ``vehicle_local_position`` (the EKF2 estimate the controllers fly on), c and r the circle's
   centre and radius in the local frame;
-- ``truth_rms_m``: the same with p from ``vehicle_local_position_groundtruth`` (SIH's truth,
-  same local frame origin; the EKF's own offset from the truth is part of this error);
+- ``truth_rms_m``: the same with p from ``vehicle_local_position_groundtruth`` (SIH's truth)
+  expressed in EKF2's local frame: SIH's local frame has its origin at SIH's home, EKF2's at
+  its own ``ref_lat``/``ref_lon`` (set from its first GPS fix, 0.31 m from SIH's home on this
+  build, the same every boot), so the truth is shifted by the difference of the two origins
+  (``origin_offset_m``, north and east, an equirectangular projection with PX4's earth radius:
+  exact to far below a millimetre over 0.3 m); what is left is the estimate's real error and
+  the controller's;
+- ``truth_local_rms_m``: the truth in SIH's own local frame as logged, compared with the circle
+  in EKF2's frame directly: it adds the two origins' difference;
 - ``speed_frac``: the mean along-circle speed of the estimate over v_ref.
 
 Usage: python benchmarks/bench_fly_px4.py [--duration 40] [--speed 0.3] [--set key=value ...]
@@ -23,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import tempfile
@@ -39,9 +47,25 @@ CENTRE_NE_M = np.array([-0.65, 0.6])
 RADIUS_M = 0.4
 OFFBOARD = 14
 STEADY_AFTER_S = 10.0
+EARTH_RADIUS_M = 6371000.0  # PX4's CONSTANTS_RADIUS_OF_EARTH
 
 
-def px4_numbers(log: Path, law: bool, v_ref: float) -> dict[str, float]:
+def origin_offset_m(est: dict, truth: dict) -> tuple[float, float]:
+    """(north, east) in m from EKF2's local origin to SIH's, so that ``truth + offset`` is in
+    EKF2's frame: the two ``ref_lat``/``ref_lon`` (EKF2's last finite one) projected with
+    PX4's earth radius. (0, 0) when EKF2 never set a global origin (external vision only, as
+    ``bench_fly_mocap.py`` flies it: its frame is then the vision frame, SIH's own)."""
+    finite = np.isfinite(est["ref_lat"]) & np.isfinite(est["ref_lon"])
+    if not finite.any():
+        return 0.0, 0.0
+    lat_e, lon_e = est["ref_lat"][finite][-1], est["ref_lon"][finite][-1]
+    lat_t, lon_t = truth["ref_lat"][-1], truth["ref_lon"][-1]
+    north = math.radians(lat_t - lat_e) * EARTH_RADIUS_M
+    east = math.radians(lon_t - lon_e) * math.cos(math.radians(lat_e)) * EARTH_RADIUS_M
+    return float(north), float(east)
+
+
+def px4_numbers(log: Path, law: bool, v_ref: float, align: bool = True) -> dict[str, float]:
     from pyulog import ULog
 
     u = ULog(str(log))
@@ -64,14 +88,22 @@ def px4_numbers(log: Path, law: bool, v_ref: float) -> dict[str, float]:
     out = [t for t, n in zip(tst, nav, strict=True) if t > t0 and n != OFFBOARD]
     t1 = out[0] if out else tst[-1]
     res: dict[str, float] = {"engaged_s": t1 - t0}
-    for key, topic in (
-        ("est", "vehicle_local_position"),
-        ("truth", "vehicle_local_position_groundtruth"),
+    # with external vision (the mocap bench) EKF2's frame is the vision frame, SIH's own
+    shift = (
+        origin_offset_m(d["vehicle_local_position"], d["vehicle_local_position_groundtruth"])
+        if align
+        else (0.0, 0.0)
+    )
+    res["origin_offset_north_m"], res["origin_offset_east_m"] = shift
+    for key, topic, off in (
+        ("est", "vehicle_local_position", (0.0, 0.0)),
+        ("truth", "vehicle_local_position_groundtruth", shift),
+        ("truth_local", "vehicle_local_position_groundtruth", (0.0, 0.0)),
     ):
         p = d[topic]
         t = p["timestamp"] / 1e6
         m = (t >= t0 + STEADY_AFTER_S) & (t <= t1)
-        rel = np.c_[p["x"][m], p["y"][m]] - CENTRE_NE_M
+        rel = np.c_[p["x"][m] + off[0], p["y"][m] + off[1]] - CENTRE_NE_M
         res[f"{key}_rms_m"] = float(np.sqrt(np.mean((np.hypot(*rel.T) - RADIUS_M) ** 2)))
         if key == "est":
             v = np.c_[p["vx"][m], p["vy"][m]]
@@ -110,7 +142,7 @@ def fly_once(
         px4.stop()
     log = max(px4.logs(), key=lambda p: p.stat().st_size)
     v_ref = float(doc.get("tracking", {}).get("v_ref_m_s", 0.3))
-    res = px4_numbers(log, "--baseline" not in extra, v_ref)
+    res = px4_numbers(log, "--baseline" not in extra, v_ref, align=mocap_noise_m is None)
     res["exit_code"] = run.returncode
     res["fly_steady_rms_xy_m"] = (
         doc.get("tracking", {}).get("steady", {}).get("rms_xy_m", float("nan"))
@@ -133,12 +165,18 @@ def main() -> None:
     for name, r in (("law", law), ("stock px4", base)):
         print(
             f"{name:10s} v_ref {a.speed:.2f} m/s: estimate RMS {r['est_rms_m']:.3f} m, "
-            f"truth RMS {r['truth_rms_m']:.3f} m, speed {100 * r['speed_frac']:.0f} % of v_ref, "
+            f"truth RMS {r['truth_rms_m']:.3f} m (in SIH's local frame "
+            f"{r['truth_local_rms_m']:.3f} m), speed {100 * r['speed_frac']:.0f} % of v_ref, "
             f"engaged {r['engaged_s']:.1f} s, exit {r['exit_code']}"
         )
     print(
+        f"origins: SIH's is {law['origin_offset_north_m']:+.3f} m north, "
+        f"{law['origin_offset_east_m']:+.3f} m east of EKF2's (law flight)"
+    )
+    print(
         f"law / stock: estimate {law['est_rms_m'] / base['est_rms_m']:.2f}, "
-        f"truth {law['truth_rms_m'] / base['truth_rms_m']:.2f}"
+        f"truth {law['truth_rms_m'] / base['truth_rms_m']:.2f} "
+        f"(in SIH's local frame {law['truth_local_rms_m'] / base['truth_local_rms_m']:.2f})"
     )
 
 
