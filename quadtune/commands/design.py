@@ -104,8 +104,10 @@ class OffboardDesign:
     estimator: str
     estimate_floor_m: float  # at the designed pole (RMS across the path, by the estimate)
     config_estimate_floor_m: float
+    truth_floor_m: float  # the same by the truth, in the estimator's frame
+    config_truth_floor_m: float
     law_error_m: float  # the law's own steady error at v_ref (the tracking budget's lag part)
-    estimator_offset_m: float  # the estimator's offset from the truth, which the truth adds
+    estimator_offset_m: float  # the estimator model's take-off offset from the truth
 
     @property
     def floor_set_by(self) -> str:
@@ -418,6 +420,8 @@ def _offboard(
         estimator=opts.estimator,
         estimate_floor_m=OL.estimate_floor_m(p_pos, inner, comp, err),
         config_estimate_floor_m=OL.estimate_floor_m(p_cfg, inner, comp, err),
+        truth_floor_m=OL.truth_floor_m(p_pos, inner, comp, err),
+        config_truth_floor_m=OL.truth_floor_m(p_cfg, inner, comp, err),
         law_error_m=max(r.budgets["tracking"].value for r in regions),
         estimator_offset_m=m.takeoff_offset_m,
     )

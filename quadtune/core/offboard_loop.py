@@ -22,10 +22,11 @@ s)`` the estimate's cross-track error is
 
 :func:`open_loop` is the loop ``G (K_x + K_v s) / s^2``; :func:`closed_loop_poles` its closed
 loop's roots (the dead time as a Pade approximant); :func:`margins` its phase margin and the
-frequency it would ring at; :func:`estimate_floor_m` the RMS of ``x_hat`` when ``w_p`` and
-``w_v`` are independent first-order Gauss-Markov processes (standard deviation ``sigma``,
-correlation time ``tau``: two-sided density ``2 sigma^2 tau / (1 + (w tau)^2)``), the error an
-estimator like PX4's EKF2 on SIH leaves however good the law is.
+frequency it would ring at; :func:`estimate_floor_m` the RMS of ``x_hat`` and
+:func:`truth_floor_m` that of the true ``x = x_hat - w_p`` (in the estimator's frame) when
+``w_p`` and ``w_v`` are independent first-order Gauss-Markov processes (standard deviation
+``sigma``, correlation time ``tau``: two-sided density ``2 sigma^2 tau / (1 + (w tau)^2)``): the
+error an estimator like PX4's EKF2 on SIH leaves however good the law is.
 """
 
 from __future__ import annotations
@@ -184,9 +185,9 @@ def _gm_density(std: float, tau: float, omega: F64) -> F64:
     return np.asarray(2.0 * std * std * tau / (1.0 + (omega * tau) ** 2))
 
 
-def estimate_floor_m(p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError) -> float:
-    """RMS (m) of the estimate's cross-track error from the estimator's own error (module
-    docstring); inf when the loop is unstable."""
+def _floor_m(
+    p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError, truth: bool
+) -> float:
     if not _stable(p, inner, comp):
         return math.inf
     om = OMEGA_RAD_S
@@ -195,10 +196,23 @@ def estimate_floor_m(p: float, inner: InnerLoop, comp: Compensation, err: Estima
     k_x, k_v = _gains(p, comp, s)
     b = 1.0 / (1.0 + comp.velocity_blend_s * s) if comp.velocity_blend_s > 0 else 0.0 * s
     d = s * s + g * (k_x + k_v * s)
-    h_p = (s * s + g * k_v * s * (1.0 - b)) / d
+    est_p = (s * s + g * k_v * s * (1.0 - b)) / d
+    h_p = est_p - 1.0 if truth else est_p  # x = x_hat - w_p
     h_v = g * k_v * (1.0 - b) / d
     dens = np.abs(h_p) ** 2 * _gm_density(err.pos_std_m, err.pos_tau_s, om) + np.abs(
         h_v
     ) ** 2 * _gm_density(err.vel_std_m_s, err.vel_tau_s, om)
     # two-sided: twice the integral over omega > 0, divided by 2 pi
     return math.sqrt(float(np.trapezoid(dens, om)) / math.pi)
+
+
+def estimate_floor_m(p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError) -> float:
+    """RMS (m) of the estimate's cross-track error ``x_hat`` from the estimator's own error
+    (module docstring); inf when the loop is unstable."""
+    return _floor_m(p, inner, comp, err, truth=False)
+
+
+def truth_floor_m(p: float, inner: InnerLoop, comp: Compensation, err: EstimatorError) -> float:
+    """RMS (m) of the true cross-track error ``x = x_hat - w_p`` from the same errors, in the
+    estimator's own frame; inf when the loop is unstable."""
+    return _floor_m(p, inner, comp, err, truth=True)

@@ -102,6 +102,8 @@ def offboard_json(o: OffboardDesign) -> dict[str, Any]:
         "estimator": o.estimator,
         "estimate_floor_m": finite_or_none(o.estimate_floor_m),
         "config_estimate_floor_m": finite_or_none(o.config_estimate_floor_m),
+        "truth_floor_m": finite_or_none(o.truth_floor_m),
+        "config_truth_floor_m": finite_or_none(o.config_truth_floor_m),
         "law_error_m": o.law_error_m,
         "estimator_offset_m": o.estimator_offset_m,
         "floor_set_by": o.floor_set_by,
@@ -127,10 +129,11 @@ def _offboard_lines(r: DesignResult) -> list[str]:
             else f"unstable (it would ring at about {mc.peak_hz:.2f} Hz)"
         ),
         f"floor: the {o.estimator} estimate's own error leaves {o.estimate_floor_m:.3f} m RMS "
-        f"across the path by the estimate ({o.config_estimate_floor_m:.3f} m at the config's "
-        f"k_f), the law's own steady error is {o.law_error_m:.2g} m: the {o.floor_set_by}, not "
-        f"the {'law' if o.floor_set_by == 'estimate' else 'estimate'}, sets the floor; the truth "
-        f"adds the estimator's offset (about {o.estimator_offset_m:g} m)",
+        f"across the path by the estimate and {o.truth_floor_m:.3f} m by the truth in its frame "
+        f"({o.config_estimate_floor_m:.3f} / {o.config_truth_floor_m:.3f} m at the config's k_f); "
+        f"the law's own steady error is {o.law_error_m:.2g} m: the {o.floor_set_by}, not the "
+        f"{'law' if o.floor_set_by == 'estimate' else 'estimate'}, sets the floor (a truth in "
+        f"another frame adds the estimator's origin offset, about {o.estimator_offset_m:g} m)",
     ]
 
 

@@ -84,9 +84,9 @@ def test_the_blend_lowers_the_floor_of_an_inconsistent_velocity() -> None:
     assert OL.estimate_floor_m(20.0, SIH, FLY, EKF2) == math.inf  # unstable
 
 
-def _simulate_rms(p: float, seconds: float, seed: int) -> float:
+def _simulate_rms(p: float, seconds: float, seed: int) -> tuple[float, float]:
     """The same linear loop in the time domain (5 ms steps, seeded Gauss-Markov errors): the
-    RMS of the estimate's cross-track error."""
+    RMS of the estimate's cross-track error and of the true one."""
     dt = 0.005
     n = int(seconds / dt)
     rng = np.random.default_rng(seed)
@@ -98,7 +98,7 @@ def _simulate_rms(p: float, seconds: float, seed: int) -> float:
     sent = [0.0] * (delay + 1)
     x = v = acc = w_p = w_v = integ = corr = rate = 0.0
     prev_xhat = prev_cmd = 0.0
-    sq = 0.0
+    sq = sq_true = 0.0
     for i in range(n):
         w_p = a_p * w_p + q_p * rng.standard_normal()
         w_v = a_v * w_v + q_v * rng.standard_normal()
@@ -121,7 +121,9 @@ def _simulate_rms(p: float, seconds: float, seed: int) -> float:
         x += v * dt
         if i * dt > 20.0:
             sq += x_hat * x_hat
-    return math.sqrt(sq / (n - int(20.0 / dt) - 1))
+            sq_true += x * x
+    kept = n - int(20.0 / dt) - 1
+    return math.sqrt(sq / kept), math.sqrt(sq_true / kept)
 
 
 @pytest.mark.slow
@@ -130,5 +132,6 @@ def test_the_floor_matches_a_time_domain_simulation_of_the_loop() -> None:
     step by step; tolerance 10 % (the simulated RMS of a 2 s-correlated error over 1500 s has
     about 5 % standard error, plus the 5 ms discretisation of the dead time and filters)."""
     p = 2.5
-    sim = _simulate_rms(p, 1500.0, seed=7)
-    assert sim == pytest.approx(OL.estimate_floor_m(p, SIH, FLY, EKF2), rel=0.10)
+    sim_est, sim_true = _simulate_rms(p, 1500.0, seed=7)
+    assert sim_est == pytest.approx(OL.estimate_floor_m(p, SIH, FLY, EKF2), rel=0.10)
+    assert sim_true == pytest.approx(OL.truth_floor_m(p, SIH, FLY, EKF2), rel=0.10)
