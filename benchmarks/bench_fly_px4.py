@@ -13,8 +13,9 @@ ULog with pyulog and numpy, independently of quadtune's analyze:
   centre and radius in the local frame;
 - ``truth_rms_m``: the same with p from ``vehicle_local_position_groundtruth`` (SIH's truth)
   expressed in EKF2's local frame: SIH's local frame has its origin at SIH's home, EKF2's at
-  its own ``ref_lat``/``ref_lon`` (set from its first GPS fix, 0.31 m from SIH's home on this
-  build, the same every boot), so the truth is shifted by the difference of the two origins
+  its own ``ref_lat``/``ref_lon`` (set from a GPS fix, 0.24-0.31 m from SIH's home in the
+  flights measured, differing between boots), so the truth is shifted by the difference of
+  the two origins
   (``origin_offset_m``, north and east, an equirectangular projection with PX4's earth radius:
   exact to far below a millimetre over 0.3 m); what is left is the estimate's real error and
   the controller's;
