@@ -13,7 +13,7 @@ ULog with pyulog and numpy, independently of quadtune's analyze:
   centre and radius in the local frame;
 - ``truth_rms_m``: the same with p from ``vehicle_local_position_groundtruth`` (SIH's truth)
   expressed in EKF2's local frame: SIH's local frame has its origin at SIH's home, EKF2's at
-  its own ``ref_lat``/``ref_lon`` (set from a GPS fix, 0.24-0.31 m from SIH's home in the
+  its own ``ref_lat``/``ref_lon`` (set from a GPS fix, 0.19-0.31 m from SIH's home in the
   flights measured, differing between boots), so the truth is shifted by the difference of
   the two origins
   (``origin_offset_m``, north and east, an equirectangular projection with PX4's earth radius:
