@@ -29,7 +29,9 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], help="config override for the law")
     a = ap.parse_args()
     speed = ["--set", f"movement.v_ref_m_s={a.speed}"]
-    law_sets = [x for kv in a.set for x in ("--set", kv)]
+    # a vision-fed EKF2's velocity follows its position above 0.3 Hz too: blend up to 1.6 Hz
+    law_sets = ["--set", "offboard.velocity_blend_s=0.1"]
+    law_sets += [x for kv in a.set for x in ("--set", kv)]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         kw = {"px4_params": VISION_EKF2, "mocap_noise_m": a.noise}

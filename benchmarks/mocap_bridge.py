@@ -26,6 +26,10 @@ MAV_FRAME_LOCAL_NED = 1
 MAV_ESTIMATOR_TYPE_VISION = 2  # PX4 routes MOCAP (6) to vehicle_mocap_odometry, which EKF2 ignores
 
 #: EKF2 set to fuse vision (position, velocity, yaw) and neither GPS, baro, range finder nor mag.
+#: The vision position noise is set near what arrives (2-4 mm against the truth) and the output
+#: predictor's time constants to their minimum: with EKF2_EVP_NOISE 0.01 and EKF2_TAU_POS/VEL
+#: 0.25 s, vehicle_local_position was 29 mm (RMS) off the truth east and 8 mm north although the
+#: fused vision was within 3 mm; with these, 15 mm and 5 mm (one flight each, 0.3 m/s).
 VISION_EKF2 = (
     "EKF2_EV_CTRL=15",
     "EKF2_HGT_REF=3",
@@ -35,9 +39,11 @@ VISION_EKF2 = (
     "EKF2_MAG_TYPE=5",
     "EKF2_EV_DELAY=0",
     "EKF2_EV_NOISE_MD=1",
-    "EKF2_EVP_NOISE=0.01",
+    "EKF2_EVP_NOISE=0.003",
     "EKF2_EVV_NOISE=0.05",
     "EKF2_EVA_NOISE=0.02",
+    "EKF2_TAU_POS=0.1",
+    "EKF2_TAU_VEL=0.1",
 )
 
 

@@ -38,7 +38,14 @@ from typing import Any
 
 import numpy as np
 
-from quadtune.analysis.flown import Flown, Part, flown_part, tracking_mask, tracking_stats
+from quadtune.analysis.flown import (
+    Flown,
+    Part,
+    flown_part,
+    interpolate_setpoint,
+    tracking_mask,
+    tracking_stats,
+)
 from quadtune.analysis.result import (
     AnalysisResult,
     AnalyzeOptions,
@@ -49,6 +56,7 @@ from quadtune.analysis.result import (
     TrackSeries,
 )
 from quadtune.analysis.tracked import Tracked, find_tracked, moving_setpoint
+from quadtune.analysis.truth import truth_of_part
 from quadtune.core import frames
 from quadtune.core.errors import ConfigError
 from quadtune.estimate.stats import mean_ci
@@ -60,16 +68,6 @@ __all__ = ["analyze_flight", "interpolate_setpoint"]
 
 #: A held attitude setpoint older than this is not compared [s].
 MAX_SETPOINT_AGE_S = 1.0
-
-
-def interpolate_setpoint(t_sp_s: np.ndarray, sp: np.ndarray, t_s: np.ndarray) -> np.ndarray:
-    """Linear interpolation of an (M, k) setpoint at times ``t_s``; NaN outside its range."""
-    out = np.full((np.size(t_s), sp.shape[1]), np.nan)
-    if t_sp_s.size == 0:
-        return out
-    for k in range(sp.shape[1]):
-        out[:, k] = np.interp(t_s, t_sp_s, sp[:, k], left=np.nan, right=np.nan)
-    return out
 
 
 def _rms(x: np.ndarray) -> float:
@@ -413,6 +411,12 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         warnings.append(f"{log.path}: {battery.problem}; the numbers may reflect it")
     hover, cands = _hover(log, att, options)
     headline, flown = _headline(log, e, options, warnings)
+    truth = truth_of_part(
+        log,
+        headline,
+        None if e.config is None else e.config.curve,
+        None if e.config is None else e.config.cfg.movement,
+    )
     t, kept, window = log.pos_ned_m.t_s, e.kept, options.window_s
     span = (float(t[kept][0]), float(t[kept][-1])) if window is None and kept.any() else window
     return AnalysisResult(
@@ -436,6 +440,7 @@ def analyze_flight(log: FlightLog, options: AnalyzeOptions | None = None) -> Ana
         config_yaml=None if e.config is None else _config_yaml(e.config.cfg),
         hover_asked=_hover_asked(options),
         battery=battery,
+        truth=truth,
     )
 
 

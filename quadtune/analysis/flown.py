@@ -120,6 +120,16 @@ def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
 
 
+def interpolate_setpoint(t_sp_s: np.ndarray, sp: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """Linear interpolation of an (M, k) setpoint at times ``t_s``; NaN outside its range."""
+    out = np.full((np.size(t_s), sp.shape[1]), np.nan)
+    if t_sp_s.size == 0:
+        return out
+    for k in range(sp.shape[1]):
+        out[:, k] = np.interp(t_s, t_sp_s, sp[:, k], left=np.nan, right=np.nan)
+    return out
+
+
 def tracking_stats(err: np.ndarray, speed: np.ndarray | None, sel: np.ndarray) -> TrackingStats:
     """Stats of (N, 3) axis errors over ``sel``; with ``speed`` (config) column 0 is the signed
     cross-track distance and column 1 unused."""

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from quadtune.analysis.flown import Flown, FlownOptions, Part, TrackingStats
+from quadtune.analysis.truth import Truth
 from quadtune.estimate.stats import MeanCI
 from quadtune.ulog import segments as seg
 from quadtune.ulog.battery import BatteryState
@@ -124,6 +125,8 @@ class AnalysisResult:
     #: hover candidates are worth showing.
     hover_asked: bool = True
     battery: BatteryState | None = None
+    #: The headline by a simulator's true position (:mod:`quadtune.analysis.truth`).
+    truth: Truth | None = None
 
     @property
     def damaged(self) -> bool:

@@ -31,6 +31,10 @@ DEG = math.pi / 180.0
 EULER_AXES = ("roll", "pitch", "yaw")
 
 
+#: PX4's earth radius (CONSTANTS_RADIUS_OF_EARTH), m.
+EARTH_RADIUS_M = 6_371_000.0
+
+
 # --- units at the edges ----------------------------------------------------------------
 
 
@@ -331,3 +335,24 @@ def body_rates_from_euler_rates(euler_rad: ArrayLike, euler_rates_rad_s: ArrayLi
     sp, cp = np.sin(e[..., 1]), np.cos(e[..., 1])
     dr, dp, dy = d[..., 0], d[..., 1], d[..., 2]
     return np.stack([dr - sp * dy, cr * dp + sr * cp * dy, -sr * dp + cr * cp * dy], axis=-1)
+
+
+# --- local frames on the earth ---------------------------------------------------------------
+
+
+def ne_offset_m(lat0_deg: float, lon0_deg: float, lat_deg: float, lon_deg: float) -> F64:
+    """North and east (m) of (lat, lon) from the origin (lat0, lon0): an equirectangular
+    projection with PX4's earth radius (exact to far below a millimetre over metres)."""
+    north = math.radians(lat_deg - lat0_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - lon0_deg) * EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))
+    return np.array([north, east])
+
+
+def latlon_from_ne_s(
+    lat0_deg: float, lon0_deg: float, north_m: float, east_m: float
+) -> tuple[float, float]:
+    """(lat, lon) in degrees of the point north/east (m) of the origin: :func:`ne_offset_m`
+    inverted."""
+    lat = lat0_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    return lat, lon

@@ -41,7 +41,6 @@ MSG_HIL_STATE_QUATERNION = 115
 TRUTH_RATES_HZ = {MSG_HIL_STATE_QUATERNION: 25.0}
 #: SIH's home (SIH_LOC_LAT0, SIH_LOC_LON0 in degrees, SIH_LOC_H0 in m), the truth's origin.
 SIH_HOME = (47.397742, 8.545594, 489.4)
-EARTH_RADIUS_M = 6_371_000.0
 STREAMS = (
     MSG_HEARTBEAT,
     MSG_SYS_STATUS,
@@ -264,8 +263,7 @@ def _send_truth(mav: Any, tel: Telemetry) -> None:
     n, e, d = tel.truth_pos_ned_m or tel.pos_ned_m
     vn, ve, vd = tel.truth_vel_ned_m_s or tel.vel_ned_m_s
     lat0, lon0, h0 = SIH_HOME
-    lat = lat0 + math.degrees(n / EARTH_RADIUS_M)
-    lon = lon0 + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    lat, lon = frames.latlon_from_ne_s(lat0, lon0, n, e)
     p, q, r = tel.omega_frd_rad_s
     mav.hil_state_quaternion_send(
         tel.time_usec, list(tel.q_ned_frd), p, q, r, round(lat * 1e7), round(lon * 1e7),

@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
 from quadtune.analysis.flown import Guarantee, Lap, Part, StretchPart, TrackingStats
 from quadtune.analysis.result import AnalysisResult, AttitudeStats, HoverResult, ModeSegment
+from quadtune.analysis.truth import Truth
 from quadtune.commands.analyze import SCHEMA
 from quadtune.core.frames import EULER_AXES
 from quadtune.core.numbers import finite_or_none, fixed
@@ -268,7 +269,20 @@ def result_to_json(r: AnalysisResult) -> dict[str, Any]:
         "hover_segments": [_hover_json(h) for h in r.hover],
         "hover_candidates": [_candidate_json(c) for c in r.candidates],
         **_flown_json(r),
+        "truth": _truth_json(r.truth, config),
         "warnings": list(r.warnings),
+    }
+
+
+def _truth_json(t: Truth | None, config: bool) -> dict[str, Any] | None:
+    if t is None:
+        return None
+    return {
+        "source": t.source,
+        "origin_offset_m": _nums(t.origin_offset_m),
+        "part": t.part,
+        "window_s": _nums((t.t0_s, t.t1_s)),
+        **_tracking_json(t.tracking, config),
     }
 
 
@@ -371,6 +385,9 @@ def _tracking_table(r: AnalysisResult, win: str) -> RenderableType:
     if h is not None:
         name = h.name.replace("_", " ")
         t.add_row(*row(f"{name} (headline)", _span(h.t0_s, h.t1_s), h.tracking), style="bold")
+    tr_ = r.truth
+    if tr_ is not None:
+        t.add_row(*row("headline by the truth", _span(tr_.t0_s, tr_.t1_s), tr_.tracking))
     t.add_row(*row("all", win, r.tracking))
     f = r.flown
     if f is not None and f.transient is not None and f.steady is not None:

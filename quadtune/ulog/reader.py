@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import os
 import re
 import struct
@@ -39,12 +40,15 @@ from typing import Any
 
 import numpy as np
 
+from quadtune.core import frames
 from quadtune.core.errors import CorruptLogError, LogError, MissingTopicError, NotAULogError
 from quadtune.ulog.sanity import plausible, seconds_since
 
 __all__ = ["Series", "FlightLog", "load_flight", "ANALYSIS_TOPICS", "POSITION_TOPIC"]
 
 POSITION_TOPIC = "vehicle_local_position"
+#: A simulator's true state in a local frame of its own (PX4 SIH, quadtune sitl).
+TRUTH_TOPIC = "vehicle_local_position_groundtruth"
 
 #: Every topic :func:`load_flight` may use.
 ANALYSIS_TOPICS: tuple[str, ...] = (
@@ -64,6 +68,7 @@ ANALYSIS_TOPICS: tuple[str, ...] = (
     "actuator_motors",
     "trajectory_law",
     "battery_status",
+    TRUTH_TOPIC,
 )
 
 #: Samples further than this outside the bulk of the log are absurd [s] (at least).
@@ -121,6 +126,14 @@ class FlightLog:
     battery_warning: Series | None = None
     #: Parameters changed during the log: (t_s, name, value), in time order.
     parameter_changes: tuple[tuple[float, str, float], ...] = ()
+    #: A simulator's true position and velocity (``vehicle_local_position_groundtruth``),
+    #: already moved into the estimator's local frame by ``truth_origin_offset_m``: the north,
+    #: east and down (m) from the estimator's origin (its ``ref_lat``/``ref_lon``/``ref_alt``)
+    #: to the truth's (0, 0 horizontally when either has no finite origin: the frames are then
+    #: taken as one; down NaN, so no true height, when the estimator's height is not global).
+    truth_pos_ned_m: Series | None = None
+    truth_vel_ned_m_s: Series | None = None
+    truth_origin_offset_m: tuple[float, float, float] | None = None
 
     @property
     def sources(self) -> dict[str, str]:
@@ -153,6 +166,8 @@ _SIGNALS = (
     "law_v_ref_m_s",
     "battery_v",
     "battery_warning",
+    "truth_pos_ned_m",
+    "truth_vel_ned_m_s",
 )
 
 
@@ -383,6 +398,8 @@ _VARIANTS: dict[str, tuple[_Variant, ...]] = {
     "law_engaged": (_Variant("trajectory_law", ("engaged",)),),
     "law_v_ref_m_s": (_Variant("trajectory_law", ("v_ref_m_s",)),),
     "battery_v": (_Variant("battery_status", ("voltage_v",)),),
+    "truth_pos_ned_m": (_Variant(TRUTH_TOPIC, ("x", "y", "z")),),
+    "truth_vel_ned_m_s": (_Variant(TRUTH_TOPIC, ("vx", "vy", "vz")),),
     "battery_warning": (_Variant("battery_status", ("warning",)),),
 }
 
@@ -529,6 +546,10 @@ def load_flight(
     if not len(pos) or not len(vel):
         raise CorruptLogError(f"{path}: {POSITION_TOPIC} holds no possible position samples")
     ends = [s.t_s[-1] for s in (pos, vel, *signals.values()) if s is not None and len(s)]
+    offset = None
+    if signals["truth_pos_ned_m"] is not None:
+        offset = _truth_origin_offset_m(datasets)
+        signals["truth_pos_ned_m"] = _shifted(signals["truth_pos_ned_m"], offset)
     return FlightLog(
         path=path,
         px4_version=_version(ulog),
@@ -544,8 +565,42 @@ def load_flight(
         written_by=_written_by(ulog),
         invalid_ignored=invalid,
         parameter_changes=_parameter_changes(ulog, start),
+        truth_origin_offset_m=offset,
         **signals,  # the optional signals, by field name
     )
+
+
+def _last_finite(d: Any, field: str) -> float | None:
+    x = np.asarray(d.data.get(field, ()), dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x[-1]) if x.size else None
+
+
+def _truth_origin_offset_m(datasets: Mapping[str, tuple]) -> tuple[float, float, float]:
+    """North, east and down (m) from the estimator's local origin to the truth's, from the two
+    topics' last finite ``ref_lat``/``ref_lon``/``ref_alt``; (0, 0) horizontally when either
+    has no horizontal origin, and NaN down unless the estimator's altitude is global
+    (``z_global``): a height from a range finder, as on run-sih, has no reference to compare."""
+    if POSITION_TOPIC not in datasets or TRUTH_TOPIC not in datasets:
+        return 0.0, 0.0, math.nan
+    est, truth = datasets[POSITION_TOPIC][0], datasets[TRUTH_TOPIC][0]
+    refs = [_last_finite(d, f) for d in (est, truth) for f in ("ref_lat", "ref_lon")]
+    north = east = 0.0
+    if not any(r is None for r in refs):
+        lat_e, lon_e, lat_t, lon_t = (float(r) for r in refs)  # type: ignore[arg-type]
+        north, east = (float(x) for x in frames.ne_offset_m(lat_e, lon_e, lat_t, lon_t))
+    down = math.nan
+    alt_e, alt_t = _last_finite(est, "ref_alt"), _last_finite(truth, "ref_alt")
+    # a ref_alt of exactly 0 is PX4's "not set" (EKF2 without a global height source)
+    if alt_e and alt_t and _last_finite(est, "z_global") == 1.0:
+        down = alt_e - alt_t  # the same point: ref_alt_e - z_e = ref_alt_t - z_t
+    return north, east, down
+
+
+def _shifted(truth: Series, offset: tuple[float, float, float]) -> Series:
+    values = truth.values.astype(float, copy=True)
+    values += np.asarray(offset)
+    return Series(truth.t_s, values, f"{truth.source} + origin offset")
 
 
 #: ``fly``'s logged message for a parameter it applied: ``parameter NAME: OLD -> NEW ...``.

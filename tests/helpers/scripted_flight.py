@@ -14,7 +14,6 @@ truth sample, from which :func:`error_stats` gives estimate-minus-truth statisti
 
 from __future__ import annotations
 
-import math
 import os
 import socket
 import threading
@@ -24,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-EARTH_RADIUS_M = 6_371_000.0
+from quadtune.core.frames import ne_offset_m
+
 SETPOINT_HZ = 20.0
 POS_ONLY_MASK = 0b0000_1101_1111_1000  # position + yaw; velocity, acceleration, yaw rate ignored
 HOLD = (4, 3)
@@ -86,8 +86,7 @@ class TruthListener:
         if self.ref is None:
             self.ref = (lat, lon, alt)
         lat0, lon0, alt0 = self.ref
-        n = math.radians(lat - lat0) * EARTH_RADIUS_M
-        e = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+        n, e = ne_offset_m(lat0, lon0, lat, lon)
         now = time.monotonic()
         self.samples.append((now, np.array([n, e, -(alt - alt0)])))
         self.velocities.append((now, np.array([m.vx, m.vy, m.vz]) / 100.0))

@@ -276,3 +276,45 @@ def test_a_setpoint_logged_twice_as_often_as_sent_still_moves() -> None:
     span = moving_setpoint(t, sp)
     assert span is not None
     assert span[0] == pytest.approx(5.04, abs=0.03) and span[1] == pytest.approx(15.0, abs=0.05)
+
+
+def test_the_headline_by_the_truth_is_in_the_estimators_frame() -> None:
+    """The headline by SIH's truth, recomputed from the log with pyulog and numpy alone: the
+    truth moved north and east by the two topics' ref_lat/ref_lon difference, then
+    | |p - c| - r | on the 0.4 m circle over analyze's own truth window. No common vertical
+    (run-sih's range-finder height): no true altitude error."""
+    import math
+
+    from pyulog import ULog
+
+    log = DATA / "sih_circle_v0p3.ulg"
+    doc = result_to_json(analyze_log(log, AnalyzeOptions(config=REPO / "configs/sih_circle.yaml")))
+    truth = doc["truth"]
+    assert truth["part"] == doc["headline"]["part"]
+    assert truth["rms_z_m"] is None and truth["origin_offset_m"][2] is None
+    u = ULog(str(log), message_name_filter_list=[
+        "vehicle_local_position", "vehicle_local_position_groundtruth"])  # fmt: skip
+    d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
+    est, gt = d["vehicle_local_position"], d["vehicle_local_position_groundtruth"]
+    lat_e = est["ref_lat"][np.isfinite(est["ref_lat"])][-1]
+    lon_e = est["ref_lon"][np.isfinite(est["ref_lon"])][-1]
+    north = math.radians(gt["ref_lat"][-1] - lat_e) * 6_371_000.0
+    east = math.radians(gt["ref_lon"][-1] - lon_e) * 6_371_000.0 * math.cos(math.radians(lat_e))
+    assert truth["origin_offset_m"][:2] == pytest.approx([north, east], abs=1e-6)
+    assert math.hypot(north, east) > 0.1  # the two origins are really apart on this log
+    t_s = (gt["timestamp"].astype(np.int64) - doc["log"]["start_timestamp_us"]) / 1e6
+    t0, t1 = truth["window_s"]
+    m = (t_s >= t0) & (t_s <= t1)
+    rel = np.c_[gt["x"][m] + north, gt["y"][m] + east] - np.array([-0.65, 0.6])
+    rms = float(np.sqrt(np.mean((np.hypot(*rel.T) - 0.4) ** 2)))
+    assert int(m.sum()) == truth["n_samples"]
+    assert truth["rms_xy_m"] == pytest.approx(rms, rel=1e-6)
+    # unshifted, the truth would read the origins' offset as tracking error
+    raw = np.c_[gt["x"][m], gt["y"][m]] - np.array([-0.65, 0.6])
+    assert float(np.sqrt(np.mean((np.hypot(*raw.T) - 0.4) ** 2))) > 1.3 * rms
+
+
+def test_no_truth_in_a_real_flight(ulog_samples) -> None:
+    from helpers.samples import V116
+
+    assert result_to_json(analyze_log(ulog_samples / V116))["truth"] is None
