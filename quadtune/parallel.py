@@ -80,8 +80,13 @@ def dask_client(
     scheduler: str | None = None,
     workers: int | None = None,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    preload: Sequence[str] = (),
 ) -> Iterator[Any]:
-    """A ``distributed.Client`` on ``scheduler``, or on a private local cluster; closed on exit."""
+    """A ``distributed.Client`` on ``scheduler``, or on a private local cluster; closed on exit.
+
+    ``preload``: modules the local workers' fork server imports once, besides distributed and
+    the scientific stack, so that no worker imports them again (only before the fork server's
+    first start in this process)."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -103,13 +108,18 @@ def dask_client(
 
     # the workers' statistical profiler samples every thread's stack every 10 ms: on
     # Python-heavy tasks (pyulog, pandas) it cost about 15 % more CPU (40 logs of analyze)
-    # fork, not spawn: a forked worker inherits the imported modules (numba, pyulog, pandas)
-    # instead of importing them again (1.5-2 s of CPU per worker, measured on analyze)
+    # forkserver, not fork: this process runs threads (the cluster's own event loop among
+    # them), and a worker forked while one of them held a lock waits on it for ever (seen
+    # once under load: a worker of analyze --jobs 2 stuck in a futex after the fork). The
+    # fork server is a fresh single-threaded process that imports distributed and its
+    # packages (numpy, pandas, ...) once and forks the workers from there.
     settings = {
         "distributed.worker.profile.enabled": False,
-        "distributed.worker.multiprocessing-method": "fork",
+        "distributed.worker.multiprocessing-method": "forkserver",
     }
     with dask.config.set(settings):
+        if n > 1:
+            _preload_fork_server(preload)
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -120,6 +130,18 @@ def dask_client(
         )
     with cluster, Client(cluster, set_as_default=False) as client:
         yield client
+
+
+#: What the fork server imports before it forks workers (with the task's own module).
+FORK_SERVER_PRELOAD = ("distributed", "numpy", "scipy", "pandas", "pyulog")
+
+
+def _preload_fork_server(modules: Sequence[str]) -> None:
+    """Have the fork server import :data:`FORK_SERVER_PRELOAD` and ``modules``: after
+    distributed's own first call (which sets its list), before the server starts."""
+    from distributed.utils import get_mp_context
+
+    get_mp_context().set_forkserver_preload([*FORK_SERVER_PRELOAD, *modules])
 
 
 def cluster_threads(client: Any, wait_s: float | None = None) -> int:
@@ -154,7 +176,9 @@ def map_chunks(
     if not items:
         return []
     if client is None:
-        with dask_client(scheduler, workers) as own:
+        task_module = getattr(getattr(fn, "func", fn), "__module__", None)
+        preload = (task_module,) if task_module else ()
+        with dask_client(scheduler, workers, preload=preload) as own:
             return map_chunks(fn, items, client=own, chunk_size=chunk_size, progress=progress)
     size = chunk_size or chunk_size_for(len(items), cluster_threads(client))
     return _run(client, fn, chunks(items, size), len(items), progress)
